@@ -1,0 +1,259 @@
+//! The DroneCAN UDP multicast bus (spec 4.2).
+//!
+//! Each CAN frame is one datagram to group 239.65.82.N, port 57732, all fields little-endian:
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 0–1 | magic 0x2934 |
+//! | 2–3 | CRC-16-CCITT-FALSE of bytes 4.. |
+//! | 4–5 | flags (bit 0: CAN FD) |
+//! | 6–9 | CAN ID; bit 31 set for a 29-bit identifier |
+//! | 10.. | data |
+//!
+//! Every node has its own sending socket; a receiver drops the datagrams whose source is its
+//! own sending socket, so a node never hears itself (pydronecan's driver does the same).
+//! Sending and joining happen on one interface, loopback unless the URI says otherwise; on
+//! loopback the TTL is 0, so the bus never leaves the machine.
+
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
+
+use socket2::{Domain, Protocol, Socket, Type};
+use thiserror::Error;
+use tokio::net::UdpSocket;
+
+use super::bus::{BusError, BusStats, CanBus, Counters};
+use super::frame::CanFrame;
+use crate::dronecan::crc::crc16_ccitt_false;
+
+/// The datagram's first two bytes.
+pub const MAGIC: u16 = 0x2934;
+/// The UDP port of every bus.
+pub const PORT: u16 = 57732;
+/// Flag bit of a CAN FD frame.
+pub const FLAG_CANFD: u16 = 0x0001;
+/// Bytes before the data.
+pub const HEADER_LEN: usize = 10;
+
+/// The multicast group of bus `bus`: 239.65.82.`bus`.
+pub fn group(bus: u8) -> Ipv4Addr {
+    Ipv4Addr::new(239, 65, 82, bus)
+}
+
+/// A datagram that carries no frame we accept.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum McastDatagramError {
+    /// Shorter than the header.
+    #[error("datagram of {0} bytes is shorter than the 10-byte header")]
+    Truncated(usize),
+    /// Not 0x2934.
+    #[error("wrong magic {0:#06x}")]
+    BadMagic(u16),
+    /// The CRC does not match.
+    #[error("CRC {received:#06x} does not match {computed:#06x}")]
+    BadCrc {
+        /// In the datagram.
+        received: u16,
+        /// Over its bytes.
+        computed: u16,
+    },
+    /// A CAN FD frame, or more than 8 data bytes, or an identifier too wide for its format.
+    #[error("not a classic CAN frame: {0}")]
+    Unsupported(String),
+}
+
+/// The datagram that carries `frame`.
+pub fn encode_datagram(frame: &CanFrame) -> Vec<u8> {
+    let id = frame.id() | if frame.is_extended() { 1 << 31 } else { 0 };
+    let mut body = Vec::with_capacity(HEADER_LEN + frame.data().len());
+    body.extend_from_slice(&0u16.to_le_bytes());
+    body.extend_from_slice(&id.to_le_bytes());
+    body.extend_from_slice(frame.data());
+    let mut datagram = Vec::with_capacity(HEADER_LEN + frame.data().len());
+    datagram.extend_from_slice(&MAGIC.to_le_bytes());
+    datagram.extend_from_slice(&crc16_ccitt_false(&body).to_le_bytes());
+    datagram.extend_from_slice(&body);
+    datagram
+}
+
+/// The frame a datagram carries.
+pub fn decode_datagram(datagram: &[u8]) -> Result<CanFrame, McastDatagramError> {
+    if datagram.len() < HEADER_LEN {
+        return Err(McastDatagramError::Truncated(datagram.len()));
+    }
+    let u16_at = |i: usize| u16::from_le_bytes([datagram[i], datagram[i + 1]]);
+    let magic = u16_at(0);
+    if magic != MAGIC {
+        return Err(McastDatagramError::BadMagic(magic));
+    }
+    let received = u16_at(2);
+    let computed = crc16_ccitt_false(&datagram[4..]);
+    if received != computed {
+        return Err(McastDatagramError::BadCrc { received, computed });
+    }
+    if u16_at(4) & FLAG_CANFD != 0 {
+        return Err(McastDatagramError::Unsupported("CAN FD".into()));
+    }
+    let raw_id = u32::from_le_bytes([datagram[6], datagram[7], datagram[8], datagram[9]]);
+    let extended = raw_id & (1 << 31) != 0;
+    CanFrame::new(raw_id & 0x1FFF_FFFF, extended, &datagram[HEADER_LEN..])
+        .map_err(|e| McastDatagramError::Unsupported(e.to_string()))
+}
+
+/// A handle on one multicast bus.
+#[derive(Debug)]
+pub struct McastBus {
+    rx: UdpSocket,
+    tx: UdpSocket,
+    own_source: SocketAddr,
+    counters: Counters,
+}
+
+impl McastBus {
+    /// Joins bus `bus` on the interface with address `iface`.
+    pub fn open(bus: u8, iface: Ipv4Addr) -> Result<Self, BusError> {
+        let group = group(bus);
+        let ctx = |what: &str| format!("mcast:{bus} on {iface}: {what}");
+        let io = |what: &str| {
+            let context = ctx(what);
+            move |e| BusError::io(context, e)
+        };
+
+        let rx = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))
+            .map_err(io("creating the receive socket"))?;
+        rx.set_reuse_address(true)
+            .map_err(io("setting SO_REUSEADDR"))?;
+        rx.bind(&SocketAddrV4::new(group, PORT).into())
+            .map_err(io("binding the receive socket"))?;
+        rx.join_multicast_v4(&group, &iface)
+            .map_err(io("joining the multicast group"))?;
+        rx.set_nonblocking(true)
+            .map_err(io("setting non-blocking"))?;
+
+        let tx = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))
+            .map_err(io("creating the send socket"))?;
+        tx.bind(&SocketAddrV4::new(iface, 0).into())
+            .map_err(io("binding the send socket"))?;
+        tx.set_multicast_if_v4(&iface)
+            .map_err(io("choosing the multicast interface"))?;
+        tx.set_multicast_loop_v4(true)
+            .map_err(io("enabling multicast loopback"))?;
+        let ttl = if iface.is_loopback() { 0 } else { 1 };
+        tx.set_multicast_ttl_v4(ttl)
+            .map_err(io("setting the multicast TTL"))?;
+        tx.connect(&SocketAddrV4::new(group, PORT).into())
+            .map_err(io("connecting the send socket"))?;
+        tx.set_nonblocking(true)
+            .map_err(io("setting non-blocking"))?;
+        let own_source = tx
+            .local_addr()
+            .map_err(io("reading the send socket's address"))?
+            .as_socket()
+            .ok_or_else(|| BusError::io(ctx("send socket"), std::io::ErrorKind::Other.into()))?;
+
+        Ok(Self {
+            rx: UdpSocket::from_std(rx.into()).map_err(io("registering the receive socket"))?,
+            tx: UdpSocket::from_std(tx.into()).map_err(io("registering the send socket"))?,
+            own_source,
+            counters: Counters::default(),
+        })
+    }
+
+    /// The address this handle sends from.
+    pub fn local_source(&self) -> SocketAddr {
+        self.own_source
+    }
+}
+
+impl CanBus for McastBus {
+    async fn send(&self, frame: &CanFrame) -> Result<(), BusError> {
+        self.tx
+            .send(&encode_datagram(frame))
+            .await
+            .map_err(|e| BusError::io("mcast: sending a frame", e))?;
+        Counters::bump(&self.counters.sent);
+        Ok(())
+    }
+
+    async fn recv(&self) -> Result<CanFrame, BusError> {
+        let mut buf = [0u8; 2048];
+        loop {
+            let (len, from) = self
+                .rx
+                .recv_from(&mut buf)
+                .await
+                .map_err(|e| BusError::io("mcast: receiving", e))?;
+            if from == self.own_source {
+                continue;
+            }
+            match decode_datagram(&buf[..len]) {
+                Ok(frame) => {
+                    Counters::bump(&self.counters.received);
+                    return Ok(frame);
+                }
+                Err(error) => {
+                    tracing::debug!(%from, %error, "dropped a multicast datagram");
+                    let c = &self.counters;
+                    Counters::bump(match error {
+                        McastDatagramError::Truncated(_) => &c.truncated,
+                        McastDatagramError::BadMagic(_) => &c.bad_magic,
+                        McastDatagramError::BadCrc { .. } => &c.bad_crc,
+                        McastDatagramError::Unsupported(_) => &c.unsupported,
+                    });
+                }
+            }
+        }
+    }
+
+    fn stats(&self) -> BusStats {
+        self.counters.snapshot()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn datagram_layout() {
+        let frame = CanFrame::extended(0x1801_552A, &[1, 2, 3]).unwrap();
+        let d = encode_datagram(&frame);
+        assert_eq!(&d[0..2], &[0x34, 0x29]);
+        assert_eq!(&d[4..6], &[0, 0]);
+        assert_eq!(&d[6..10], &(0x1801_552Au32 | 1 << 31).to_le_bytes());
+        assert_eq!(&d[10..], &[1, 2, 3]);
+        assert_eq!(u16::from_le_bytes([d[2], d[3]]), crc16_ccitt_false(&d[4..]));
+        assert_eq!(decode_datagram(&d), Ok(frame));
+        let standard = CanFrame::new(0x123, false, &[]).unwrap();
+        assert_eq!(decode_datagram(&encode_datagram(&standard)), Ok(standard));
+    }
+
+    #[test]
+    fn bad_datagrams_are_errors() {
+        let good = encode_datagram(&CanFrame::extended(5, &[9; 8]).unwrap());
+        assert_eq!(
+            decode_datagram(&good[..9]),
+            Err(McastDatagramError::Truncated(9))
+        );
+        let mut bad_magic = good.clone();
+        bad_magic[0] = 0;
+        assert!(matches!(
+            decode_datagram(&bad_magic),
+            Err(McastDatagramError::BadMagic(_))
+        ));
+        let mut bad_crc = good.clone();
+        bad_crc[12] ^= 0xFF;
+        assert!(matches!(
+            decode_datagram(&bad_crc),
+            Err(McastDatagramError::BadCrc { .. })
+        ));
+        // A 9-byte payload with a valid CRC is not a classic frame.
+        let mut long = good.clone();
+        long.push(0);
+        let crc = crc16_ccitt_false(&long[4..]).to_le_bytes();
+        long[2..4].copy_from_slice(&crc);
+        assert!(matches!(
+            decode_datagram(&long),
+            Err(McastDatagramError::Unsupported(_))
+        ));
+    }
+}

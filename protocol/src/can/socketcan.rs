@@ -1,0 +1,129 @@
+//! Linux SocketCAN through the `socketcan` crate, for `vcan0` or real hardware.
+
+use socketcan::{EmbeddedFrame, ExtendedId, Id, StandardId};
+
+use super::bus::{BusError, BusStats, CanBus, Counters};
+use super::frame::CanFrame;
+
+/// `socket(AF_CAN)` fails with this errno where the kernel has no CAN.
+const EAFNOSUPPORT: i32 = 97;
+/// The interface does not exist.
+const ENODEV: i32 = 19;
+
+/// A handle on one SocketCAN interface.
+#[derive(Debug)]
+pub struct SocketCanBus {
+    socket: socketcan::tokio::CanSocket,
+    iface: String,
+    counters: Counters,
+}
+
+impl SocketCanBus {
+    /// Opens interface `iface` (e.g. `vcan0`). Call it inside a tokio runtime.
+    pub fn open(iface: &str) -> Result<Self, BusError> {
+        let socket = socketcan::tokio::CanSocket::open(iface).map_err(|source| {
+            match source.raw_os_error() {
+                Some(EAFNOSUPPORT) => BusError::SocketCanUnavailable {
+                    iface: iface.into(),
+                    source,
+                },
+                Some(ENODEV) => BusError::NoSuchInterface {
+                    iface: iface.into(),
+                    source,
+                },
+                _ => BusError::io(format!("opening socketcan:{iface}"), source),
+            }
+        })?;
+        Ok(Self {
+            socket,
+            iface: iface.into(),
+            counters: Counters::default(),
+        })
+    }
+
+    fn to_socketcan(frame: &CanFrame) -> Option<socketcan::CanFrame> {
+        let id: Id = if frame.is_extended() {
+            ExtendedId::new(frame.id())?.into()
+        } else {
+            StandardId::new(u16::try_from(frame.id()).ok()?)?.into()
+        };
+        socketcan::CanFrame::new(id, frame.data())
+    }
+
+    fn from_socketcan(frame: &socketcan::CanFrame) -> Option<CanFrame> {
+        let socketcan::CanFrame::Data(data) = frame else {
+            return None;
+        };
+        let (id, extended) = match data.id() {
+            Id::Standard(id) => (u32::from(id.as_raw()), false),
+            Id::Extended(id) => (id.as_raw(), true),
+        };
+        CanFrame::new(id, extended, data.data()).ok()
+    }
+}
+
+impl CanBus for SocketCanBus {
+    async fn send(&self, frame: &CanFrame) -> Result<(), BusError> {
+        let Some(out) = Self::to_socketcan(frame) else {
+            Counters::bump(&self.counters.unsupported);
+            return Ok(());
+        };
+        self.socket
+            .write_frame(out)
+            .await
+            .map_err(|e| BusError::io(format!("socketcan:{}: sending a frame", self.iface), e))?;
+        Counters::bump(&self.counters.sent);
+        Ok(())
+    }
+
+    async fn recv(&self) -> Result<CanFrame, BusError> {
+        loop {
+            let raw = self
+                .socket
+                .read_frame()
+                .await
+                .map_err(|e| BusError::io(format!("socketcan:{}: receiving", self.iface), e))?;
+            match Self::from_socketcan(&raw) {
+                Some(frame) => {
+                    Counters::bump(&self.counters.received);
+                    return Ok(frame);
+                }
+                None => Counters::bump(&self.counters.unsupported),
+            }
+        }
+    }
+
+    fn stats(&self) -> BusStats {
+        self.counters.snapshot()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_convert_both_ways() {
+        for frame in [
+            CanFrame::extended(0x1801_552A, &[1, 2, 3, 0xC0]).unwrap(),
+            CanFrame::new(0x7FF, false, &[]).unwrap(),
+        ] {
+            let theirs = SocketCanBus::to_socketcan(&frame).unwrap();
+            assert_eq!(SocketCanBus::from_socketcan(&theirs), Some(frame));
+        }
+    }
+
+    #[tokio::test]
+    async fn opening_without_kernel_can_says_how_to_fall_back() {
+        // On a kernel with CAN but no such interface the error names the interface instead.
+        match SocketCanBus::open("tauflowtest9") {
+            Err(e @ BusError::SocketCanUnavailable { .. }) => {
+                assert!(e.to_string().contains("mcast:0"), "{e}")
+            }
+            Err(e @ BusError::NoSuchInterface { .. }) => {
+                assert!(e.to_string().contains("ip link add"), "{e}")
+            }
+            other => panic!("unexpected: {other:?}"),
+        }
+    }
+}

@@ -1,0 +1,208 @@
+//! Splitting transfers into frames (spec 4.1, "Payload decomposition"), and the transfer ID
+//! map that numbers a node's outgoing transfers.
+
+use std::collections::HashMap;
+
+use thiserror::Error;
+
+use super::crc::transfer_crc;
+use super::id::{CanId, NodeId, Priority};
+use super::msg::{AnyMessage, EncodeError, Message};
+use super::tail::{TailByte, TransferId};
+use super::transfer::Transfer;
+use crate::can::{CanFrame, FrameError};
+
+/// Bytes of payload a classic frame carries beside its tail byte.
+pub const FRAME_PAYLOAD: usize = CanFrame::MAX_DATA - 1;
+
+/// A transfer that cannot be sent.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum TxError {
+    /// Anonymous transfers must fit one frame (spec 4.1, "Anonymous message broadcasting").
+    #[error("an anonymous transfer must fit one frame: {0} payload bytes is more than 7")]
+    AnonymousTooLong(usize),
+    /// The message does not encode.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
+    /// A frame could not be built.
+    #[error(transparent)]
+    Frame(#[from] FrameError),
+}
+
+/// Splits a transfer into frames: one frame when the payload fits 7 bytes; otherwise the
+/// transfer CRC (seeded with the data type signature) goes first, every frame but the last is
+/// full, and the toggle bit alternates from 0.
+pub fn split_into_frames(transfer: &Transfer, signature: u64) -> Result<Vec<CanFrame>, TxError> {
+    let raw_id = transfer.can_id.to_raw();
+    let payload = &transfer.payload;
+    if payload.len() <= FRAME_PAYLOAD {
+        let mut data = payload.clone();
+        data.push(TailByte::single(transfer.transfer_id).to_byte());
+        return Ok(vec![CanFrame::extended(raw_id, &data)?]);
+    }
+    if matches!(transfer.can_id, CanId::Anonymous { .. }) {
+        return Err(TxError::AnonymousTooLong(payload.len()));
+    }
+    let mut stream = transfer_crc(signature, payload).to_le_bytes().to_vec();
+    stream.extend_from_slice(payload);
+    let chunks: Vec<&[u8]> = stream.chunks(FRAME_PAYLOAD).collect();
+    let last = chunks.len() - 1;
+    chunks
+        .iter()
+        .enumerate()
+        .map(|(i, chunk)| {
+            let tail = TailByte {
+                start: i == 0,
+                end: i == last,
+                toggle: i % 2 == 1,
+                transfer_id: transfer.transfer_id,
+            };
+            let mut data = chunk.to_vec();
+            data.push(tail.to_byte());
+            Ok(CanFrame::extended(raw_id, &data)?)
+        })
+        .collect()
+}
+
+/// A node's transmit side: its node ID and its transfer ID map (spec 4.1, "Transfer ID
+/// computation"), one counter per message type.
+#[derive(Debug, Clone)]
+pub struct Transmitter {
+    node_id: NodeId,
+    next_transfer_id: HashMap<u16, TransferId>,
+}
+
+impl Transmitter {
+    /// The transmit side of node `node_id`.
+    pub fn new(node_id: NodeId) -> Self {
+        Self {
+            node_id,
+            next_transfer_id: HashMap::new(),
+        }
+    }
+
+    /// This node's ID.
+    pub fn node_id(&self) -> NodeId {
+        self.node_id
+    }
+
+    fn take_transfer_id(&mut self, type_id: u16) -> TransferId {
+        let slot = self.next_transfer_id.entry(type_id).or_default();
+        let id = *slot;
+        *slot = id.next();
+        id
+    }
+
+    fn broadcast(
+        &mut self,
+        priority: Priority,
+        type_id: u16,
+        signature: u64,
+        payload: Vec<u8>,
+    ) -> Result<Vec<CanFrame>, TxError> {
+        let transfer = Transfer {
+            can_id: CanId::Message {
+                priority,
+                type_id,
+                source: self.node_id,
+            },
+            transfer_id: self.take_transfer_id(type_id),
+            payload,
+        };
+        split_into_frames(&transfer, signature)
+    }
+
+    /// The frames that broadcast `message`.
+    pub fn message<M: Message>(
+        &mut self,
+        priority: Priority,
+        message: &M,
+    ) -> Result<Vec<CanFrame>, TxError> {
+        let payload = message.to_payload()?;
+        self.broadcast(priority, M::DEFAULT_ID, M::SIGNATURE, payload)
+    }
+
+    /// The frames that broadcast any of our message types.
+    pub fn any(
+        &mut self,
+        priority: Priority,
+        message: &AnyMessage,
+    ) -> Result<Vec<CanFrame>, TxError> {
+        let payload = message.to_payload()?;
+        self.broadcast(priority, message.type_id(), message.signature(), payload)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dronecan::msg::{DataType, EscRawCommand, NodeStatus, RawImu};
+
+    fn node(id: u8) -> NodeId {
+        NodeId::new(id).unwrap()
+    }
+
+    #[test]
+    fn single_frame_transfer() {
+        let mut tx = Transmitter::new(node(10));
+        let frames = tx
+            .message(
+                Priority::HIGH,
+                &EscRawCommand {
+                    cmd: vec![1, 2, 3, 4],
+                },
+            )
+            .unwrap();
+        assert_eq!(frames.len(), 1);
+        assert_eq!(frames[0].id(), (8 << 24) | (1030 << 8) | 10);
+        assert_eq!(frames[0].data().len(), 8);
+        assert_eq!(frames[0].data()[7], 0xC0); // start, end, toggle 0, transfer ID 0
+    }
+
+    #[test]
+    fn multi_frame_transfer_layout() {
+        let mut tx = Transmitter::new(node(10));
+        let imu = RawImu::default();
+        let payload = imu.to_payload().unwrap();
+        let frames = tx.message(Priority::HIGH, &imu).unwrap();
+        // 47 payload bytes + 2 CRC bytes in chunks of 7.
+        assert_eq!(frames.len(), 7);
+        let crc = transfer_crc(RawImu::SIGNATURE, &payload).to_le_bytes();
+        assert_eq!(&frames[0].data()[..2], &crc);
+        let tails: Vec<u8> = frames.iter().map(|f| *f.data().last().unwrap()).collect();
+        assert_eq!(tails, vec![0x80, 0x20, 0x00, 0x20, 0x00, 0x20, 0x40]);
+        assert!(frames[..6].iter().all(|f| f.data().len() == 8));
+    }
+
+    #[test]
+    fn transfer_ids_count_per_type_and_wrap() {
+        let mut tx = Transmitter::new(node(3));
+        let status = NodeStatus::default();
+        for expected in (0..32).chain(0..2) {
+            let frames = tx.message(Priority::LOWEST, &status).unwrap();
+            assert_eq!(frames[0].data()[7] & 0x1F, expected);
+        }
+        // Another type has its own counter.
+        let frames = tx
+            .message(Priority::HIGH, &EscRawCommand::default())
+            .unwrap();
+        assert_eq!(frames[0].data()[0] & 0x1F, 0);
+    }
+
+    #[test]
+    fn anonymous_transfers_must_fit_one_frame() {
+        let transfer = Transfer {
+            can_id: CanId::Anonymous {
+                priority: Priority::LOWEST,
+                discriminator: 1,
+                type_id_low_bits: 1,
+            },
+            transfer_id: TransferId::new(0),
+            payload: vec![0; 8],
+        };
+        assert_eq!(
+            split_into_frames(&transfer, 0),
+            Err(TxError::AnonymousTooLong(8))
+        );
+    }
+}

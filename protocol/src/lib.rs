@@ -1,0 +1,18 @@
+//! The wire formats of tauflow, specified once for every process:
+//!
+//! - [`dronecan`]: DroneCAN v0 framing and the DSDL types the bench and the vehicle exchange.
+//! - [`can`]: the CAN bus, over UDP multicast or SocketCAN.
+//! - [`link`]: the zenoh key layout and the messages that cross the radio link.
+//! - [`time`]: simulation time, the only clock logic reads.
+//!
+//! `protocol/README.md` documents every encoding for clients in other languages.
+
+#![warn(missing_docs)]
+
+pub mod can;
+pub mod dronecan;
+pub mod json_float;
+pub mod link;
+pub mod time;
+
+pub use time::SimTime;

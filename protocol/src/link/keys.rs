@@ -1,0 +1,256 @@
+//! The zenoh key layout; the only code that formats a key.
+//!
+//! ```text
+//! tauflow/<vehicle>/vehicle/tx/<topic>   vehicle → link emulator        (downlink, sent)
+//! tauflow/<vehicle>/gcs/rx/<topic>       link emulator → ground station (downlink, delivered)
+//! tauflow/<vehicle>/gcs/tx/<topic>       ground station → link emulator (uplink, sent)
+//! tauflow/<vehicle>/vehicle/rx/<topic>   link emulator → vehicle        (uplink, delivered)
+//! tauflow/<vehicle>/bench/<topic>        bench only, never crosses the link
+//! ```
+//!
+//! Downlink topics: `telemetry`, `event`, `camera/front`, `camera/down`. Uplink topics:
+//! `command`, `guidance`. In [`LinkMode::Direct`] (no emulator) each side subscribes to the
+//! other side's `tx` keys instead of its own `rx` keys.
+
+use thiserror::Error;
+
+use super::camera_frame::CameraId;
+
+/// The first segment of every key.
+pub const ROOT: &str = "tauflow";
+
+/// An end of the radio link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Side {
+    /// The vehicle (and the cameras it carries).
+    Vehicle,
+    /// The ground station.
+    Gcs,
+}
+
+impl Side {
+    fn segment(self) -> &'static str {
+        match self {
+            Side::Vehicle => "vehicle",
+            Side::Gcs => "gcs",
+        }
+    }
+
+    /// The other end.
+    pub fn other(self) -> Side {
+        match self {
+            Side::Vehicle => Side::Gcs,
+            Side::Gcs => Side::Vehicle,
+        }
+    }
+}
+
+/// A topic that crosses the radio link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LinkTopic {
+    /// Vehicle state, JSON ([`super::vehicle_to_gcs::Telemetry`]).
+    Telemetry,
+    /// Vehicle events, JSON ([`super::vehicle_to_gcs::Event`]).
+    Event,
+    /// A camera's frames, binary ([`super::camera_frame::CameraFrame`]).
+    Camera(CameraId),
+    /// Operator commands, JSON ([`super::gcs_to_vehicle::OperatorCommand`]).
+    Command,
+    /// Flow measurements, references and alarms, JSON ([`super::gcs_to_vehicle::Guidance`]).
+    Guidance,
+}
+
+impl LinkTopic {
+    /// Every topic.
+    pub const ALL: [LinkTopic; 6] = [
+        LinkTopic::Telemetry,
+        LinkTopic::Event,
+        LinkTopic::Camera(CameraId::Front),
+        LinkTopic::Camera(CameraId::Down),
+        LinkTopic::Command,
+        LinkTopic::Guidance,
+    ];
+
+    /// The side that publishes this topic.
+    pub fn sender(self) -> Side {
+        match self {
+            LinkTopic::Telemetry | LinkTopic::Event | LinkTopic::Camera(_) => Side::Vehicle,
+            LinkTopic::Command | LinkTopic::Guidance => Side::Gcs,
+        }
+    }
+
+    /// The key segments after `tx/` or `rx/`.
+    pub fn suffix(self) -> String {
+        match self {
+            LinkTopic::Telemetry => "telemetry".into(),
+            LinkTopic::Event => "event".into(),
+            LinkTopic::Camera(id) => format!("camera/{}", id.name()),
+            LinkTopic::Command => "command".into(),
+            LinkTopic::Guidance => "guidance".into(),
+        }
+    }
+
+    /// The topic whose suffix is `suffix`.
+    pub fn from_suffix(suffix: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|t| t.suffix() == suffix)
+    }
+}
+
+/// A bench-only topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum BenchTopic {
+    /// Simulation time, JSON ([`super::bench::ClockTick`]).
+    Clock,
+    /// The vehicle's true state, JSON ([`super::bench::VehicleTruth`]).
+    TruthState,
+    /// The ground station's "handled everything delivered up to t" marker, JSON
+    /// ([`super::bench::ProcessedUpTo`]).
+    GcsProcessed,
+}
+
+impl BenchTopic {
+    fn suffix(self) -> &'static str {
+        match self {
+            BenchTopic::Clock => "clock",
+            BenchTopic::TruthState => "truth/state",
+            BenchTopic::GcsProcessed => "gcs/processed",
+        }
+    }
+}
+
+/// Whether a link emulator sits between the two sides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinkMode {
+    /// The bench forwards `tx` keys to `rx` keys, impaired as configured.
+    #[default]
+    Emulated,
+    /// No emulator: each side listens to the other side's `tx` keys.
+    Direct,
+}
+
+/// A vehicle name that cannot be a key segment.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("vehicle name `{0}` must be 1 to 64 characters of A-Z, a-z, 0-9, `_` and `-`")]
+pub struct KeyError(String);
+
+/// The keys of one vehicle.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Keys {
+    prefix: String,
+}
+
+impl Keys {
+    /// The name used when none is given.
+    pub const DEFAULT_VEHICLE: &'static str = "uav1";
+
+    /// The keys of vehicle `vehicle`.
+    pub fn new(vehicle: &str) -> Result<Self, KeyError> {
+        let ok = (1..=64).contains(&vehicle.len())
+            && vehicle
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !ok {
+            return Err(KeyError(vehicle.into()));
+        }
+        Ok(Self {
+            prefix: format!("{ROOT}/{vehicle}"),
+        })
+    }
+
+    /// Where the sender of `topic` publishes it.
+    pub fn tx(&self, topic: LinkTopic) -> String {
+        format!(
+            "{}/{}/tx/{}",
+            self.prefix,
+            topic.sender().segment(),
+            topic.suffix()
+        )
+    }
+
+    /// Where the link emulator delivers `topic` to its receiver.
+    pub fn rx(&self, topic: LinkTopic) -> String {
+        format!(
+            "{}/{}/rx/{}",
+            self.prefix,
+            topic.sender().other().segment(),
+            topic.suffix()
+        )
+    }
+
+    /// Where the receiver of `topic` subscribes in `mode`.
+    pub fn receive(&self, topic: LinkTopic, mode: LinkMode) -> String {
+        match mode {
+            LinkMode::Emulated => self.rx(topic),
+            LinkMode::Direct => self.tx(topic),
+        }
+    }
+
+    /// Everything `side` sends: `tauflow/<vehicle>/<side>/tx/**`.
+    pub fn tx_all(&self, side: Side) -> String {
+        format!("{}/{}/tx/**", self.prefix, side.segment())
+    }
+
+    /// The topic of a `tx` key, if `key` is one of this vehicle's.
+    pub fn parse_tx(&self, key: &str) -> Option<LinkTopic> {
+        let rest = key.strip_prefix(&self.prefix)?.strip_prefix('/')?;
+        let (side, rest) = rest.split_once("/tx/")?;
+        let topic = LinkTopic::from_suffix(rest)?;
+        (topic.sender().segment() == side).then_some(topic)
+    }
+
+    /// A bench-only key.
+    pub fn bench(&self, topic: BenchTopic) -> String {
+        format!("{}/bench/{}", self.prefix, topic.suffix())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layout() {
+        let k = Keys::new("uav1").unwrap();
+        assert_eq!(
+            k.tx(LinkTopic::Telemetry),
+            "tauflow/uav1/vehicle/tx/telemetry"
+        );
+        assert_eq!(k.rx(LinkTopic::Telemetry), "tauflow/uav1/gcs/rx/telemetry");
+        assert_eq!(k.tx(LinkTopic::Command), "tauflow/uav1/gcs/tx/command");
+        assert_eq!(k.rx(LinkTopic::Command), "tauflow/uav1/vehicle/rx/command");
+        assert_eq!(
+            k.tx(LinkTopic::Camera(CameraId::Down)),
+            "tauflow/uav1/vehicle/tx/camera/down"
+        );
+        assert_eq!(k.tx_all(Side::Gcs), "tauflow/uav1/gcs/tx/**");
+        assert_eq!(
+            k.bench(BenchTopic::GcsProcessed),
+            "tauflow/uav1/bench/gcs/processed"
+        );
+        assert_eq!(
+            k.receive(LinkTopic::Guidance, LinkMode::Direct),
+            "tauflow/uav1/gcs/tx/guidance"
+        );
+    }
+
+    #[test]
+    fn tx_keys_parse_back_to_their_topic() {
+        let k = Keys::new("test-7").unwrap();
+        for topic in LinkTopic::ALL {
+            assert_eq!(k.parse_tx(&k.tx(topic)), Some(topic));
+            assert_eq!(k.parse_tx(&k.rx(topic)), None);
+        }
+        // A topic under the wrong side, another vehicle, junk.
+        assert_eq!(k.parse_tx("tauflow/test-7/gcs/tx/telemetry"), None);
+        assert_eq!(k.parse_tx("tauflow/other/vehicle/tx/telemetry"), None);
+        assert_eq!(k.parse_tx("tauflow/test-7/vehicle/tx/nothing"), None);
+    }
+
+    #[test]
+    fn vehicle_names_are_checked() {
+        assert!(Keys::new("").is_err());
+        assert!(Keys::new("a/b").is_err());
+        assert!(Keys::new("a*").is_err());
+        assert!(Keys::new(&"x".repeat(65)).is_err());
+    }
+}
