@@ -8,26 +8,32 @@ use serde::de::{self, Deserializer};
 use serde::ser::{SerializeSeq, Serializer};
 use serde::{Deserialize, Serialize};
 
-#[derive(Serialize, Deserialize)]
+#[derive(Deserialize)]
 #[serde(untagged)]
 enum JsonFloat {
     Number(f64),
     Text(String),
 }
 
-impl JsonFloat {
-    fn from_f32(value: f32) -> Self {
-        if value.is_nan() {
-            JsonFloat::Text("NaN".into())
-        } else if value == f32::INFINITY {
-            JsonFloat::Text("Infinity".into())
-        } else if value == f32::NEG_INFINITY {
-            JsonFloat::Text("-Infinity".into())
+/// Serialises a finite value as the shortest decimal that reads back as the same `f32`.
+struct Json32(f32);
+
+impl Serialize for Json32 {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let v = self.0;
+        if v.is_nan() {
+            s.serialize_str("NaN")
+        } else if v == f32::INFINITY {
+            s.serialize_str("Infinity")
+        } else if v == f32::NEG_INFINITY {
+            s.serialize_str("-Infinity")
         } else {
-            JsonFloat::Number(f64::from(value))
+            s.serialize_f32(v)
         }
     }
+}
 
+impl JsonFloat {
     fn to_f32<E: de::Error>(&self) -> Result<f32, E> {
         match self {
             JsonFloat::Number(n) => Ok(*n as f32),
@@ -49,7 +55,7 @@ pub mod scalar {
 
     /// Serialises one float.
     pub fn serialize<S: Serializer>(value: &f32, s: S) -> Result<S::Ok, S::Error> {
-        JsonFloat::from_f32(*value).serialize(s)
+        Json32(*value).serialize(s)
     }
 
     /// Deserialises one float.
@@ -67,7 +73,7 @@ pub mod seq {
         let values = values.as_ref();
         let mut seq = s.serialize_seq(Some(values.len()))?;
         for v in values {
-            seq.serialize_element(&JsonFloat::from_f32(*v))?;
+            seq.serialize_element(&Json32(*v))?;
         }
         seq.end()
     }

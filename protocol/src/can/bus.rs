@@ -24,7 +24,7 @@ pub enum BusError {
     },
     /// The kernel has no SocketCAN.
     #[error(
-        "cannot open socketcan:{iface}: this kernel has no SocketCAN support ({source}); load the can and can-raw modules, or use the DroneCAN UDP multicast bus instead, e.g. `--can mcast:0`"
+        "cannot open socketcan:{iface}: this kernel has no SocketCAN support ({source}); load the can and can-raw modules, or use the DroneCAN UDP multicast bus mcast:0 instead"
     )]
     SocketCanUnavailable {
         /// The interface asked for.
@@ -35,7 +35,7 @@ pub enum BusError {
     },
     /// The SocketCAN interface does not exist.
     #[error(
-        "cannot open socketcan:{iface}: no such interface ({source}); for a virtual bus run `ip link add dev {iface} type vcan && ip link set up {iface}`, or use `--can mcast:0`"
+        "cannot open socketcan:{iface}: no such interface ({source}); for a virtual bus run `ip link add dev {iface} type vcan && ip link set up {iface}`, or use the UDP multicast bus mcast:0"
     )]
     NoSuchInterface {
         /// The interface asked for.

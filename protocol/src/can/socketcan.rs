@@ -10,6 +10,23 @@ const EAFNOSUPPORT: i32 = 97;
 /// The interface does not exist.
 const ENODEV: i32 = 19;
 
+/// `PF_CAN`, and `CAN_RAW` within it.
+const PF_CAN: i32 = 29;
+const CAN_RAW: i32 = 1;
+
+/// True when the kernel refuses to make a raw CAN socket at all.
+fn kernel_lacks_can() -> bool {
+    use socket2::{Domain, Protocol, Socket, Type};
+    match Socket::new(
+        Domain::from(PF_CAN),
+        Type::RAW,
+        Some(Protocol::from(CAN_RAW)),
+    ) {
+        Ok(_) => false,
+        Err(e) => e.raw_os_error() == Some(EAFNOSUPPORT),
+    }
+}
+
 /// A handle on one SocketCAN interface.
 #[derive(Debug)]
 pub struct SocketCanBus {
@@ -22,15 +39,15 @@ impl SocketCanBus {
     /// Opens interface `iface` (e.g. `vcan0`). Call it inside a tokio runtime.
     pub fn open(iface: &str) -> Result<Self, BusError> {
         let socket = socketcan::tokio::CanSocket::open(iface).map_err(|source| {
+            let iface = iface.to_string();
             match source.raw_os_error() {
-                Some(EAFNOSUPPORT) => BusError::SocketCanUnavailable {
-                    iface: iface.into(),
-                    source,
-                },
-                Some(ENODEV) => BusError::NoSuchInterface {
-                    iface: iface.into(),
-                    source,
-                },
+                Some(EAFNOSUPPORT) => BusError::SocketCanUnavailable { iface, source },
+                // The interface is looked up before the socket is made, so a kernel without
+                // CAN first answers "no such device": ask it for a CAN socket to tell which.
+                Some(ENODEV) if kernel_lacks_can() => {
+                    BusError::SocketCanUnavailable { iface, source }
+                }
+                Some(ENODEV) => BusError::NoSuchInterface { iface, source },
                 _ => BusError::io(format!("opening socketcan:{iface}"), source),
             }
         })?;
@@ -116,11 +133,14 @@ mod tests {
     #[tokio::test]
     async fn opening_without_kernel_can_says_how_to_fall_back() {
         // On a kernel with CAN but no such interface the error names the interface instead.
+        let lacks_can = kernel_lacks_can();
         match SocketCanBus::open("tauflowtest9") {
             Err(e @ BusError::SocketCanUnavailable { .. }) => {
+                assert!(lacks_can);
                 assert!(e.to_string().contains("mcast:0"), "{e}")
             }
             Err(e @ BusError::NoSuchInterface { .. }) => {
+                assert!(!lacks_can);
                 assert!(e.to_string().contains("ip link add"), "{e}")
             }
             other => panic!("unexpected: {other:?}"),
