@@ -50,8 +50,10 @@ enum Command {
         /// This node's ID, 1 to 127
         #[arg(long, value_parser = parse_node_id)]
         node_id: NodeId,
-        /// The message as JSON, e.g. '{"type":"uavcan.equipment.esc.RawCommand","fields":{"cmd":[0,0,0,0]}}'
-        #[arg(long)]
+        #[arg(
+            long,
+            help = r#"The message as JSON, e.g. '{"type":"uavcan.equipment.esc.RawCommand","fields":{"cmd":[0,0,0,0]}}'"#
+        )]
         message: Option<String>,
         /// Transfer priority, 0 (highest) to 31
         #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u8).range(0..=31))]

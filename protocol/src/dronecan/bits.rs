@@ -51,7 +51,7 @@ impl BitWriter {
 
     fn push_bits_msb_first(&mut self, value: u8, count: usize) {
         for i in (0..count).rev() {
-            if self.bit_len % 8 == 0 {
+            if self.bit_len.is_multiple_of(8) {
                 self.bytes.push(0);
             }
             if (value >> i) & 1 == 1 {

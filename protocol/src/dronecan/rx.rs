@@ -85,9 +85,12 @@ impl RxStats {
     }
 }
 
+/// Gives the data type signature of the transfers a receiver accepts.
+pub type SignatureLookup = Box<dyn Fn(&CanId) -> Option<u64> + Send>;
+
 /// Turns frames into transfers.
 pub struct Reassembler {
-    signature_of: Box<dyn Fn(&CanId) -> Option<u64> + Send>,
+    signature_of: SignatureLookup,
     states: HashMap<u32, ReceiverState>,
     stats: RxStats,
 }

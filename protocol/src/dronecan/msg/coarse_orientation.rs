@@ -17,7 +17,7 @@ pub struct CoarseOrientation {
 
 impl CoarseOrientation {
     /// Radians to the coarse representation: 12 / π.
-    pub const ANGLE_MULTIPLIER: f32 = 4.774_648_3;
+    pub const ANGLE_MULTIPLIER: f32 = 12.0 / std::f32::consts::PI;
 
     /// The orientation of a sensor whose beam points along the body's +Z (down) axis:
     /// pitch −90° rotates body +X onto +Z.

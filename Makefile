@@ -1,0 +1,27 @@
+# tauflow: the two quick-start commands are `make demo` and `make test`.
+SHELL := /bin/bash
+CARGO ?= cargo
+VENV ?= .venv
+export TAUFLOW_PYTHON ?= $(abspath $(VENV))/bin/python
+export CARGO_TARGET_DIR ?= $(CURDIR)/target
+
+.PHONY: setup demo test lint doc
+
+## Install missing Debian packages and the Python test virtualenv.
+setup:
+	@scripts/setup.sh "$(VENV)"
+
+## Run the main job (for now: two DroneCAN nodes talking over mcast:0).
+demo: setup
+	$(CARGO) build -p protocol --bin tauflow-can
+	scripts/demo.sh
+
+## Formatting, lints, the whole test suite, and the docs.
+test: setup lint
+	$(CARGO) build --workspace --bins
+	$(CARGO) test --workspace
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps
+
+lint:
+	$(CARGO) fmt --all --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
