@@ -4,11 +4,13 @@
 //! - [`can`]: the CAN bus, over UDP multicast or SocketCAN.
 //! - [`link`]: the zenoh key layout and the messages that cross the radio link.
 //! - [`time`]: simulation time, the only clock logic reads.
+//! - [`airframe`]: the airframe description the bench simulates and the vehicle mixes for.
 //!
 //! `protocol/README.md` documents every encoding for clients in other languages.
 
 #![warn(missing_docs)]
 
+pub mod airframe;
 pub mod can;
 pub mod dronecan;
 pub mod json_float;
