@@ -71,6 +71,28 @@ fn telemetry(seq: u64) -> Telemetry {
     }
 }
 
+type Subscriber =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// Subscribes where the receiver of `topic` listens without an emulator.
+async fn subscribe(session: &zenoh::Session, keys: &Keys, topic: LinkTopic) -> Subscriber {
+    session
+        .declare_subscriber(keys.receive(topic, LinkMode::Direct))
+        .await
+        .unwrap()
+}
+
+/// A publisher of `topic` with its QoS.
+async fn publisher(
+    session: &zenoh::Session,
+    keys: &Keys,
+    topic: LinkTopic,
+) -> zenoh::pubsub::Publisher<'static> {
+    declare_publisher(session, keys.tx(topic), topic.qos())
+        .await
+        .unwrap()
+}
+
 /// Waits until a subscriber on the other session sees what `publish` keeps sending.
 async fn settle() {
     tokio::time::sleep(Duration::from_millis(500)).await;
@@ -86,18 +108,13 @@ async fn a_burst_of_large_frames_arrives_whole_and_in_order() {
         .unwrap();
     let keys = Keys::new("burst").unwrap();
     let topic = LinkTopic::Camera(CameraId::Down);
-    let subscriber = gcs
-        .declare_subscriber(keys.receive(topic, LinkMode::Direct))
-        .await
-        .unwrap();
-    let publisher = declare_publisher(&vehicle, keys.tx(topic), topic.qos())
-        .await
-        .unwrap();
+    let subscriber = subscribe(&gcs, &keys, topic).await;
+    let frames_pub = publisher(&vehicle, &keys, topic).await;
     settle().await;
 
     const FRAMES: u32 = 60;
     for seq in 0..FRAMES {
-        publisher.put(frame(seq).encode()).await.unwrap();
+        frames_pub.put(frame(seq).encode()).await.unwrap();
     }
     for seq in 0..FRAMES {
         let sample = timeout(Duration::from_secs(10), subscriber.recv_async())
@@ -122,25 +139,10 @@ async fn telemetry_and_commands_round_trip_between_sessions() {
         .unwrap();
     let keys = Keys::new("uav1").unwrap();
 
-    let telemetry_sub = gcs
-        .declare_subscriber(keys.receive(LinkTopic::Telemetry, LinkMode::Direct))
-        .await
-        .unwrap();
-    let command_sub = vehicle
-        .declare_subscriber(keys.receive(LinkTopic::Command, LinkMode::Direct))
-        .await
-        .unwrap();
-    let telemetry_pub = declare_publisher(
-        &vehicle,
-        keys.tx(LinkTopic::Telemetry),
-        LinkTopic::Telemetry.qos(),
-    )
-    .await
-    .unwrap();
-    let command_pub =
-        declare_publisher(&gcs, keys.tx(LinkTopic::Command), LinkTopic::Command.qos())
-            .await
-            .unwrap();
+    let telemetry_sub = subscribe(&gcs, &keys, LinkTopic::Telemetry).await;
+    let command_sub = subscribe(&vehicle, &keys, LinkTopic::Command).await;
+    let telemetry_pub = publisher(&vehicle, &keys, LinkTopic::Telemetry).await;
+    let command_pub = publisher(&gcs, &keys, LinkTopic::Command).await;
     settle().await;
 
     telemetry_pub
@@ -190,21 +192,10 @@ async fn a_python_client_decodes_telemetry_and_frames_and_sends_commands() {
     let endpoint = free_endpoint();
     let vehicle = hub_args(&endpoint).open(DefaultRole::Hub).await.unwrap();
     let keys = Keys::new("py1").unwrap();
-    let command_sub = vehicle
-        .declare_subscriber(keys.receive(LinkTopic::Command, LinkMode::Direct))
-        .await
-        .unwrap();
-    let telemetry_pub = declare_publisher(
-        &vehicle,
-        keys.tx(LinkTopic::Telemetry),
-        LinkTopic::Telemetry.qos(),
-    )
-    .await
-    .unwrap();
+    let command_sub = subscribe(&vehicle, &keys, LinkTopic::Command).await;
+    let telemetry_pub = publisher(&vehicle, &keys, LinkTopic::Telemetry).await;
     let camera = LinkTopic::Camera(CameraId::Down);
-    let camera_pub = declare_publisher(&vehicle, keys.tx(camera), camera.qos())
-        .await
-        .unwrap();
+    let camera_pub = publisher(&vehicle, &keys, camera).await;
 
     let mut client = std::process::Command::new(common::python())
         .arg(common::oracle("zenoh_client.py"))

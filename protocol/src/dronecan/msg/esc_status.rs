@@ -6,7 +6,7 @@ use super::{DataType, EncodeError, Message};
 use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 use crate::json_float;
 
-/// `uavcan.equipment.esc.Status` (110 bits, a two-frame transfer).
+/// `uavcan.equipment.esc.Status` (110 bits in 14 bytes, a three-frame transfer).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EscStatus {
     /// Errors since the motor started.
