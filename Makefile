@@ -19,8 +19,10 @@ demo: setup
 ## Formatting, lints, the whole test suite, and the docs.
 test: setup lint
 	$(CARGO) build --workspace --bins
-	$(CARGO) test --workspace
+	set -o pipefail; $(CARGO) test --workspace 2>&1 | tee "$(CARGO_TARGET_DIR)/test-output.txt"
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps
+	@awk '/^test result:/ { p += $$4; f += $$6 } END { printf "tests: %d passed, %d failed\n", p, f }' \
+		"$(CARGO_TARGET_DIR)/test-output.txt"
 
 lint:
 	$(CARGO) fmt --all --check
