@@ -93,7 +93,11 @@ fn describe(t_s: f64, received: &Received, json: bool) -> String {
     };
     let (name, fields) = match &received.message {
         Some(Ok(m)) => {
-            let value = serde_json::to_value(m).unwrap_or_default();
+            // Through text, so that float32 values print as their shortest decimal.
+            let value: serde_json::Value = serde_json::to_string(m)
+                .ok()
+                .and_then(|text| serde_json::from_str(&text).ok())
+                .unwrap_or_default();
             (m.full_name().to_string(), value["fields"].clone())
         }
         Some(Err(e)) => (
@@ -159,12 +163,13 @@ async fn monitor(uri: BusUri, count: Option<u64>, duration: Option<f64>, json: b
         }
     }
     let stats = rx.stats();
+    let bus_stats = bus.stats();
     eprintln!(
-        "{seen} transfers; {} frames, {} dropped by reassembly {:?}; bus: {:?}",
+        "{seen} transfers from {} frames; dropped: {} frames by reassembly {:?}, {} datagrams by the bus",
         stats.frames,
         stats.dropped_total(),
         stats.dropped,
-        bus.stats()
+        bus_stats.dropped(),
     );
     Ok(())
 }
@@ -228,7 +233,17 @@ async fn publish(
             break;
         }
     }
-    eprintln!("node {node_id}: sent {sent} messages; {:?}", node.stats());
+    let stats = node.stats();
+    eprintln!(
+        "node {node_id}: sent {sent} messages in {} frames; heard {} transfers in {} frames; dropped {} frames by reassembly, {} by the bus; {} of unknown types, {} undecodable",
+        stats.bus.sent,
+        stats.rx.transfers,
+        stats.rx.frames,
+        stats.rx.dropped_total(),
+        stats.bus.dropped(),
+        stats.unknown_types,
+        stats.decode_errors,
+    );
     Ok(())
 }
 
