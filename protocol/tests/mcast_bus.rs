@@ -3,7 +3,6 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
 use std::net::{Ipv4Addr, SocketAddrV4, UdpSocket};
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -124,19 +123,7 @@ fn two_of_our_processes_talk_over_the_bus() {
 
 #[tokio::test(flavor = "multi_thread")]
 async fn our_node_and_a_pydronecan_node_understand_each_other() {
-    let mut peer = std::process::Command::new(common::python())
-        .arg(common::oracle("mcast_peer.py"))
-        .args(["204", "99", "4"])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = peer.stdout.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map(|l| serde_json::from_str::<serde_json::Value>(&l.unwrap()).unwrap())
-            .collect::<Vec<_>>()
-    });
+    let (mut peer, reader) = common::spawn_oracle("mcast_peer.py", &["204", "99", "4"]);
 
     let mut node = CanNode::new(open(204), NodeId::new(12).unwrap());
     let command = EscRawCommand {

@@ -12,8 +12,9 @@
 //! pydronecan 1.0.27 deviates from the spec in one way that the tests tolerate, only where they
 //! must and only that: it saturates infinities (see [`pydronecan_saturated_infinity`]).
 
+mod common;
+
 use std::io::Write;
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 
@@ -35,37 +36,11 @@ const TWO_POW_56: u64 = 1 << 56;
 
 // ---- the Python side ------------------------------------------------------------------------
 
-fn workspace_root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("the protocol crate lives in the workspace root")
-}
-
-/// The interpreter that has pydronecan. Panics (fails the test) when there is none.
-fn python() -> PathBuf {
-    let (path, origin) = match std::env::var_os("TAUFLOW_PYTHON") {
-        Some(path) => (PathBuf::from(path), "set by TAUFLOW_PYTHON"),
-        None => (
-            workspace_root().join(".venv/bin/python"),
-            "the default, as TAUFLOW_PYTHON is not set",
-        ),
-    };
-    assert!(
-        path.exists(),
-        "the pydronecan cross-check needs a Python with the `dronecan` package, but there is no \
-         interpreter at {} ({origin}). Run `make test`, which creates {}/.venv with pydronecan, \
-         or set TAUFLOW_PYTHON to a Python that has `dronecan` installed.",
-        path.display(),
-        workspace_root().display(),
-    );
-    path
-}
-
 /// Runs one oracle subcommand with `input` as JSON lines on stdin; returns its output lines,
 /// which must number `expected_lines`.
 fn run_oracle(command: &str, input: &[Value], expected_lines: usize) -> Vec<Value> {
-    let python = python();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/oracle/dronecan_oracle.py");
+    let python = common::python();
+    let script = common::oracle("dronecan_oracle.py");
     let mut child = Command::new(&python)
         .arg(&script)
         .arg(command)

@@ -4,8 +4,6 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
-use std::process::Stdio;
 use std::time::Duration;
 
 use protocol::SimTime;
@@ -93,6 +91,13 @@ async fn publisher(
         .unwrap()
 }
 
+/// A vehicle session listening on `endpoint` and a ground station session connected to it.
+async fn connected_pair(endpoint: &str) -> (zenoh::Session, zenoh::Session) {
+    let vehicle = hub_args(endpoint).open(DefaultRole::Hub).await.unwrap();
+    let gcs = spoke_args(endpoint).open(DefaultRole::Spoke).await.unwrap();
+    (vehicle, gcs)
+}
+
 /// Waits until a subscriber on the other session sees what `publish` keeps sending.
 async fn settle() {
     tokio::time::sleep(Duration::from_millis(500)).await;
@@ -101,11 +106,7 @@ async fn settle() {
 #[tokio::test(flavor = "multi_thread")]
 async fn a_burst_of_large_frames_arrives_whole_and_in_order() {
     let endpoint = free_endpoint();
-    let vehicle = hub_args(&endpoint).open(DefaultRole::Hub).await.unwrap();
-    let gcs = spoke_args(&endpoint)
-        .open(DefaultRole::Spoke)
-        .await
-        .unwrap();
+    let (vehicle, gcs) = connected_pair(&endpoint).await;
     let keys = Keys::new("burst").unwrap();
     let topic = LinkTopic::Camera(CameraId::Down);
     let subscriber = subscribe(&gcs, &keys, topic).await;
@@ -132,11 +133,7 @@ async fn a_burst_of_large_frames_arrives_whole_and_in_order() {
 #[tokio::test(flavor = "multi_thread")]
 async fn telemetry_and_commands_round_trip_between_sessions() {
     let endpoint = free_endpoint();
-    let vehicle = hub_args(&endpoint).open(DefaultRole::Hub).await.unwrap();
-    let gcs = spoke_args(&endpoint)
-        .open(DefaultRole::Spoke)
-        .await
-        .unwrap();
+    let (vehicle, gcs) = connected_pair(&endpoint).await;
     let keys = Keys::new("uav1").unwrap();
 
     let telemetry_sub = subscribe(&gcs, &keys, LinkTopic::Telemetry).await;
@@ -197,19 +194,8 @@ async fn a_python_client_decodes_telemetry_and_frames_and_sends_commands() {
     let camera = LinkTopic::Camera(CameraId::Down);
     let camera_pub = publisher(&vehicle, &keys, camera).await;
 
-    let mut client = std::process::Command::new(common::python())
-        .arg(common::oracle("zenoh_client.py"))
-        .args([endpoint.as_str(), "py1", "4"])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = client.stdout.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map(|l| serde_json::from_str::<serde_json::Value>(&l.unwrap()).unwrap())
-            .collect::<Vec<_>>()
-    });
+    let (mut client, reader) =
+        common::spawn_oracle("zenoh_client.py", &[endpoint.as_str(), "py1", "4"]);
 
     // The client's command proves it is connected; then send it telemetry and frames.
     let sample = timeout(Duration::from_secs(10), command_sub.recv_async())

@@ -1,6 +1,9 @@
 //! Helpers shared by the integration tests of `protocol`.
 
+use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::thread::JoinHandle;
 
 /// The Python interpreter with the test oracles (pydronecan, eclipse-zenoh): `$TAUFLOW_PYTHON`,
 /// else the workspace's `.venv`. Panics with what to do when there is none.
@@ -28,4 +31,26 @@ pub fn oracle(script: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/oracle")
         .join(script)
+}
+
+/// Starts an oracle script with `args` and collects the JSON lines it prints until it exits.
+#[allow(dead_code)]
+pub fn spawn_oracle(script: &str, args: &[&str]) -> (Child, JoinHandle<Vec<serde_json::Value>>) {
+    let mut child = Command::new(python())
+        .arg(oracle(script))
+        .args(args)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("start the Python oracle");
+    let stdout = child.stdout.take().expect("piped stdout");
+    let lines = std::thread::spawn(move || {
+        BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+            .map(|l| {
+                serde_json::from_str(&l).unwrap_or_else(|e| panic!("oracle printed {l:?}: {e}"))
+            })
+            .collect()
+    });
+    (child, lines)
 }
