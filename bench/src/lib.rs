@@ -4,8 +4,14 @@
 //!   caller with the time step passed in.
 //! - [`sensors`]: the simulated IMU and downward range sensor, truth → DroneCAN messages with
 //!   seeded noise; pure, sampled by the caller with the time passed in.
+//! - [`simulation`]: the dynamics and the sensors on one schedule of simulation time.
+//! - [`config`]: the bench's TOML and the airframe from the vehicle's TOML.
+//! - [`node`]: the only I/O: the simulation on a CAN bus, paced in real time or lockstep.
 
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod dynamics;
+pub mod node;
 pub mod sensors;
+pub mod simulation;

@@ -1,17 +1,164 @@
-//! `bench`: the test bench: rigid-body dynamics, simulated IMU, range sensor and cameras, and the emulated radio link; the master of simulation time.
-//!
-//! Not built yet: issue #3 builds it on the `protocol` crate.
+//! `bench`: the test bench of tauflow, the master of simulation time. It simulates the
+//! quadrotor and its sensors and drives the vehicle over DroneCAN (see `node.rs`).
 
-use clap::Parser;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Duration;
 
-/// tauflow bench: the test bench: rigid-body dynamics, simulated IMU, range sensor and cameras, and the emulated radio link; the master of simulation time.
+use anyhow::{Context, Result};
+use bench::config::{BenchConfig, load_airframe};
+use bench::node::{Pacing, RunOptions, run};
+use bench::simulation::Simulation;
+use clap::{Parser, Subcommand, ValueEnum};
+use protocol::airframe::Airframe;
+use protocol::can::{AnyBus, BusUri};
+use protocol::dronecan::NodeId;
+
+/// tauflow bench: simulates the quadrotor (rigid-body dynamics, rotors, floor), its IMU and
+/// sonar, and drives the vehicle over DroneCAN. It owns simulation time.
 #[derive(Parser, Debug)]
 #[command(name = "bench", version)]
-struct Cli {}
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
 
-fn main() -> anyhow::Result<()> {
-    Cli::parse();
-    anyhow::bail!(
-        "bench is not built yet (issue #3); `make demo` runs what works today: DroneCAN nodes on mcast:0"
-    )
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Simulate the vehicle on a CAN bus: publish RawIMU (500 Hz), range Measurement (50 Hz)
+    /// and NodeStatus, apply the vehicle's esc.RawCommand
+    Run(RunArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// The CAN bus: mcast:N[?iface=ADDR] or socketcan:IFACE
+    #[arg(long, default_value = "mcast:0")]
+    can: BusUri,
+    /// real-time: one simulated second per second; lockstep: each IMU sample waits for the
+    /// vehicle's ESC command (deterministic, as fast as the vehicle answers)
+    #[arg(long, value_enum, default_value_t = Mode::RealTime)]
+    mode: Mode,
+    /// Simulation time to run, s
+    #[arg(long, default_value_t = 20.0, value_parser = parse_seconds)]
+    duration: f64,
+    /// Seed of every noise source: the same seed gives the same run in lockstep
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The bench's TOML (physics rate, [imu], [range], [crash]); defaults when absent
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// The vehicle's TOML, for its [airframe]; the default airframe when absent
+    #[arg(long, value_name = "FILE")]
+    vehicle_config: Option<PathBuf>,
+    /// Write the true state at every IMU sample as JSON lines (VehicleTruth)
+    #[arg(long, value_name = "FILE")]
+    truth: Option<PathBuf>,
+    /// Write the run's summary as JSON
+    #[arg(long, value_name = "FILE")]
+    summary: Option<PathBuf>,
+    /// The bench's DroneCAN node ID
+    #[arg(long, default_value = "100", value_parser = parse_node_id)]
+    node_id: NodeId,
+    /// The vehicle's DroneCAN node ID (only its ESC commands are applied)
+    #[arg(long, default_value = "10", value_parser = parse_node_id)]
+    vehicle_node_id: NodeId,
+    /// Lockstep: how long to wait for the vehicle's answer to one IMU sample, s
+    #[arg(long, default_value_t = 2.0, value_parser = parse_seconds)]
+    reply_timeout: f64,
+    /// Lockstep: how long to wait for the vehicle to appear on the bus, s
+    #[arg(long, default_value_t = 10.0, value_parser = parse_seconds)]
+    wait_for_vehicle: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Mode {
+    RealTime,
+    Lockstep,
+}
+
+fn parse_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && s > 0.0 && s <= 1e6 => Ok(s),
+        _ => Err(format!("`{text}` is not a number of seconds in (0, 1e6]")),
+    }
+}
+
+fn parse_node_id(text: &str) -> Result<NodeId, String> {
+    let value: u8 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number from 1 to 127"))?;
+    NodeId::new(value).map_err(|e| e.to_string())
+}
+
+async fn run_command(args: RunArgs) -> Result<()> {
+    let config = match &args.config {
+        Some(path) => BenchConfig::load(path)?,
+        None => BenchConfig::default(),
+    };
+    let airframe = match &args.vehicle_config {
+        Some(path) => load_airframe(path)?,
+        None => Airframe::default(),
+    };
+    let sim = Simulation::new(&airframe, &config, args.seed).context("building the simulation")?;
+    let bus = AnyBus::open(&args.can).with_context(|| format!("opening {}", args.can))?;
+    let options = RunOptions {
+        node_id: args.node_id,
+        vehicle_node_id: args.vehicle_node_id,
+        pacing: match args.mode {
+            Mode::RealTime => Pacing::RealTime,
+            Mode::Lockstep => Pacing::Lockstep {
+                reply_timeout: Duration::from_secs_f64(args.reply_timeout),
+            },
+        },
+        duration: Duration::from_secs_f64(args.duration),
+        wait_for_vehicle: Duration::from_secs_f64(args.wait_for_vehicle),
+        progress: std::io::stderr().is_terminal(),
+    };
+    let mut truth: Box<dyn std::io::Write> = match &args.truth {
+        Some(path) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+        )),
+        None => Box::new(std::io::sink()),
+    };
+    tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");
+    let shutdown = async {
+        // Ctrl-C ends the run cleanly; files are flushed.
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    let summary = run(sim, bus, &options, truth.as_mut(), shutdown).await?;
+    tracing::info!(
+        sim_time_s = summary.sim_time_s,
+        wall_time_s = format!("{:.2}", summary.wall_time_s),
+        real_time_factor = format!("{:.1}", summary.real_time_factor),
+        samples = summary.imu_samples,
+        commands = summary.commands,
+        crashed = summary.crashed,
+        interrupted = summary.interrupted,
+        position_m = ?summary.final_truth.position_m,
+        "bench finished"
+    );
+    if let Some(path) = &args.summary {
+        std::fs::write(path, serde_json::to_vec_pretty(&summary)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if summary.crashed {
+        anyhow::bail!("the vehicle crashed: {:?}", summary.events);
+    }
+    Ok(())
+}
+
+#[tokio::main]
+async fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .init();
+    match Cli::parse().command {
+        Command::Run(args) => run_command(args).await,
+    }
 }

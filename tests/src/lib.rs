@@ -47,3 +47,31 @@ pub fn run_bounded(command: &mut Command, limit: Duration) -> Output {
     }
     child.wait_with_output().expect("output")
 }
+
+/// A child process that is killed when the guard is dropped, so a failing test leaves
+/// nothing running.
+#[derive(Debug)]
+pub struct ChildGuard(pub std::process::Child);
+
+impl ChildGuard {
+    /// Starts `command` with its output discarded (or as configured by the caller).
+    pub fn spawn(command: &mut Command) -> Self {
+        Self(command.spawn().expect("spawn"))
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A multicast bus number for one test: distinct per test name in this run, in 100..=199
+/// (`mcast:0` is left to people, the protocol crate's tests use 200 and up).
+pub fn test_bus(name: &str) -> String {
+    let hash = name
+        .bytes()
+        .fold(7u32, |h, b| h.wrapping_mul(31).wrapping_add(u32::from(b)));
+    format!("mcast:{}", 100 + hash % 100)
+}

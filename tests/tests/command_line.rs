@@ -71,10 +71,101 @@ fn bad_input_is_a_clear_error() {
 }
 
 #[test]
-fn binaries_not_built_yet_say_so_and_fail() {
-    for name in ["bench", "vehicle", "groundstation"] {
-        let (ok, _, stderr) = run(name, &[]);
-        assert!(!ok);
-        assert!(stderr.contains("not built yet"), "{name}: {stderr}");
+fn the_ground_station_is_not_built_yet_and_says_so() {
+    let (ok, _, stderr) = run("groundstation", &[]);
+    assert!(!ok);
+    assert!(stderr.contains("not built yet"), "{stderr}");
+}
+
+#[test]
+fn bench_and_vehicle_explain_their_options() {
+    let (_, help, _) = run("bench", &["run", "--help"]);
+    for option in [
+        "--can",
+        "--mode",
+        "--duration",
+        "--seed",
+        "--config",
+        "--vehicle-config",
+        "--truth",
+        "--summary",
+        "--reply-timeout",
+    ] {
+        assert!(
+            help.contains(option),
+            "bench run --help lacks {option}:\n{help}"
+        );
     }
+    let (_, help, _) = run("vehicle", &["--help"]);
+    for option in [
+        "--can",
+        "--config",
+        "--node-id",
+        "--autostart",
+        "--takeoff-altitude",
+    ] {
+        assert!(
+            help.contains(option),
+            "vehicle --help lacks {option}:\n{help}"
+        );
+    }
+}
+
+#[test]
+fn bad_config_files_name_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let vehicle = write("vehicle.toml", "[altitude]\nk2_per_s2 = -4.0\n");
+    let (ok, _, stderr) = run("vehicle", &["--config", &vehicle]);
+    assert!(!ok);
+    assert!(stderr.contains("k2_per_s2"), "{stderr}");
+    let typo = write("typo.toml", "[modes]\nclimb_rate = 0.5\n");
+    let (ok, _, stderr) = run("vehicle", &["--config", &typo]);
+    assert!(!ok);
+    assert!(stderr.contains("climb_rate"), "{stderr}");
+    let bench = write("bench.toml", "[imu]\nrate_hz = \"fast\"\n");
+    let (ok, _, stderr) = run("bench", &["run", "--config", &bench, "--duration", "1"]);
+    assert!(!ok);
+    assert!(stderr.contains("rate_hz"), "{stderr}");
+    let airframe = write("airframe.toml", "[airframe]\nmass_kg = 50.0\n");
+    let (ok, _, stderr) = run(
+        "bench",
+        &["run", "--vehicle-config", &airframe, "--duration", "1"],
+    );
+    assert!(!ok);
+    assert!(stderr.contains("cannot lift"), "{stderr}");
+    for (_, _, stderr) in [
+        run("vehicle", &["--config", &vehicle]),
+        run("bench", &["run", "--config", &bench]),
+    ] {
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
+
+#[test]
+fn lockstep_without_a_vehicle_is_an_error_not_a_hang() {
+    let bus = tests::test_bus("lockstep_without_a_vehicle");
+    let (ok, _, stderr) = run(
+        "bench",
+        &[
+            "run",
+            "--can",
+            &bus,
+            "--mode",
+            "lockstep",
+            "--wait-for-vehicle",
+            "0.5",
+            "--duration",
+            "1",
+        ],
+    );
+    assert!(!ok);
+    assert!(
+        stderr.contains("no NodeStatus from the vehicle"),
+        "{stderr}"
+    );
 }

@@ -10,6 +10,11 @@
 #![warn(missing_docs)]
 
 pub mod altitude_estimator;
+pub mod config;
 pub mod control;
 pub mod error;
 pub mod estimator;
+pub mod failsafe;
+pub mod flight;
+pub mod modes;
+pub mod node;

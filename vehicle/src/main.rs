@@ -1,17 +1,91 @@
-//! `vehicle`: the vehicle's flight controller: attitude estimation, attitude, altitude and optical-flow speed loops, mixer and failsafes, on DroneCAN.
-//!
-//! Not built yet: issue #3 builds it on the `protocol` crate.
+//! `vehicle`: the flight controller of tauflow on DroneCAN (see `node.rs`).
 
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
 use clap::Parser;
+use protocol::SimTime;
+use protocol::can::{AnyBus, BusUri};
+use protocol::dronecan::NodeId;
+use vehicle::config::VehicleConfig;
+use vehicle::flight::FlightController;
+use vehicle::node::{Autostart, NodeOptions, run};
 
-/// tauflow vehicle: the vehicle's flight controller: attitude estimation, attitude, altitude and optical-flow speed loops, mixer and failsafes, on DroneCAN.
+/// tauflow vehicle: attitude and altitude estimation, the paper's attitude, altitude and
+/// optical-flow speed loops, the mixer and the failsafes. Reads RawIMU and range
+/// Measurement from CAN and answers each IMU sample with esc.RawCommand.
 #[derive(Parser, Debug)]
 #[command(name = "vehicle", version)]
-struct Cli {}
+struct Cli {
+    /// The CAN bus: mcast:N[?iface=ADDR] or socketcan:IFACE
+    #[arg(long, default_value = "mcast:0")]
+    can: BusUri,
+    /// The vehicle's TOML ([airframe], [estimator], [altitude_estimator], [attitude],
+    /// [altitude], [flow_speed], [modes], [failsafe]); defaults when absent
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// This node's DroneCAN ID
+    #[arg(long, default_value = "10", value_parser = parse_node_id)]
+    node_id: NodeId,
+    /// Arm and take off by itself (no ground station), at --autostart-at of simulation time
+    #[arg(long)]
+    autostart: bool,
+    /// Simulation time of the autostart, s
+    #[arg(long, default_value_t = 1.0)]
+    autostart_at: f64,
+    /// Take-off altitude for --autostart, m
+    #[arg(long, default_value_t = 1.0)]
+    takeoff_altitude: f64,
+}
 
-fn main() -> anyhow::Result<()> {
-    Cli::parse();
-    anyhow::bail!(
-        "vehicle is not built yet (issue #3); `make demo` runs what works today: DroneCAN nodes on mcast:0"
-    )
+fn parse_node_id(text: &str) -> Result<NodeId, String> {
+    let value: u8 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number from 1 to 127"))?;
+    NodeId::new(value).map_err(|e| e.to_string())
+}
+
+#[tokio::main]
+async fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .init();
+    let cli = Cli::parse();
+    let config = match &cli.config {
+        Some(path) => VehicleConfig::load(path)?,
+        None => VehicleConfig::default(),
+    };
+    if !(cli.autostart_at.is_finite() && cli.autostart_at >= 0.0) {
+        anyhow::bail!(
+            "--autostart-at must be zero or more seconds, not {}",
+            cli.autostart_at
+        );
+    }
+    let options = NodeOptions {
+        node_id: cli.node_id,
+        autostart: cli.autostart.then(|| Autostart {
+            at: SimTime::from_secs_f64(cli.autostart_at),
+            altitude_m: cli.takeoff_altitude,
+        }),
+        imu_timeout: Duration::from_secs_f64(config.failsafe.imu_timeout_s),
+    };
+    let flight = FlightController::new(config).map_err(anyhow::Error::msg)?;
+    let bus = AnyBus::open(&cli.can).with_context(|| format!("opening {}", cli.can))?;
+    tracing::info!(bus = %cli.can, node = %cli.node_id, autostart = cli.autostart, "vehicle starting");
+    let shutdown = async {
+        let mut term =
+            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending().await } } => {}
+        }
+    };
+    run(flight, bus, &options, shutdown).await?;
+    Ok(())
 }

@@ -1,0 +1,178 @@
+//! The bench's configuration: its own TOML (`--config`, every section optional) and the
+//! `[airframe]` section of the vehicle's TOML (`--vehicle-config`), the one description of
+//! the airframe that both the bench and the vehicle read.
+
+use std::path::Path;
+
+use protocol::airframe::Airframe;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::dynamics::CrashLimits;
+use crate::sensors::{ImuConfig, RangeConfig};
+
+/// A configuration that cannot be used; the message names the file and the field.
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    /// The file cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML does not parse into the expected fields.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// toml's description, which names the key and its line.
+        message: String,
+    },
+    /// A value is out of its range.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// Which field and why.
+        message: String,
+    },
+}
+
+/// The bench's own settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BenchConfig {
+    /// Rate of the rigid-body integration, Hz (rounded so a whole number of steps fits
+    /// between two IMU samples).
+    pub physics_rate_hz: f64,
+    /// The IMU model.
+    pub imu: ImuConfig,
+    /// The downward range sensor.
+    pub range: RangeConfig,
+    /// When a touchdown is a crash.
+    pub crash: CrashLimits,
+}
+
+impl Default for BenchConfig {
+    fn default() -> Self {
+        Self {
+            physics_rate_hz: 1000.0,
+            imu: ImuConfig::default(),
+            range: RangeConfig::default(),
+            crash: CrashLimits::default(),
+        }
+    }
+}
+
+impl BenchConfig {
+    /// Checks every value; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.physics_rate_hz.is_finite() && self.physics_rate_hz >= self.imu.rate_hz) {
+            return Err(format!(
+                "physics_rate_hz must be at least imu.rate_hz ({}), not {}",
+                self.imu.rate_hz, self.physics_rate_hz
+            ));
+        }
+        if self.range.rate_hz > self.imu.rate_hz {
+            return Err(format!(
+                "range.rate_hz ({}) must not exceed imu.rate_hz ({}): readings go out with IMU samples",
+                self.range.rate_hz, self.imu.rate_hz
+            ));
+        }
+        self.imu.validate().map_err(|e| format!("imu.{e}"))?;
+        self.range.validate().map_err(|e| format!("range.{e}"))?;
+        self.crash.validate().map_err(|e| format!("crash.{e}"))?;
+        Ok(())
+    }
+
+    /// Reads and checks a bench TOML file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let config: Self = parse(path, &read(path)?)?;
+        config.validate().map_err(|message| ConfigError::Invalid {
+            path: path.display().to_string(),
+            message,
+        })?;
+        Ok(config)
+    }
+}
+
+#[derive(Deserialize)]
+struct VehicleFileAirframe {
+    #[serde(default)]
+    airframe: Airframe,
+}
+
+/// Reads the `[airframe]` section of the vehicle's TOML (the other sections are the
+/// vehicle's business) and checks it.
+pub fn load_airframe(path: &Path) -> Result<Airframe, ConfigError> {
+    let file: VehicleFileAirframe = parse(path, &read(path)?)?;
+    file.airframe
+        .validate()
+        .map_err(|message| ConfigError::Invalid {
+            path: path.display().to_string(),
+            message,
+        })?;
+    Ok(file.airframe)
+}
+
+fn read(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, ConfigError> {
+    toml::from_str(text).map_err(|e| ConfigError::Parse {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(text: &str) -> tempfile::NamedTempFile {
+        let file = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(file.path(), text).unwrap();
+        file
+    }
+
+    #[test]
+    fn an_empty_file_is_the_defaults() {
+        let file = write("");
+        assert_eq!(
+            BenchConfig::load(file.path()).unwrap(),
+            BenchConfig::default()
+        );
+        BenchConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let unknown = write("[imu]\nrate_hzz = 100\n");
+        let err = BenchConfig::load(unknown.path()).unwrap_err().to_string();
+        assert!(err.contains("rate_hzz"), "{err}");
+        let bad_type = write("physics_rate_hz = \"fast\"\n");
+        let err = BenchConfig::load(bad_type.path()).unwrap_err().to_string();
+        assert!(err.contains("physics_rate_hz"), "{err}");
+        let slow = write("physics_rate_hz = 100\n");
+        let err = BenchConfig::load(slow.path()).unwrap_err().to_string();
+        assert!(err.contains("physics_rate_hz"), "{err}");
+        let missing = BenchConfig::load(Path::new("/nonexistent/bench.toml")).unwrap_err();
+        assert!(missing.to_string().contains("/nonexistent/bench.toml"));
+    }
+
+    #[test]
+    fn the_airframe_comes_from_the_vehicle_file() {
+        let file = write("[airframe]\nmass_kg = 1.5\n\n[attitude]\nanything = 1\n");
+        assert_eq!(load_airframe(file.path()).unwrap().mass_kg, 1.5);
+        let bad = write("[airframe]\nmass_kg = -1\n");
+        let err = load_airframe(bad.path()).unwrap_err().to_string();
+        assert!(err.contains("mass_kg"), "{err}");
+    }
+}

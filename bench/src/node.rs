@@ -1,0 +1,312 @@
+//! The bench's only I/O: the simulation on a CAN bus. It publishes the sensors at each IMU
+//! sample, takes the vehicle's ESC commands, paces simulation time, and writes the truth.
+//!
+//! Both modes run the same loop. At sample k (time t_k) the bench publishes the range
+//! reading (when due) and the IMU sample, then collects what the vehicle sends: in
+//! **lockstep** until the vehicle's ESC command for sample k arrives (no answer within the
+//! reply timeout is an error, not a hang); in **real time** until the wall clock reaches
+//! t_{k+1}. The last command received is held over [t_k, t_{k+1}).
+
+use std::io::Write;
+use std::time::Duration;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use protocol::SimTime;
+use protocol::can::AnyBus;
+use protocol::dronecan::msg::NodeStatus;
+use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority, Received};
+use protocol::link::bench::VehicleTruth;
+use serde::Serialize;
+use thiserror::Error;
+use tokio::time::Instant;
+
+use crate::dynamics::GroundEvent;
+use crate::simulation::{Simulation, SimulationError};
+
+/// How simulation time relates to the wall clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pacing {
+    /// One simulated second per wall second.
+    RealTime,
+    /// As fast as the vehicle answers: each IMU sample waits for its ESC command.
+    Lockstep {
+        /// How long to wait for the answer to one sample.
+        reply_timeout: Duration,
+    },
+}
+
+/// What a run needs besides the simulation.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The bench's node ID on the bus.
+    pub node_id: NodeId,
+    /// The vehicle's node ID: its ESC commands are the only ones applied.
+    pub vehicle_node_id: NodeId,
+    /// Real time or lockstep.
+    pub pacing: Pacing,
+    /// Simulation time to run.
+    pub duration: Duration,
+    /// How long to wait for the vehicle's first NodeStatus before starting (lockstep).
+    pub wait_for_vehicle: Duration,
+    /// Show a progress bar (on a terminal).
+    pub progress: bool,
+}
+
+/// A run that could not go on.
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// The bus failed.
+    #[error(transparent)]
+    Node(#[from] NodeError),
+    /// The simulation failed.
+    #[error(transparent)]
+    Simulation(#[from] SimulationError),
+    /// Lockstep: the vehicle did not answer a sample.
+    #[error(
+        "lockstep: no ESC command from node {node} within {timeout:?} of the IMU sample at {t}; is the vehicle running on this bus?"
+    )]
+    NoReply {
+        /// The vehicle's node ID.
+        node: NodeId,
+        /// The sample's time.
+        t: SimTime,
+        /// The bound.
+        timeout: Duration,
+    },
+    /// Lockstep: the vehicle never showed up.
+    #[error(
+        "lockstep: no NodeStatus from the vehicle (node {node}) within {timeout:?}; start it on the same bus"
+    )]
+    NoVehicle {
+        /// The vehicle's node ID.
+        node: NodeId,
+        /// The bound.
+        timeout: Duration,
+    },
+    /// The truth file could not be written.
+    #[error("writing the truth file: {0}")]
+    Truth(#[from] std::io::Error),
+}
+
+/// A floor event with its time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TimedEvent {
+    /// When.
+    pub t_us: SimTime,
+    /// What, in words: `lift_off`, `touchdown`, `crash`.
+    pub kind: &'static str,
+    /// Speed at touchdown or crash, m/s.
+    pub speed_m_s: Option<f64>,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// Simulation time reached.
+    pub sim_time_s: f64,
+    /// Wall time taken.
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall second.
+    pub real_time_factor: f64,
+    /// IMU samples published.
+    pub imu_samples: u64,
+    /// ESC commands applied.
+    pub commands: u64,
+    /// Lift-offs, touchdowns and crashes.
+    pub events: Vec<TimedEvent>,
+    /// Whether the vehicle crashed.
+    pub crashed: bool,
+    /// Whether the run was stopped early (Ctrl-C).
+    pub interrupted: bool,
+    /// The truth at the end.
+    pub final_truth: VehicleTruth,
+}
+
+fn timed(t: SimTime, event: GroundEvent) -> TimedEvent {
+    match event {
+        GroundEvent::LiftOff => TimedEvent {
+            t_us: t,
+            kind: "lift_off",
+            speed_m_s: None,
+        },
+        GroundEvent::Touchdown { speed_m_s, .. } => TimedEvent {
+            t_us: t,
+            kind: "touchdown",
+            speed_m_s: Some(speed_m_s),
+        },
+        GroundEvent::Crash(crash) => TimedEvent {
+            t_us: t,
+            kind: "crash",
+            speed_m_s: Some(crash.speed_m_s),
+        },
+    }
+}
+
+/// The vehicle's ESC command in `received`, if it is one.
+fn command_from(received: &Received, vehicle: NodeId) -> Option<[i16; 4]> {
+    match &received.message {
+        Some(Ok(AnyMessage::EscRawCommand(c))) if received.source() == Some(vehicle) => {
+            let mut out = [0i16; 4];
+            for (o, c) in out.iter_mut().zip(&c.cmd) {
+                *o = *c;
+            }
+            Some(out)
+        }
+        _ => None,
+    }
+}
+
+fn is_vehicle_status(received: &Received, vehicle: NodeId) -> bool {
+    matches!(received.message, Some(Ok(AnyMessage::NodeStatus(_))))
+        && received.source() == Some(vehicle)
+}
+
+/// Runs the simulation on `bus` until `options.duration` of simulation time, or until
+/// `shutdown` completes. Each sample's truth goes to `truth` as one JSON line.
+pub async fn run(
+    mut sim: Simulation,
+    bus: AnyBus,
+    options: &RunOptions,
+    truth: &mut dyn Write,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> Result<RunSummary, RunError> {
+    let mut node = CanNode::new(bus, options.node_id);
+    let vehicle = options.vehicle_node_id;
+    tokio::pin!(shutdown);
+    let mut interrupted = false;
+
+    if let Pacing::Lockstep { .. } = options.pacing {
+        tracing::info!(%vehicle, "waiting for the vehicle's NodeStatus");
+        let wait = async {
+            loop {
+                if is_vehicle_status(&node.receive().await?, vehicle) {
+                    return Ok::<(), NodeError>(());
+                }
+            }
+        };
+        tokio::select! {
+            r = tokio::time::timeout(options.wait_for_vehicle, wait) => match r {
+                Ok(r) => r?,
+                Err(_) => return Err(RunError::NoVehicle { node: vehicle, timeout: options.wait_for_vehicle }),
+            },
+            _ = &mut shutdown => interrupted = true,
+        }
+    }
+
+    let end = SimTime::ZERO + options.duration;
+    let progress = if options.progress {
+        let bar = ProgressBar::new(options.duration.as_millis() as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} sim {msg} [{bar:30}] {percent}% eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let wall_start = Instant::now();
+    let mut commands = [0i16; 4];
+    let mut events = Vec::new();
+    let mut imu_samples = 0u64;
+    let mut applied = 0u64;
+    let mut next_status = SimTime::ZERO;
+
+    while !interrupted && sim.now() < end {
+        let sample = sim.sample();
+        let t = sample.t;
+        if t >= next_status {
+            let status = NodeStatus {
+                uptime_sec: (t.as_micros() / 1_000_000) as u32,
+                health: NodeStatus::HEALTH_OK,
+                mode: NodeStatus::MODE_OPERATIONAL,
+                ..Default::default()
+            };
+            node.publish(Priority::LOWEST, &status).await?;
+            next_status = t + Duration::from_secs(1);
+        }
+        if let Some(range) = &sample.range {
+            node.publish(Priority::MEDIUM, range).await?;
+        }
+        node.publish(Priority::HIGH, &sample.imu).await?;
+        imu_samples += 1;
+
+        let next = t + Duration::from_micros(sim.imu_period_us());
+        let collect = async {
+            match options.pacing {
+                Pacing::Lockstep { reply_timeout } => {
+                    let answer = async {
+                        loop {
+                            if let Some(c) = command_from(&node.receive().await?, vehicle) {
+                                return Ok::<_, NodeError>(c);
+                            }
+                        }
+                    };
+                    match tokio::time::timeout(reply_timeout, answer).await {
+                        Ok(c) => Ok(Some(c?)),
+                        Err(_) => Err(RunError::NoReply {
+                            node: vehicle,
+                            t,
+                            timeout: reply_timeout,
+                        }),
+                    }
+                }
+                Pacing::RealTime => {
+                    let deadline = wall_start + Duration::from_micros(next.as_micros());
+                    let mut latest = None;
+                    loop {
+                        tokio::select! {
+                            _ = tokio::time::sleep_until(deadline) => return Ok(latest),
+                            received = node.receive() => {
+                                if let Some(c) = command_from(&received?, vehicle) {
+                                    latest = Some(c);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        };
+        tokio::select! {
+            got = collect => {
+                if let Some(c) = got? {
+                    commands = c;
+                    applied += 1;
+                }
+            }
+            _ = &mut shutdown => { interrupted = true; }
+        }
+        if interrupted {
+            break;
+        }
+
+        serde_json::to_writer(&mut *truth, &sim.truth()).map_err(std::io::Error::from)?;
+        truth.write_all(b"\n")?;
+        for event in sim.advance(commands)? {
+            let event = timed(sim.now(), event);
+            tracing::info!(t = %event.t_us, kind = event.kind, speed_m_s = ?event.speed_m_s, "floor");
+            events.push(event);
+        }
+        progress.set_position(sim.now().as_micros() / 1000);
+        progress.set_message(format!("{:.1} s", sim.now().as_secs_f64()));
+    }
+    progress.finish_and_clear();
+    truth.flush()?;
+
+    let wall_time_s = wall_start.elapsed().as_secs_f64();
+    let sim_time_s = sim.now().as_secs_f64();
+    Ok(RunSummary {
+        sim_time_s,
+        wall_time_s,
+        real_time_factor: if wall_time_s > 0.0 {
+            sim_time_s / wall_time_s
+        } else {
+            0.0
+        },
+        imu_samples,
+        commands: applied,
+        crashed: events.iter().any(|e| e.kind == "crash"),
+        events,
+        interrupted,
+        final_truth: sim.truth(),
+    })
+}

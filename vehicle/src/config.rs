@@ -1,0 +1,143 @@
+//! The vehicle's TOML (`--config`): the airframe (shared with the bench, which simulates it),
+//! the estimators, the gains of every loop, the modes and the failsafes. Every section and
+//! every field is optional; unknown names and unphysical values are errors that name them.
+
+use std::path::Path;
+
+use protocol::airframe::Airframe;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::altitude_estimator::AltitudeEstimatorConfig;
+use crate::control::altitude::AltitudeGains;
+use crate::control::attitude::AttitudeGains;
+use crate::control::flow_speed::FlowSpeedGains;
+use crate::estimator::EstimatorConfig;
+use crate::failsafe::FailsafeConfig;
+use crate::modes::ModeConfig;
+
+/// A configuration that cannot be used; the message names the file and the field.
+#[derive(Debug, Error)]
+pub enum VehicleConfigError {
+    /// The file cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML does not parse into the expected fields.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// toml's description, naming the key and its line.
+        message: String,
+    },
+    /// A value is out of its range.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// Which field and why.
+        message: String,
+    },
+}
+
+/// Everything the vehicle is configured with.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleConfig {
+    /// `[airframe]`: what the mixer inverts.
+    pub airframe: Airframe,
+    /// `[estimator]`: the attitude filter.
+    pub estimator: EstimatorConfig,
+    /// `[altitude_estimator]`: the altitude filter.
+    pub altitude_estimator: AltitudeEstimatorConfig,
+    /// `[attitude]`: eq. 33–35.
+    pub attitude: AttitudeGains,
+    /// `[altitude]`: eq. 38.
+    pub altitude: AltitudeGains,
+    /// `[flow_speed]`: eq. 40.
+    pub flow_speed: FlowSpeedGains,
+    /// `[modes]`: take-off and landing.
+    pub modes: ModeConfig,
+    /// `[failsafe]`: the IMU bounds.
+    pub failsafe: FailsafeConfig,
+}
+
+impl VehicleConfig {
+    /// Checks every section; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        self.airframe.validate()?;
+        let sections = [
+            self.estimator.validate(),
+            self.altitude_estimator.validate(),
+            self.attitude.validate(),
+            self.altitude.validate(),
+            self.flow_speed.validate(),
+            self.modes.validate(),
+            self.failsafe.validate(),
+        ];
+        sections
+            .into_iter()
+            .collect::<Result<Vec<()>, _>>()
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+
+    /// Reads and checks a vehicle TOML file.
+    pub fn load(path: &Path) -> Result<Self, VehicleConfigError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| VehicleConfigError::Read {
+            path: name.clone(),
+            source,
+        })?;
+        let config: Self = toml::from_str(&text).map_err(|e| VehicleConfigError::Parse {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
+        config
+            .validate()
+            .map_err(|message| VehicleConfigError::Invalid {
+                path: name,
+                message,
+            })?;
+        Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(text: &str) -> Result<VehicleConfig, VehicleConfigError> {
+        let file = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(file.path(), text).unwrap();
+        VehicleConfig::load(file.path())
+    }
+
+    #[test]
+    fn the_shipped_config_is_the_defaults() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/vehicle.toml");
+        assert_eq!(
+            VehicleConfig::load(&shipped).unwrap(),
+            VehicleConfig::default()
+        );
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let err = load("[altitude]\nk1_per_ss = 3\n").unwrap_err().to_string();
+        assert!(err.contains("k1_per_ss"), "{err}");
+        let err = load("[modes]\nclimb_rate_m_s = -1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("climb_rate_m_s"), "{err}");
+        let err = load("[airframe]\nmass_kg = 0\n").unwrap_err().to_string();
+        assert!(err.contains("mass_kg"), "{err}");
+        assert_eq!(load("").unwrap(), VehicleConfig::default());
+    }
+}

@@ -1,0 +1,382 @@
+//! The flight controller: one control step per IMU sample, on that sample's timestamp.
+//! Estimators → mode machine → attitude (eq. 33–35) and altitude (eq. 38, tilt-compensated)
+//! laws → mixer. The speed loop of eq. 40 sets θ_ref and φ_ref from the ground station's
+//! flow measurements; with none (as in hover without a ground station) they are zero.
+//! Pure: the node gives it messages and sends what it returns.
+
+use protocol::SimTime;
+use protocol::dronecan::msg::{RangeMeasurement, RawImu};
+use protocol::link::vehicle_to_gcs::{Failsafe, FlightMode, LoopStats};
+
+use crate::altitude_estimator::{AltitudeEstimate, AltitudeEstimator, vertical_accel_up_m_s2};
+use crate::config::VehicleConfig;
+use crate::control::altitude::{tilt_compensated_n, vertical_thrust_n};
+use crate::control::attitude::{AttitudeReference, torques_nm};
+use crate::control::flow_speed::{FlowInput, FlowSpeedController};
+use crate::control::mixer::{Mixer, Wrench};
+use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
+use crate::failsafe::ImuGapWatch;
+use crate::modes::{ModeRequest, Modes};
+
+/// Something worth a line in the log and, later, an event on the link.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FlightEvent {
+    /// The mode changed.
+    Mode {
+        /// When.
+        t: SimTime,
+        /// From.
+        from: FlightMode,
+        /// To.
+        to: FlightMode,
+    },
+    /// A failsafe took over.
+    Failsafe {
+        /// When.
+        t: SimTime,
+        /// Which.
+        failsafe: Failsafe,
+        /// Why, in words.
+        reason: String,
+    },
+}
+
+/// The state a telemetry message reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightStatus {
+    /// Time of the last control step.
+    pub t: SimTime,
+    /// Attitude estimate.
+    pub attitude: AttitudeEstimate,
+    /// Altitude estimate.
+    pub altitude: AltitudeEstimate,
+    /// Mode.
+    pub mode: FlightMode,
+    /// Failsafe in force.
+    pub failsafe: Failsafe,
+    /// Counters.
+    pub stats: LoopStats,
+}
+
+/// The vehicle's control logic.
+#[derive(Debug, Clone)]
+pub struct FlightController {
+    config: VehicleConfig,
+    attitude_estimator: AttitudeEstimator,
+    altitude_estimator: AltitudeEstimator,
+    flow_speed: FlowSpeedController,
+    mixer: Mixer,
+    modes: Modes,
+    gaps: ImuGapWatch,
+    attitude: AttitudeEstimate,
+    yaw_ref_rad: f64,
+    failsafe: Failsafe,
+    last_t: Option<SimTime>,
+    commands: [i16; 4],
+    stats: LoopStats,
+    events: Vec<FlightEvent>,
+}
+
+impl FlightController {
+    /// A disarmed controller for `config` (already validated by [`VehicleConfig::load`]).
+    pub fn new(config: VehicleConfig) -> Result<Self, String> {
+        config.validate()?;
+        Ok(Self {
+            attitude_estimator: AttitudeEstimator::new(config.estimator.clone())
+                .map_err(|e| e.to_string())?,
+            altitude_estimator: AltitudeEstimator::new(config.altitude_estimator.clone())
+                .map_err(|e| e.to_string())?,
+            flow_speed: FlowSpeedController::new(config.flow_speed).map_err(|e| e.to_string())?,
+            mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
+            modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
+            gaps: ImuGapWatch::new(&config.failsafe),
+            attitude: AttitudeEstimate::default(),
+            yaw_ref_rad: 0.0,
+            failsafe: Failsafe::None,
+            last_t: None,
+            commands: [0; 4],
+            stats: LoopStats::default(),
+            events: Vec::new(),
+            config,
+        })
+    }
+
+    /// The time of the last IMU sample, if any.
+    pub fn now(&self) -> Option<SimTime> {
+        self.last_t
+    }
+
+    /// Applies a mode request; refused requests say why.
+    pub fn request(&mut self, request: ModeRequest) -> Result<FlightMode, String> {
+        let from = self.modes.mode();
+        let altitude_m = self.altitude_estimator.estimate().altitude_m;
+        let to = self.modes.request(request, altitude_m)?;
+        if matches!(request, ModeRequest::TakeOff { .. }) && from == FlightMode::Armed {
+            self.yaw_ref_rad = self.attitude.yaw_rad;
+        }
+        if request == ModeRequest::Kill {
+            self.set_failsafe(Failsafe::Killed, "killed by the operator".into());
+        } else if request == ModeRequest::Arm {
+            self.failsafe = Failsafe::None;
+        }
+        self.note_mode(from, to);
+        Ok(to)
+    }
+
+    /// Takes a range reading. Readings out of the sensor's range are not fused: TOO_CLOSE
+    /// counts as the sensor's minimum, TOO_FAR and undefined readings are skipped.
+    pub fn on_range(&mut self, m: &RangeMeasurement) {
+        let range_m = match m.reading_type {
+            RangeMeasurement::READING_TYPE_VALID_RANGE
+            | RangeMeasurement::READING_TYPE_TOO_CLOSE => f64::from(m.range),
+            _ => return,
+        };
+        if self
+            .altitude_estimator
+            .update_range(range_m, self.attitude.roll_rad, self.attitude.pitch_rad)
+            .is_err()
+        {
+            self.stats.range_rejected = self.altitude_estimator.rejected();
+        }
+    }
+
+    /// One control step on an IMU sample; returns the ESC commands to send (exactly one set
+    /// per sample, the previous one again when the sample is rejected).
+    pub fn on_imu(&mut self, m: &RawImu) -> [i16; 4] {
+        let t = SimTime::from_micros(m.timestamp.usec);
+        let sample = ImuSample {
+            t,
+            gyro_rad_s: m.rate_gyro_latest.map(f64::from),
+            accel_m_s2: m.accelerometer_latest.map(f64::from),
+        };
+        let attitude = match self.attitude_estimator.update(&sample) {
+            Ok(a) => a,
+            Err(_) => {
+                self.stats.imu_rejected = self.attitude_estimator.rejected();
+                return self.commands;
+            }
+        };
+        if let Some(last) = self.last_t {
+            let gap = t.as_micros().saturating_sub(last.as_micros());
+            self.stats.max_step_gap_us = self.stats.max_step_gap_us.max(gap);
+        }
+        self.last_t = Some(t);
+        self.stats.control_steps += 1;
+        self.attitude = attitude;
+        if let Some(gap_us) = self.gaps.sample(t)
+            && self.modes.mode() != FlightMode::Disarmed
+        {
+            self.cut(
+                t,
+                Failsafe::ImuLost,
+                format!("IMU samples jumped {gap_us} µs"),
+            );
+        }
+
+        let accel_up =
+            vertical_accel_up_m_s2(sample.accel_m_s2, attitude.roll_rad, attitude.pitch_rad);
+        if self
+            .altitude_estimator
+            .predict(accel_up, attitude.dt_s)
+            .is_err()
+        {
+            self.stats.range_rejected = self.altitude_estimator.rejected();
+        }
+        let altitude = self.altitude_estimator.estimate();
+        let from = self.modes.mode();
+        let out = self.modes.update(attitude.dt_s, altitude.altitude_m);
+        self.note_mode(from, out.mode);
+
+        self.commands = if out.motors_on {
+            let tilt = self.flow_speed.update(
+                &FlowInput {
+                    flow_x_px_s: None,
+                    flow_y_px_s: None,
+                    ref_x_px_s: 0.0,
+                    ref_y_px_s: 0.0,
+                },
+                attitude.dt_s,
+            );
+            let reference = AttitudeReference {
+                roll_rad: tilt.roll_rad,
+                pitch_rad: tilt.pitch_rad,
+                yaw_rad: self.yaw_ref_rad,
+            };
+            let torque_nm = torques_nm(&self.config.attitude, &attitude, &reference);
+            let vertical = vertical_thrust_n(
+                &self.config.altitude,
+                self.config.airframe.mass_kg,
+                &altitude,
+                out.altitude_ref_m,
+            );
+            let thrust_n = tilt_compensated_n(
+                &self.config.altitude,
+                vertical,
+                attitude.roll_rad,
+                attitude.pitch_rad,
+            );
+            match self.mixer.mix(&Wrench {
+                thrust_n,
+                torque_nm,
+            }) {
+                Ok(mix) => mix.commands,
+                Err(e) => {
+                    self.cut(t, Failsafe::ImuLost, format!("the mixer refused: {e}"));
+                    [0; 4]
+                }
+            }
+        } else {
+            self.flow_speed.reset();
+            [0; 4]
+        };
+        self.commands
+    }
+
+    /// The node's watchdog saw no IMU sample for too long: motors off.
+    pub fn imu_silent(&mut self, silent_s: f64) -> [i16; 4] {
+        let t = self.last_t.unwrap_or(SimTime::ZERO);
+        if self.modes.mode() != FlightMode::Disarmed {
+            self.cut(
+                t,
+                Failsafe::ImuLost,
+                format!("no IMU sample for {silent_s:.2} s"),
+            );
+        }
+        self.commands = [0; 4];
+        self.commands
+    }
+
+    fn cut(&mut self, t: SimTime, failsafe: Failsafe, reason: String) {
+        let from = self.modes.mode();
+        let altitude_m = self.altitude_estimator.estimate().altitude_m;
+        // Kill is accepted in every mode.
+        let _ = self.modes.request(ModeRequest::Kill, altitude_m);
+        self.note_mode_at(t, from, self.modes.mode());
+        self.set_failsafe(failsafe, reason);
+    }
+
+    fn set_failsafe(&mut self, failsafe: Failsafe, reason: String) {
+        self.failsafe = failsafe;
+        let t = self.last_t.unwrap_or(SimTime::ZERO);
+        self.events.push(FlightEvent::Failsafe {
+            t,
+            failsafe,
+            reason,
+        });
+    }
+
+    fn note_mode(&mut self, from: FlightMode, to: FlightMode) {
+        let t = self.last_t.unwrap_or(SimTime::ZERO);
+        self.note_mode_at(t, from, to);
+    }
+
+    fn note_mode_at(&mut self, t: SimTime, from: FlightMode, to: FlightMode) {
+        if from != to {
+            self.events.push(FlightEvent::Mode { t, from, to });
+        }
+    }
+
+    /// The events since the last call.
+    pub fn take_events(&mut self) -> Vec<FlightEvent> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// The state for telemetry.
+    pub fn status(&self) -> FlightStatus {
+        FlightStatus {
+            t: self.last_t.unwrap_or(SimTime::ZERO),
+            attitude: self.attitude,
+            altitude: self.altitude_estimator.estimate(),
+            mode: self.modes.mode(),
+            failsafe: self.failsafe,
+            stats: self.stats,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::dronecan::msg::Timestamp;
+
+    fn level_imu(t_us: u64) -> RawImu {
+        RawImu {
+            timestamp: Timestamp { usec: t_us },
+            accelerometer_latest: [0.0, 0.0, -9.80665],
+            ..Default::default()
+        }
+    }
+
+    fn controller() -> FlightController {
+        FlightController::new(VehicleConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn disarmed_it_answers_every_sample_with_zeros() {
+        let mut f = controller();
+        for k in 0..10 {
+            assert_eq!(f.on_imu(&level_imu(k * 2000)), [0; 4]);
+        }
+        assert_eq!(f.status().stats.control_steps, 10);
+    }
+
+    #[test]
+    fn taking_off_spins_the_motors_above_hover() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.request(ModeRequest::Arm).unwrap();
+        f.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
+        let mut commands = [0; 4];
+        for k in 1..50 {
+            commands = f.on_imu(&level_imu(k * 2000));
+        }
+        let hover =
+            protocol::airframe::Airframe::default().hover_rotor_speed_rad_s() / 1000.0 * 8191.0;
+        assert!(
+            commands.iter().all(|&c| f64::from(c) > hover),
+            "{commands:?} vs {hover}"
+        );
+        let events = f.take_events();
+        assert!(events.iter().any(|e| matches!(
+            e,
+            FlightEvent::Mode {
+                to: FlightMode::TakingOff,
+                ..
+            }
+        )));
+    }
+
+    #[test]
+    fn bad_samples_are_counted_and_answered_with_the_last_commands() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        let mut bad = level_imu(2000);
+        bad.rate_gyro_latest = [f32::NAN, 0.0, 0.0];
+        assert_eq!(f.on_imu(&bad), [0; 4]);
+        assert_eq!(f.status().stats.imu_rejected, 1);
+        assert_eq!(f.status().stats.control_steps, 1);
+    }
+
+    #[test]
+    fn an_imu_gap_or_silence_in_flight_cuts_the_motors() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.request(ModeRequest::Arm).unwrap();
+        f.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
+        f.on_imu(&level_imu(2000));
+        assert_eq!(f.on_imu(&level_imu(500_000)), [0; 4]);
+        assert_eq!(f.status().failsafe, Failsafe::ImuLost);
+        assert_eq!(f.status().mode, FlightMode::Disarmed);
+
+        let mut g = controller();
+        g.on_imu(&level_imu(0));
+        g.request(ModeRequest::Arm).unwrap();
+        g.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
+        assert_ne!(g.on_imu(&level_imu(2000)), [0; 4]);
+        assert_eq!(g.imu_silent(0.6), [0; 4]);
+        assert_eq!(g.status().failsafe, Failsafe::ImuLost);
+        assert!(g.take_events().iter().any(
+            |e| matches!(e, FlightEvent::Failsafe { reason, .. } if reason.contains("0.60 s"))
+        ));
+    }
+}
