@@ -14,7 +14,7 @@ pub enum Geometry {
     /// Arms at ±45° and ±135° from X: motors front-right, rear-left, front-left, rear-right.
     #[default]
     X,
-    /// Arms along the axes: motors front, rear, right, left.
+    /// Arms along the axes: motors right, left, front, rear (ArduPilot's quad + order).
     Plus,
 }
 
@@ -69,19 +69,21 @@ impl Airframe {
         match self.geometry {
             Geometry::X => {
                 let d = l * std::f64::consts::FRAC_1_SQRT_2;
-                // ArduPilot's quad X order: front-right, rear-left, front-left, rear-right.
+                // ArduPilot's quad X: front-right and rear-left turn counter-clockwise seen
+                // from above (−1 about +Z down), front-left and rear-right clockwise.
                 [
-                    ([d, d], 1.0),
-                    ([-d, -d], 1.0),
-                    ([d, -d], -1.0),
-                    ([-d, d], -1.0),
+                    ([d, d], -1.0),
+                    ([-d, -d], -1.0),
+                    ([d, -d], 1.0),
+                    ([-d, d], 1.0),
                 ]
             }
+            // ArduPilot's quad +: right and left counter-clockwise, front and rear clockwise.
             Geometry::Plus => [
-                ([l, 0.0], 1.0),
-                ([-l, 0.0], 1.0),
                 ([0.0, l], -1.0),
                 ([0.0, -l], -1.0),
+                ([l, 0.0], 1.0),
+                ([-l, 0.0], 1.0),
             ],
         }
     }

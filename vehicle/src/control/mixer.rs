@@ -211,7 +211,7 @@ mod tests {
 
     #[test]
     fn pure_torques_give_the_expected_differential() {
-        // X order: front-right, rear-left, front-left, rear-right; spins +, +, −, −.
+        // X order: front-right, rear-left, front-left, rear-right; spins −, −, +, + (ArduPilot).
         let a = airframe(Geometry::X);
         let mixer = Mixer::new(&a).unwrap();
         let h = mixer.mix(&hover(&a, [0.0; 3])).unwrap().commands[0];
@@ -221,7 +221,7 @@ mod tests {
             // Pitch nose up: the front rotors speed up.
             ([0.0, 0.1, 0.0], [1, -1, 1, -1]),
             // Yaw nose right: the rotors spinning −Z speed up (their drag turns the body +Z).
-            ([0.0, 0.0, 0.02], [-1, -1, 1, 1]),
+            ([0.0, 0.0, 0.02], [1, 1, -1, -1]),
         ];
         for (torque, pattern) in cases {
             let request = hover(&a, torque);
