@@ -11,9 +11,9 @@ export CARGO_TARGET_DIR ?= $(CURDIR)/target
 setup:
 	@scripts/setup.sh "$(VENV)"
 
-## Run the main job (for now: two DroneCAN nodes talking over mcast:0).
+## Run the main job (for now: the hover loop over DroneCAN on mcast:0, in lockstep).
 demo: setup
-	$(CARGO) build -p protocol --bin tauflow-can
+	$(CARGO) build --workspace --bins
 	scripts/demo.sh
 
 ## Formatting, lints, the whole test suite, and the docs.

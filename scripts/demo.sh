@@ -1,17 +1,27 @@
 #!/usr/bin/env bash
-# Two DroneCAN nodes on the UDP multicast bus mcast:0, each printing what it hears from the
-# other: node 10 plays an IMU (RawIMU at 5 Hz), node 20 an ESC controller (RawCommand at
-# 5 Hz). Both also publish the NodeStatus heartbeat. Runs for about 3 seconds.
+# The main job, for now the largest working piece: the closed hover loop over DroneCAN.
+# The vehicle arms and takes off to 1.0 m by itself (--autostart); the bench simulates 20 s
+# in lockstep on the UDP multicast bus; a bus monitor decodes a sample of the traffic.
+# Outputs go to runs/demo/ (DEMO_OUT to change; DEMO_BUS for another bus).
 set -euo pipefail
-bin="${CARGO_TARGET_DIR:-target}/debug/tauflow-can"
+bin="${CARGO_TARGET_DIR:-target}/debug"
 bus="${DEMO_BUS:-mcast:0}"
+out="${DEMO_OUT:-runs/demo}"
+python="${TAUFLOW_PYTHON:-python3}"
+mkdir -p "$out"
 
-imu='{"type":"uavcan.equipment.ahrs.RawIMU","fields":{"timestamp":{"usec":0},"integration_interval":0.002,
-"rate_gyro_latest":[0.01,-0.02,0.0],"rate_gyro_integral":[0,0,0],"accelerometer_latest":[0.0,0.0,-9.81],
-"accelerometer_integral":[0,0,0],"covariance":[]}}'
-esc='{"type":"uavcan.equipment.esc.RawCommand","fields":{"cmd":[4096,4096,4096,4096]}}'
+"$bin/vehicle" --can "$bus" --config config/vehicle.toml --autostart 2>"$out/vehicle.log" &
+vehicle=$!
+trap 'kill "$vehicle" 2>/dev/null || true' EXIT
+"$bin/tauflow-can" monitor "$bus" --count 12 >"$out/can-sample.txt" 2>/dev/null &
 
-echo "== two DroneCAN nodes on $bus; decode the same traffic with: $bin monitor $bus"
-"$bin" publish "$bus" --node-id 10 --rate-hz 5 --count 15 --echo --message "$imu" 2>&1 | sed -u 's/^/[node 10 hears] /' &
-"$bin" publish "$bus" --node-id 20 --rate-hz 5 --count 15 --echo --message "$esc" 2>&1 | sed -u 's/^/[node 20 hears] /'
-wait
+echo "== hover loop on $bus: bench (lockstep, 20 s) + vehicle (autostart to 1.0 m)"
+"$bin/bench" run --can "$bus" --mode lockstep --duration 20 --seed 1 \
+    --config config/bench.toml --vehicle-config config/vehicle.toml \
+    --truth "$out/truth.jsonl" --summary "$out/summary.json"
+
+echo "== the first transfers on the bus, decoded ($out/can-sample.txt):"
+cut -c1-150 "$out/can-sample.txt"
+echo "== the flight, from the bench's ground truth:"
+"$python" scripts/hover_report.py "$out/truth.jsonl"
+echo "== files: $out/truth.jsonl (truth per IMU sample), $out/summary.json, $out/vehicle.log"

@@ -1,5 +1,6 @@
 //! The bench's only I/O: the simulation on a CAN bus. It publishes the sensors at each IMU
-//! sample, takes the vehicle's ESC commands, paces simulation time, and writes the truth.
+//! sample (RawIMU, range Measurement at its rate, esc.Status at 10 Hz, NodeStatus at 1 Hz),
+//! takes the vehicle's ESC commands, paces simulation time, and writes the truth.
 //!
 //! Both modes run the same loop. At sample k (time t_k) the bench publishes the range
 //! reading (when due) and the IMU sample, then collects what the vehicle sends: in
@@ -22,6 +23,9 @@ use tokio::time::Instant;
 
 use crate::dynamics::GroundEvent;
 use crate::simulation::{Simulation, SimulationError};
+
+/// How often the ESCs report their status (esc.Status), simulation time.
+const ESC_STATUS_PERIOD: Duration = Duration::from_millis(100);
 
 /// How simulation time relates to the wall clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -210,6 +214,7 @@ pub async fn run(
     let mut imu_samples = 0u64;
     let mut applied = 0u64;
     let mut next_status = SimTime::ZERO;
+    let mut next_esc_status = SimTime::ZERO;
 
     while !interrupted && sim.now() < end {
         let sample = sim.sample();
@@ -223,6 +228,12 @@ pub async fn run(
             };
             node.publish(Priority::LOWEST, &status).await?;
             next_status = t + Duration::from_secs(1);
+        }
+        if t >= next_esc_status {
+            for status in sim.esc_status() {
+                node.publish(Priority::MEDIUM, &status).await?;
+            }
+            next_esc_status = t + ESC_STATUS_PERIOD;
         }
         if let Some(range) = &sample.range {
             node.publish(Priority::MEDIUM, range).await?;

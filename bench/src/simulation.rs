@@ -8,7 +8,7 @@
 
 use protocol::SimTime;
 use protocol::airframe::Airframe;
-use protocol::dronecan::msg::{RangeMeasurement, RawImu};
+use protocol::dronecan::msg::{EscRawCommand, EscStatus, RangeMeasurement, RawImu};
 use protocol::link::bench::VehicleTruth;
 use thiserror::Error;
 
@@ -150,6 +150,24 @@ impl Simulation {
         self.quad.contact()
     }
 
+    /// What the four ESCs report: rotor speed in rpm and demand in percent; voltage,
+    /// current and temperature are not simulated (NaN, as the DSDL asks for unknowns).
+    pub fn esc_status(&self) -> [EscStatus; 4] {
+        let speeds = self.quad.rotor_speeds_rad_s();
+        let commands = self.quad.esc_commands();
+        std::array::from_fn(|i| EscStatus {
+            error_count: 0,
+            voltage: f32::NAN,
+            current: f32::NAN,
+            temperature: f32::NAN,
+            rpm: (speeds[i] * 60.0 / std::f64::consts::TAU).round() as i32,
+            power_rating_pct: (f64::from(commands[i].max(0)) * 100.0
+                / f64::from(EscRawCommand::CMD_MAX))
+            .round() as u8,
+            esc_index: i as u8,
+        })
+    }
+
     /// The ESC command that holds the vehicle in the air.
     pub fn hover_esc_command(&self) -> i16 {
         self.quad.hover_esc_command()
@@ -218,6 +236,27 @@ mod tests {
         }
         assert_eq!(events, vec![GroundEvent::LiftOff]);
         assert!(s.truth().position_m[2] < -0.1);
+    }
+
+    #[test]
+    fn the_escs_report_rotor_speed_and_demand() {
+        let mut s = sim(4);
+        let hover = s.hover_esc_command();
+        for _ in 0..250 {
+            s.sample();
+            s.advance([hover; 4]).unwrap();
+        }
+        let hover_rpm =
+            Airframe::default().hover_rotor_speed_rad_s() * 60.0 / std::f64::consts::TAU;
+        for (i, status) in s.esc_status().iter().enumerate() {
+            assert_eq!(usize::from(status.esc_index), i);
+            assert!(
+                (f64::from(status.rpm) - hover_rpm).abs() < 5.0,
+                "{status:?}"
+            );
+            assert_eq!(status.power_rating_pct, 54);
+            assert!(status.voltage.is_nan());
+        }
     }
 
     #[test]

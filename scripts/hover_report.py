@@ -1,0 +1,30 @@
+"""Summarises a hover run from the bench's truth file (JSON lines of VehicleTruth).
+
+Usage: hover_report.py TRUTH.jsonl [TARGET_ALTITUDE_M]
+Prints the altitude every 2 s, then the altitude error and tilt over the last half of the run.
+"""
+
+import json
+import math
+import sys
+
+
+def main():
+    path = sys.argv[1]
+    target = float(sys.argv[2]) if len(sys.argv) > 2 else 1.0
+    rows = [json.loads(line) for line in open(path)]
+    print(f"{'t (s)':>6} {'altitude (m)':>13} {'roll (deg)':>11} {'pitch (deg)':>12} {'x, y (m)':>16}")
+    for r in rows[::1000]:
+        x, y, z = r["position_m"]
+        roll, pitch, _ = (math.degrees(a) for a in r["attitude_rad"])
+        print(f"{r['t_us'] / 1e6:6.1f} {-z:13.3f} {roll:11.2f} {pitch:12.2f} {x:7.2f}, {y:6.2f}")
+    end = rows[-1]["t_us"]
+    hover = [r for r in rows if r["t_us"] >= end / 2]
+    err = max(abs(-r["position_m"][2] - target) for r in hover)
+    tilt = max(max(abs(r["attitude_rad"][0]), abs(r["attitude_rad"][1])) for r in hover)
+    print(f"last {len(hover) / 500:.0f} s: altitude within {err * 100:.1f} cm of {target} m, "
+          f"tilt within {math.degrees(tilt):.2f} deg")
+
+
+if __name__ == "__main__":
+    main()
