@@ -4,20 +4,29 @@ use serde::{Deserialize, Serialize};
 
 use crate::time::SimTime;
 
-/// The bench's simulation time, on `bench/clock`.
+/// The link emulator has delivered `delivered` samples in total to one side, every one
+/// due at or before `t_us`; on `bench/<side>/delivered`. It is also the receiving side's
+/// clock: the bench sends one at least every 100 ms of simulation time, deliveries or not.
+///
+/// In lockstep the bench then waits for that side's [`Processed`] with the same `t_us`
+/// before simulation time goes on, which makes every delivery's effect deterministic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ClockTick {
-    /// Simulation time.
+pub struct Delivered {
+    /// Simulation time of the batch.
     pub t_us: SimTime,
+    /// Samples delivered to this side since the start of the run.
+    pub delivered: u64,
 }
 
-/// The ground station has handled everything delivered to it up to `t_us`, on
-/// `bench/gcs/processed`. In lockstep the bench waits for it before advancing past a
-/// delivery to the ground station.
+/// A side has received the `delivered` samples of the [`Delivered`] batch at `t_us`, handled
+/// them in a fixed order, and published everything they caused: `sent` samples on its `tx`
+/// keys since the start of the run. On `bench/<side>/processed`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ProcessedUpTo {
-    /// Simulation time up to which every delivery was handled.
+pub struct Processed {
+    /// The batch's time.
     pub t_us: SimTime,
+    /// Samples published on this side's `tx` keys since the start of the run.
+    pub sent: u64,
 }
 
 /// The vehicle's true state from the bench's dynamics, on `bench/truth/state`. World frame:

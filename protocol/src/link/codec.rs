@@ -39,3 +39,38 @@ pub fn decode_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, LinkDecodeErr
         source,
     })
 }
+
+/// The simulation time a sample on `topic` carries: the `t_us` field of a JSON message, the
+/// capture time of a camera frame. The link emulator stamps what it forwards with it.
+pub fn message_time(
+    topic: super::LinkTopic,
+    payload: &[u8],
+) -> Result<crate::SimTime, LinkDecodeError> {
+    #[derive(serde::Deserialize)]
+    struct Stamp {
+        t_us: crate::SimTime,
+    }
+    match topic {
+        super::LinkTopic::Camera(_) => Ok(super::CameraFrame::decode(payload)?.capture),
+        _ => decode_json::<Stamp>(payload).map(|s| s.t_us),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::{CameraId, LinkTopic};
+
+    #[test]
+    fn message_time_reads_the_stamp_of_every_kind() {
+        let json = br#"{"t_us": 1234, "seq": 1, "other": [1, 2]}"#;
+        assert_eq!(
+            message_time(LinkTopic::Telemetry, json)
+                .unwrap()
+                .as_micros(),
+            1234
+        );
+        assert!(message_time(LinkTopic::Command, b"{}").is_err());
+        assert!(message_time(LinkTopic::Camera(CameraId::Front), json).is_err());
+    }
+}

@@ -38,6 +38,16 @@ pub struct OperatorCommand {
     pub command: Command,
 }
 
+/// The ground station's keep-alive, on `gcs/tx/heartbeat` at 10 Hz: proof of a live uplink
+/// when there is no command or guidance to send.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Heartbeat {
+    /// The ground station's simulation time.
+    pub t_us: SimTime,
+    /// Counts heartbeats from 0.
+    pub seq: u64,
+}
+
 /// The navigation state of the paper's Fig. 3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -5,11 +5,13 @@
 //! tauflow/<vehicle>/gcs/rx/<topic>       link emulator → ground station (downlink, delivered)
 //! tauflow/<vehicle>/gcs/tx/<topic>       ground station → link emulator (uplink, sent)
 //! tauflow/<vehicle>/vehicle/rx/<topic>   link emulator → vehicle        (uplink, delivered)
-//! tauflow/<vehicle>/bench/<topic>        bench only, never crosses the link
+//! tauflow/<vehicle>/bench/<topic>        bench only, never crosses the link:
+//!                                        truth/state, link/stats, <side>/delivered,
+//!                                        <side>/processed
 //! ```
 //!
 //! Downlink topics: `telemetry`, `event`, `camera/front`, `camera/down`. Uplink topics:
-//! `command`, `guidance`. In [`LinkMode::Direct`] (no emulator) each side subscribes to the
+//! `command`, `guidance`, `heartbeat`. In [`LinkMode::Direct`] (no emulator) each side subscribes to the
 //! other side's `tx` keys instead of its own `rx` keys.
 
 use thiserror::Error;
@@ -29,7 +31,8 @@ pub enum Side {
 }
 
 impl Side {
-    fn segment(self) -> &'static str {
+    /// The key segment: `vehicle` or `gcs`.
+    pub fn segment(self) -> &'static str {
         match self {
             Side::Vehicle => "vehicle",
             Side::Gcs => "gcs",
@@ -58,24 +61,27 @@ pub enum LinkTopic {
     Command,
     /// Flow measurements, references and alarms, JSON ([`super::gcs_to_vehicle::Guidance`]).
     Guidance,
+    /// The ground station's keep-alive, JSON ([`super::gcs_to_vehicle::Heartbeat`]).
+    Heartbeat,
 }
 
 impl LinkTopic {
     /// Every topic.
-    pub const ALL: [LinkTopic; 6] = [
+    pub const ALL: [LinkTopic; 7] = [
         LinkTopic::Telemetry,
         LinkTopic::Event,
         LinkTopic::Camera(CameraId::Front),
         LinkTopic::Camera(CameraId::Down),
         LinkTopic::Command,
         LinkTopic::Guidance,
+        LinkTopic::Heartbeat,
     ];
 
     /// The side that publishes this topic.
     pub fn sender(self) -> Side {
         match self {
             LinkTopic::Telemetry | LinkTopic::Event | LinkTopic::Camera(_) => Side::Vehicle,
-            LinkTopic::Command | LinkTopic::Guidance => Side::Gcs,
+            LinkTopic::Command | LinkTopic::Guidance | LinkTopic::Heartbeat => Side::Gcs,
         }
     }
 
@@ -87,6 +93,7 @@ impl LinkTopic {
             LinkTopic::Camera(id) => format!("camera/{}", id.name()),
             LinkTopic::Command => "command".into(),
             LinkTopic::Guidance => "guidance".into(),
+            LinkTopic::Heartbeat => "heartbeat".into(),
         }
     }
 
@@ -99,21 +106,23 @@ impl LinkTopic {
 /// A bench-only topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BenchTopic {
-    /// Simulation time, JSON ([`super::bench::ClockTick`]).
-    Clock,
     /// The vehicle's true state, JSON ([`super::bench::VehicleTruth`]).
     TruthState,
-    /// The ground station's "handled everything delivered up to t" marker, JSON
-    /// ([`super::bench::ProcessedUpTo`]).
-    GcsProcessed,
+    /// The link emulator's delivery batches to one side, JSON ([`super::bench::Delivered`]).
+    Delivered(Side),
+    /// One side's answer to a batch, JSON ([`super::bench::Processed`]).
+    Processed(Side),
+    /// The link emulator's counters, JSON.
+    LinkStats,
 }
 
 impl BenchTopic {
-    fn suffix(self) -> &'static str {
+    fn suffix(self) -> String {
         match self {
-            BenchTopic::Clock => "clock",
-            BenchTopic::TruthState => "truth/state",
-            BenchTopic::GcsProcessed => "gcs/processed",
+            BenchTopic::TruthState => "truth/state".into(),
+            BenchTopic::Delivered(side) => format!("{}/delivered", side.segment()),
+            BenchTopic::Processed(side) => format!("{}/processed", side.segment()),
+            BenchTopic::LinkStats => "link/stats".into(),
         }
     }
 }
@@ -224,8 +233,12 @@ mod tests {
         );
         assert_eq!(k.tx_all(Side::Gcs), "tauflow/uav1/gcs/tx/**");
         assert_eq!(
-            k.bench(BenchTopic::GcsProcessed),
+            k.bench(BenchTopic::Processed(Side::Gcs)),
             "tauflow/uav1/bench/gcs/processed"
+        );
+        assert_eq!(
+            k.bench(BenchTopic::Delivered(Side::Vehicle)),
+            "tauflow/uav1/bench/vehicle/delivered"
         );
         assert_eq!(
             k.receive(LinkTopic::Guidance, LinkMode::Direct),

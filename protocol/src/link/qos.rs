@@ -36,7 +36,9 @@ impl LinkTopic {
     pub fn qos(self) -> Qos {
         match self {
             LinkTopic::Command => Qos::block(Priority::RealTime, true),
-            LinkTopic::Guidance => Qos::block(Priority::InteractiveHigh, true),
+            LinkTopic::Guidance | LinkTopic::Heartbeat => {
+                Qos::block(Priority::InteractiveHigh, true)
+            }
             LinkTopic::Telemetry => Qos::block(Priority::DataHigh, true),
             LinkTopic::Event => Qos::block(Priority::DataHigh, true),
             LinkTopic::Camera(_) => Qos::block(Priority::Data, false),
@@ -45,11 +47,14 @@ impl LinkTopic {
 }
 
 impl BenchTopic {
-    /// This topic's QoS: the clock and the processed marker pace lockstep, so they go first.
+    /// This topic's QoS: the delivery batches and their answers pace lockstep, so they go
+    /// first.
     pub fn qos(self) -> Qos {
         match self {
-            BenchTopic::Clock | BenchTopic::GcsProcessed => Qos::block(Priority::RealTime, true),
-            BenchTopic::TruthState => Qos::block(Priority::DataLow, false),
+            BenchTopic::Delivered(_) | BenchTopic::Processed(_) => {
+                Qos::block(Priority::RealTime, true)
+            }
+            BenchTopic::TruthState | BenchTopic::LinkStats => Qos::block(Priority::DataLow, false),
         }
     }
 }

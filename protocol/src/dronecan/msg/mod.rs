@@ -9,6 +9,7 @@
 mod coarse_orientation;
 mod esc_raw_command;
 mod esc_status;
+mod lockstep_sync;
 mod node_status;
 mod range_measurement;
 mod raw_imu;
@@ -17,6 +18,7 @@ mod timestamp;
 pub use coarse_orientation::CoarseOrientation;
 pub use esc_raw_command::EscRawCommand;
 pub use esc_status::EscStatus;
+pub use lockstep_sync::LockstepSync;
 pub use node_status::NodeStatus;
 pub use range_measurement::RangeMeasurement;
 pub use raw_imu::RawImu;
@@ -141,6 +143,9 @@ pub enum AnyMessage {
     /// `uavcan.equipment.esc.Status` (1034).
     #[serde(rename = "uavcan.equipment.esc.Status")]
     EscStatus(EscStatus),
+    /// `tauflow.sim.LockstepSync` (20500), our vendor type.
+    #[serde(rename = "tauflow.sim.LockstepSync")]
+    LockstepSync(LockstepSync),
 }
 
 macro_rules! for_each_message {
@@ -150,7 +155,8 @@ macro_rules! for_each_message {
             RawImu,
             RangeMeasurement,
             EscRawCommand,
-            EscStatus
+            EscStatus,
+            LockstepSync
         )
     };
 }
@@ -266,6 +272,10 @@ mod tests {
         assert_eq!(
             recompute(EscStatus::NORMALIZED_DEFINITION, &[]),
             EscStatus::SIGNATURE
+        );
+        assert_eq!(
+            recompute(LockstepSync::NORMALIZED_DEFINITION, &[]),
+            LockstepSync::SIGNATURE
         );
     }
 
