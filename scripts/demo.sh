@@ -10,7 +10,7 @@ out="${DEMO_OUT:-runs/demo}"
 python="${TAUFLOW_PYTHON:-python3}"
 mkdir -p "$out"
 
-"$bin/vehicle" --can "$bus" --config config/vehicle.toml --autostart 2>"$out/vehicle.log" &
+"$bin/vehicle" --can "$bus" --config config/vehicle.toml --link off --autostart 2>"$out/vehicle.log" &
 vehicle=$!
 trap 'kill "$vehicle" 2>/dev/null || true' EXIT
 "$bin/tauflow-can" monitor "$bus" --count 12 >"$out/can-sample.txt" 2>/dev/null &

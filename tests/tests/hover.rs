@@ -19,7 +19,7 @@ fn fly(bus: &str, dir: &Path, tag: &str) -> (Vec<u8>, serde_json::Value) {
     let summary = dir.join(format!("summary-{tag}.json"));
     let _vehicle = ChildGuard::spawn(
         Command::new(binary("vehicle"))
-            .args(["--can", bus, "--autostart", "--takeoff-altitude", "1.0"])
+            .args(["--can", bus, "--link", "off", "--autostart", "--takeoff-altitude", "1.0"])
             .stdout(Stdio::null())
             .stderr(Stdio::null()),
     );

@@ -9,7 +9,7 @@ use tests::{ChildGuard, binary, run_bounded, test_bus};
 fn vehicle(bus: &str) -> ChildGuard {
     ChildGuard::spawn(
         Command::new(binary("vehicle"))
-            .args(["--can", bus, "--autostart", "--autostart-at", "0.5"])
+            .args(["--can", bus, "--link", "off", "--autostart", "--autostart-at", "0.5"])
             .stdout(Stdio::null())
             .stderr(Stdio::null()),
     )

@@ -6,16 +6,18 @@
 
 use protocol::SimTime;
 use protocol::dronecan::msg::{RangeMeasurement, RawImu};
-use protocol::link::vehicle_to_gcs::{Failsafe, FlightMode, LoopStats};
+use protocol::link::gcs_to_vehicle::{Command, OperatorCommand};
+use protocol::link::vehicle_to_gcs::{CommandAck, Failsafe, FlightMode, LoopStats, Telemetry};
 
 use crate::altitude_estimator::{AltitudeEstimate, AltitudeEstimator, vertical_accel_up_m_s2};
+use crate::commands::{CommandGate, Verdict};
 use crate::config::VehicleConfig;
 use crate::control::altitude::{tilt_compensated_n, vertical_thrust_n};
 use crate::control::attitude::{AttitudeReference, torques_nm};
 use crate::control::flow_speed::{FlowInput, FlowSpeedController};
 use crate::control::mixer::{Mixer, Wrench};
 use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
-use crate::failsafe::ImuGapWatch;
+use crate::failsafe::{ImuGapWatch, LinkAction, LinkLossWatch};
 use crate::modes::{ModeRequest, Modes};
 
 /// Something worth a line in the log and, later, an event on the link.
@@ -30,7 +32,14 @@ pub enum FlightEvent {
         /// To.
         to: FlightMode,
     },
-    /// A failsafe took over.
+    /// An uplink message was refused (replayed, out of date).
+    Rejected {
+        /// When.
+        t: SimTime,
+        /// Why.
+        reason: String,
+    },
+    /// A failsafe took over (or, with `Failsafe::None`, ended).
     Failsafe {
         /// When.
         t: SimTime,
@@ -68,6 +77,8 @@ pub struct FlightController {
     mixer: Mixer,
     modes: Modes,
     gaps: ImuGapWatch,
+    link: LinkLossWatch,
+    commands_gate: CommandGate,
     attitude: AttitudeEstimate,
     yaw_ref_rad: f64,
     failsafe: Failsafe,
@@ -90,6 +101,8 @@ impl FlightController {
             mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
             modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
             gaps: ImuGapWatch::new(&config.failsafe),
+            link: LinkLossWatch::new(&config.failsafe),
+            commands_gate: CommandGate::default(),
             attitude: AttitudeEstimate::default(),
             yaw_ref_rad: 0.0,
             failsafe: Failsafe::None,
@@ -121,6 +134,133 @@ impl FlightController {
         }
         self.note_mode(from, to);
         Ok(to)
+    }
+
+    /// Applies an operator command at the vehicle's current time and returns its ack (also
+    /// reported in telemetry). Resends are acknowledged again without acting twice.
+    pub fn on_command(&mut self, command: &OperatorCommand) -> Option<CommandAck> {
+        let now = self.last_t.unwrap_or(SimTime::ZERO);
+        match self
+            .commands_gate
+            .judge(command, now, self.config.failsafe.max_command_age_s)
+        {
+            Verdict::Resent(ack) => Some(ack),
+            Verdict::Refused(reason) => {
+                self.stats.link_rejected += 1;
+                self.events.push(FlightEvent::Rejected { t: now, reason });
+                None
+            }
+            Verdict::Apply => {
+                let request = match command.command {
+                    Command::Arm => ModeRequest::Arm,
+                    Command::TakeOff { altitude_m } => ModeRequest::TakeOff { altitude_m },
+                    Command::Start => ModeRequest::Start,
+                    Command::Stop => ModeRequest::Land,
+                    Command::Kill => ModeRequest::Kill,
+                };
+                let ack = match self.request(request) {
+                    Ok(_) => CommandAck {
+                        seq: command.seq,
+                        accepted: true,
+                        reason: String::new(),
+                    },
+                    Err(reason) => CommandAck {
+                        seq: command.seq,
+                        accepted: false,
+                        reason,
+                    },
+                };
+                self.commands_gate.acked(ack.clone());
+                Some(ack)
+            }
+        }
+    }
+
+    /// A malformed or unusable uplink message was dropped.
+    pub fn uplink_rejected(&mut self) {
+        self.stats.link_rejected += 1;
+    }
+
+    /// A valid uplink message (command, guidance or heartbeat) was applied now: the link to
+    /// the ground station is alive.
+    pub fn uplink_heard(&mut self) {
+        let now = self.last_t.unwrap_or(SimTime::ZERO);
+        if self.link.heard(now) == Some(LinkAction::Recovered) {
+            let altitude_m = self.altitude_estimator.estimate().altitude_m;
+            let from = self.modes.mode();
+            if matches!(
+                self.failsafe,
+                Failsafe::LinkLostLand | Failsafe::LinkLostHover
+            ) {
+                if from == FlightMode::Landing {
+                    let _ = self.modes.request(ModeRequest::Hold, altitude_m);
+                    self.note_mode(from, self.modes.mode());
+                }
+                self.failsafe = Failsafe::None;
+                self.events.push(FlightEvent::Failsafe {
+                    t: now,
+                    failsafe: Failsafe::None,
+                    reason: "uplink back: hovering, waiting for the operator".into(),
+                });
+            }
+        }
+    }
+
+    fn check_link(&mut self, t: SimTime) {
+        let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
+        let Some(action) = self.link.check(t) else {
+            return;
+        };
+        if !flying {
+            return;
+        }
+        let altitude_m = self.altitude_estimator.estimate().altitude_m;
+        let from = self.modes.mode();
+        let (request, failsafe, reason) = match action {
+            LinkAction::Hover => (
+                ModeRequest::Hold,
+                Failsafe::LinkLostHover,
+                format!(
+                    "no uplink for {:.1} s: hovering",
+                    self.config.failsafe.link_hover_after_s
+                ),
+            ),
+            LinkAction::Land => (
+                ModeRequest::Land,
+                Failsafe::LinkLostLand,
+                format!(
+                    "no uplink for {:.1} s: landing",
+                    self.config.failsafe.link_land_after_s
+                ),
+            ),
+            LinkAction::Recovered => return,
+        };
+        if self.modes.request(request, altitude_m).is_ok() {
+            self.note_mode_at(t, from, self.modes.mode());
+        }
+        self.set_failsafe(failsafe, reason);
+    }
+
+    /// The telemetry message of the last control step.
+    pub fn telemetry(&self, seq: u64) -> Telemetry {
+        let s = self.status();
+        Telemetry {
+            t_us: s.t,
+            seq,
+            attitude_rad: [
+                s.attitude.roll_rad,
+                s.attitude.pitch_rad,
+                s.attitude.yaw_rad,
+            ],
+            body_rates_rad_s: s.attitude.rates_rad_s,
+            altitude_m: s.altitude.altitude_m,
+            vertical_speed_m_s: s.altitude.vertical_speed_m_s,
+            mode: s.mode,
+            armed: !matches!(s.mode, FlightMode::Disarmed),
+            failsafe: s.failsafe,
+            last_command: self.commands_gate.last_ack().cloned(),
+            loop_stats: s.stats,
+        }
     }
 
     /// Takes a range reading. Readings out of the sensor's range are not fused: TOO_CLOSE
@@ -173,6 +313,7 @@ impl FlightController {
             );
         }
 
+        self.check_link(t);
         let accel_up =
             vertical_accel_up_m_s2(sample.accel_m_s2, attitude.roll_rad, attitude.pitch_rad);
         if self
@@ -355,6 +496,97 @@ mod tests {
         assert_eq!(f.on_imu(&bad), [0; 4]);
         assert_eq!(f.status().stats.imu_rejected, 1);
         assert_eq!(f.status().stats.control_steps, 1);
+    }
+
+    fn command(seq: u64, t_us: u64, command: Command) -> OperatorCommand {
+        OperatorCommand {
+            seq,
+            t_us: SimTime::from_micros(t_us),
+            command,
+        }
+    }
+
+    /// Steps `f` from `from_us` to `to_us` at 500 Hz on a level, still IMU, with the sonar
+    /// reading 1 m at 50 Hz.
+    fn fly(f: &mut FlightController, from_us: u64, to_us: u64) {
+        for t in (from_us..to_us).step_by(2000) {
+            if t % 20_000 == 0 {
+                f.on_range(&RangeMeasurement {
+                    timestamp: Timestamp { usec: t },
+                    reading_type: RangeMeasurement::READING_TYPE_VALID_RANGE,
+                    range: 1.0,
+                    ..Default::default()
+                });
+            }
+            f.on_imu(&level_imu(t));
+        }
+    }
+
+    #[test]
+    fn commands_are_acked_once_and_resends_are_not_applied_twice() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        let ack = f.on_command(&command(1, 0, Command::Arm)).unwrap();
+        assert!(ack.accepted);
+        assert_eq!(f.status().mode, FlightMode::Armed);
+        // The resend is acked again; arming twice would have been refused.
+        assert_eq!(f.on_command(&command(1, 0, Command::Arm)), Some(ack));
+        let refused = f.on_command(&command(2, 0, Command::Start)).unwrap();
+        assert!(
+            !refused.accepted && refused.reason.contains("hover first"),
+            "{refused:?}"
+        );
+        assert_eq!(f.telemetry(7).last_command, Some(refused));
+        // A replay is refused without an ack and counted.
+        assert_eq!(f.on_command(&command(1, 0, Command::Kill)), None);
+        assert_eq!(f.status().stats.link_rejected, 1);
+        assert_eq!(f.status().mode, FlightMode::Armed);
+    }
+
+    #[test]
+    fn kill_stops_the_motors_at_the_next_step() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.on_command(&command(1, 0, Command::Arm));
+        f.on_command(&command(2, 0, Command::TakeOff { altitude_m: 1.0 }));
+        assert_ne!(f.on_imu(&level_imu(2000)), [0; 4]);
+        assert!(
+            f.on_command(&command(3, 2000, Command::Kill))
+                .unwrap()
+                .accepted
+        );
+        assert_eq!(f.on_imu(&level_imu(4000)), [0; 4]);
+        assert_eq!(f.telemetry(0).failsafe, Failsafe::Killed);
+    }
+
+    #[test]
+    fn a_silent_uplink_hovers_then_lands_and_a_live_one_recovers() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.on_command(&command(1, 0, Command::Arm));
+        f.uplink_heard();
+        f.on_command(&command(2, 0, Command::TakeOff { altitude_m: 1.0 }));
+        fly(&mut f, 2000, 900_000);
+        assert_eq!(f.status().failsafe, Failsafe::None);
+        fly(&mut f, 900_000, 1_100_000);
+        assert_eq!(f.status().failsafe, Failsafe::LinkLostHover);
+        assert_eq!(f.status().mode, FlightMode::Hovering);
+        fly(&mut f, 1_100_000, 5_100_000);
+        assert_eq!(f.status().failsafe, Failsafe::LinkLostLand);
+        assert_eq!(f.status().mode, FlightMode::Landing);
+        f.uplink_heard();
+        assert_eq!(f.status().failsafe, Failsafe::None);
+        assert_eq!(f.status().mode, FlightMode::Hovering);
+    }
+
+    #[test]
+    fn without_a_ground_station_the_link_failsafe_stays_off() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.request(ModeRequest::Arm).unwrap();
+        f.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
+        fly(&mut f, 2000, 10_000_000);
+        assert_eq!(f.status().failsafe, Failsafe::None);
     }
 
     #[test]

@@ -10,6 +10,7 @@
 #![warn(missing_docs)]
 
 pub mod altitude_estimator;
+pub mod commands;
 pub mod config;
 pub mod control;
 pub mod error;

@@ -8,9 +8,11 @@ use clap::Parser;
 use protocol::SimTime;
 use protocol::can::{AnyBus, BusUri};
 use protocol::dronecan::NodeId;
+use protocol::link::session::DefaultRole;
+use protocol::link::{Keys, LinkMode, SessionArgs};
 use vehicle::config::VehicleConfig;
 use vehicle::flight::FlightController;
-use vehicle::node::{Autostart, NodeOptions, run};
+use vehicle::node::{Autostart, LinkOptions, NodeOptions, run};
 
 /// tauflow vehicle: attitude and altitude estimation, the paper's attitude, altitude and
 /// optical-flow speed loops, the mixer and the failsafes. Reads RawIMU and range
@@ -37,6 +39,25 @@ struct Cli {
     /// Take-off altitude for --autostart, m
     #[arg(long, default_value_t = 1.0)]
     takeoff_altitude: f64,
+    /// The radio link to the ground station: emulated (through the bench, which is the zenoh
+    /// hub), direct (no bench in between; this vehicle listens), or off (CAN only)
+    #[arg(long, value_enum, default_value_t = Link::Emulated)]
+    link: Link,
+    /// The vehicle's name in the zenoh keys (tauflow/<name>/...)
+    #[arg(long, default_value = Keys::DEFAULT_VEHICLE)]
+    vehicle_name: String,
+    /// Telemetry rate, Hz of simulation time
+    #[arg(long, default_value_t = 50.0)]
+    telemetry_rate_hz: f64,
+    #[command(flatten)]
+    zenoh: SessionArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Link {
+    Emulated,
+    Direct,
+    Off,
 }
 
 fn parse_node_id(text: &str) -> Result<NodeId, String> {
@@ -75,9 +96,34 @@ async fn main() -> Result<()> {
         }),
         imu_timeout: Duration::from_secs_f64(config.failsafe.imu_timeout_s),
     };
+    if !(cli.telemetry_rate_hz.is_finite()
+        && cli.telemetry_rate_hz > 0.0
+        && cli.telemetry_rate_hz <= 1000.0)
+    {
+        anyhow::bail!(
+            "--telemetry-rate-hz must be in (0, 1000], not {}",
+            cli.telemetry_rate_hz
+        );
+    }
     let flight = FlightController::new(config).map_err(anyhow::Error::msg)?;
     let bus = AnyBus::open(&cli.can).with_context(|| format!("opening {}", cli.can))?;
-    tracing::info!(bus = %cli.can, node = %cli.node_id, autostart = cli.autostart, "vehicle starting");
+    let link = match cli.link {
+        Link::Off => None,
+        Link::Emulated | Link::Direct => {
+            let (mode, role) = match cli.link {
+                Link::Direct => (LinkMode::Direct, DefaultRole::Hub),
+                _ => (LinkMode::Emulated, DefaultRole::Spoke),
+            };
+            let session = cli.zenoh.open(role).await?;
+            let options = LinkOptions {
+                keys: Keys::new(&cli.vehicle_name)?,
+                mode,
+                telemetry_period: Duration::from_secs_f64(1.0 / cli.telemetry_rate_hz),
+            };
+            Some((session, options))
+        }
+    };
+    tracing::info!(bus = %cli.can, node = %cli.node_id, autostart = cli.autostart, link = ?cli.link, "vehicle starting");
     let shutdown = async {
         let mut term =
             tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
@@ -86,6 +132,6 @@ async fn main() -> Result<()> {
             _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending().await } } => {}
         }
     };
-    run(flight, bus, &options, shutdown).await?;
+    run(flight, bus, link, &options, shutdown).await?;
     Ok(())
 }

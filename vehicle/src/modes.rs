@@ -58,6 +58,10 @@ pub enum ModeRequest {
         /// Target altitude, m.
         altitude_m: f64,
     },
+    /// Allow the displacement modes (from hovering).
+    Start,
+    /// Stop displacing and hold the current altitude.
+    Hold,
     /// Descend, land and disarm.
     Land,
     /// Motors off at once, whatever the mode.
@@ -125,6 +129,18 @@ impl Modes {
             (ModeRequest::TakeOff { .. }, mode) => {
                 return Err(format!("cannot take off while {mode:?}: arm first"));
             }
+            (ModeRequest::Start, Hovering | Displacement) => Displacement,
+            (ModeRequest::Start, mode) => {
+                return Err(format!(
+                    "cannot start while {mode:?}: take off and hover first"
+                ));
+            }
+            (ModeRequest::Hold, TakingOff | Hovering | Displacement | Landing) => {
+                self.altitude_ref_m = altitude_m.max(0.0);
+                self.target_m = self.altitude_ref_m;
+                Hovering
+            }
+            (ModeRequest::Hold, mode) => return Err(format!("cannot hold while {mode:?}")),
             (ModeRequest::Land, TakingOff | Hovering | Displacement) => Landing,
             (ModeRequest::Land, Armed) => Disarmed,
             (ModeRequest::Land, mode) => return Err(format!("cannot land while {mode:?}")),
@@ -226,6 +242,30 @@ mod tests {
         let out = m.update(0.002, 0.05);
         assert_eq!(out.mode, FlightMode::Disarmed);
         assert!(!out.motors_on);
+    }
+
+    #[test]
+    fn start_needs_hovering_and_hold_keeps_the_altitude() {
+        let mut m = modes();
+        m.request(ModeRequest::Arm, 0.0).unwrap();
+        assert!(
+            m.request(ModeRequest::Start, 0.0)
+                .unwrap_err()
+                .contains("hover first")
+        );
+        m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0)
+            .unwrap();
+        m.update(3.0, 1.0);
+        assert_eq!(
+            m.request(ModeRequest::Start, 1.0),
+            Ok(FlightMode::Displacement)
+        );
+        assert_eq!(m.request(ModeRequest::Land, 1.0), Ok(FlightMode::Landing));
+        m.update(1.0, 0.7);
+        assert_eq!(m.request(ModeRequest::Hold, 0.7), Ok(FlightMode::Hovering));
+        let out = m.update(1.0, 0.7);
+        assert!((out.altitude_ref_m - 0.7).abs() < 1e-12);
+        assert!(out.motors_on);
     }
 
     #[test]

@@ -1,15 +1,31 @@
-//! The vehicle's only I/O: the flight controller on a CAN bus. It answers every RawIMU
-//! transfer with one esc.RawCommand computed on that sample's timestamp, feeds range
-//! readings to the altitude estimator, publishes NodeStatus, and cuts the motors when the
-//! IMU goes silent (a wall-clock watchdog: silence carries no message time).
+//! The vehicle's only I/O: the flight controller on a CAN bus and, optionally, on the radio
+//! link (zenoh).
+//!
+//! CAN: every RawIMU transfer is answered with one esc.RawCommand computed on that sample's
+//! timestamp; range readings feed the altitude estimator; NodeStatus goes out at 1 Hz; an IMU
+//! silent for longer than the bound cuts the motors (a wall-clock watchdog: silence carries
+//! no message time).
+//!
+//! Link: uplink samples (commands, guidance, heartbeats) are queued as they arrive and applied
+//! at the next control step in a fixed order, so their effect does not depend on arrival
+//! order. Telemetry goes out at its rate in simulation time, events as they happen. A lockstep
+//! bench is answered: each `bench/vehicle/delivered` batch gets a `processed` once all its
+//! samples are here, and a control step that published anything on the link tells the bench
+//! how much with a LockstepSync frame sent before its esc.RawCommand.
 
 use std::time::Duration;
 
 use protocol::SimTime;
 use protocol::can::AnyBus;
-use protocol::dronecan::msg::{EscRawCommand, NodeStatus};
+use protocol::dronecan::msg::{EscRawCommand, LockstepSync, NodeStatus};
 use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority};
-use protocol::link::vehicle_to_gcs::FlightMode;
+use protocol::link::bench::{Delivered, Processed};
+use protocol::link::codec::{decode_json, encode_json, message_time};
+use protocol::link::gcs_to_vehicle::{Guidance, Heartbeat, OperatorCommand};
+use protocol::link::qos::declare_publisher;
+use protocol::link::vehicle_to_gcs::{Event, Failsafe, FlightMode, Severity};
+use protocol::link::{BenchTopic, Keys, LinkMode, LinkTopic, Side};
+use thiserror::Error;
 use tokio::time::Instant;
 
 use crate::flight::{FlightController, FlightEvent};
@@ -24,6 +40,17 @@ pub struct Autostart {
     pub altitude_m: f64,
 }
 
+/// The radio link side.
+#[derive(Debug, Clone)]
+pub struct LinkOptions {
+    /// The vehicle's keys.
+    pub keys: Keys,
+    /// Through the bench's emulator, or direct.
+    pub mode: LinkMode,
+    /// Telemetry period, simulation time.
+    pub telemetry_period: Duration,
+}
+
 /// What the node needs besides the controller.
 #[derive(Debug, Clone)]
 pub struct NodeOptions {
@@ -35,6 +62,21 @@ pub struct NodeOptions {
     pub imu_timeout: Duration,
 }
 
+/// Why the node stopped.
+#[derive(Debug, Error)]
+pub enum VehicleNodeError {
+    /// The CAN side failed.
+    #[error(transparent)]
+    Can(#[from] NodeError),
+    /// The link side failed.
+    #[error("zenoh: {0}")]
+    Link(String),
+}
+
+fn zenoh_error(e: impl std::fmt::Display) -> VehicleNodeError {
+    VehicleNodeError::Link(e.to_string())
+}
+
 /// Counters of a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct NodeSummary {
@@ -42,11 +84,205 @@ pub struct NodeSummary {
     pub imu_samples: u64,
     /// Range readings taken.
     pub range_readings: u64,
+    /// Uplink samples received.
+    pub uplink_received: u64,
+    /// Samples published on the link.
+    pub link_sent: u64,
+}
+
+type Subscriber =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// The open link: publishers, subscribers, and what is queued for the next control step.
+struct Link {
+    options: LinkOptions,
+    session: zenoh::Session,
+    uplink: Subscriber,
+    delivered: Subscriber,
+    telemetry: zenoh::pubsub::Publisher<'static>,
+    event: zenoh::pubsub::Publisher<'static>,
+    processed: zenoh::pubsub::Publisher<'static>,
+    pending: Vec<(LinkTopic, Vec<u8>)>,
+    batch: Option<Delivered>,
+    received: u64,
+    sent: u64,
+    telemetry_seq: u64,
+    next_telemetry: SimTime,
+}
+
+impl Link {
+    async fn open(session: zenoh::Session, options: LinkOptions) -> Result<Self, VehicleNodeError> {
+        let keys = &options.keys;
+        let uplink = session
+            .declare_subscriber(keys.receive_all(Side::Vehicle, options.mode))
+            .await
+            .map_err(zenoh_error)?;
+        let delivered = session
+            .declare_subscriber(keys.bench(BenchTopic::Delivered(Side::Vehicle)))
+            .await
+            .map_err(zenoh_error)?;
+        let publisher = |topic: LinkTopic| declare_publisher(&session, keys.tx(topic), topic.qos());
+        let telemetry = publisher(LinkTopic::Telemetry).await.map_err(zenoh_error)?;
+        let event = publisher(LinkTopic::Event).await.map_err(zenoh_error)?;
+        let processed_topic = BenchTopic::Processed(Side::Vehicle);
+        let processed =
+            declare_publisher(&session, keys.bench(processed_topic), processed_topic.qos())
+                .await
+                .map_err(zenoh_error)?;
+        Ok(Self {
+            options,
+            session,
+            uplink,
+            delivered,
+            telemetry,
+            event,
+            processed,
+            pending: Vec::new(),
+            batch: None,
+            received: 0,
+            sent: 0,
+            telemetry_seq: 0,
+            next_telemetry: SimTime::ZERO,
+        })
+    }
+
+    fn queue(&mut self, sample: &zenoh::sample::Sample) -> bool {
+        self.received += 1;
+        let key = sample.key_expr().as_str();
+        match self
+            .options
+            .keys
+            .parse_received(key, Side::Vehicle, self.options.mode)
+        {
+            Some(topic) => {
+                self.pending
+                    .push((topic, sample.payload().to_bytes().into_owned()));
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Answers the bench's batch once all of it is here.
+    async fn answer_batch(&mut self) -> Result<(), VehicleNodeError> {
+        if let Some(batch) = self.batch.filter(|b| self.received >= b.delivered) {
+            self.batch = None;
+            let answer = Processed {
+                t_us: batch.t_us,
+                sent: self.sent,
+            };
+            self.processed
+                .put(encode_json(&answer).map_err(zenoh_error)?)
+                .await
+                .map_err(zenoh_error)?;
+        }
+        Ok(())
+    }
+
+    /// Applies the queued uplink samples to the controller in a fixed order: by their own
+    /// stamp, then topic, then bytes.
+    fn apply(&mut self, flight: &mut FlightController) {
+        let mut pending = std::mem::take(&mut self.pending);
+        let order = |topic: &LinkTopic| LinkTopic::ALL.iter().position(|t| t == topic);
+        pending.sort_by_cached_key(|(topic, bytes)| {
+            (
+                message_time(*topic, bytes).ok(),
+                order(topic),
+                bytes.clone(),
+            )
+        });
+        for (topic, bytes) in pending {
+            let valid = match topic {
+                LinkTopic::Command => match decode_json::<OperatorCommand>(&bytes) {
+                    Ok(command) => {
+                        if let Some(ack) = flight.on_command(&command) {
+                            tracing::info!(seq = ack.seq, accepted = ack.accepted, reason = %ack.reason, command = ?command.command, "command");
+                        }
+                        true
+                    }
+                    Err(e) => {
+                        tracing::warn!(error = %e, "malformed command");
+                        false
+                    }
+                },
+                LinkTopic::Guidance => decode_json::<Guidance>(&bytes).is_ok(),
+                LinkTopic::Heartbeat => decode_json::<Heartbeat>(&bytes).is_ok(),
+                _ => false,
+            };
+            if valid {
+                flight.uplink_heard();
+            } else {
+                flight.uplink_rejected();
+            }
+        }
+    }
+
+    async fn publish(&mut self, topic: LinkTopic, bytes: Vec<u8>) -> Result<(), VehicleNodeError> {
+        let publisher = match topic {
+            LinkTopic::Telemetry => &self.telemetry,
+            _ => &self.event,
+        };
+        publisher.put(bytes).await.map_err(zenoh_error)?;
+        self.sent += 1;
+        Ok(())
+    }
+
+    /// Telemetry when due and the step's events.
+    async fn publish_step(
+        &mut self,
+        flight: &FlightController,
+        events: &[FlightEvent],
+    ) -> Result<(), VehicleNodeError> {
+        for event in events {
+            let bytes = encode_json(&link_event(event)).map_err(zenoh_error)?;
+            self.publish(LinkTopic::Event, bytes).await?;
+        }
+        let t = flight.now().unwrap_or(SimTime::ZERO);
+        if t >= self.next_telemetry {
+            let bytes = encode_json(&flight.telemetry(self.telemetry_seq)).map_err(zenoh_error)?;
+            self.publish(LinkTopic::Telemetry, bytes).await?;
+            self.telemetry_seq += 1;
+            self.next_telemetry = t + self.options.telemetry_period;
+        }
+        Ok(())
+    }
+}
+
+fn link_event(event: &FlightEvent) -> Event {
+    match event {
+        FlightEvent::Mode { t, from, to } => Event {
+            t_us: *t,
+            severity: Severity::Info,
+            kind: "mode_changed".into(),
+            message: format!("{from:?} → {to:?}"),
+        },
+        FlightEvent::Rejected { t, reason } => Event {
+            t_us: *t,
+            severity: Severity::Warning,
+            kind: "uplink_rejected".into(),
+            message: reason.clone(),
+        },
+        FlightEvent::Failsafe {
+            t,
+            failsafe,
+            reason,
+        } => Event {
+            t_us: *t,
+            severity: if *failsafe == Failsafe::None {
+                Severity::Info
+            } else {
+                Severity::Error
+            },
+            kind: "failsafe".into(),
+            message: reason.clone(),
+        },
+    }
 }
 
 fn log(event: &FlightEvent) {
     match event {
         FlightEvent::Mode { t, from, to } => tracing::info!(%t, ?from, ?to, "mode"),
+        FlightEvent::Rejected { t, reason } => tracing::warn!(%t, %reason, "uplink rejected"),
         FlightEvent::Failsafe {
             t,
             failsafe,
@@ -57,14 +293,30 @@ fn log(event: &FlightEvent) {
     }
 }
 
-/// Runs until `shutdown` completes or the bus fails.
+async fn recv_on(
+    link: &Option<Link>,
+    pick: fn(&Link) -> &Subscriber,
+) -> Option<zenoh::sample::Sample> {
+    match link {
+        Some(link) => pick(link).recv_async().await.ok(),
+        None => std::future::pending().await,
+    }
+}
+
+/// Runs until `shutdown` completes or a bus fails. `link` is an open zenoh session and its
+/// options, or `None` for CAN only.
 pub async fn run(
     mut flight: FlightController,
     bus: AnyBus,
+    link: Option<(zenoh::Session, LinkOptions)>,
     options: &NodeOptions,
     shutdown: impl std::future::Future<Output = ()>,
-) -> Result<NodeSummary, NodeError> {
+) -> Result<NodeSummary, VehicleNodeError> {
     let mut node = CanNode::new(bus, options.node_id);
+    let mut link = match link {
+        Some((session, link_options)) => Some(Link::open(session, link_options).await?),
+        None => None,
+    };
     let mut summary = NodeSummary::default();
     let mut autostart = options.autostart;
     let started = Instant::now();
@@ -97,9 +349,33 @@ pub async fn run(
                 let silent_s = last_imu.map(|at| at.elapsed().as_secs_f64()).unwrap_or(0.0);
                 let commands = flight.imu_silent(silent_s);
                 node.publish(Priority::HIGH, &EscRawCommand { cmd: commands.to_vec() }).await?;
-                flight.take_events().iter().for_each(log);
+                let events = flight.take_events();
+                events.iter().for_each(log);
+                if let Some(link) = link.as_mut() {
+                    link.publish_step(&flight, &events).await?;
+                }
                 // Waiting for the IMU again; no further cut is needed.
                 last_imu = None;
+            }
+            Some(sample) = recv_on(&link, |l| &l.uplink) => {
+                if let Some(l) = link.as_mut() {
+                    summary.uplink_received += 1;
+                    if !l.queue(&sample) {
+                        flight.uplink_rejected();
+                    }
+                    l.answer_batch().await?;
+                }
+            }
+            Some(sample) = recv_on(&link, |l| &l.delivered) => {
+                if let Some(l) = link.as_mut() {
+                    match decode_json::<Delivered>(&sample.payload().to_bytes()) {
+                        Ok(batch) => {
+                            l.batch = Some(batch);
+                            l.answer_batch().await?;
+                        }
+                        Err(e) => tracing::warn!(error = %e, "malformed delivery batch"),
+                    }
+                }
             }
             received = node.receive() => {
                 match received?.message {
@@ -117,7 +393,20 @@ pub async fn run(
                                 }
                             }
                         }
+                        if let Some(l) = link.as_mut() {
+                            l.apply(&mut flight);
+                        }
                         let commands = flight.on_imu(&m);
+                        let events = flight.take_events();
+                        events.iter().for_each(log);
+                        if let Some(l) = link.as_mut() {
+                            let before = l.sent;
+                            l.publish_step(&flight, &events).await?;
+                            if l.sent != before {
+                                let sync = LockstepSync { link_sent: l.sent as u32 };
+                                node.publish(Priority::HIGH, &sync).await?;
+                            }
+                        }
                         node.publish(Priority::HIGH, &EscRawCommand { cmd: commands.to_vec() }).await?;
                         summary.imu_samples += 1;
                         last_imu = Some(Instant::now());
@@ -125,7 +414,7 @@ pub async fn run(
                             let status = flight.status();
                             let node_status = NodeStatus {
                                 uptime_sec: (t.as_micros() / 1_000_000) as u32,
-                                health: if status.failsafe == protocol::link::vehicle_to_gcs::Failsafe::None {
+                                health: if status.failsafe == Failsafe::None {
                                     NodeStatus::HEALTH_OK
                                 } else {
                                     NodeStatus::HEALTH_ERROR
@@ -136,7 +425,6 @@ pub async fn run(
                             node.publish(Priority::LOWEST, &node_status).await?;
                             next_status_sim = t + Duration::from_secs(1);
                         }
-                        flight.take_events().iter().for_each(log);
                     }
                     _ => {}
                 }
@@ -148,10 +436,19 @@ pub async fn run(
         node.publish(Priority::HIGH, &EscRawCommand { cmd: vec![0; 4] })
             .await?;
     }
+    if let Some(l) = link {
+        summary.link_sent = l.sent;
+        protocol::link::session::close_bounded(l.session).await;
+    }
     let stats = node.stats();
+    let status = flight.status();
     tracing::info!(
         imu = summary.imu_samples,
         range = summary.range_readings,
+        uplink = summary.uplink_received,
+        link_sent = summary.link_sent,
+        imu_rejected = status.stats.imu_rejected,
+        link_rejected = status.stats.link_rejected,
         dropped_frames = stats.rx.dropped_total(),
         undecodable = stats.decode_errors,
         "vehicle stopped"

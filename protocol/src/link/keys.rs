@@ -194,6 +194,30 @@ impl Keys {
         }
     }
 
+    /// Everything `receiver` receives in `mode`: its `rx/**` keys through an emulator, the
+    /// other side's `tx/**` keys without.
+    pub fn receive_all(&self, receiver: Side, mode: LinkMode) -> String {
+        match mode {
+            LinkMode::Emulated => format!("{}/{}/rx/**", self.prefix, receiver.segment()),
+            LinkMode::Direct => self.tx_all(receiver.other()),
+        }
+    }
+
+    /// The topic of a key that `receiver` subscribed to with [`Keys::receive_all`].
+    pub fn parse_received(&self, key: &str, receiver: Side, mode: LinkMode) -> Option<LinkTopic> {
+        let topic = match mode {
+            LinkMode::Direct => return self.parse_tx(key).filter(|t| t.sender() != receiver),
+            LinkMode::Emulated => {
+                let rest = key.strip_prefix(&self.prefix)?.strip_prefix('/')?;
+                let rest = rest
+                    .strip_prefix(receiver.segment())?
+                    .strip_prefix("/rx/")?;
+                LinkTopic::from_suffix(rest)?
+            }
+        };
+        (topic.sender() != receiver).then_some(topic)
+    }
+
     /// Everything `side` sends: `tauflow/<vehicle>/<side>/tx/**`.
     pub fn tx_all(&self, side: Side) -> String {
         format!("{}/{}/tx/**", self.prefix, side.segment())
@@ -257,6 +281,27 @@ mod tests {
         assert_eq!(k.parse_tx("tauflow/test-7/gcs/tx/telemetry"), None);
         assert_eq!(k.parse_tx("tauflow/other/vehicle/tx/telemetry"), None);
         assert_eq!(k.parse_tx("tauflow/test-7/vehicle/tx/nothing"), None);
+    }
+
+    #[test]
+    fn received_keys_parse_back_in_both_modes() {
+        let k = Keys::new("uav1").unwrap();
+        for mode in [LinkMode::Emulated, LinkMode::Direct] {
+            for topic in LinkTopic::ALL {
+                let receiver = topic.sender().other();
+                let key = k.receive(topic, mode);
+                assert_eq!(k.parse_received(&key, receiver, mode), Some(topic), "{key}");
+                assert_eq!(k.parse_received(&key, topic.sender(), mode), None, "{key}");
+            }
+        }
+        assert_eq!(
+            k.receive_all(Side::Vehicle, LinkMode::Emulated),
+            "tauflow/uav1/vehicle/rx/**"
+        );
+        assert_eq!(
+            k.receive_all(Side::Vehicle, LinkMode::Direct),
+            "tauflow/uav1/gcs/tx/**"
+        );
     }
 
     #[test]
