@@ -5,6 +5,8 @@
 //! - [`sensors`]: the simulated IMU and downward range sensor, truth → DroneCAN messages with
 //!   seeded noise; pure, sampled by the caller with the time passed in.
 //! - [`simulation`]: the dynamics and the sensors on one schedule of simulation time.
+//! - [`link`]: the radio-link emulator (latency, jitter, loss, bursts, bandwidth, ordering)
+//!   per direction, seeded; pure, driven by the caller with the time passed in.
 //! - [`config`]: the bench's TOML and the airframe from the vehicle's TOML.
 //! - [`node`]: the only I/O: the simulation on a CAN bus, paced in real time or lockstep.
 
@@ -12,6 +14,7 @@
 
 pub mod config;
 pub mod dynamics;
+pub mod link;
 pub mod node;
 pub mod sensors;
 pub mod simulation;

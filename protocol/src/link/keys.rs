@@ -114,6 +114,8 @@ pub enum BenchTopic {
     Processed(Side),
     /// The link emulator's counters, JSON.
     LinkStats,
+    /// A new link configuration for the emulator, JSON (both directions' impairments).
+    LinkConfig,
 }
 
 impl BenchTopic {
@@ -123,6 +125,7 @@ impl BenchTopic {
             BenchTopic::Delivered(side) => format!("{}/delivered", side.segment()),
             BenchTopic::Processed(side) => format!("{}/processed", side.segment()),
             BenchTopic::LinkStats => "link/stats".into(),
+            BenchTopic::LinkConfig => "link/config".into(),
         }
     }
 }
@@ -231,9 +234,14 @@ impl Keys {
         (topic.sender().segment() == side).then_some(topic)
     }
 
+    /// The prefix of the bench-only keys: `tauflow/<vehicle>/bench`.
+    pub fn bench_prefix(&self) -> String {
+        format!("{}/bench", self.prefix)
+    }
+
     /// A bench-only key.
     pub fn bench(&self, topic: BenchTopic) -> String {
-        format!("{}/bench/{}", self.prefix, topic.suffix())
+        format!("{}/{}", self.bench_prefix(), topic.suffix())
     }
 }
 

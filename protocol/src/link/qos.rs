@@ -51,7 +51,7 @@ impl BenchTopic {
     /// first.
     pub fn qos(self) -> Qos {
         match self {
-            BenchTopic::Delivered(_) | BenchTopic::Processed(_) => {
+            BenchTopic::Delivered(_) | BenchTopic::Processed(_) | BenchTopic::LinkConfig => {
                 Qos::block(Priority::RealTime, true)
             }
             BenchTopic::TruthState | BenchTopic::LinkStats => Qos::block(Priority::DataLow, false),

@@ -1,0 +1,45 @@
+//! The ground station's operator side: commands checked against the vehicle's state and
+//! tracked until acknowledged ([`operator`]), scripted runs ([`script`]), the interactive
+//! prompt ([`console`]) and the one-line status ([`status`]). Pure: no I/O, no clock; every
+//! call is given the simulation time and the last telemetry, and the node sends what it
+//! returns.
+
+#![warn(missing_docs)]
+
+pub mod console;
+pub mod operator;
+pub mod script;
+pub mod status;
+
+#[cfg(test)]
+mod testing {
+    use protocol::SimTime;
+    use protocol::link::vehicle_to_gcs::{CommandAck, Failsafe, FlightMode, LoopStats, Telemetry};
+
+    /// Telemetry at `t_us` in `mode`, armed unless disarmed, no failsafe, no ack.
+    pub fn telemetry(t_us: u64, mode: FlightMode) -> Telemetry {
+        Telemetry {
+            t_us: SimTime::from_micros(t_us),
+            seq: 0,
+            attitude_rad: [0.0; 3],
+            body_rates_rad_s: [0.0; 3],
+            altitude_m: 0.0,
+            vertical_speed_m_s: 0.0,
+            mode,
+            armed: mode != FlightMode::Disarmed,
+            failsafe: Failsafe::None,
+            last_command: None,
+            loop_stats: LoopStats::default(),
+        }
+    }
+
+    /// `t` acknowledging command `seq`.
+    pub fn with_ack(mut t: Telemetry, seq: u64, accepted: bool, reason: &str) -> Telemetry {
+        t.last_command = Some(CommandAck {
+            seq,
+            accepted,
+            reason: reason.into(),
+        });
+        t
+    }
+}
