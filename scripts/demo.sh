@@ -16,7 +16,7 @@ trap 'kill "$vehicle" 2>/dev/null || true' EXIT
 "$bin/tauflow-can" monitor "$bus" --count 12 >"$out/can-sample.txt" 2>/dev/null &
 
 echo "== hover loop on $bus: bench (lockstep, 20 s) + vehicle (autostart to 1.0 m)"
-"$bin/bench" run --can "$bus" --mode lockstep --duration 20 --seed 1 \
+"$bin/bench" run --link off --can "$bus" --mode lockstep --duration 20 --seed 1 \
     --config config/bench.toml --vehicle-config config/vehicle.toml \
     --truth "$out/truth.jsonl" --summary "$out/summary.json"
 

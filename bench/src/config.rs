@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::dynamics::CrashLimits;
+use crate::link::LinkConfig;
 use crate::sensors::{ImuConfig, RangeConfig};
 
 /// A configuration that cannot be used; the message names the file and the field.
@@ -54,6 +55,8 @@ pub struct BenchConfig {
     pub range: RangeConfig,
     /// When a touchdown is a crash.
     pub crash: CrashLimits,
+    /// The radio link's impairments, `[link.downlink]` and `[link.uplink]`.
+    pub link: LinkConfig,
 }
 
 impl Default for BenchConfig {
@@ -63,6 +66,7 @@ impl Default for BenchConfig {
             imu: ImuConfig::default(),
             range: RangeConfig::default(),
             crash: CrashLimits::default(),
+            link: LinkConfig::default(),
         }
     }
 }
@@ -85,6 +89,7 @@ impl BenchConfig {
         self.imu.validate().map_err(|e| format!("imu.{e}"))?;
         self.range.validate().map_err(|e| format!("range.{e}"))?;
         self.crash.validate().map_err(|e| format!("crash.{e}"))?;
+        self.link.validate().map_err(|e| format!("link.{e}"))?;
         Ok(())
     }
 

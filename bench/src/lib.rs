@@ -8,13 +8,15 @@
 //! - [`link`]: the radio-link emulator (latency, jitter, loss, bursts, bandwidth, ordering)
 //!   per direction, seeded; pure, driven by the caller with the time passed in.
 //! - [`config`]: the bench's TOML and the airframe from the vehicle's TOML.
-//! - [`node`]: the only I/O: the simulation on a CAN bus, paced in real time or lockstep.
+//! - [`node`]: the simulation on a CAN bus, paced in real time or lockstep (I/O).
+//! - [`link_io`]: the link emulator on zenoh (I/O).
 
 #![warn(missing_docs)]
 
 pub mod config;
 pub mod dynamics;
 pub mod link;
+pub mod link_io;
 pub mod node;
 pub mod sensors;
 pub mod simulation;

@@ -7,12 +7,16 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use bench::config::{BenchConfig, load_airframe};
+use bench::link::{Jitter, LinkEmulator};
+use bench::link_io::LinkIo;
 use bench::node::{Pacing, RunOptions, run};
 use bench::simulation::Simulation;
 use clap::{Parser, Subcommand, ValueEnum};
 use protocol::airframe::Airframe;
 use protocol::can::{AnyBus, BusUri};
 use protocol::dronecan::NodeId;
+use protocol::link::session::DefaultRole;
+use protocol::link::{Keys, SessionArgs};
 
 /// tauflow bench: simulates the quadrotor (rigid-body dynamics, rotors, floor), its IMU and
 /// sonar, and drives the vehicle over DroneCAN. It owns simulation time.
@@ -66,9 +70,70 @@ struct RunArgs {
     /// Lockstep: how long to wait for the vehicle's answer to one IMU sample, s
     #[arg(long, default_value_t = 2.0, value_parser = parse_seconds)]
     reply_timeout: f64,
-    /// Lockstep: how long to wait for the vehicle to appear on the bus, s
+    /// Lockstep: how long to wait for the vehicle (and the ground station) to appear, s
     #[arg(long, default_value_t = 10.0, value_parser = parse_seconds)]
     wait_for_vehicle: f64,
+    /// The radio link between vehicle and ground station: emulated here (the bench is the
+    /// zenoh hub) or off (CAN only, no ground station)
+    #[arg(long, value_enum, default_value_t = LinkArg::Emulated)]
+    link: LinkArg,
+    /// The vehicle's name in the zenoh keys (tauflow/<name>/...)
+    #[arg(long, default_value = Keys::DEFAULT_VEHICLE)]
+    vehicle_name: String,
+    /// Link latency, both directions, ms (overrides the config's [link])
+    #[arg(long, value_name = "MS")]
+    latency_ms: Option<f64>,
+    /// Link jitter, both directions: σ of a normal delay added to the latency, ms
+    #[arg(long, value_name = "MS")]
+    jitter_ms: Option<f64>,
+    /// Independent loss probability, both directions, 0 to 1
+    #[arg(long, value_name = "P")]
+    loss: Option<f64>,
+    /// Bursty loss, both directions: the long-run loss of a Gilbert-Elliott chain with mean
+    /// burst length 5 messages, 0 to 1
+    #[arg(long, value_name = "P")]
+    burst_loss: Option<f64>,
+    /// Lockstep: how long to wait for a side's answer to a link batch, s
+    #[arg(long, default_value_t = 5.0, value_parser = parse_seconds)]
+    answer_timeout: f64,
+    #[command(flatten)]
+    zenoh: SessionArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LinkArg {
+    Emulated,
+    Off,
+}
+
+/// Applies the command-line overrides to the link configuration.
+fn link_overrides(args: &RunArgs, config: &mut bench::link::LinkConfig) {
+    for direction in [&mut config.downlink, &mut config.uplink] {
+        if let Some(latency_ms) = args.latency_ms {
+            direction.latency_ms = latency_ms;
+        }
+        if let Some(sigma_ms) = args.jitter_ms {
+            direction.jitter = Jitter::Normal { sigma_ms };
+        }
+        if let Some(loss) = args.loss {
+            direction.loss = loss;
+        }
+        if let Some(p) = args.burst_loss {
+            // Mean burst length 5: leave the bad state with probability 0.2; the stationary
+            // loss p = p_gb / (p_gb + p_bg) with every message lost in the bad state.
+            let p_bad_to_good = 0.2;
+            direction.burst = Some(bench::link::BurstConfig {
+                p_good_to_bad: if p < 1.0 {
+                    p * p_bad_to_good / (1.0 - p)
+                } else {
+                    1.0
+                },
+                p_bad_to_good,
+                loss_in_bad: 1.0,
+                loss_in_good: 0.0,
+            });
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -92,16 +157,29 @@ fn parse_node_id(text: &str) -> Result<NodeId, String> {
 }
 
 async fn run_command(args: RunArgs) -> Result<()> {
-    let config = match &args.config {
+    let mut config = match &args.config {
         Some(path) => BenchConfig::load(path)?,
         None => BenchConfig::default(),
     };
+    link_overrides(&args, &mut config.link);
+    config
+        .link
+        .validate()
+        .map_err(|e| anyhow::anyhow!("the link options: {e}"))?;
     let airframe = match &args.vehicle_config {
         Some(path) => load_airframe(path)?,
         None => Airframe::default(),
     };
     let sim = Simulation::new(&airframe, &config, args.seed).context("building the simulation")?;
     let bus = AnyBus::open(&args.can).with_context(|| format!("opening {}", args.can))?;
+    let link = match args.link {
+        LinkArg::Off => None,
+        LinkArg::Emulated => {
+            let session = args.zenoh.open(DefaultRole::Hub).await?;
+            let emulator = LinkEmulator::new(config.link, args.seed ^ 0x11CE_0000_0000_0000)?;
+            Some(LinkIo::open(session, Keys::new(&args.vehicle_name)?, emulator).await?)
+        }
+    };
     let options = RunOptions {
         node_id: args.node_id,
         vehicle_node_id: args.vehicle_node_id,
@@ -114,6 +192,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
         duration: Duration::from_secs_f64(args.duration),
         wait_for_vehicle: Duration::from_secs_f64(args.wait_for_vehicle),
         progress: std::io::stderr().is_terminal(),
+        answer_timeout: Duration::from_secs_f64(args.answer_timeout),
     };
     let mut truth: Box<dyn std::io::Write> = match &args.truth {
         Some(path) => Box::new(std::io::BufWriter::new(
@@ -126,7 +205,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
         // Ctrl-C ends the run cleanly; files are flushed.
         let _ = tokio::signal::ctrl_c().await;
     };
-    let summary = run(sim, bus, &options, truth.as_mut(), shutdown).await?;
+    let summary = run(sim, bus, link, &options, truth.as_mut(), shutdown).await?;
     tracing::info!(
         sim_time_s = summary.sim_time_s,
         wall_time_s = format!("{:.2}", summary.wall_time_s),
@@ -138,6 +217,9 @@ async fn run_command(args: RunArgs) -> Result<()> {
         position_m = ?summary.final_truth.position_m,
         "bench finished"
     );
+    if let Some(stats) = &summary.link {
+        tracing::info!(link = %serde_json::to_string(stats)?, "link counters");
+    }
     if let Some(path) = &args.summary {
         std::fs::write(path, serde_json::to_vec_pretty(&summary)?)
             .with_context(|| format!("writing {}", path.display()))?;
@@ -153,7 +235,7 @@ async fn main() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
         )
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))

@@ -16,12 +16,15 @@ use protocol::SimTime;
 use protocol::can::AnyBus;
 use protocol::dronecan::msg::NodeStatus;
 use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority, Received};
+use protocol::link::Side;
 use protocol::link::bench::VehicleTruth;
 use serde::Serialize;
 use thiserror::Error;
 use tokio::time::Instant;
 
 use crate::dynamics::GroundEvent;
+use crate::link::LinkStats;
+use crate::link_io::{LinkIo, LinkIoError};
 use crate::simulation::{Simulation, SimulationError};
 
 /// How often the ESCs report their status (esc.Status), simulation time.
@@ -54,6 +57,8 @@ pub struct RunOptions {
     pub wait_for_vehicle: Duration,
     /// Show a progress bar (on a terminal).
     pub progress: bool,
+    /// Lockstep: how long to wait for a side's answer to a link batch.
+    pub answer_timeout: Duration,
 }
 
 /// A run that could not go on.
@@ -90,6 +95,9 @@ pub enum RunError {
     /// The truth file could not be written.
     #[error("writing the truth file: {0}")]
     Truth(#[from] std::io::Error),
+    /// The link side failed.
+    #[error(transparent)]
+    Link(#[from] LinkIoError),
 }
 
 /// A floor event with its time.
@@ -124,6 +132,8 @@ pub struct RunSummary {
     pub interrupted: bool,
     /// The truth at the end.
     pub final_truth: VehicleTruth,
+    /// The link emulator's counters, when it ran.
+    pub link: Option<LinkStats>,
 }
 
 fn timed(t: SimTime, event: GroundEvent) -> TimedEvent {
@@ -160,6 +170,16 @@ fn command_from(received: &Received, vehicle: NodeId) -> Option<[i16; 4]> {
     }
 }
 
+/// The vehicle's count of link samples in `received`, if it is a LockstepSync.
+fn link_sent_from(received: &Received, vehicle: NodeId) -> Option<u64> {
+    match &received.message {
+        Some(Ok(AnyMessage::LockstepSync(s))) if received.source() == Some(vehicle) => {
+            Some(u64::from(s.link_sent))
+        }
+        _ => None,
+    }
+}
+
 fn is_vehicle_status(received: &Received, vehicle: NodeId) -> bool {
     matches!(received.message, Some(Ok(AnyMessage::NodeStatus(_))))
         && received.source() == Some(vehicle)
@@ -170,6 +190,7 @@ fn is_vehicle_status(received: &Received, vehicle: NodeId) -> bool {
 pub async fn run(
     mut sim: Simulation,
     bus: AnyBus,
+    mut link: Option<LinkIo>,
     options: &RunOptions,
     truth: &mut dyn Write,
     shutdown: impl std::future::Future<Output = ()>,
@@ -195,6 +216,13 @@ pub async fn run(
             },
             _ = &mut shutdown => interrupted = true,
         }
+        if let (Some(link), false) = (link.as_mut(), interrupted) {
+            tracing::info!("waiting for the vehicle and the ground station on the link");
+            tokio::select! {
+                r = link.handshake(options.wait_for_vehicle) => r?,
+                _ = &mut shutdown => interrupted = true,
+            }
+        }
     }
 
     let end = SimTime::ZERO + options.duration;
@@ -215,10 +243,35 @@ pub async fn run(
     let mut applied = 0u64;
     let mut next_status = SimTime::ZERO;
     let mut next_esc_status = SimTime::ZERO;
+    let mut vehicle_link_sent = 0u64;
+    let lockstep = matches!(options.pacing, Pacing::Lockstep { .. });
 
     while !interrupted && sim.now() < end {
+        let t = sim.now();
+        if let Some(link) = link.as_mut() {
+            // Deliver what is due; in lockstep, wait for each side to take it in and for what
+            // it sends back, which may itself be due now.
+            let step = async {
+                loop {
+                    link.drain(t);
+                    let marked = link.deliver(t).await?;
+                    if lockstep {
+                        for side in marked {
+                            link.wait_answer(side, t, options.answer_timeout).await?;
+                        }
+                        link.drain(t);
+                    }
+                    if !(lockstep && link.due(t)) {
+                        return Ok::<(), LinkIoError>(());
+                    }
+                }
+            };
+            tokio::select! {
+                r = step => r?,
+                _ = &mut shutdown => { interrupted = true; break; }
+            }
+        }
         let sample = sim.sample();
-        let t = sample.t;
         if t >= next_status {
             let status = NodeStatus {
                 uptime_sec: (t.as_micros() / 1_000_000) as u32,
@@ -247,7 +300,11 @@ pub async fn run(
                 Pacing::Lockstep { reply_timeout } => {
                     let answer = async {
                         loop {
-                            if let Some(c) = command_from(&node.receive().await?, vehicle) {
+                            let received = node.receive().await?;
+                            if let Some(sent) = link_sent_from(&received, vehicle) {
+                                vehicle_link_sent = sent;
+                            }
+                            if let Some(c) = command_from(&received, vehicle) {
                                 return Ok::<_, NodeError>(c);
                             }
                         }
@@ -289,6 +346,13 @@ pub async fn run(
         if interrupted {
             break;
         }
+        if let (Some(link), true) = (link.as_mut(), lockstep) {
+            // Everything the vehicle published in this step is in before time moves on.
+            tokio::select! {
+                r = link.wait_received(Side::Vehicle, vehicle_link_sent, t, options.answer_timeout) => r?,
+                _ = &mut shutdown => { interrupted = true; break; }
+            }
+        }
 
         serde_json::to_writer(&mut *truth, &sim.truth()).map_err(std::io::Error::from)?;
         truth.write_all(b"\n")?;
@@ -302,6 +366,16 @@ pub async fn run(
     }
     progress.finish_and_clear();
     truth.flush()?;
+    let link_stats = link.as_ref().map(LinkIo::stats);
+    if let Some(link) = link {
+        if link.unstamped() > 0 {
+            tracing::warn!(
+                samples = link.unstamped(),
+                "link samples without a readable time"
+            );
+        }
+        link.close().await;
+    }
 
     let wall_time_s = wall_start.elapsed().as_secs_f64();
     let sim_time_s = sim.now().as_secs_f64();
@@ -319,5 +393,6 @@ pub async fn run(
         events,
         interrupted,
         final_truth: sim.truth(),
+        link: link_stats,
     })
 }

@@ -153,6 +153,8 @@ fn lockstep_without_a_vehicle_is_an_error_not_a_hang() {
         "bench",
         &[
             "run",
+            "--link",
+            "off",
             "--can",
             &bus,
             "--mode",

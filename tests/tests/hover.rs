@@ -19,13 +19,23 @@ fn fly(bus: &str, dir: &Path, tag: &str) -> (Vec<u8>, serde_json::Value) {
     let summary = dir.join(format!("summary-{tag}.json"));
     let _vehicle = ChildGuard::spawn(
         Command::new(binary("vehicle"))
-            .args(["--can", bus, "--link", "off", "--autostart", "--takeoff-altitude", "1.0"])
+            .args([
+                "--can",
+                bus,
+                "--link",
+                "off",
+                "--autostart",
+                "--takeoff-altitude",
+                "1.0",
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null()),
     );
     let out = run_bounded(
         Command::new(binary("bench")).args([
             "run",
+            "--link",
+            "off",
             "--can",
             bus,
             "--mode",

@@ -9,7 +9,15 @@ use tests::{ChildGuard, binary, run_bounded, test_bus};
 fn vehicle(bus: &str) -> ChildGuard {
     ChildGuard::spawn(
         Command::new(binary("vehicle"))
-            .args(["--can", bus, "--link", "off", "--autostart", "--autostart-at", "0.5"])
+            .args([
+                "--can",
+                bus,
+                "--link",
+                "off",
+                "--autostart",
+                "--autostart-at",
+                "0.5",
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null()),
     )
@@ -25,6 +33,8 @@ fn real_time_mode_follows_the_wall_clock_and_flies() {
     let out = run_bounded(
         Command::new(binary("bench")).args([
             "run",
+            "--link",
+            "off",
             "--can",
             &bus,
             "--mode",
@@ -59,15 +69,8 @@ fn lockstep_stops_with_an_error_when_the_vehicle_stops_answering() {
     let mut vehicle = vehicle(&bus);
     let mut bench = ChildGuard::spawn(
         Command::new(binary("bench"))
-            .args([
-                "run",
-                "--can",
-                &bus,
-                "--mode",
-                "lockstep",
-                "--duration",
-                "100000",
-            ])
+            .args(["run", "--link", "off", "--can", &bus])
+            .args(["--mode", "lockstep", "--duration", "100000"])
             .args(["--reply-timeout", "1"])
             .stdout(Stdio::null())
             .stderr(Stdio::piped()),

@@ -36,7 +36,7 @@ impl Default for FailsafeConfig {
             max_imu_gap_s: 0.1,
             link_hover_after_s: 1.0,
             link_land_after_s: 5.0,
-            max_command_age_s: 2.0,
+            max_command_age_s: 3.0,
         }
     }
 }

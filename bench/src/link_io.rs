@@ -1,0 +1,351 @@
+//! The link emulator on zenoh: the bench's second I/O edge (the first is `node.rs`, CAN).
+//!
+//! It subscribes to both sides' `tx` keys, stamps each sample with the simulation time it
+//! carries and submits it to the [`LinkEmulator`]; it publishes each delivery on the
+//! receiver's `rx` key, byte for byte, followed by a [`Delivered`] batch marker (also sent
+//! every 100 ms as the receivers' clock). In lockstep the node then waits for each side's
+//! [`Processed`] answer, and for the samples that answer says were sent, before simulation
+//! time goes on. A `LinkConfig` as JSON on `bench/link/config` replaces the impairments
+//! during a run; the counters go out on `bench/link/stats` every second.
+
+use std::time::Duration;
+
+use protocol::SimTime;
+use protocol::link::bench::{Delivered, Processed};
+use protocol::link::codec::{decode_json, encode_json, message_time};
+use protocol::link::qos::declare_publisher;
+use protocol::link::{BenchTopic, Keys, LinkTopic, Side};
+use thiserror::Error;
+use tokio::time::Instant;
+
+use crate::link::{LinkConfig, LinkEmulator, LinkStats, Submitted};
+
+/// How often each side gets a batch marker when nothing is delivered to it.
+pub const MARKER_PERIOD: Duration = Duration::from_millis(100);
+/// How often the counters are published.
+const STATS_PERIOD: Duration = Duration::from_secs(1);
+
+/// A failure of the link side.
+#[derive(Debug, Error)]
+pub enum LinkIoError {
+    /// zenoh failed.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// Lockstep: a side did not answer a batch.
+    #[error("lockstep: the {side} did not answer the link batch at {t} within {timeout:?}; {hint}")]
+    NoAnswer {
+        /// `vehicle` or `ground station`.
+        side: &'static str,
+        /// The batch's time.
+        t: SimTime,
+        /// The bound.
+        timeout: Duration,
+        /// What to do.
+        hint: &'static str,
+    },
+}
+
+fn zenoh_error(e: impl std::fmt::Display) -> LinkIoError {
+    LinkIoError::Zenoh(e.to_string())
+}
+
+fn index(side: Side) -> usize {
+    match side {
+        Side::Vehicle => 0,
+        Side::Gcs => 1,
+    }
+}
+
+fn describe(side: Side) -> (&'static str, &'static str) {
+    match side {
+        Side::Vehicle => (
+            "vehicle",
+            "is it running with --link emulated on this zenoh network?",
+        ),
+        Side::Gcs => (
+            "ground station",
+            "start the groundstation on this zenoh network, or run the bench with --link off",
+        ),
+    }
+}
+
+type Subscriber =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// The emulator and its zenoh endpoints.
+pub struct LinkIo {
+    keys: Keys,
+    emulator: LinkEmulator,
+    session: zenoh::Session,
+    tx: [Subscriber; 2],
+    processed: Subscriber,
+    config: Subscriber,
+    rx: Vec<(LinkTopic, zenoh::pubsub::Publisher<'static>)>,
+    delivered_pub: [zenoh::pubsub::Publisher<'static>; 2],
+    stats_pub: zenoh::pubsub::Publisher<'static>,
+    received: [u64; 2],
+    delivered: [u64; 2],
+    next_marker: [SimTime; 2],
+    next_stats: SimTime,
+    unstamped: u64,
+    answers: [Option<Processed>; 2],
+}
+
+impl LinkIo {
+    /// Declares every subscriber and publisher on `session`.
+    pub async fn open(
+        session: zenoh::Session,
+        keys: Keys,
+        emulator: LinkEmulator,
+    ) -> Result<Self, LinkIoError> {
+        let sub = |key: String| {
+            let session = &session;
+            async move { session.declare_subscriber(key).await.map_err(zenoh_error) }
+        };
+        let tx = [
+            sub(keys.tx_all(Side::Vehicle)).await?,
+            sub(keys.tx_all(Side::Gcs)).await?,
+        ];
+        let processed = sub(format!("{}/*/processed", keys.bench_prefix())).await?;
+        let config = sub(keys.bench(BenchTopic::LinkConfig)).await?;
+        let mut rx = Vec::new();
+        for topic in LinkTopic::ALL {
+            rx.push((
+                topic,
+                declare_publisher(&session, keys.rx(topic), topic.qos())
+                    .await
+                    .map_err(zenoh_error)?,
+            ));
+        }
+        let marker = |side: Side| {
+            let topic = BenchTopic::Delivered(side);
+            declare_publisher(&session, keys.bench(topic), topic.qos())
+        };
+        let delivered_pub = [
+            marker(Side::Vehicle).await.map_err(zenoh_error)?,
+            marker(Side::Gcs).await.map_err(zenoh_error)?,
+        ];
+        let stats_pub = declare_publisher(
+            &session,
+            keys.bench(BenchTopic::LinkStats),
+            BenchTopic::LinkStats.qos(),
+        )
+        .await
+        .map_err(zenoh_error)?;
+        Ok(Self {
+            keys,
+            emulator,
+            session,
+            tx,
+            processed,
+            config,
+            rx,
+            delivered_pub,
+            stats_pub,
+            received: [0; 2],
+            delivered: [0; 2],
+            next_marker: [SimTime::ZERO; 2],
+            next_stats: SimTime::ZERO,
+            unstamped: 0,
+            answers: [None, None],
+        })
+    }
+
+    /// The emulator's counters.
+    pub fn stats(&self) -> LinkStats {
+        self.emulator.stats()
+    }
+
+    /// Samples that carried no readable time and were stamped with the bench's.
+    pub fn unstamped(&self) -> u64 {
+        self.unstamped
+    }
+
+    fn take(&mut self, sender: Side, sample: &zenoh::sample::Sample, now: SimTime) {
+        self.received[index(sender)] += 1;
+        let Some(topic) = self
+            .keys
+            .parse_tx(sample.key_expr().as_str())
+            .filter(|t| t.sender() == sender)
+        else {
+            return;
+        };
+        let payload = sample.payload().to_bytes().into_owned();
+        let t_sent = match message_time(topic, &payload) {
+            Ok(t) => t,
+            Err(_) => {
+                // Forwarded all the same (the receiver counts it as malformed), at our time.
+                self.unstamped += 1;
+                now
+            }
+        };
+        if let Submitted::Dropped(cause) = self.emulator.submit(t_sent, topic, payload) {
+            tracing::trace!(?topic, ?cause, "link dropped a sample");
+        }
+    }
+
+    /// Takes in every sample that has arrived, and any new configuration.
+    pub fn drain(&mut self, now: SimTime) {
+        for sender in [Side::Vehicle, Side::Gcs] {
+            while let Ok(Some(sample)) = self.tx[index(sender)].try_recv() {
+                self.take(sender, &sample, now);
+            }
+        }
+        while let Ok(Some(sample)) = self.config.try_recv() {
+            match decode_json::<LinkConfig>(&sample.payload().to_bytes())
+                .map_err(|e| e.to_string())
+                .and_then(|c| self.emulator.set_config(c).map_err(|e| e.to_string()))
+            {
+                Ok(()) => {
+                    tracing::info!(config = ?self.emulator.config(), "link impairments changed")
+                }
+                Err(error) => tracing::warn!(%error, "rejected a link configuration"),
+            }
+        }
+    }
+
+    /// Waits until `count` samples in all have arrived from `sender`.
+    pub async fn wait_received(
+        &mut self,
+        sender: Side,
+        count: u64,
+        now: SimTime,
+        timeout: Duration,
+    ) -> Result<(), LinkIoError> {
+        let deadline = Instant::now() + timeout;
+        while self.received[index(sender)] < count {
+            let sample = tokio::time::timeout_at(deadline, self.tx[index(sender)].recv_async())
+                .await
+                .map_err(|_| {
+                    let (side, hint) = describe(sender);
+                    LinkIoError::NoAnswer {
+                        side,
+                        t: now,
+                        timeout,
+                        hint,
+                    }
+                })?
+                .map_err(zenoh_error)?;
+            self.take(sender, &sample, now);
+        }
+        Ok(())
+    }
+
+    /// Publishes everything due at `now`, then a batch marker to each side that got
+    /// something or whose marker is due. Returns the sides that got a marker.
+    pub async fn deliver(&mut self, now: SimTime) -> Result<Vec<Side>, LinkIoError> {
+        let due = self.emulator.pop_due(now);
+        let mut got = [false; 2];
+        for delivery in due {
+            let receiver = delivery.topic.sender().other();
+            if let Some((_, publisher)) = self.rx.iter().find(|(t, _)| *t == delivery.topic) {
+                publisher.put(delivery.payload).await.map_err(zenoh_error)?;
+                self.delivered[index(receiver)] += 1;
+                got[index(receiver)] = true;
+            }
+        }
+        let mut marked = Vec::new();
+        for side in [Side::Vehicle, Side::Gcs] {
+            let i = index(side);
+            if got[i] || now >= self.next_marker[i] {
+                self.mark(side, now).await?;
+                marked.push(side);
+            }
+        }
+        if now >= self.next_stats {
+            let bytes = encode_json(&self.emulator.stats()).map_err(zenoh_error)?;
+            self.stats_pub.put(bytes).await.map_err(zenoh_error)?;
+            self.next_stats = now + STATS_PERIOD;
+        }
+        Ok(marked)
+    }
+
+    async fn mark(&mut self, side: Side, now: SimTime) -> Result<(), LinkIoError> {
+        let i = index(side);
+        let marker = Delivered {
+            t_us: now,
+            delivered: self.delivered[i],
+        };
+        self.delivered_pub[i]
+            .put(encode_json(&marker).map_err(zenoh_error)?)
+            .await
+            .map_err(zenoh_error)?;
+        self.next_marker[i] = now + MARKER_PERIOD;
+        Ok(())
+    }
+
+    /// Whether a delivery is due at or before `now` (new samples may have been submitted).
+    pub fn due(&self, now: SimTime) -> bool {
+        self.emulator.next_delivery().is_some_and(|t| t <= now)
+    }
+
+    fn take_answer(&mut self, sample: &zenoh::sample::Sample) {
+        let key = sample.key_expr().as_str();
+        let side = [Side::Vehicle, Side::Gcs]
+            .into_iter()
+            .find(|s| key == self.keys.bench(BenchTopic::Processed(*s)));
+        match (side, decode_json::<Processed>(&sample.payload().to_bytes())) {
+            (Some(side), Ok(answer)) => self.answers[index(side)] = Some(answer),
+            (_, Err(e)) => tracing::warn!(error = %e, "malformed batch answer"),
+            _ => {}
+        }
+    }
+
+    /// Lockstep: waits for `side`'s answer to the batch at `t`, then for the samples that
+    /// answer says it sent.
+    pub async fn wait_answer(
+        &mut self,
+        side: Side,
+        t: SimTime,
+        timeout: Duration,
+    ) -> Result<(), LinkIoError> {
+        let deadline = Instant::now() + timeout;
+        let (name, hint) = describe(side);
+        loop {
+            if let Some(answer) = self.answers[index(side)].filter(|a| a.t_us >= t) {
+                return self.wait_received(side, answer.sent, t, timeout).await;
+            }
+            let sample = tokio::time::timeout_at(deadline, self.processed.recv_async())
+                .await
+                .map_err(|_| LinkIoError::NoAnswer {
+                    side: name,
+                    t,
+                    timeout,
+                    hint,
+                })?
+                .map_err(zenoh_error)?;
+            self.take_answer(&sample);
+        }
+    }
+
+    /// Lockstep start: repeats the batch at time zero to every side until each answers, so
+    /// that every subscriber is in place before anything is delivered.
+    pub async fn handshake(&mut self, timeout: Duration) -> Result<(), LinkIoError> {
+        let deadline = Instant::now() + timeout;
+        let mut resend = tokio::time::interval(Duration::from_millis(200));
+        for side in [Side::Vehicle, Side::Gcs] {
+            loop {
+                if self.answers[index(side)].is_some() {
+                    break;
+                }
+                tokio::select! {
+                    _ = resend.tick() => self.mark(side, SimTime::ZERO).await?,
+                    sample = tokio::time::timeout_at(deadline, self.processed.recv_async()) => {
+                        let (name, hint) = describe(side);
+                        let sample = sample
+                            .map_err(|_| LinkIoError::NoAnswer { side: name, t: SimTime::ZERO, timeout, hint })?
+                            .map_err(zenoh_error)?;
+                        self.take_answer(&sample);
+                    }
+                }
+            }
+            self.next_marker[index(side)] = SimTime::ZERO;
+        }
+        Ok(())
+    }
+
+    /// Closes the session, bounded.
+    pub async fn close(self) {
+        protocol::link::session::close_bounded(self.session).await;
+    }
+}
