@@ -1,14 +1,17 @@
 //! The ground station's operator side: commands checked against the vehicle's state and
 //! tracked until acknowledged ([`operator`]), scripted runs ([`script`]), the interactive
-//! prompt ([`console`]) and the one-line status ([`status`]). Pure: no I/O, no clock; every
+//! prompt ([`console`]), the one-line status ([`status`]) and the loop that joins them
+//! ([`station`]). All pure but [`node`], the I/O: no clock; every
 //! call is given the simulation time and the last telemetry, and the node sends what it
 //! returns.
 
 #![warn(missing_docs)]
 
 pub mod console;
+pub mod node;
 pub mod operator;
 pub mod script;
+pub mod station;
 pub mod status;
 
 #[cfg(test)]

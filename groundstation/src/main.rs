@@ -1,17 +1,113 @@
-//! `groundstation`: the base station: operator commands and the offboard optical-flow pipeline (Lucas-Kanade, Kalman fusion, time-to-contact, alarms, navigation).
-//!
-//! Not built yet: issue #4 builds it on the `protocol` crate.
+//! `groundstation`: the base station of tauflow (see `node.rs`).
 
-use clap::Parser;
+use std::path::PathBuf;
+use std::time::Duration;
 
-/// tauflow groundstation: the base station: operator commands and the offboard optical-flow pipeline (Lucas-Kanade, Kalman fusion, time-to-contact, alarms, navigation).
+use anyhow::{Context, Result};
+use clap::{Parser, ValueEnum};
+use groundstation::node::{NodeOptions, run};
+use groundstation::operator::OperatorConfig;
+use groundstation::script::{RunnerConfig, ScriptRunner, parse_script};
+use groundstation::station::Station;
+use protocol::link::session::DefaultRole;
+use protocol::link::{Keys, LinkMode, SessionArgs};
+
+/// tauflow groundstation: the base station. Shows the vehicle's telemetry and sends the
+/// operator's commands (arm, take off, start, stop, kill), typed at its prompt or from a
+/// script, resending each until the vehicle acknowledges it.
 #[derive(Parser, Debug)]
 #[command(name = "groundstation", version)]
-struct Cli {}
+struct Cli {
+    /// Run a script instead of (or before) the prompt, e.g.
+    /// "arm; take_off 1.0; wait hover; start; wait 20s; stop; wait disarmed"
+    #[arg(long, value_name = "SCRIPT", conflicts_with = "script_file")]
+    script: Option<String>,
+    /// Read the script from a file (one step per line or separated by `;`, `#` comments)
+    #[arg(long, value_name = "FILE")]
+    script_file: Option<PathBuf>,
+    /// Exit when the script is done (exit status 1 if it failed)
+    #[arg(long)]
+    exit_after_script: bool,
+    /// Do not read commands from standard input
+    #[arg(long)]
+    no_console: bool,
+    /// The link: emulated (through the bench, the zenoh hub) or direct (connect to the
+    /// vehicle, which listens)
+    #[arg(long, value_enum, default_value_t = Link::Emulated)]
+    link: Link,
+    /// The vehicle's name in the zenoh keys (tauflow/<name>/...)
+    #[arg(long, default_value = Keys::DEFAULT_VEHICLE)]
+    vehicle_name: String,
+    /// Time without telemetry after which the status shows LINK LOST, s
+    #[arg(long, default_value_t = 1.0)]
+    link_lost_after: f64,
+    /// How long to wait for a command's acknowledgement before resending it, ms
+    #[arg(long, default_value_t = 500)]
+    ack_timeout_ms: u64,
+    /// How many times an unacknowledged command is resent before it is reported failed
+    #[arg(long, default_value_t = 3)]
+    max_resends: u32,
+    #[command(flatten)]
+    zenoh: SessionArgs,
+}
 
-fn main() -> anyhow::Result<()> {
-    Cli::parse();
-    anyhow::bail!(
-        "groundstation is not built yet (issue #4); `make demo` runs what works today: DroneCAN nodes on mcast:0"
-    )
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Link {
+    Emulated,
+    Direct,
+}
+
+#[tokio::main]
+async fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .init();
+    let cli = Cli::parse();
+    let text = match (&cli.script, &cli.script_file) {
+        (Some(text), _) => Some(text.clone()),
+        (None, Some(path)) => Some(
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+        ),
+        (None, None) => None,
+    };
+    let runner = text
+        .map(|t| parse_script(&t).map(|steps| ScriptRunner::new(steps, RunnerConfig::default())))
+        .transpose()?;
+    if !(cli.link_lost_after.is_finite() && cli.link_lost_after > 0.0) {
+        anyhow::bail!("--link-lost-after must be a positive number of seconds");
+    }
+    let config = OperatorConfig {
+        ack_timeout_ms: std::num::NonZeroU64::new(cli.ack_timeout_ms)
+            .context("--ack-timeout-ms must be at least 1")?,
+        max_resends: cli.max_resends,
+    };
+    let (mode, role) = match cli.link {
+        Link::Emulated => (LinkMode::Emulated, DefaultRole::Spoke),
+        Link::Direct => (LinkMode::Direct, DefaultRole::Spoke),
+    };
+    let options = NodeOptions {
+        keys: Keys::new(&cli.vehicle_name)?,
+        mode,
+        console: !cli.no_console,
+        link_lost_after: Duration::from_secs_f64(cli.link_lost_after),
+        status_period: Duration::from_secs(1),
+        exit_after_script: cli.exit_after_script,
+    };
+    let session = cli.zenoh.open(role).await?;
+    tracing::info!(vehicle = %cli.vehicle_name, link = ?cli.link, "ground station starting");
+    let shutdown = async {
+        let mut term =
+            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending().await } } => {}
+        }
+    };
+    run(session, Station::new(config, runner), &options, shutdown).await?;
+    Ok(())
 }

@@ -192,7 +192,8 @@ impl FlightController {
                 self.failsafe,
                 Failsafe::LinkLostLand | Failsafe::LinkLostHover
             ) {
-                if from == FlightMode::Landing {
+                // Only a landing the link loss started is called off; the operator's stands.
+                if from == FlightMode::Landing && self.failsafe == Failsafe::LinkLostLand {
                     let _ = self.modes.request(ModeRequest::Hold, altitude_m);
                     self.note_mode(from, self.modes.mode());
                 }
@@ -267,8 +268,9 @@ impl FlightController {
     /// counts as the sensor's minimum, TOO_FAR and undefined readings are skipped.
     pub fn on_range(&mut self, m: &RangeMeasurement) {
         let range_m = match m.reading_type {
-            RangeMeasurement::READING_TYPE_VALID_RANGE
-            | RangeMeasurement::READING_TYPE_TOO_CLOSE => f64::from(m.range),
+            RangeMeasurement::READING_TYPE_VALID_RANGE => f64::from(m.range),
+            // Closer than the sensor sees: at most its minimum (float16 may round it below).
+            RangeMeasurement::READING_TYPE_TOO_CLOSE => self.config.altitude_estimator.min_range_m,
             _ => return,
         };
         if self
@@ -325,7 +327,11 @@ impl FlightController {
         }
         let altitude = self.altitude_estimator.estimate();
         let from = self.modes.mode();
-        let out = self.modes.update(attitude.dt_s, altitude.altitude_m);
+        let out = self.modes.update(
+            attitude.dt_s,
+            altitude.altitude_m,
+            altitude.vertical_speed_m_s,
+        );
         self.note_mode(from, out.mode);
 
         self.commands = if out.motors_on {
@@ -577,6 +583,22 @@ mod tests {
         f.uplink_heard();
         assert_eq!(f.status().failsafe, Failsafe::None);
         assert_eq!(f.status().mode, FlightMode::Hovering);
+    }
+
+    #[test]
+    fn the_link_coming_back_does_not_call_off_the_operators_landing() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.on_command(&command(1, 0, Command::Arm));
+        f.uplink_heard();
+        f.on_command(&command(2, 0, Command::TakeOff { altitude_m: 1.0 }));
+        fly(&mut f, 2000, 1_100_000);
+        assert_eq!(f.status().failsafe, Failsafe::LinkLostHover);
+        f.on_command(&command(3, 1_100_000, Command::Stop));
+        assert_eq!(f.status().mode, FlightMode::Landing);
+        f.uplink_heard();
+        assert_eq!(f.status().failsafe, Failsafe::None);
+        assert_eq!(f.status().mode, FlightMode::Landing);
     }
 
     #[test]

@@ -18,8 +18,11 @@ pub struct ModeConfig {
     pub descent_rate_m_s: f64,
     /// Altitude error under which a take-off has arrived, m.
     pub arrival_tolerance_m: f64,
-    /// Altitude under which a landing vehicle is on the floor and disarms, m.
+    /// Altitude under which a landing vehicle that has stopped descending is on the floor
+    /// and disarms, m.
     pub landed_altitude_m: f64,
+    /// Vertical speed under which a landing vehicle has stopped descending, m/s.
+    pub landed_speed_m_s: f64,
     /// Highest take-off altitude accepted, m (the sonar's useful range).
     pub max_altitude_m: f64,
 }
@@ -30,7 +33,8 @@ impl Default for ModeConfig {
             climb_rate_m_s: 0.5,
             descent_rate_m_s: 0.4,
             arrival_tolerance_m: 0.03,
-            landed_altitude_m: 0.06,
+            landed_altitude_m: 0.1,
+            landed_speed_m_s: 0.1,
             max_altitude_m: 3.5,
         }
     }
@@ -43,6 +47,7 @@ impl ModeConfig {
         positive("modes", "descent_rate_m_s", self.descent_rate_m_s)?;
         positive("modes", "arrival_tolerance_m", self.arrival_tolerance_m)?;
         positive("modes", "landed_altitude_m", self.landed_altitude_m)?;
+        positive("modes", "landed_speed_m_s", self.landed_speed_m_s)?;
         positive("modes", "max_altitude_m", self.max_altitude_m)?;
         Ok(())
     }
@@ -149,8 +154,9 @@ impl Modes {
         Ok(next)
     }
 
-    /// Advances the references by `dt_s` at the current altitude estimate.
-    pub fn update(&mut self, dt_s: f64, altitude_m: f64) -> ModeOutput {
+    /// Advances the references by `dt_s` at the current altitude and vertical speed
+    /// estimates.
+    pub fn update(&mut self, dt_s: f64, altitude_m: f64, vertical_speed_m_s: f64) -> ModeOutput {
         use FlightMode::*;
         let dt_s = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
         match self.mode {
@@ -173,7 +179,10 @@ impl Modes {
                 // Down at the descent rate, to a little below the floor so that it touches.
                 self.altitude_ref_m =
                     (self.altitude_ref_m - self.config.descent_rate_m_s * dt_s).max(-0.2);
-                if altitude_m < self.config.landed_altitude_m {
+                // On the floor: low, and no longer descending (the floor holds it).
+                if altitude_m < self.config.landed_altitude_m
+                    && vertical_speed_m_s.abs() < self.config.landed_speed_m_s
+                {
                     self.mode = Disarmed;
                 }
             }
@@ -200,17 +209,17 @@ mod tests {
     fn take_off_ramps_the_reference_and_arrives() {
         let mut m = modes();
         assert_eq!(m.request(ModeRequest::Arm, 0.0), Ok(FlightMode::Armed));
-        assert!(!m.update(0.002, 0.0).motors_on);
+        assert!(!m.update(0.002, 0.0, 0.0).motors_on);
         assert_eq!(
             m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0),
             Ok(FlightMode::TakingOff)
         );
-        let out = m.update(1.0, 0.4);
+        let out = m.update(1.0, 0.4, 0.0);
         assert!(out.motors_on);
         assert!((out.altitude_ref_m - 0.5).abs() < 1e-12);
-        let out = m.update(1.0, 0.9);
+        let out = m.update(1.0, 0.9, 0.0);
         assert_eq!((out.mode, out.altitude_ref_m), (FlightMode::TakingOff, 1.0));
-        assert_eq!(m.update(0.002, 0.99).mode, FlightMode::Hovering);
+        assert_eq!(m.update(0.002, 0.99, 0.0).mode, FlightMode::Hovering);
     }
 
     #[test]
@@ -219,11 +228,11 @@ mod tests {
         m.request(ModeRequest::Arm, 0.0).unwrap();
         m.request(ModeRequest::TakeOff { altitude_m: 2.0 }, 0.0)
             .unwrap();
-        m.update(10.0, 2.0);
+        m.update(10.0, 2.0, 0.0);
         assert_eq!(m.mode(), FlightMode::Hovering);
         m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 2.0)
             .unwrap();
-        let out = m.update(1.0, 2.0);
+        let out = m.update(1.0, 2.0, 0.0);
         assert!((out.altitude_ref_m - 1.6).abs() < 1e-12);
     }
 
@@ -233,13 +242,15 @@ mod tests {
         m.request(ModeRequest::Arm, 0.0).unwrap();
         m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0)
             .unwrap();
-        m.update(3.0, 1.0);
+        m.update(3.0, 1.0, 0.0);
         assert_eq!(m.mode(), FlightMode::Hovering);
         assert_eq!(m.request(ModeRequest::Land, 1.0), Ok(FlightMode::Landing));
-        let out = m.update(1.0, 1.0);
+        let out = m.update(1.0, 1.0, 0.0);
         assert!((out.altitude_ref_m - 0.6).abs() < 1e-12);
-        assert_eq!(m.update(0.002, 0.5).mode, FlightMode::Landing);
-        let out = m.update(0.002, 0.05);
+        assert_eq!(m.update(0.002, 0.5, -0.4).mode, FlightMode::Landing);
+        // Low but still descending: not landed yet.
+        assert_eq!(m.update(0.002, 0.05, -0.4).mode, FlightMode::Landing);
+        let out = m.update(0.002, 0.05, 0.0);
         assert_eq!(out.mode, FlightMode::Disarmed);
         assert!(!out.motors_on);
     }
@@ -255,15 +266,15 @@ mod tests {
         );
         m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0)
             .unwrap();
-        m.update(3.0, 1.0);
+        m.update(3.0, 1.0, 0.0);
         assert_eq!(
             m.request(ModeRequest::Start, 1.0),
             Ok(FlightMode::Displacement)
         );
         assert_eq!(m.request(ModeRequest::Land, 1.0), Ok(FlightMode::Landing));
-        m.update(1.0, 0.7);
+        m.update(1.0, 0.7, 0.0);
         assert_eq!(m.request(ModeRequest::Hold, 0.7), Ok(FlightMode::Hovering));
-        let out = m.update(1.0, 0.7);
+        let out = m.update(1.0, 0.7, 0.0);
         assert!((out.altitude_ref_m - 0.7).abs() < 1e-12);
         assert!(out.motors_on);
     }
@@ -300,6 +311,6 @@ mod tests {
         m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0)
             .unwrap();
         assert_eq!(m.request(ModeRequest::Kill, 0.5), Ok(FlightMode::Disarmed));
-        assert!(!m.update(0.002, 0.5).motors_on);
+        assert!(!m.update(0.002, 0.5, 0.0).motors_on);
     }
 }

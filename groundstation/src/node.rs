@@ -1,0 +1,302 @@
+//! The ground station's only I/O: the station on the radio link (zenoh) and the operator's
+//! console (standard input).
+//!
+//! Downlink samples are queued as they arrive and handled in a fixed order (by their own
+//! stamp, then topic, then bytes) when the bench's `bench/gcs/delivered` batch says they are
+//! all here; the batch's time is the station's clock. Then come resends, the script and the
+//! heartbeat, and a `processed` answer that counts what the station has sent, so that a
+//! lockstep bench sees every effect of a delivery before time moves on. Without an emulator
+//! (direct mode) samples are handled as they arrive and telemetry is the clock.
+
+use std::time::Duration;
+
+use protocol::SimTime;
+use protocol::link::bench::{Delivered, Processed};
+use protocol::link::codec::{decode_json, encode_json, message_time};
+use protocol::link::qos::declare_publisher;
+use protocol::link::vehicle_to_gcs::{Event, Telemetry};
+use protocol::link::{BenchTopic, Keys, LinkMode, LinkTopic, Side};
+use thiserror::Error;
+use tokio::io::AsyncBufReadExt;
+
+use crate::console::{CONFIRM_KILL, ConsoleInput, HELP, parse_line};
+use crate::station::{Output, Station};
+use crate::status::status_line;
+
+/// How the node is set up.
+#[derive(Debug, Clone)]
+pub struct NodeOptions {
+    /// The vehicle's keys.
+    pub keys: Keys,
+    /// Through the bench's emulator, or direct.
+    pub mode: LinkMode,
+    /// Read commands from standard input.
+    pub console: bool,
+    /// Telemetry older than this (station clock) shows LINK LOST.
+    pub link_lost_after: Duration,
+    /// How often the status line is printed, station clock.
+    pub status_period: Duration,
+    /// Exit once the script is done (or failed).
+    pub exit_after_script: bool,
+}
+
+/// Why the node stopped with an error.
+#[derive(Debug, Error)]
+pub enum GcsNodeError {
+    /// zenoh failed.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// The script failed.
+    #[error("script failed at step {step} `{text}`: {reason}")]
+    Script {
+        /// Step number, from 1.
+        step: usize,
+        /// The step.
+        text: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+fn zenoh_error(e: impl std::fmt::Display) -> GcsNodeError {
+    GcsNodeError::Zenoh(e.to_string())
+}
+
+/// What the run did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NodeSummary {
+    /// Downlink samples received.
+    pub received: u64,
+    /// Samples that did not decode.
+    pub malformed: u64,
+    /// Samples sent on the uplink.
+    pub sent: u64,
+    /// Whether the script finished.
+    pub script_done: bool,
+}
+
+struct Endpoints {
+    command: zenoh::pubsub::Publisher<'static>,
+    heartbeat: zenoh::pubsub::Publisher<'static>,
+    processed: zenoh::pubsub::Publisher<'static>,
+}
+
+/// Runs until `shutdown`, the end of the script (with `exit_after_script`) or `quit`.
+pub async fn run(
+    session: zenoh::Session,
+    mut station: Station,
+    options: &NodeOptions,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> Result<NodeSummary, GcsNodeError> {
+    let keys = &options.keys;
+    let downlink = session
+        .declare_subscriber(keys.receive_all(Side::Gcs, options.mode))
+        .await
+        .map_err(zenoh_error)?;
+    let delivered = session
+        .declare_subscriber(keys.bench(BenchTopic::Delivered(Side::Gcs)))
+        .await
+        .map_err(zenoh_error)?;
+    let processed_topic = BenchTopic::Processed(Side::Gcs);
+    let endpoints = Endpoints {
+        command: declare_publisher(
+            &session,
+            keys.tx(LinkTopic::Command),
+            LinkTopic::Command.qos(),
+        )
+        .await
+        .map_err(zenoh_error)?,
+        heartbeat: declare_publisher(
+            &session,
+            keys.tx(LinkTopic::Heartbeat),
+            LinkTopic::Heartbeat.qos(),
+        )
+        .await
+        .map_err(zenoh_error)?,
+        processed: declare_publisher(&session, keys.bench(processed_topic), processed_topic.qos())
+            .await
+            .map_err(zenoh_error)?,
+    };
+    let mut stdin = tokio::io::BufReader::new(tokio::io::stdin()).lines();
+    let mut console_open = options.console;
+    let mut summary = NodeSummary::default();
+    let mut pending: Vec<(LinkTopic, Vec<u8>)> = Vec::new();
+    let mut batch: Option<Delivered> = None;
+    let mut next_status = SimTime::ZERO;
+    let mut failure: Option<GcsNodeError> = None;
+    tokio::pin!(shutdown);
+    if options.console {
+        println!("{HELP}");
+    }
+
+    loop {
+        let mut outputs = Vec::new();
+        let mut clock: Option<SimTime> = None;
+        tokio::select! {
+            _ = &mut shutdown => break,
+            sample = downlink.recv_async() => {
+                let Ok(sample) = sample else { break };
+                summary.received += 1;
+                match keys.parse_received(sample.key_expr().as_str(), Side::Gcs, options.mode) {
+                    Some(topic) => pending.push((topic, sample.payload().to_bytes().into_owned())),
+                    None => summary.malformed += 1,
+                }
+                if options.mode == LinkMode::Direct {
+                    let latest = handle(&mut station, &mut pending, &mut summary, &mut outputs);
+                    clock = latest;
+                }
+            }
+            sample = delivered.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode_json::<Delivered>(&sample.payload().to_bytes()) {
+                    Ok(b) => batch = Some(b),
+                    Err(e) => tracing::warn!(error = %e, "malformed delivery batch"),
+                }
+            }
+            line = stdin.next_line(), if console_open => {
+                match line {
+                    Ok(Some(line)) => match parse_line(&line) {
+                        Ok(ConsoleInput::Command(c)) => outputs.extend(station.command(c)),
+                        Ok(ConsoleInput::ConfirmKill) => println!("{CONFIRM_KILL}"),
+                        Ok(ConsoleInput::Help) => println!("{HELP}"),
+                        Ok(ConsoleInput::Status) => println!("{}", status_line(station.now(), station.telemetry(), options.link_lost_after, station.outstanding())),
+                        Ok(ConsoleInput::Quit) => break,
+                        Ok(ConsoleInput::Empty) => {}
+                        Err(e) => println!("{e}"),
+                    },
+                    _ => console_open = false,
+                }
+            }
+        }
+        // A complete batch: handle it in order, advance the clock, answer it last.
+        let answered = match batch.filter(|b| summary.received >= b.delivered) {
+            Some(b) => {
+                batch = None;
+                handle(&mut station, &mut pending, &mut summary, &mut outputs);
+                outputs.extend(station.tick(b.t_us));
+                Some(b)
+            }
+            None => {
+                if let Some(t) = clock {
+                    outputs.extend(station.tick(t));
+                }
+                None
+            }
+        };
+        for output in &outputs {
+            match output {
+                Output::Say(text) => tracing::info!("{text}"),
+                Output::ScriptDone => {
+                    tracing::info!("script: done");
+                    summary.script_done = true;
+                }
+                Output::ScriptFailed(f) => {
+                    tracing::error!(step = f.step, text = %f.text, reason = %f.reason, "script failed");
+                    failure = Some(GcsNodeError::Script {
+                        step: f.step,
+                        text: f.text.clone(),
+                        reason: f.reason.to_string(),
+                    });
+                }
+                Output::Send(_) | Output::Heartbeat(_) => {}
+            }
+        }
+        send(&endpoints, &outputs, &mut summary).await?;
+        if let Some(b) = answered {
+            let answer = Processed {
+                t_us: b.t_us,
+                sent: summary.sent,
+            };
+            endpoints
+                .processed
+                .put(encode_json(&answer).map_err(zenoh_error)?)
+                .await
+                .map_err(zenoh_error)?;
+        }
+        if station.now() >= next_status && station.telemetry().is_some() {
+            println!(
+                "{}",
+                status_line(
+                    station.now(),
+                    station.telemetry(),
+                    options.link_lost_after,
+                    station.outstanding()
+                )
+            );
+            next_status = station.now() + options.status_period;
+        }
+        if options.exit_after_script && (summary.script_done || failure.is_some()) {
+            break;
+        }
+    }
+    protocol::link::session::close_bounded(session).await;
+    tracing::info!(
+        received = summary.received,
+        malformed = summary.malformed,
+        sent = summary.sent,
+        "ground station stopped"
+    );
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(summary),
+    }
+}
+
+/// Handles the queued samples in a fixed order; returns the latest telemetry time.
+fn handle(
+    station: &mut Station,
+    pending: &mut Vec<(LinkTopic, Vec<u8>)>,
+    summary: &mut NodeSummary,
+    outputs: &mut Vec<Output>,
+) -> Option<SimTime> {
+    let order = |topic: &LinkTopic| LinkTopic::ALL.iter().position(|t| t == topic);
+    pending.sort_by_cached_key(|(topic, bytes)| {
+        (
+            message_time(*topic, bytes).ok(),
+            order(topic),
+            bytes.clone(),
+        )
+    });
+    let mut latest = None;
+    for (topic, bytes) in pending.drain(..) {
+        match topic {
+            LinkTopic::Telemetry => match decode_json::<Telemetry>(&bytes) {
+                Ok(t) => {
+                    latest = Some(t.t_us);
+                    outputs.extend(station.on_telemetry(t));
+                }
+                Err(e) => {
+                    summary.malformed += 1;
+                    tracing::warn!(error = %e, "malformed telemetry");
+                }
+            },
+            LinkTopic::Event => match decode_json::<Event>(&bytes) {
+                Ok(e) => outputs.extend(station.on_event(&e)),
+                Err(e) => {
+                    summary.malformed += 1;
+                    tracing::warn!(error = %e, "malformed event");
+                }
+            },
+            // Camera frames are the vision pipeline's (issue 5).
+            _ => {}
+        }
+    }
+    latest
+}
+
+async fn send(
+    endpoints: &Endpoints,
+    outputs: &[Output],
+    summary: &mut NodeSummary,
+) -> Result<(), GcsNodeError> {
+    for output in outputs {
+        let (publisher, bytes) = match output {
+            Output::Send(c) => (&endpoints.command, encode_json(c).map_err(zenoh_error)?),
+            Output::Heartbeat(h) => (&endpoints.heartbeat, encode_json(h).map_err(zenoh_error)?),
+            _ => continue,
+        };
+        publisher.put(bytes).await.map_err(zenoh_error)?;
+        summary.sent += 1;
+    }
+    Ok(())
+}
