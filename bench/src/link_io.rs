@@ -89,6 +89,8 @@ pub struct LinkIo {
     next_stats: SimTime,
     unstamped: u64,
     answers: [Option<Processed>; 2],
+    alive_sub: Subscriber,
+    alive: [bool; 2],
 }
 
 impl LinkIo {
@@ -108,6 +110,12 @@ impl LinkIo {
         ];
         let processed = sub(format!("{}/*/processed", keys.bench_prefix())).await?;
         let config = sub(keys.bench(BenchTopic::LinkConfig)).await?;
+        let alive_sub = session
+            .liveliness()
+            .declare_subscriber(keys.alive_all())
+            .history(true)
+            .await
+            .map_err(zenoh_error)?;
         let mut rx = Vec::new();
         for topic in LinkTopic::ALL {
             rx.push((
@@ -148,6 +156,8 @@ impl LinkIo {
             next_stats: SimTime::ZERO,
             unstamped: 0,
             answers: [None, None],
+            alive_sub,
+            alive: [false; 2],
         })
     }
 
@@ -291,30 +301,57 @@ impl LinkIo {
         }
     }
 
+    fn take_liveliness(&mut self, sample: &zenoh::sample::Sample) {
+        let key = sample.key_expr().as_str();
+        for side in [Side::Vehicle, Side::Gcs] {
+            if key == self.keys.alive(side) {
+                let alive = sample.kind() == zenoh::sample::SampleKind::Put;
+                if self.alive[index(side)] != alive {
+                    let (name, _) = describe(side);
+                    if alive {
+                        tracing::info!("the {name} is on the link");
+                    } else {
+                        tracing::warn!("the {name} left the link; going on without it");
+                    }
+                }
+                self.alive[index(side)] = alive;
+            }
+        }
+    }
+
     /// Lockstep: waits for `side`'s answer to the batch at `t`, then for the samples that
-    /// answer says it sent.
+    /// answer says it sent. A side that has left the link (its liveliness token is gone: the
+    /// ground station killed in flight) is not waited for; it is again once it is back.
     pub async fn wait_answer(
         &mut self,
         side: Side,
         t: SimTime,
         timeout: Duration,
     ) -> Result<(), LinkIoError> {
+        while let Ok(Some(sample)) = self.alive_sub.try_recv() {
+            self.take_liveliness(&sample);
+        }
         let deadline = Instant::now() + timeout;
         let (name, hint) = describe(side);
         loop {
+            if !self.alive[index(side)] {
+                return Ok(());
+            }
             if let Some(answer) = self.answers[index(side)].filter(|a| a.t_us >= t) {
                 return self.wait_received(side, answer.sent, t, timeout).await;
             }
-            let sample = tokio::time::timeout_at(deadline, self.processed.recv_async())
-                .await
-                .map_err(|_| LinkIoError::NoAnswer {
-                    side: name,
-                    t,
-                    timeout,
-                    hint,
-                })?
-                .map_err(zenoh_error)?;
-            self.take_answer(&sample);
+            tokio::select! {
+                sample = tokio::time::timeout_at(deadline, self.processed.recv_async()) => {
+                    let sample = sample
+                        .map_err(|_| LinkIoError::NoAnswer { side: name, t, timeout, hint })?
+                        .map_err(zenoh_error)?;
+                    self.take_answer(&sample);
+                }
+                sample = self.alive_sub.recv_async() => {
+                    let sample = sample.map_err(zenoh_error)?;
+                    self.take_liveliness(&sample);
+                }
+            }
         }
     }
 
@@ -325,7 +362,10 @@ impl LinkIo {
         let mut resend = tokio::time::interval(Duration::from_millis(200));
         for side in [Side::Vehicle, Side::Gcs] {
             loop {
-                if self.answers[index(side)].is_some() {
+                while let Ok(Some(sample)) = self.alive_sub.try_recv() {
+                    self.take_liveliness(&sample);
+                }
+                if self.answers[index(side)].is_some() && self.alive[index(side)] {
                     break;
                 }
                 tokio::select! {

@@ -354,7 +354,11 @@ pub async fn run(
             }
         }
 
-        serde_json::to_writer(&mut *truth, &sim.truth()).map_err(std::io::Error::from)?;
+        let now_truth = VehicleTruth {
+            esc_commands: commands,
+            ..sim.truth()
+        };
+        serde_json::to_writer(&mut *truth, &now_truth).map_err(std::io::Error::from)?;
         truth.write_all(b"\n")?;
         for event in sim.advance(commands)? {
             let event = timed(sim.now(), event);

@@ -142,6 +142,7 @@ impl Simulation {
             velocity_m_s: self.quad.velocity_m_s().into(),
             attitude_rad: [e.roll_rad, e.pitch_rad, e.yaw_rad],
             body_rates_rad_s: self.quad.body_rates_rad_s().into(),
+            esc_commands: self.quad.esc_commands(),
         }
     }
 

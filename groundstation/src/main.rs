@@ -31,6 +31,9 @@ struct Cli {
     /// Do not read commands from standard input
     #[arg(long)]
     no_console: bool,
+    /// Write every telemetry message received, in order, as JSON lines
+    #[arg(long, value_name = "FILE")]
+    telemetry_log: Option<PathBuf>,
     /// The link: emulated (through the bench, the zenoh hub) or direct (connect to the
     /// vehicle, which listens)
     #[arg(long, value_enum, default_value_t = Link::Emulated)]
@@ -97,6 +100,7 @@ async fn main() -> Result<()> {
         link_lost_after: Duration::from_secs_f64(cli.link_lost_after),
         status_period: Duration::from_secs(1),
         exit_after_script: cli.exit_after_script,
+        telemetry_log: cli.telemetry_log.clone(),
     };
     let session = cli.zenoh.open(role).await?;
     tracing::info!(vehicle = %cli.vehicle_name, link = ?cli.link, "ground station starting");

@@ -38,6 +38,8 @@ pub struct NodeOptions {
     pub status_period: Duration,
     /// Exit once the script is done (or failed).
     pub exit_after_script: bool,
+    /// Write every telemetry message handled, in order, as JSON lines.
+    pub telemetry_log: Option<std::path::PathBuf>,
 }
 
 /// Why the node stopped with an error.
@@ -46,6 +48,9 @@ pub enum GcsNodeError {
     /// zenoh failed.
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// A file could not be written.
+    #[error("{0}")]
+    Io(String),
     /// The script failed.
     #[error("script failed at step {step} `{text}`: {reason}")]
     Script {
@@ -117,6 +122,12 @@ pub async fn run(
             .await
             .map_err(zenoh_error)?,
     };
+    // Declared last: once the bench sees it, every subscriber above is in place.
+    let _alive = session
+        .liveliness()
+        .declare_token(keys.alive(Side::Gcs))
+        .await
+        .map_err(zenoh_error)?;
     let mut stdin = tokio::io::BufReader::new(tokio::io::stdin()).lines();
     let mut console_open = options.console;
     let mut summary = NodeSummary::default();
@@ -124,6 +135,13 @@ pub async fn run(
     let mut batch: Option<Delivered> = None;
     let mut next_status = SimTime::ZERO;
     let mut failure: Option<GcsNodeError> = None;
+    let mut telemetry_log = match &options.telemetry_log {
+        Some(path) => Some(std::io::BufWriter::new(
+            std::fs::File::create(path)
+                .map_err(|e| GcsNodeError::Io(format!("creating {}: {e}", path.display())))?,
+        )),
+        None => None,
+    };
     tokio::pin!(shutdown);
     if options.console {
         println!("{HELP}");
@@ -142,7 +160,7 @@ pub async fn run(
                     None => summary.malformed += 1,
                 }
                 if options.mode == LinkMode::Direct {
-                    let latest = handle(&mut station, &mut pending, &mut summary, &mut outputs);
+                    let latest = handle(&mut station, &mut pending, &mut summary, &mut outputs, &mut telemetry_log);
                     clock = latest;
                 }
             }
@@ -172,7 +190,13 @@ pub async fn run(
         let answered = match batch.filter(|b| summary.received >= b.delivered) {
             Some(b) => {
                 batch = None;
-                handle(&mut station, &mut pending, &mut summary, &mut outputs);
+                handle(
+                    &mut station,
+                    &mut pending,
+                    &mut summary,
+                    &mut outputs,
+                    &mut telemetry_log,
+                );
                 outputs.extend(station.tick(b.t_us));
                 Some(b)
             }
@@ -248,6 +272,7 @@ fn handle(
     pending: &mut Vec<(LinkTopic, Vec<u8>)>,
     summary: &mut NodeSummary,
     outputs: &mut Vec<Output>,
+    telemetry_log: &mut Option<impl std::io::Write>,
 ) -> Option<SimTime> {
     let order = |topic: &LinkTopic| LinkTopic::ALL.iter().position(|t| t == topic);
     pending.sort_by_cached_key(|(topic, bytes)| {
@@ -263,6 +288,12 @@ fn handle(
             LinkTopic::Telemetry => match decode_json::<Telemetry>(&bytes) {
                 Ok(t) => {
                     latest = Some(t.t_us);
+                    if let Some(log) = telemetry_log.as_mut() {
+                        let written = log.write_all(&bytes).and_then(|()| log.write_all(b"\n"));
+                        if let Err(e) = written {
+                            tracing::warn!(error = %e, "cannot write the telemetry log");
+                        }
+                    }
                     outputs.extend(station.on_telemetry(t));
                 }
                 Err(e) => {

@@ -83,6 +83,7 @@ pub struct FlightController {
     yaw_ref_rad: f64,
     failsafe: Failsafe,
     last_t: Option<SimTime>,
+    clock: SimTime,
     commands: [i16; 4],
     stats: LoopStats,
     events: Vec<FlightEvent>,
@@ -107,6 +108,7 @@ impl FlightController {
             yaw_ref_rad: 0.0,
             failsafe: Failsafe::None,
             last_t: None,
+            clock: SimTime::ZERO,
             commands: [0; 4],
             stats: LoopStats::default(),
             events: Vec::new(),
@@ -117,6 +119,12 @@ impl FlightController {
     /// The time of the last IMU sample, if any.
     pub fn now(&self) -> Option<SimTime> {
         self.last_t
+    }
+
+    /// Starts the control step at `t`: what is applied before [`FlightController::on_imu`]
+    /// (uplink commands) takes effect, and is stamped, at this step's time.
+    pub fn begin_step(&mut self, t: SimTime) {
+        self.clock = self.clock.max(t);
     }
 
     /// Applies a mode request; refused requests say why.
@@ -139,7 +147,7 @@ impl FlightController {
     /// Applies an operator command at the vehicle's current time and returns its ack (also
     /// reported in telemetry). Resends are acknowledged again without acting twice.
     pub fn on_command(&mut self, command: &OperatorCommand) -> Option<CommandAck> {
-        let now = self.last_t.unwrap_or(SimTime::ZERO);
+        let now = self.clock;
         match self
             .commands_gate
             .judge(command, now, self.config.failsafe.max_command_age_s)
@@ -184,7 +192,7 @@ impl FlightController {
     /// A valid uplink message (command, guidance or heartbeat) was applied now: the link to
     /// the ground station is alive.
     pub fn uplink_heard(&mut self) {
-        let now = self.last_t.unwrap_or(SimTime::ZERO);
+        let now = self.clock;
         if self.link.heard(now) == Some(LinkAction::Recovered) {
             let altitude_m = self.altitude_estimator.estimate().altitude_m;
             let from = self.modes.mode();
@@ -303,6 +311,7 @@ impl FlightController {
             self.stats.max_step_gap_us = self.stats.max_step_gap_us.max(gap);
         }
         self.last_t = Some(t);
+        self.clock = self.clock.max(t);
         self.stats.control_steps += 1;
         self.attitude = attitude;
         if let Some(gap_us) = self.gaps.sample(t)
@@ -381,7 +390,7 @@ impl FlightController {
 
     /// The node's watchdog saw no IMU sample for too long: motors off.
     pub fn imu_silent(&mut self, silent_s: f64) -> [i16; 4] {
-        let t = self.last_t.unwrap_or(SimTime::ZERO);
+        let t = self.clock;
         if self.modes.mode() != FlightMode::Disarmed {
             self.cut(
                 t,
@@ -404,7 +413,7 @@ impl FlightController {
 
     fn set_failsafe(&mut self, failsafe: Failsafe, reason: String) {
         self.failsafe = failsafe;
-        let t = self.last_t.unwrap_or(SimTime::ZERO);
+        let t = self.clock;
         self.events.push(FlightEvent::Failsafe {
             t,
             failsafe,
@@ -413,7 +422,7 @@ impl FlightController {
     }
 
     fn note_mode(&mut self, from: FlightMode, to: FlightMode) {
-        let t = self.last_t.unwrap_or(SimTime::ZERO);
+        let t = self.clock;
         self.note_mode_at(t, from, to);
     }
 
@@ -431,7 +440,7 @@ impl FlightController {
     /// The state for telemetry.
     pub fn status(&self) -> FlightStatus {
         FlightStatus {
-            t: self.last_t.unwrap_or(SimTime::ZERO),
+            t: self.clock,
             attitude: self.attitude,
             altitude: self.altitude_estimator.estimate(),
             mode: self.modes.mode(),

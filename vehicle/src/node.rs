@@ -102,6 +102,7 @@ struct Link {
     telemetry: zenoh::pubsub::Publisher<'static>,
     event: zenoh::pubsub::Publisher<'static>,
     processed: zenoh::pubsub::Publisher<'static>,
+    _alive: zenoh::liveliness::LivelinessToken,
     pending: Vec<(LinkTopic, Vec<u8>)>,
     batch: Option<Delivered>,
     received: u64,
@@ -129,7 +130,13 @@ impl Link {
             declare_publisher(&session, keys.bench(processed_topic), processed_topic.qos())
                 .await
                 .map_err(zenoh_error)?;
+        let _alive = session
+            .liveliness()
+            .declare_token(keys.alive(Side::Vehicle))
+            .await
+            .map_err(zenoh_error)?;
         Ok(Self {
+            _alive,
             options,
             session,
             uplink,
@@ -393,6 +400,7 @@ pub async fn run(
                                 }
                             }
                         }
+                        flight.begin_step(t);
                         if let Some(l) = link.as_mut() {
                             l.apply(&mut flight);
                         }

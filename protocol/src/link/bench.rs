@@ -44,4 +44,6 @@ pub struct VehicleTruth {
     pub attitude_rad: [f64; 3],
     /// Body rates about X, Y, Z, rad/s.
     pub body_rates_rad_s: [f64; 3],
+    /// The ESC commands applied from this time on (the vehicle's answer to this sample).
+    pub esc_commands: [i16; 4],
 }

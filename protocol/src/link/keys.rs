@@ -5,6 +5,7 @@
 //! tauflow/<vehicle>/gcs/rx/<topic>       link emulator → ground station (downlink, delivered)
 //! tauflow/<vehicle>/gcs/tx/<topic>       ground station → link emulator (uplink, sent)
 //! tauflow/<vehicle>/vehicle/rx/<topic>   link emulator → vehicle        (uplink, delivered)
+//! tauflow/<vehicle>/alive/<side>         liveliness token of a running vehicle or ground station
 //! tauflow/<vehicle>/bench/<topic>        bench only, never crosses the link:
 //!                                        truth/state, link/stats, <side>/delivered,
 //!                                        <side>/processed
@@ -232,6 +233,17 @@ impl Keys {
         let (side, rest) = rest.split_once("/tx/")?;
         let topic = LinkTopic::from_suffix(rest)?;
         (topic.sender().segment() == side).then_some(topic)
+    }
+
+    /// The liveliness token a running `side` holds: `tauflow/<vehicle>/alive/<side>`. It
+    /// disappears when the process ends, however it ends.
+    pub fn alive(&self, side: Side) -> String {
+        format!("{}/alive/{}", self.prefix, side.segment())
+    }
+
+    /// Every side's liveliness token: `tauflow/<vehicle>/alive/*`.
+    pub fn alive_all(&self) -> String {
+        format!("{}/alive/*", self.prefix)
     }
 
     /// The prefix of the bench-only keys: `tauflow/<vehicle>/bench`.

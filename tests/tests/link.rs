@@ -1,0 +1,256 @@
+//! The three real binaries in lockstep over the emulated link: the operator's sequence, the
+//! same through a degraded link, the ground station lost in flight, the kill, and the
+//! determinism of a lossy, jittery run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use protocol::link::bench::VehicleTruth;
+use tests::{ChildGuard, binary, free_tcp_endpoint, run_bounded, test_bus};
+
+const FULL_SEQUENCE: &str = "arm; take_off 1.0; wait hover; start; wait 2s; stop; wait disarmed";
+const DEGRADED: [&str; 6] = [
+    "--latency-ms",
+    "150",
+    "--jitter-ms",
+    "30",
+    "--burst-loss",
+    "0.1",
+];
+
+struct Mission {
+    bench_ok: bool,
+    summary: serde_json::Value,
+    truth_bytes: Vec<u8>,
+    truth: Vec<VehicleTruth>,
+    telemetry_bytes: Vec<u8>,
+    gcs_status: ExitStatus,
+    gcs_log: String,
+    vehicle_log: String,
+}
+
+fn file(dir: &Path, name: &str) -> PathBuf {
+    dir.join(name)
+}
+
+/// Runs vehicle, ground station (with `script`, exiting after it) and bench (lockstep, with
+/// `bench_args`) for `duration_s` of simulation time.
+fn fly(
+    name: &str,
+    script: &str,
+    duration_s: u32,
+    answer_timeout_s: u32,
+    bench_args: &[&str],
+) -> Mission {
+    let dir = tempfile::tempdir().unwrap();
+    let endpoint = free_tcp_endpoint();
+    let bus = test_bus(name);
+    let log = |n: &str| std::fs::File::create(file(dir.path(), n)).unwrap();
+    let mut vehicle = ChildGuard::spawn(
+        Command::new(binary("vehicle"))
+            .args(["--can", &bus, "--zenoh-connect", &endpoint])
+            .stdout(Stdio::null())
+            .stderr(log("vehicle.log")),
+    );
+    let mut gcs = ChildGuard::spawn(
+        Command::new(binary("groundstation"))
+            .args([
+                "--no-console",
+                "--exit-after-script",
+                "--zenoh-connect",
+                &endpoint,
+            ])
+            .args(["--script", script])
+            .arg("--telemetry-log")
+            .arg(file(dir.path(), "telemetry.jsonl"))
+            .stdout(Stdio::null())
+            .stderr(log("gcs.log")),
+    );
+    let truth = file(dir.path(), "truth.jsonl");
+    let summary = file(dir.path(), "summary.json");
+    let out = run_bounded(
+        Command::new(binary("bench"))
+            .args(["run", "--can", &bus, "--mode", "lockstep", "--seed", "7"])
+            .args(["--duration", &duration_s.to_string()])
+            .args(["--answer-timeout", &answer_timeout_s.to_string()])
+            .args(["--zenoh-listen", &endpoint])
+            .arg("--truth")
+            .arg(&truth)
+            .arg("--summary")
+            .arg(&summary)
+            .args(bench_args),
+        Duration::from_secs(400),
+    );
+    let start = Instant::now();
+    let gcs_status = loop {
+        if let Some(status) = gcs.0.try_wait().unwrap() {
+            break status;
+        }
+        if start.elapsed() > Duration::from_secs(10) {
+            gcs.0.kill().unwrap();
+            break gcs.0.wait().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    vehicle.0.kill().unwrap();
+    vehicle.0.wait().unwrap();
+    let read = |n: &str| std::fs::read_to_string(file(dir.path(), n)).unwrap_or_default();
+    let truth_bytes = std::fs::read(&truth).unwrap_or_default();
+    Mission {
+        bench_ok: out.status.success(),
+        summary: serde_json::from_slice(&std::fs::read(&summary).unwrap_or_default())
+            .unwrap_or_else(|_| {
+                panic!(
+                    "no summary; bench said:\n{}",
+                    String::from_utf8_lossy(&out.stderr)
+                )
+            }),
+        truth: std::str::from_utf8(&truth_bytes)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect(),
+        truth_bytes,
+        telemetry_bytes: std::fs::read(file(dir.path(), "telemetry.jsonl")).unwrap_or_default(),
+        gcs_status,
+        gcs_log: read("gcs.log"),
+        vehicle_log: read("vehicle.log"),
+    }
+}
+
+fn max_altitude_m(m: &Mission) -> f64 {
+    m.truth
+        .iter()
+        .map(|s| -s.position_m[2])
+        .fold(f64::MIN, f64::max)
+}
+
+fn assert_landed_and_disarmed(m: &Mission) {
+    assert!(m.bench_ok, "bench failed: {}", m.summary);
+    assert_eq!(m.summary["crashed"], false, "{}", m.summary);
+    let last = m.truth.last().unwrap();
+    assert!(
+        -last.position_m[2] < 0.02,
+        "not on the floor at the end: {last:?}"
+    );
+    assert_eq!(last.esc_commands, [0; 4], "motors still on at the end");
+    assert!(
+        max_altitude_m(m) > 0.9,
+        "never reached the take-off altitude"
+    );
+    assert!(m.vehicle_log.contains("to=Disarmed"), "{}", m.vehicle_log);
+}
+
+#[test]
+fn the_operators_sequence_takes_off_starts_stops_lands_and_disarms() {
+    let m = fly("sequence", FULL_SEQUENCE, 16, 10, &[]);
+    assert!(m.gcs_status.success(), "{}", m.gcs_log);
+    assert!(m.gcs_log.contains("script: done"), "{}", m.gcs_log);
+    assert_landed_and_disarmed(&m);
+    for mode in [
+        "to=Armed",
+        "to=TakingOff",
+        "to=Hovering",
+        "to=Displacement",
+        "to=Landing",
+    ] {
+        assert!(
+            m.vehicle_log.contains(mode),
+            "no {mode} in\n{}",
+            m.vehicle_log
+        );
+    }
+    let link = &m.summary["link"];
+    assert_eq!(
+        link["uplink"]["topics"]["command"]["delivered"], 4,
+        "{link}"
+    );
+}
+
+#[test]
+fn the_sequence_survives_150_ms_latency_30_ms_jitter_and_10_percent_bursty_loss() {
+    let m = fly("degraded", FULL_SEQUENCE, 22, 10, &DEGRADED);
+    assert!(m.gcs_status.success(), "{}", m.gcs_log);
+    assert!(m.gcs_log.contains("script: done"), "{}", m.gcs_log);
+    assert_landed_and_disarmed(&m);
+    let down = &m.summary["link"]["downlink"]["topics"]["telemetry"];
+    let lost = down["dropped"]["burst"].as_u64().unwrap();
+    let sent = down["sent"].as_u64().unwrap();
+    assert!(lost > 0 && (lost as f64) < 0.2 * sent as f64, "{down}");
+    let p50 = down["latency"]["p50_ms"].as_f64().unwrap();
+    assert!((140.0..200.0).contains(&p50), "{down}");
+}
+
+#[test]
+fn a_ground_station_lost_in_flight_makes_the_vehicle_hover_then_land() {
+    // The script ends (and the ground station exits) once the vehicle is displacing.
+    let m = fly(
+        "gcs_lost",
+        "arm; take_off 1.0; wait hover; start; wait displacement",
+        20,
+        2,
+        &[],
+    );
+    assert!(m.gcs_status.success(), "{}", m.gcs_log);
+    let hover = m
+        .vehicle_log
+        .find("LinkLostHover")
+        .expect("no hover failsafe");
+    let land = m
+        .vehicle_log
+        .find("LinkLostLand")
+        .expect("no land failsafe");
+    assert!(hover < land);
+    assert_landed_and_disarmed(&m);
+}
+
+#[test]
+fn kill_stops_the_motors_at_the_control_step_that_receives_it() {
+    let m = fly("kill", "arm; take_off 1.0; wait hover; kill", 12, 10, &[]);
+    // Killed in flight, it falls: the bench reports the crash.
+    assert!(!m.bench_ok);
+    assert_eq!(m.summary["crashed"], true);
+    let line = m
+        .vehicle_log
+        .lines()
+        .find(|l| l.contains("command=Kill"))
+        .unwrap_or_else(|| panic!("no kill in\n{}", m.vehicle_log));
+    assert!(line.contains("accepted=true"), "{line}");
+    let killed = m
+        .truth
+        .iter()
+        .position(|s| -s.position_m[2] > 0.5 && s.esc_commands == [0; 4])
+        .expect("motors never cut in flight");
+    // The step before still flew: the cut came at the step that took the command.
+    assert!(m.truth[killed - 1].esc_commands.iter().all(|&c| c > 0));
+    let mode_line = m
+        .vehicle_log
+        .lines()
+        .find(|l| l.contains("to=Disarmed"))
+        .unwrap();
+    let t_s: f64 = mode_line
+        .split("t=")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(
+        m.truth[killed].t_us.as_micros(),
+        (t_s * 1e6).round() as u64,
+        "{mode_line}"
+    );
+}
+
+#[test]
+fn two_lockstep_runs_through_a_lossy_jittery_link_give_identical_telemetry() {
+    let a = fly("determinism_a", FULL_SEQUENCE, 22, 10, &DEGRADED);
+    let b = fly("determinism_b", FULL_SEQUENCE, 22, 10, &DEGRADED);
+    assert!(a.telemetry_bytes.len() > 10_000, "too little telemetry");
+    assert!(
+        a.telemetry_bytes == b.telemetry_bytes,
+        "the telemetry streams differ"
+    );
+    assert!(a.truth_bytes == b.truth_bytes, "the trajectories differ");
+}
