@@ -75,3 +75,24 @@ pub fn test_bus(name: &str) -> String {
         .fold(7u32, |h, b| h.wrapping_mul(31).wrapping_add(u32::from(b)));
     format!("mcast:{}", 100 + hash % 100)
 }
+
+/// The Python interpreter with the test oracles: `$TAUFLOW_PYTHON`, else the workspace's
+/// `.venv`. Panics with what to do when there is none.
+pub fn python() -> PathBuf {
+    let path = std::env::var_os("TAUFLOW_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python"));
+    assert!(
+        path.exists(),
+        "no Python test oracle at {}: run `make test` (it creates the virtualenv) or set TAUFLOW_PYTHON",
+        path.display()
+    );
+    path
+}
+
+/// A script under `tests/oracle/`.
+pub fn oracle(script: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("oracle")
+        .join(script)
+}

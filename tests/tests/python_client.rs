@@ -1,0 +1,78 @@
+//! A Python eclipse-zenoh client, written from the documented schema alone, is the ground
+//! station: it reads telemetry through the emulated link and sends a start and a stop that
+//! the real vehicle obeys (bench in real time).
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use tests::{ChildGuard, binary, free_tcp_endpoint, oracle, python, run_bounded, test_bus};
+
+#[test]
+fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
+    let endpoint = free_tcp_endpoint();
+    let bus = test_bus("python_client");
+    let dir = tempfile::tempdir().unwrap();
+    let summary = dir.path().join("summary.json");
+    let mut bench = ChildGuard::spawn(
+        Command::new(binary("bench"))
+            .args([
+                "run",
+                "--can",
+                &bus,
+                "--mode",
+                "real-time",
+                "--duration",
+                "25",
+            ])
+            .args(["--zenoh-listen", &endpoint, "--latency-ms", "50"])
+            .arg("--summary")
+            .arg(&summary)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+    );
+    let _vehicle = ChildGuard::spawn(
+        Command::new(binary("vehicle"))
+            .args(["--can", &bus, "--zenoh-connect", &endpoint])
+            .args(["--autostart", "--autostart-at", "0.5"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+    );
+    let out = run_bounded(
+        Command::new(python())
+            .arg(oracle("python_gcs.py"))
+            .args([endpoint.as_str(), "uav1", "13"]),
+        Duration::from_secs(60),
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let result: serde_json::Value = serde_json::from_str(stdout.trim())
+        .unwrap_or_else(|e| panic!("{e}: {stdout}\n{}", String::from_utf8_lossy(&out.stderr)));
+    assert!(out.status.success(), "{result}");
+    let modes: Vec<&str> = result["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    // Hovering, then displacing, landing and disarmed, in this order.
+    let mut rest = modes.as_slice();
+    for mode in ["hovering", "displacement", "landing", "disarmed"] {
+        let at = rest
+            .iter()
+            .position(|m| *m == mode)
+            .unwrap_or_else(|| panic!("no {mode} after the earlier modes: {modes:?}"));
+        rest = &rest[at + 1..];
+    }
+    let acks = result["acks"].as_array().unwrap();
+    for seq in [1, 2] {
+        let ack = acks.iter().find(|a| a["seq"] == seq).expect("no ack");
+        assert_eq!(ack["accepted"], true, "{ack}");
+    }
+    // The bench ends by itself; the vehicle never crashed.
+    let start = std::time::Instant::now();
+    while bench.0.try_wait().unwrap().is_none() {
+        assert!(start.elapsed() < Duration::from_secs(30));
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    assert_eq!(s["crashed"], false, "{s}");
+}
