@@ -22,7 +22,7 @@ fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
                 "--mode",
                 "real-time",
                 "--duration",
-                "25",
+                "15",
             ])
             .args(["--zenoh-listen", &endpoint, "--latency-ms", "50"])
             .arg("--summary")
