@@ -30,12 +30,13 @@ fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
             .stdout(Stdio::null())
             .stderr(Stdio::null()),
     );
+    let vehicle_log = dir.path().join("vehicle.log");
     let _vehicle = ChildGuard::spawn(
         Command::new(binary("vehicle"))
             .args(["--can", &bus, "--zenoh-connect", &endpoint])
             .args(["--autostart", "--autostart-at", "0.5"])
             .stdout(Stdio::null())
-            .stderr(Stdio::null()),
+            .stderr(std::fs::File::create(&vehicle_log).unwrap()),
     );
     let out = run_bounded(
         Command::new(python())
@@ -46,7 +47,11 @@ fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let result: serde_json::Value = serde_json::from_str(stdout.trim())
         .unwrap_or_else(|e| panic!("{e}: {stdout}\n{}", String::from_utf8_lossy(&out.stderr)));
-    assert!(out.status.success(), "{result}");
+    assert!(
+        out.status.success(),
+        "{result}\nvehicle:\n{}",
+        std::fs::read_to_string(&vehicle_log).unwrap_or_default()
+    );
     let modes: Vec<&str> = result["modes"]
         .as_array()
         .unwrap()
