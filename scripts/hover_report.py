@@ -1,7 +1,8 @@
 """Summarises a hover run from the bench's truth file (JSON lines of VehicleTruth).
 
 Usage: hover_report.py TRUTH.jsonl [TARGET_ALTITUDE_M]
-Prints the altitude every 2 s, then the altitude error and tilt over the last half of the run.
+Prints the altitude every 2 s, then the altitude error near the target, the tilt while
+flying, and the state at the end.
 """
 
 import json
@@ -18,12 +19,20 @@ def main():
         x, y, z = r["position_m"]
         roll, pitch, _ = (math.degrees(a) for a in r["attitude_rad"])
         print(f"{r['t_us'] / 1e6:6.1f} {-z:13.3f} {roll:11.2f} {pitch:12.2f} {x:7.2f}, {y:6.2f}")
-    end = rows[-1]["t_us"]
-    hover = [r for r in rows if r["t_us"] >= end / 2]
-    err = max(abs(-r["position_m"][2] - target) for r in hover)
-    tilt = max(max(abs(r["attitude_rad"][0]), abs(r["attitude_rad"][1])) for r in hover)
-    print(f"last {len(hover) / 500:.0f} s: altitude within {err * 100:.1f} cm of {target} m, "
-          f"tilt within {math.degrees(tilt):.2f} deg")
+    flying = [r for r in rows if -r["position_m"][2] > target / 2]
+    if not flying:
+        print("the vehicle never reached half the target altitude")
+        return
+    # The hover: from the first to the last sample within 3 % of the target altitude.
+    near = [i for i, r in enumerate(rows) if abs(-r["position_m"][2] - target) < 0.03 * target]
+    hover = rows[near[0]:near[-1] + 1] if near else []
+    err = max(abs(-r["position_m"][2] - target) for r in hover) if hover else float("nan")
+    tilt = max(max(abs(r["attitude_rad"][0]), abs(r["attitude_rad"][1])) for r in flying)
+    last = rows[-1]
+    print(f"{len(flying) / 500:.1f} s above {target / 2} m; hovering {len(hover) / 500:.1f} s within "
+          f"{err * 100:.1f} cm of {target} m; "
+          f"tilt within {math.degrees(tilt):.2f} deg; at the end: altitude {-last['position_m'][2]:.2f} m, "
+          f"motors {last.get('esc_commands')}")
 
 
 if __name__ == "__main__":

@@ -202,8 +202,13 @@ async fn run_command(args: RunArgs) -> Result<()> {
     };
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");
     let shutdown = async {
-        // Ctrl-C ends the run cleanly; files are flushed.
-        let _ = tokio::signal::ctrl_c().await;
+        // Ctrl-C or SIGTERM ends the run cleanly; files are flushed.
+        let mut term =
+            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending().await } } => {}
+        }
     };
     let summary = run(sim, bus, link, &options, truth.as_mut(), shutdown).await?;
     tracing::info!(
