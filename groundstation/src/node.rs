@@ -21,7 +21,7 @@ use tokio::io::AsyncBufReadExt;
 
 use crate::console::{CONFIRM_KILL, ConsoleInput, HELP, parse_line};
 use crate::station::{Output, Station};
-use crate::status::status_line;
+use crate::status::{link_line, status_line};
 
 /// How the node is set up.
 #[derive(Debug, Clone)]
@@ -102,6 +102,10 @@ pub async fn run(
         .declare_subscriber(keys.bench(BenchTopic::Delivered(Side::Gcs)))
         .await
         .map_err(zenoh_error)?;
+    let link_stats = session
+        .declare_subscriber(keys.bench(BenchTopic::LinkStats))
+        .await
+        .map_err(zenoh_error)?;
     let processed_topic = BenchTopic::Processed(Side::Gcs);
     let endpoints = Endpoints {
         command: declare_publisher(
@@ -134,6 +138,7 @@ pub async fn run(
     let mut pending: Vec<(LinkTopic, Vec<u8>)> = Vec::new();
     let mut batch: Option<Delivered> = None;
     let mut next_status = SimTime::ZERO;
+    let mut last_link: Option<serde_json::Value> = None;
     let mut failure: Option<GcsNodeError> = None;
     let mut telemetry_log = match &options.telemetry_log {
         Some(path) => Some(std::io::BufWriter::new(
@@ -162,6 +167,14 @@ pub async fn run(
                 if options.mode == LinkMode::Direct {
                     let latest = handle(&mut station, &mut pending, &mut summary, &mut outputs, &mut telemetry_log);
                     clock = latest;
+                }
+            }
+            sample = link_stats.recv_async() => {
+                if let Ok(sample) = sample {
+                    match serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
+                        Ok(stats) => last_link = Some(stats),
+                        Err(e) => tracing::warn!(error = %e, "malformed link counters"),
+                    }
                 }
             }
             sample = delivered.recv_async() => {
@@ -247,6 +260,9 @@ pub async fn run(
                     station.outstanding()
                 )
             );
+            if let Some(stats) = &last_link {
+                println!("{}", link_line(stats));
+            }
             next_status = station.now() + options.status_period;
         }
         if options.exit_after_script && (summary.script_done || failure.is_some()) {

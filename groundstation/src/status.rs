@@ -25,6 +25,47 @@ pub fn failsafe_name(failsafe: Failsafe) -> &'static str {
     }
 }
 
+/// One line from the link emulator's counters (`bench/link/stats`, documented in
+/// protocol/README.md): per direction, the share of samples delivered and the latency
+/// percentiles of telemetry (downlink) and of everything (uplink).
+pub fn link_line(stats: &serde_json::Value) -> String {
+    let direction = |name: &str| {
+        let topics = &stats[name]["topics"];
+        let (mut sent, mut delivered, mut dropped) = (0u64, 0u64, 0u64);
+        let mut latency = None;
+        if let Some(map) = topics.as_object() {
+            for (topic, t) in map {
+                sent += t["sent"].as_u64().unwrap_or(0);
+                delivered += t["delivered"].as_u64().unwrap_or(0);
+                let d = &t["dropped"];
+                dropped += ["loss", "burst", "queue_full"]
+                    .iter()
+                    .map(|k| d[*k].as_u64().unwrap_or(0))
+                    .sum::<u64>();
+                let busiest = matches!(topic.as_str(), "telemetry" | "heartbeat");
+                if busiest && t["latency"].is_object() {
+                    latency = Some((
+                        t["latency"]["p50_ms"].as_f64().unwrap_or(f64::NAN),
+                        t["latency"]["p99_ms"].as_f64().unwrap_or(f64::NAN),
+                    ));
+                }
+            }
+        }
+        let lost_pct = if sent > 0 {
+            100.0 * dropped as f64 / sent as f64
+        } else {
+            0.0
+        };
+        match latency {
+            Some((p50, p99)) => format!(
+                "{name} {delivered}/{sent} delivered, {lost_pct:.1} % lost, latency p50 {p50:.0} ms p99 {p99:.0} ms"
+            ),
+            None => format!("{name} {delivered}/{sent} delivered, {lost_pct:.1} % lost"),
+        }
+    };
+    format!("link | {} | {}", direction("downlink"), direction("uplink"))
+}
+
 /// The status at `now`: from the last telemetry (its age is `now - t_us`; older than
 /// `link_lost_after`, the line starts with `LINK LOST`) and the outstanding command.
 pub fn status_line(
@@ -62,6 +103,28 @@ pub fn status_line(
         ));
     }
     line
+}
+
+#[cfg(test)]
+mod link_tests {
+    use super::*;
+
+    #[test]
+    fn the_link_line_sums_topics_and_shows_latency() {
+        let stats = serde_json::json!({
+            "downlink": {"topics": {
+                "telemetry": {"sent": 100, "delivered": 90, "dropped": {"loss": 5, "burst": 5, "queue_full": 0},
+                              "latency": {"p50_ms": 150.2, "p99_ms": 210.0}},
+                "event": {"sent": 0, "delivered": 0, "dropped": {"loss": 0, "burst": 0, "queue_full": 0}, "latency": null}}},
+            "uplink": {"topics": {
+                "heartbeat": {"sent": 10, "delivered": 10, "dropped": {"loss": 0, "burst": 0, "queue_full": 0}, "latency": null}}}
+        });
+        assert_eq!(
+            link_line(&stats),
+            "link | downlink 90/100 delivered, 10.0 % lost, latency p50 150 ms p99 210 ms | uplink 10/10 delivered, 0.0 % lost"
+        );
+        assert!(link_line(&serde_json::json!({})).contains("downlink 0/0"));
+    }
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@ use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use protocol::link::bench::VehicleTruth;
-use tests::{ChildGuard, binary, free_tcp_endpoint, run_bounded, test_bus};
+use tests::{ChildGuard, binary, free_tcp_endpoint, test_bus};
 
 const FULL_SEQUENCE: &str = "arm; take_off 1.0; wait hover; start; wait 2s; stop; wait disarmed";
 const DEGRADED: [&str; 6] = [
@@ -43,6 +43,26 @@ fn fly(
     answer_timeout_s: u32,
     bench_args: &[&str],
 ) -> Mission {
+    fly_and(
+        name,
+        script,
+        duration_s,
+        answer_timeout_s,
+        bench_args,
+        false,
+    )
+}
+
+/// As [`fly`]; with `kill_gcs`, the ground station runs on after its script and is killed
+/// (SIGKILL) as soon as it logs that the script is done.
+fn fly_and(
+    name: &str,
+    script: &str,
+    duration_s: u32,
+    answer_timeout_s: u32,
+    bench_args: &[&str],
+    kill_gcs: bool,
+) -> Mission {
     let dir = tempfile::tempdir().unwrap();
     let endpoint = free_tcp_endpoint();
     let bus = test_bus(name);
@@ -55,12 +75,12 @@ fn fly(
     );
     let mut gcs = ChildGuard::spawn(
         Command::new(binary("groundstation"))
-            .args([
-                "--no-console",
-                "--exit-after-script",
-                "--zenoh-connect",
-                &endpoint,
-            ])
+            .args(["--no-console", "--zenoh-connect", &endpoint])
+            .args(if kill_gcs {
+                &[][..]
+            } else {
+                &["--exit-after-script"][..]
+            })
             .args(["--script", script])
             .arg("--telemetry-log")
             .arg(file(dir.path(), "telemetry.jsonl"))
@@ -69,7 +89,7 @@ fn fly(
     );
     let truth = file(dir.path(), "truth.jsonl");
     let summary = file(dir.path(), "summary.json");
-    let out = run_bounded(
+    let mut bench = ChildGuard::spawn(
         Command::new(binary("bench"))
             .args(["run", "--can", &bus, "--mode", "lockstep", "--seed", "7"])
             .args(["--duration", &duration_s.to_string()])
@@ -79,9 +99,27 @@ fn fly(
             .arg(&truth)
             .arg("--summary")
             .arg(&summary)
-            .args(bench_args),
-        Duration::from_secs(400),
+            .args(bench_args)
+            .stdout(Stdio::null())
+            .stderr(log("bench.log")),
     );
+    let started = Instant::now();
+    let bench_status = loop {
+        if let Some(status) = bench.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(400),
+            "the bench hangs"
+        );
+        let done = std::fs::read_to_string(file(dir.path(), "gcs.log"))
+            .unwrap_or_default()
+            .contains("script: done");
+        if kill_gcs && done {
+            gcs.0.kill().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
     let start = Instant::now();
     let gcs_status = loop {
         if let Some(status) = gcs.0.try_wait().unwrap() {
@@ -98,14 +136,9 @@ fn fly(
     let read = |n: &str| std::fs::read_to_string(file(dir.path(), n)).unwrap_or_default();
     let truth_bytes = std::fs::read(&truth).unwrap_or_default();
     Mission {
-        bench_ok: out.status.success(),
+        bench_ok: bench_status.success(),
         summary: serde_json::from_slice(&std::fs::read(&summary).unwrap_or_default())
-            .unwrap_or_else(|_| {
-                panic!(
-                    "no summary; bench said:\n{}",
-                    String::from_utf8_lossy(&out.stderr)
-                )
-            }),
+            .unwrap_or_else(|_| panic!("no summary; bench said:\n{}", read("bench.log"))),
         truth: std::str::from_utf8(&truth_bytes)
             .unwrap()
             .lines()
@@ -183,16 +216,11 @@ fn the_sequence_survives_150_ms_latency_30_ms_jitter_and_10_percent_bursty_loss(
 }
 
 #[test]
-fn a_ground_station_lost_in_flight_makes_the_vehicle_hover_then_land() {
-    // The script ends (and the ground station exits) once the vehicle is displacing.
-    let m = fly(
-        "gcs_lost",
-        "arm; take_off 1.0; wait hover; start; wait displacement",
-        20,
-        2,
-        &[],
-    );
-    assert!(m.gcs_status.success(), "{}", m.gcs_log);
+fn a_ground_station_killed_in_flight_makes_the_vehicle_hover_then_land() {
+    // Killed (SIGKILL) once the vehicle is displacing.
+    let script = "arm; take_off 1.0; wait hover; start; wait displacement";
+    let m = fly_and("gcs_lost", script, 20, 10, &[], true);
+    assert!(!m.gcs_status.success(), "not killed: {}", m.gcs_log);
     let hover = m
         .vehicle_log
         .find("LinkLostHover")
@@ -253,4 +281,72 @@ fn two_lockstep_runs_through_a_lossy_jittery_link_give_identical_telemetry() {
         "the telemetry streams differ"
     );
     assert!(a.truth_bytes == b.truth_bytes, "the trajectories differ");
+}
+
+#[test]
+fn without_a_bench_in_the_middle_the_link_runs_direct() {
+    let dir = tempfile::tempdir().unwrap();
+    let endpoint = free_tcp_endpoint();
+    let bus = test_bus("direct");
+    let log = |n: &str| std::fs::File::create(dir.path().join(n)).unwrap();
+    let _vehicle = ChildGuard::spawn(
+        Command::new(binary("vehicle"))
+            .args([
+                "--can",
+                &bus,
+                "--link",
+                "direct",
+                "--zenoh-listen",
+                &endpoint,
+            ])
+            .stdout(Stdio::null())
+            .stderr(log("vehicle.log")),
+    );
+    let mut gcs = ChildGuard::spawn(
+        Command::new(binary("groundstation"))
+            .args(["--no-console", "--exit-after-script", "--link", "direct"])
+            .args(["--zenoh-connect", &endpoint, "--script", FULL_SEQUENCE])
+            .stdout(Stdio::null())
+            .stderr(log("gcs.log")),
+    );
+    let summary = dir.path().join("summary.json");
+    let mut bench = ChildGuard::spawn(
+        Command::new(binary("bench"))
+            .args([
+                "run",
+                "--can",
+                &bus,
+                "--link",
+                "off",
+                "--mode",
+                "lockstep",
+                "--duration",
+                "16",
+            ])
+            .arg("--summary")
+            .arg(&summary)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+    );
+    let start = Instant::now();
+    while bench.0.try_wait().unwrap().is_none() {
+        assert!(
+            start.elapsed() < Duration::from_secs(200),
+            "the bench hangs"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let gcs_log = std::fs::read_to_string(dir.path().join("gcs.log")).unwrap();
+    let status = gcs.0.wait().unwrap();
+    assert!(
+        status.success() && gcs_log.contains("script: done"),
+        "{gcs_log}"
+    );
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    assert_eq!(s["crashed"], false, "{s}");
+    assert!(s["link"].is_null(), "the bench ran a link: {s}");
+    assert!(
+        -s["final_truth"]["position_m"][2].as_f64().unwrap() < 0.02,
+        "{s}"
+    );
 }
