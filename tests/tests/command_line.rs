@@ -71,10 +71,33 @@ fn bad_input_is_a_clear_error() {
 }
 
 #[test]
-fn the_ground_station_is_not_built_yet_and_says_so() {
-    let (ok, _, stderr) = run("groundstation", &[]);
+fn the_ground_station_rejects_a_bad_script_by_its_step() {
+    let (ok, _, stderr) = run(
+        "groundstation",
+        &[
+            "--no-console",
+            "--script",
+            "arm; jump 3; stop",
+            "--zenoh-connect",
+            "tcp/127.0.0.1:9",
+        ],
+    );
     assert!(!ok);
-    assert!(stderr.contains("not built yet"), "{stderr}");
+    assert!(
+        stderr.contains("step 2") && stderr.contains("jump"),
+        "{stderr}"
+    );
+    let (_, help, _) = run("groundstation", &["--help"]);
+    for option in [
+        "--script",
+        "--script-file",
+        "--exit-after-script",
+        "--link",
+        "--ack-timeout-ms",
+        "--telemetry-log",
+    ] {
+        assert!(help.contains(option), "groundstation --help lacks {option}");
+    }
 }
 
 #[test]
