@@ -1,7 +1,8 @@
 //! The ground station's operator side: commands checked against the vehicle's state and
 //! tracked until acknowledged ([`operator`]), scripted runs ([`script`]), the interactive
 //! prompt ([`console`]), the one-line status ([`status`]) and the loop that joins them
-//! ([`station`]). All pure but [`node`], the I/O: no clock; every
+//! ([`station`]), and the optical-flow math of section II ([`vision`]). All pure but
+//! [`node`], the I/O: no clock; every
 //! call is given the simulation time and the last telemetry, and the node sends what it
 //! returns.
 
@@ -13,6 +14,7 @@ pub mod operator;
 pub mod script;
 pub mod station;
 pub mod status;
+pub mod vision;
 
 #[cfg(test)]
 mod testing {

@@ -1,0 +1,344 @@
+//! The avoidance alarms S1–S4 of eq. 23–26: whether the obstacle was crossed during a
+//! sideways (S1, S2) or upward (S3, S4) avoidance, from the sign of d/dt(V̄_OF − WMA).
+//!
+//! One [`AvoidanceAlarm`] runs per axis, fed the deviation e = V̄_OF − WMA (eq. 21–22) of
+//! the forward camera's lateral flow for S1/S2, of its vertical flow for S3/S4, one sample
+//! at a time with its time, from the start of the avoidance (create it or
+//! [`AvoidanceAlarm::reset`] it then: eq. 23's t > 0).
+//!
+//! The derivative's sign, noise-robust (the paper does not say how). ė is the
+//! least-squares slope b of e against t over the last `slope_window_samples` samples, with
+//! its standard error s_b = s / √Σ(t_i − t̄)² (s the residual spread about the line). The
+//! trend is Rising when b > k s_b + b_min, Falling when b < −(k s_b + b_min), Flat in the
+//! dead band between (and until the window is full); k = `dead_band_sigmas`, b_min =
+//! `min_slope_px_s2`. A trend is confirmed once it has held on `persistence_samples`
+//! consecutive samples.
+//!
+//! The alarms, a latched outcome decided by the first confirmed fall:
+//!
+//! - S2/S4 (eq. 24, 26: ė > 0 before T − T_e, ė < 0 after T + T_e),
+//!   [`AvoidanceSignal::Blocked`]: a confirmed rise whose last Rising sample is at most
+//!   2 T_e before the first sample of the confirmed fall. The deviation rose then fell:
+//!   the flow kept growing along the obstacle, wider than the manoeuvre can clear.
+//! - S1/S3 (eq. 23, 25: ė < 0 for all t > 0), [`AvoidanceSignal::Crossed`]: any other
+//!   confirmed fall, i.e. the deviation kept decreasing with no rise turning into it: past
+//!   the obstacle's edge the far background's smaller flow takes over. A rise followed by a
+//!   plateau longer than 2 T_e (the start of the manoeuvre, say) does not count as S2's rise.
+//!
+//! Once decided, the outcome holds until `reset`; rises alone decide nothing.
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use super::{ConfigError, SampleError, at_least, positive};
+
+const SECTION: &str = "vision.avoidance";
+
+/// The `[vision.avoidance]` section.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AvoidanceConfig {
+    /// Samples in the slope's least-squares window (at least 3).
+    pub slope_window_samples: usize,
+    /// k: the dead band in standard errors of the slope.
+    pub dead_band_sigmas: f64,
+    /// b_min: the dead band's floor, (px/s)/s.
+    pub min_slope_px_s2: f64,
+    /// Consecutive samples a trend must hold to count.
+    pub persistence_samples: usize,
+    /// T_e of eq. 24 and 26: half the longest turn from rise to fall, s.
+    pub transition_half_width_s: f64,
+}
+
+impl Default for AvoidanceConfig {
+    fn default() -> Self {
+        Self {
+            slope_window_samples: 15,
+            dead_band_sigmas: 4.0,
+            min_slope_px_s2: 2.0,
+            persistence_samples: 8,
+            transition_half_width_s: 0.5,
+        }
+    }
+}
+
+impl AvoidanceConfig {
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        at_least(
+            SECTION,
+            "slope_window_samples",
+            self.slope_window_samples,
+            3,
+        )?;
+        positive(SECTION, "dead_band_sigmas", self.dead_band_sigmas)?;
+        positive(SECTION, "min_slope_px_s2", self.min_slope_px_s2)?;
+        at_least(SECTION, "persistence_samples", self.persistence_samples, 1)?;
+        positive(
+            SECTION,
+            "transition_half_width_s",
+            self.transition_half_width_s,
+        )
+    }
+}
+
+/// The sign of d/dt(V̄_OF − WMA) over the slope window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trend {
+    /// Significantly positive.
+    Rising,
+    /// Significantly negative.
+    Falling,
+    /// Within the dead band, or too few samples yet.
+    Flat,
+}
+
+/// What the avoidance found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AvoidanceSignal {
+    /// S1 (lateral) or S3 (vertical): the obstacle was crossed.
+    Crossed,
+    /// S2 (lateral) or S4 (vertical): it cannot be crossed on this axis.
+    Blocked,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Run {
+    trend: Trend,
+    samples: usize,
+    first_t_s: f64,
+}
+
+/// S1/S2 (or S3/S4) for one axis, fed one deviation sample at a time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AvoidanceAlarm {
+    config: AvoidanceConfig,
+    window: VecDeque<(f64, f64)>,
+    run: Option<Run>,
+    rise_end_t_s: Option<f64>,
+    signal: Option<AvoidanceSignal>,
+}
+
+impl AvoidanceAlarm {
+    /// An alarm at the start of an avoidance.
+    pub fn new(config: AvoidanceConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            window: VecDeque::with_capacity(config.slope_window_samples),
+            run: None,
+            rise_end_t_s: None,
+            signal: None,
+        })
+    }
+
+    /// Takes e = V̄_OF − WMA at `t_s`; gives the outcome once decided. A rejected sample
+    /// changes nothing.
+    pub fn update(
+        &mut self,
+        t_s: f64,
+        deviation_px_s: f64,
+    ) -> Result<Option<AvoidanceSignal>, SampleError> {
+        if !t_s.is_finite() || !deviation_px_s.is_finite() {
+            return Err(SampleError::NonFinite);
+        }
+        if let Some(&(previous_s, _)) = self.window.back()
+            && t_s <= previous_s
+        {
+            return Err(SampleError::TimeNotIncreasing { t_s, previous_s });
+        }
+        if self.window.len() == self.config.slope_window_samples {
+            self.window.pop_front();
+        }
+        self.window.push_back((t_s, deviation_px_s));
+        let trend = self.trend();
+        let run = match self.run {
+            Some(run) if run.trend == trend => Run {
+                samples: run.samples + 1,
+                ..run
+            },
+            _ => Run {
+                trend,
+                samples: 1,
+                first_t_s: t_s,
+            },
+        };
+        self.run = Some(run);
+        if self.signal.is_none() && run.samples >= self.config.persistence_samples {
+            match run.trend {
+                Trend::Rising => self.rise_end_t_s = Some(t_s),
+                Trend::Falling => {
+                    let turn_s = 2.0 * self.config.transition_half_width_s;
+                    let rose_into_it = self
+                        .rise_end_t_s
+                        .is_some_and(|end_s| run.first_t_s - end_s <= turn_s);
+                    self.signal = Some(if rose_into_it {
+                        AvoidanceSignal::Blocked
+                    } else {
+                        AvoidanceSignal::Crossed
+                    });
+                }
+                Trend::Flat => {}
+            }
+        }
+        Ok(self.signal)
+    }
+
+    /// The outcome, once decided.
+    pub fn signal(&self) -> Option<AvoidanceSignal> {
+        self.signal
+    }
+
+    /// Forgets everything: a new avoidance starts.
+    pub fn reset(&mut self) {
+        self.window.clear();
+        self.run = None;
+        self.rise_end_t_s = None;
+        self.signal = None;
+    }
+
+    /// The trend over the current window.
+    pub fn trend(&self) -> Trend {
+        let n = self.window.len();
+        if n < self.config.slope_window_samples {
+            return Trend::Flat;
+        }
+        let count = n as f64;
+        let t0 = self.window[0].0;
+        let (mean_t, mean_e) = self.window.iter().fold((0.0, 0.0), |(a, b), &(t, e)| {
+            (a + (t - t0) / count, b + e / count)
+        });
+        let (sxx, sxe) = self.window.iter().fold((0.0, 0.0), |(a, b), &(t, e)| {
+            let dt = t - t0 - mean_t;
+            (a + dt * dt, b + dt * (e - mean_e))
+        });
+        let slope = sxe / sxx;
+        let residual2 = self
+            .window
+            .iter()
+            .map(|&(t, e)| (e - mean_e - slope * (t - t0 - mean_t)).powi(2))
+            .sum::<f64>()
+            / (count - 2.0);
+        let band =
+            self.config.dead_band_sigmas * (residual2 / sxx).sqrt() + self.config.min_slope_px_s2;
+        if slope > band {
+            Trend::Rising
+        } else if slope < -band {
+            Trend::Falling
+        } else {
+            Trend::Flat
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::testing::Noise;
+
+    const DT: f64 = 1.0 / 30.0;
+    const NOISE_PX_S: f64 = 0.5;
+
+    /// Feeds `deviation(t)` plus noise for `duration_s`; gives the outcome and when.
+    fn run(
+        seed: u64,
+        duration_s: f64,
+        deviation: impl Fn(f64) -> f64,
+    ) -> Option<(AvoidanceSignal, f64)> {
+        let mut alarm = AvoidanceAlarm::new(AvoidanceConfig::default()).unwrap();
+        let mut noise = Noise::new(seed);
+        let mut decided = None;
+        for k in 0..(duration_s / DT) as usize {
+            let t = k as f64 * DT;
+            let signal = alarm
+                .update(t, deviation(t) + noise.gauss(NOISE_PX_S))
+                .unwrap();
+            if let (Some(s), None) = (signal, decided) {
+                decided = Some((s, t));
+            }
+            if let Some((first, _)) = decided {
+                assert_eq!(signal, Some(first), "the outcome latches");
+            }
+        }
+        decided
+    }
+
+    /// Steady beside the box, then past its edge the deviation keeps falling.
+    fn box_passed(t: f64) -> f64 {
+        if t < 1.5 { 0.0 } else { -15.0 * (t - 1.5) }
+    }
+
+    /// Along a wall too wide: the deviation rises, turns, falls.
+    fn wall_too_wide(t: f64) -> f64 {
+        if t < 1.5 {
+            10.0 * t
+        } else {
+            15.0 - 10.0 * (t - 1.5)
+        }
+    }
+
+    #[test]
+    fn a_box_passed_sideways_raises_s1_not_s2() {
+        for seed in 0..20 {
+            let (signal, t) = run(seed, 4.0, box_passed).expect("decided");
+            assert_eq!(signal, AvoidanceSignal::Crossed, "seed {seed}");
+            assert!(t > 1.5 && t < 2.5, "seed {seed}: decided at {t}");
+        }
+    }
+
+    #[test]
+    fn a_wall_too_wide_raises_s2_not_s1() {
+        for seed in 0..20 {
+            let (signal, t) = run(seed, 4.0, wall_too_wide).expect("decided");
+            assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
+            assert!(t > 1.5 && t < 2.5, "seed {seed}: decided at {t}");
+        }
+    }
+
+    #[test]
+    fn noise_alone_raises_neither() {
+        for seed in 0..20 {
+            assert_eq!(run(100 + seed, 60.0, |_| 0.0), None, "seed {seed}");
+        }
+        // Nor a slow drift inside the dead band's floor.
+        assert_eq!(run(200, 20.0, |t| 1.0 * t), None);
+    }
+
+    #[test]
+    fn a_rise_that_settled_long_ago_does_not_make_s2() {
+        // The start of the manoeuvre: a rise, a plateau of 2 s ≫ 2 T_e, then the edge.
+        let signal = run(300, 6.0, |t| {
+            if t < 1.0 {
+                10.0 * t
+            } else if t < 3.0 {
+                10.0
+            } else {
+                10.0 - 15.0 * (t - 3.0)
+            }
+        });
+        assert_eq!(signal.map(|(s, _)| s), Some(AvoidanceSignal::Crossed));
+    }
+
+    #[test]
+    fn reset_forgets_and_bad_samples_are_refused() {
+        let mut alarm = AvoidanceAlarm::new(AvoidanceConfig::default()).unwrap();
+        let mut t = 0.0;
+        let mut decided = None;
+        while decided.is_none() {
+            decided = alarm.update(t, -20.0 * t).unwrap();
+            t += DT;
+        }
+        assert_eq!(alarm.signal(), Some(AvoidanceSignal::Crossed));
+        assert_eq!(alarm.trend(), Trend::Falling);
+        assert_eq!(alarm.update(t, f64::NAN), Err(SampleError::NonFinite));
+        assert!(matches!(
+            alarm.update(0.0, 0.0),
+            Err(SampleError::TimeNotIncreasing { t_s: 0.0, .. })
+        ));
+        alarm.reset();
+        assert_eq!(alarm.signal(), None);
+        assert_eq!(alarm.trend(), Trend::Flat);
+        assert_eq!(alarm.update(0.0, 0.0), Ok(None));
+    }
+}
