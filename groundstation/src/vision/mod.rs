@@ -21,6 +21,7 @@
 
 pub mod alarms;
 pub mod egomotion;
+pub mod flow;
 pub mod kalman;
 pub mod outliers;
 pub mod rotation;
