@@ -24,6 +24,7 @@ pub mod egomotion;
 pub mod flow;
 pub mod kalman;
 pub mod outliers;
+pub mod pipeline;
 pub mod rotation;
 pub mod ttc;
 pub mod wma;

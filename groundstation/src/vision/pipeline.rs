@@ -1,0 +1,345 @@
+//! The per-frame pipeline of section II, for both cameras: Lucas–Kanade flow ([`flow`]),
+//! then, for `cam_d`, derotation and outlier rejection (eq. 12–14), the Kalman fusion with
+//! the gyro (eq. 8–11) and the egomotion of eq. 15; for `cam_f`, derotation, the focus of
+//! expansion and η (eq. 16–19), S_o (eq. 20), the WMA of the lateral and vertical flows
+//! (eq. 21–22) and S1–S4 (eq. 23–26).
+//!
+//! The gyro comes from the vehicle's telemetry, aligned to each frame interval by timestamp
+//! (the mean of the body rates stamped inside the interval), never by arrival.
+//!
+//! Axes. Flows come out in the body axes the vehicle's speed loop uses: `cam_d`'s image x is
+//! body X and its image y body Y (the paper's Y_d = −Y_r is image "up"), so its flows are
+//! −f·V_x/Z and −f·V_y/Z directly. Body rates go into each camera's own axes: `cam_d`
+//! (x, y, z) = body (X, Y, Z); `cam_f` (x, y, z) = body (Y, Z, X).
+
+use std::collections::VecDeque;
+
+use nalgebra::{Vector2, Vector3};
+use protocol::SimTime;
+use protocol::link::{CameraFrame, CameraId};
+
+use super::alarms::{AvoidanceAlarm, AvoidanceSignal};
+use super::egomotion::fit_similarity;
+use super::flow::{FlowConfig, FlowError, FlowField, FlowTracker};
+use super::kalman::{FlowKalman, FlowMeasurement};
+use super::outliers::select_inliers;
+use super::rotation::derotate;
+use super::ttc::{ObstacleAlarm, estimate_ttc};
+use super::wma::WeightedMovingAverage;
+use super::{ConfigError, FlowSample, VisionConfig};
+
+/// The gyro history, from telemetry.
+#[derive(Debug, Clone, Default)]
+pub struct GyroHistory {
+    samples: VecDeque<(SimTime, [f64; 3])>,
+}
+
+impl GyroHistory {
+    /// Keeps this much history.
+    const SPAN_US: u64 = 2_000_000;
+
+    /// Adds body rates stamped `t`.
+    pub fn push(&mut self, t: SimTime, rates_rad_s: [f64; 3]) {
+        if self.samples.back().is_some_and(|(last, _)| *last >= t) {
+            return;
+        }
+        self.samples.push_back((t, rates_rad_s));
+        while self
+            .samples
+            .front()
+            .is_some_and(|(first, _)| t.as_micros() - first.as_micros() > Self::SPAN_US)
+        {
+            self.samples.pop_front();
+        }
+    }
+
+    /// The mean body rates over [t0, t1]; the sample nearest the interval when none is in
+    /// it; `None` without any.
+    pub fn mean(&self, t0: SimTime, t1: SimTime) -> Option<Vector3<f64>> {
+        let inside: Vec<_> = self
+            .samples
+            .iter()
+            .filter(|(t, _)| *t >= t0 && *t <= t1)
+            .collect();
+        if inside.is_empty() {
+            let mid = (t0.as_micros() + t1.as_micros()) / 2;
+            return self
+                .samples
+                .iter()
+                .min_by_key(|(t, _)| t.as_micros().abs_diff(mid))
+                .map(|(_, r)| Vector3::from(*r));
+        }
+        let sum = inside
+            .iter()
+            .fold(Vector3::zeros(), |acc, (_, r)| acc + Vector3::from(*r));
+        Some(sum / inside.len() as f64)
+    }
+}
+
+/// What `cam_d` gives for one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DownMeasurement {
+    /// The frame's capture time.
+    pub t: SimTime,
+    /// Rotation-compensated forward flow Ṽ_OFx (eq. 10), px/s (−f·V_x/Z).
+    pub flow_x_px_s: f64,
+    /// Rotation-compensated lateral flow Ṽ_OFy (eq. 10), px/s (−f·V_y/Z).
+    pub flow_y_px_s: f64,
+    /// The mean flow without compensation, px/s (for comparison).
+    pub raw_flow_px_s: [f64; 2],
+    /// Divergence Ṽ_OFz (eq. 15), 1/s.
+    pub divergence_per_s: Option<f64>,
+    /// Points tracked and points kept.
+    pub points: (usize, usize),
+    /// Time since a frame was last fused, s.
+    pub staleness_s: f64,
+}
+
+/// What `cam_f` gives for one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrontMeasurement {
+    /// The frame's capture time.
+    pub t: SimTime,
+    /// η, the inverse time-to-contact (eq. 19), 1/s.
+    pub eta_per_s: f64,
+    /// The focus of expansion, px from the principal point.
+    pub foe_px: Option<[f64; 2]>,
+    /// S_o (eq. 20).
+    pub obstacle: bool,
+    /// V̄_OFy^f and V̄_OFz^f: the translational flow along the image axes, px/s.
+    pub flow_px_s: [f64; 2],
+    /// Their WMA (eq. 21–22).
+    pub wma_px_s: [f64; 2],
+    /// S1 (crossed) or S2 (blocked) on the lateral axis (eq. 23–24).
+    pub lateral: Option<AvoidanceSignal>,
+    /// S3 (crossed) or S4 (blocked) on the vertical axis (eq. 25–26).
+    pub vertical: Option<AvoidanceSignal>,
+}
+
+/// A frame the pipeline could not use.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The tracker failed.
+    #[error(transparent)]
+    Flow(#[from] FlowError),
+    /// A bad configuration.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+/// Both cameras' state.
+pub struct Pipeline {
+    config: VisionConfig,
+    down: FlowTracker,
+    front: FlowTracker,
+    kalman: FlowKalman,
+    obstacle: ObstacleAlarm,
+    wma: [WeightedMovingAverage; 2],
+    avoidance: [AvoidanceAlarm; 2],
+    gyro: GyroHistory,
+    compensate: bool,
+}
+
+impl std::fmt::Debug for Pipeline {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pipeline")
+            .field("config", &self.config)
+            .finish()
+    }
+}
+
+fn samples(field: &FlowField) -> Vec<FlowSample> {
+    field
+        .points_px
+        .iter()
+        .zip(&field.flow_px_s)
+        .map(|(p, f)| FlowSample::new(*p, *f))
+        .collect()
+}
+
+impl Pipeline {
+    /// A pipeline; `compensate` false skips the rotation compensation (for comparison).
+    pub fn new(config: VisionConfig, compensate: bool) -> Result<Self, PipelineError> {
+        config.validate()?;
+        Ok(Self {
+            down: FlowTracker::new(FlowConfig::default()),
+            front: FlowTracker::new(FlowConfig::front()),
+            kalman: FlowKalman::new(config.kalman)?,
+            obstacle: ObstacleAlarm::new(config.obstacle)?,
+            wma: [
+                WeightedMovingAverage::new(config.wma)?,
+                WeightedMovingAverage::new(config.wma)?,
+            ],
+            avoidance: [
+                AvoidanceAlarm::new(config.avoidance)?,
+                AvoidanceAlarm::new(config.avoidance)?,
+            ],
+            gyro: GyroHistory::default(),
+            compensate,
+            config,
+        })
+    }
+
+    /// Takes the vehicle's body rates stamped `t` (from telemetry).
+    pub fn on_rates(&mut self, t: SimTime, rates_rad_s: [f64; 3]) {
+        self.gyro.push(t, rates_rad_s);
+    }
+
+    fn rates(&self, field: &FlowField) -> Vector3<f64> {
+        let t0 = field.t - std::time::Duration::from_secs_f64(field.dt_s);
+        match (self.compensate, self.gyro.mean(t0, field.t)) {
+            (true, Some(r)) => r,
+            _ => Vector3::zeros(),
+        }
+    }
+
+    /// A `cam_d` frame; `None` for the first one.
+    pub fn on_down(
+        &mut self,
+        frame: &CameraFrame,
+    ) -> Result<Option<DownMeasurement>, PipelineError> {
+        let Some(field) = self.down.track(frame)? else {
+            return Ok(None);
+        };
+        let focal = f64::from(frame.intrinsics.fx_px);
+        let rates = self.rates(&field);
+        let all = samples(&field);
+        let n = all.len().max(1) as f64;
+        let raw = all.iter().fold(Vector2::zeros(), |a, s| a + s.flow_px_s) / n;
+        let t_s = field.t.as_secs_f64();
+        let (estimate, kept, divergence) =
+            match select_inliers(&all, focal, rates, &self.config.outliers) {
+                Ok(inliers) => {
+                    let m = FlowMeasurement::from_inliers(&inliers, rates);
+                    let divergence = fit_similarity(&inliers.derotated)
+                        .ok()
+                        .map(|f| f.divergence_per_s);
+                    (
+                        self.kalman.step(t_s, Some(&m)).ok(),
+                        inliers.indices.len(),
+                        divergence,
+                    )
+                }
+                Err(_) => (self.kalman.step(t_s, None).ok(), 0, None),
+            };
+        let estimate = estimate.unwrap_or_else(|| self.kalman.estimate());
+        let flow = if self.compensate {
+            estimate.translational_flow_px_s
+        } else {
+            raw
+        };
+        Ok(Some(DownMeasurement {
+            t: field.t,
+            flow_x_px_s: flow.x,
+            flow_y_px_s: flow.y,
+            raw_flow_px_s: [raw.x, raw.y],
+            divergence_per_s: divergence,
+            points: (all.len(), kept),
+            staleness_s: estimate.staleness_s,
+        }))
+    }
+
+    /// A `cam_f` frame; `None` for the first one.
+    pub fn on_front(
+        &mut self,
+        frame: &CameraFrame,
+    ) -> Result<Option<FrontMeasurement>, PipelineError> {
+        let Some(field) = self.front.track(frame)? else {
+            return Ok(None);
+        };
+        let focal = f64::from(frame.intrinsics.fx_px);
+        let body = self.rates(&field);
+        let rates = Vector3::new(body.y, body.z, body.x);
+        let derotated: Vec<FlowSample> = samples(&field)
+            .into_iter()
+            .map(|s| FlowSample {
+                position_px: s.position_px,
+                flow_px_s: derotate(s.position_px, s.flow_px_s, focal, rates),
+            })
+            .collect();
+        let t_s = field.t.as_secs_f64();
+        let ttc = estimate_ttc(&derotated).ok();
+        let eta = ttc.map(|e| e.eta_per_s).unwrap_or(0.0);
+        let obstacle = self
+            .obstacle
+            .update(t_s, eta)
+            .unwrap_or(self.obstacle.is_raised());
+        let translation = fit_similarity(&derotated)
+            .map(|f| [f.translation_px_s.x, f.translation_px_s.y])
+            .unwrap_or([0.0, 0.0]);
+        let mut wma = [0.0; 2];
+        let mut signals = [None; 2];
+        for axis in 0..2 {
+            wma[axis] = self.wma[axis].push(translation[axis]).unwrap_or(0.0);
+            signals[axis] = self.avoidance[axis]
+                .update(t_s, translation[axis] - wma[axis])
+                .unwrap_or(None);
+        }
+        Ok(Some(FrontMeasurement {
+            t: field.t,
+            eta_per_s: eta,
+            foe_px: ttc
+                .and_then(|e| e.focus)
+                .map(|f| [f.position_px.x, f.position_px.y]),
+            obstacle,
+            flow_px_s: translation,
+            wma_px_s: wma,
+            lateral: signals[0],
+            vertical: signals[1],
+        }))
+    }
+
+    /// A frame of either camera.
+    pub fn on_frame(&mut self, frame: &CameraFrame) -> Result<FrameOutput, PipelineError> {
+        Ok(match frame.camera {
+            CameraId::Down => FrameOutput::Down(self.on_down(frame)?),
+            CameraId::Front => FrameOutput::Front(self.on_front(frame)?),
+        })
+    }
+
+    /// Clears the avoidance state when a new manoeuvre starts.
+    pub fn reset_avoidance(&mut self) {
+        self.obstacle.reset();
+        for axis in 0..2 {
+            self.wma[axis].reset();
+            self.avoidance[axis].reset();
+        }
+    }
+}
+
+/// The output of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FrameOutput {
+    /// From `cam_d` (none for its first frame).
+    Down(Option<DownMeasurement>),
+    /// From `cam_f` (none for its first frame).
+    Front(Option<FrontMeasurement>),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gyro_history_averages_by_timestamp() {
+        let mut g = GyroHistory::default();
+        for k in 0..10u64 {
+            g.push(SimTime::from_micros(k * 20_000), [k as f64, 0.0, 0.0]);
+        }
+        // Samples at 40, 60 and 80 ms.
+        let m = g
+            .mean(SimTime::from_micros(30_000), SimTime::from_micros(90_000))
+            .unwrap();
+        assert!((m.x - 3.0).abs() < 1e-12);
+        // Nothing inside: the nearest.
+        let m = g
+            .mean(SimTime::from_micros(500_000), SimTime::from_micros(510_000))
+            .unwrap();
+        assert_eq!(m.x, 9.0);
+        assert!(
+            GyroHistory::default()
+                .mean(SimTime::ZERO, SimTime::ZERO)
+                .is_none()
+        );
+    }
+}
