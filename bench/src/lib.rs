@@ -4,6 +4,9 @@
 //!   caller with the time step passed in.
 //! - [`sensors`]: the simulated IMU and downward range sensor, truth → DroneCAN messages with
 //!   seeded noise; pure, sampled by the caller with the time passed in.
+//! - [`camera`]: the renderer of `cam_f` and `cam_d`: a world of floor, ceiling and boxes,
+//!   procedural textures, the pinhole mounts of Fig. 1, ray casting; pure, posed by the
+//!   caller, seeded.
 //! - [`simulation`]: the dynamics and the sensors on one schedule of simulation time.
 //! - [`link`]: the radio-link emulator (latency, jitter, loss, bursts, bandwidth, ordering)
 //!   per direction, seeded; pure, driven by the caller with the time passed in.
@@ -13,6 +16,7 @@
 
 #![warn(missing_docs)]
 
+pub mod camera;
 pub mod config;
 pub mod dynamics;
 pub mod link;
