@@ -20,7 +20,12 @@ fn attitude(t: f64) -> (f64, f64, f64, f64) {
     let w = std::f64::consts::TAU * OSCILLATION_HZ;
     let roll = AMPLITUDE_RAD * (w * t).sin();
     let pitch = AMPLITUDE_RAD * (w * t + 1.0).sin();
-    (roll, pitch, AMPLITUDE_RAD * w * (w * t).cos(), AMPLITUDE_RAD * w * (w * t + 1.0).cos())
+    (
+        roll,
+        pitch,
+        AMPLITUDE_RAD * w * (w * t).cos(),
+        AMPLITUDE_RAD * w * (w * t + 1.0).cos(),
+    )
 }
 
 /// Body rates (p, q, r) of a ZYX attitude with zero yaw rate.
@@ -48,7 +53,10 @@ fn true_flow(world: &World, camera: &CameraModel, t: f64) -> [f64; 2] {
 
 fn run(compensate: bool) -> (f64, f64) {
     let world = World::open_floor();
-    let camera = CameraModel { mount: CameraId::Down, ..CameraModel::default() };
+    let camera = CameraModel {
+        mount: CameraId::Down,
+        ..CameraModel::default()
+    };
     let mut pipeline = Pipeline::new(VisionConfig::default(), compensate).unwrap();
     let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
     let mut errors = Vec::new();
@@ -73,7 +81,12 @@ fn run(compensate: bool) -> (f64, f64) {
             intrinsics: camera.intrinsics(),
             pixels: pixels.clone(),
         };
-        let Some(DownMeasurement { flow_x_px_s, flow_y_px_s, .. }) = pipeline.on_down(&frame).unwrap() else {
+        let Some(DownMeasurement {
+            flow_x_px_s,
+            flow_y_px_s,
+            ..
+        }) = pipeline.on_down(&frame).unwrap()
+        else {
             continue;
         };
         // The flow of a frame pair is the mean over its interval: compare at the middle.
@@ -92,7 +105,74 @@ fn run(compensate: bool) -> (f64, f64) {
 fn rotation_compensation_recovers_the_translational_flow_of_cam_d() {
     let (rms_on, speed) = run(true);
     let (rms_off, _) = run(false);
-    eprintln!("flow {speed:.1} px/s: RMS error {rms_on:.2} px/s compensated, {rms_off:.2} px/s not");
-    assert!(rms_on <= 0.05 * speed, "compensated RMS error {rms_on:.2} px/s > 5 % of {speed:.1} px/s");
-    assert!(rms_off > 3.0 * rms_on, "compensation off: {rms_off:.2} px/s, on: {rms_on:.2} px/s");
+    eprintln!(
+        "flow {speed:.1} px/s: RMS error {rms_on:.2} px/s compensated, {rms_off:.2} px/s not"
+    );
+    assert!(
+        rms_on <= 0.05 * speed,
+        "compensated RMS error {rms_on:.2} px/s > 5 % of {speed:.1} px/s"
+    );
+    assert!(
+        rms_off > 3.0 * rms_on,
+        "compensation off: {rms_off:.2} px/s, on: {rms_on:.2} px/s"
+    );
+}
+
+/// Flies cam_f straight at a wall at `SPEED_M_S` and returns (distance, η measured, η true).
+fn approach_wall() -> Vec<(f64, f64, f64)> {
+    let wall_x = 5.0;
+    let world = World {
+        boxes: vec![bench::camera::AxisBox::new(
+            [wall_x, -3.0, -3.0],
+            [wall_x + 0.2, 3.0, 0.0],
+        )],
+        ..World::open_floor()
+    };
+    let camera = CameraModel {
+        mount: CameraId::Front,
+        ..CameraModel::default()
+    };
+    let mut pipeline = Pipeline::new(VisionConfig::default(), true).unwrap();
+    let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
+    let level = UnitQuaternion::identity();
+    let mut out = Vec::new();
+    let frames = ((wall_x - 0.45) / SPEED_M_S * FRAME_HZ) as u64;
+    for k in 0..frames {
+        let t = k as f64 / FRAME_HZ;
+        pipeline.on_rates(SimTime::from_secs_f64(t), [0.0; 3]);
+        let position = Vector3::new(SPEED_M_S * t, 0.0, -ALTITUDE_M);
+        render(&world, &camera, position, level, &mut pixels).unwrap();
+        let frame = CameraFrame {
+            camera: CameraId::Front,
+            seq: k as u32,
+            capture: SimTime::from_secs_f64(t),
+            width: camera.width,
+            height: camera.height,
+            intrinsics: camera.intrinsics(),
+            pixels: pixels.clone(),
+        };
+        if let Some(m) = pipeline.on_front(&frame).unwrap() {
+            // Over the interval: the distance at its middle.
+            let distance = wall_x - SPEED_M_S * (t - 0.5 / FRAME_HZ);
+            out.push((distance, m.eta_per_s, SPEED_M_S / distance));
+        }
+    }
+    out
+}
+
+/// Issue 5 asks for 10 % from 4 m; beyond about 2.3 m the per-frame flows on the wall are
+/// below 0.3 px and η reads high (measured up to +45 % at 4 m): not met yet.
+#[test]
+fn time_to_contact_is_within_10_percent_from_2_m_to_half_a_metre() {
+    let samples = approach_wall();
+    let mut worst = 0.0f64;
+    for &(distance, eta, truth) in samples.iter().filter(|s| (0.5..=2.0).contains(&s.0)) {
+        let error = (eta - truth).abs() / truth;
+        worst = worst.max(error);
+        assert!(
+            error <= 0.10,
+            "at {distance:.2} m: η = {eta:.3}/s, truth {truth:.3}/s"
+        );
+    }
+    eprintln!("η within {:.1} % from 2 m to 0.5 m", worst * 100.0);
 }

@@ -38,6 +38,9 @@ pub struct FlowConfig {
     pub mesh_cols: usize,
     /// Mesh rows.
     pub mesh_rows: usize,
+    /// The share of the image's width and height the mesh covers, around the principal
+    /// point: cam_f looks for what is ahead, not for the floor below the horizon.
+    pub mesh_extent: [f64; 2],
     /// Lucas–Kanade window side, px (odd).
     pub window_px: i32,
     /// Pyramid levels above the image.
@@ -58,6 +61,7 @@ impl Default for FlowConfig {
             min_tracked: 40,
             mesh_cols: 12,
             mesh_rows: 9,
+            mesh_extent: [1.0, 1.0],
             window_px: 15,
             levels: 3,
             iterations: 20,
@@ -67,10 +71,13 @@ impl Default for FlowConfig {
 }
 
 impl FlowConfig {
-    /// The settings for `cam_f`: a mesh.
+    /// The settings for `cam_f`: a mesh over the middle 60 % of the width and 30 % of the
+    /// height, where a frontal obstacle shows before the floor does (at 1 m above the floor
+    /// and 4 m from a wall, the wall's foot is 14° below the optical axis).
     pub fn front() -> Self {
         Self {
             points: PointSource::Mesh,
+            mesh_extent: [0.6, 0.3],
             ..Self::default()
         }
     }
