@@ -201,15 +201,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
         None => Box::new(std::io::sink()),
     };
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");
-    let shutdown = async {
-        // Ctrl-C or SIGTERM ends the run cleanly; files are flushed.
-        let mut term =
-            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending().await } } => {}
-        }
-    };
+    let shutdown = protocol::process::shutdown_signal();
     let summary = run(sim, bus, link, &options, truth.as_mut(), shutdown).await?;
     tracing::info!(
         sim_time_s = summary.sim_time_s,
@@ -237,14 +229,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
 
 #[tokio::main]
 async fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+    protocol::process::init_logging();
     match Cli::parse().command {
         Command::Run(args) => run_command(args).await,
     }

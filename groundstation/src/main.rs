@@ -62,14 +62,7 @@ enum Link {
 
 #[tokio::main]
 async fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+    protocol::process::init_logging();
     let cli = Cli::parse();
     let text = match (&cli.script, &cli.script_file) {
         (Some(text), _) => Some(text.clone()),
@@ -104,14 +97,7 @@ async fn main() -> Result<()> {
     };
     let session = cli.zenoh.open(role).await?;
     tracing::info!(vehicle = %cli.vehicle_name, link = ?cli.link, "ground station starting");
-    let shutdown = async {
-        let mut term =
-            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending().await } } => {}
-        }
-    };
+    let shutdown = protocol::process::shutdown_signal();
     run(session, Station::new(config, runner), &options, shutdown).await?;
     Ok(())
 }

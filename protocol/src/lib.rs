@@ -5,6 +5,7 @@
 //! - [`link`]: the zenoh key layout and the messages that cross the radio link.
 //! - [`time`]: simulation time, the only clock logic reads.
 //! - [`airframe`]: the airframe description the bench simulates and the vehicle mixes for.
+//! - [`process`]: logging and clean stops, the same in every binary.
 //!
 //! `protocol/README.md` documents every encoding for clients in other languages.
 
@@ -15,6 +16,7 @@ pub mod can;
 pub mod dronecan;
 pub mod json_float;
 pub mod link;
+pub mod process;
 pub mod time;
 
 pub use time::SimTime;

@@ -69,14 +69,7 @@ fn parse_node_id(text: &str) -> Result<NodeId, String> {
 
 #[tokio::main]
 async fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+    protocol::process::init_logging();
     let cli = Cli::parse();
     let config = match &cli.config {
         Some(path) => VehicleConfig::load(path)?,
@@ -124,14 +117,7 @@ async fn main() -> Result<()> {
         }
     };
     tracing::info!(bus = %cli.can, node = %cli.node_id, autostart = cli.autostart, link = ?cli.link, "vehicle starting");
-    let shutdown = async {
-        let mut term =
-            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending().await } } => {}
-        }
-    };
+    let shutdown = protocol::process::shutdown_signal();
     run(flight, bus, link, &options, shutdown).await?;
     Ok(())
 }
