@@ -99,7 +99,6 @@ async fn main() -> Result<()> {
         );
     }
     let flight = FlightController::new(config).map_err(anyhow::Error::msg)?;
-    let bus = AnyBus::open(&cli.can).with_context(|| format!("opening {}", cli.can))?;
     let link = match cli.link {
         Link::Off => None,
         Link::Emulated | Link::Direct => {
@@ -116,6 +115,8 @@ async fn main() -> Result<()> {
             Some((session, options))
         }
     };
+    // The bus last: a bench already running does not fill its queue while zenoh starts.
+    let bus = AnyBus::open(&cli.can).with_context(|| format!("opening {}", cli.can))?;
     tracing::info!(bus = %cli.can, node = %cli.node_id, autostart = cli.autostart, link = ?cli.link, "vehicle starting");
     let shutdown = protocol::process::shutdown_signal();
     run(flight, bus, link, &options, shutdown).await?;

@@ -392,6 +392,7 @@ pub async fn run(
                     }
                     Some(Ok(AnyMessage::RawImu(m))) => {
                         let t = SimTime::from_micros(m.timestamp.usec);
+                        flight.begin_step(t);
                         if let Some(a) = autostart.filter(|a| t >= a.at) {
                             autostart = None;
                             for request in [ModeRequest::Arm, ModeRequest::TakeOff { altitude_m: a.altitude_m }] {
@@ -400,7 +401,6 @@ pub async fn run(
                                 }
                             }
                         }
-                        flight.begin_step(t);
                         if let Some(l) = link.as_mut() {
                             l.apply(&mut flight);
                         }

@@ -33,6 +33,8 @@ pub const PORT: u16 = 57732;
 pub const FLAG_CANFD: u16 = 0x0001;
 /// Bytes before the data.
 pub const HEADER_LEN: usize = 10;
+/// The receive buffer asked of the kernel.
+const RECV_BUFFER_BYTES: usize = 4 << 20;
 
 /// The multicast group of bus `bus`: 239.65.82.`bus`.
 pub fn group(bus: u8) -> Ipv4Addr {
@@ -126,6 +128,9 @@ impl McastBus {
             .map_err(io("binding the receive socket"))?;
         rx.join_multicast_v4(&group, &iface)
             .map_err(io("joining the multicast group"))?;
+        // Room for bursts (a 500 Hz IMU is 4000 datagrams/s): the kernel caps it at rmem_max.
+        rx.set_recv_buffer_size(RECV_BUFFER_BYTES)
+            .map_err(io("setting the receive buffer"))?;
         rx.set_nonblocking(true)
             .map_err(io("setting non-blocking"))?;
 
