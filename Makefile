@@ -11,7 +11,7 @@ export CARGO_TARGET_DIR ?= $(CURDIR)/target
 setup:
 	@scripts/setup.sh "$(VENV)"
 
-## Run the main job (for now: the hover loop over DroneCAN on mcast:0, in lockstep).
+## Run the main job (for now: arm, take off, start, stop and land across the emulated link).
 demo: setup
 	$(CARGO) build --workspace --bins
 	scripts/demo.sh
