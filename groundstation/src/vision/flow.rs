@@ -1,5 +1,5 @@
 //! Pyramidal Lucas–Kanade optical flow between consecutive frames of one camera, with
-//! OpenCV (the paper's ref. [10]). Two ways to choose the points, as in section II-A:
+//! OpenCV (the paper's reference 10, Bouguet). Two ways to choose the points, as in section II-A:
 //! `cam_d` tracks Shi–Tomasi corners (the "rich texture detector"), re-detected when too few
 //! survive; `cam_f` tracks a fixed mesh. Each frame's pyramid is built once and reused as the
 //! previous pyramid of the next pair.

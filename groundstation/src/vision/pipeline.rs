@@ -1,4 +1,4 @@
-//! The per-frame pipeline of section II, for both cameras: Lucas–Kanade flow ([`flow`]),
+//! The per-frame pipeline of section II, for both cameras: Lucas–Kanade flow ([`super::flow`]),
 //! then, for `cam_d`, derotation and outlier rejection (eq. 12–14), the Kalman fusion with
 //! the gyro (eq. 8–11) and the egomotion of eq. 15; for `cam_f`, derotation, the focus of
 //! expansion and η (eq. 16–19), S_o (eq. 20), the WMA of the lateral and vertical flows
