@@ -5,42 +5,15 @@
 use std::path::Path;
 
 use protocol::airframe::Airframe;
+use protocol::config_file;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 use crate::dynamics::CrashLimits;
 use crate::link::LinkConfig;
 use crate::sensors::{ImuConfig, RangeConfig};
 
 /// A configuration that cannot be used; the message names the file and the field.
-#[derive(Debug, Error)]
-pub enum ConfigError {
-    /// The file cannot be read.
-    #[error("cannot read {path}: {source}")]
-    Read {
-        /// The file.
-        path: String,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The TOML does not parse into the expected fields.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// toml's description, which names the key and its line.
-        message: String,
-    },
-    /// A value is out of its range.
-    #[error("{path}: {message}")]
-    Invalid {
-        /// The file.
-        path: String,
-        /// Which field and why.
-        message: String,
-    },
-}
+pub use protocol::config_file::ConfigFileError as ConfigError;
 
 /// The bench's own settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -95,12 +68,7 @@ impl BenchConfig {
 
     /// Reads and checks a bench TOML file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let config: Self = parse(path, &read(path)?)?;
-        config.validate().map_err(|message| ConfigError::Invalid {
-            path: path.display().to_string(),
-            message,
-        })?;
-        Ok(config)
+        config_file::load(path, Self::validate)
     }
 }
 
@@ -113,28 +81,7 @@ struct VehicleFileAirframe {
 /// Reads the `[airframe]` section of the vehicle's TOML (the other sections are the
 /// vehicle's business) and checks it.
 pub fn load_airframe(path: &Path) -> Result<Airframe, ConfigError> {
-    let file: VehicleFileAirframe = parse(path, &read(path)?)?;
-    file.airframe
-        .validate()
-        .map_err(|message| ConfigError::Invalid {
-            path: path.display().to_string(),
-            message,
-        })?;
-    Ok(file.airframe)
-}
-
-fn read(path: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
-        path: path.display().to_string(),
-        source,
-    })
-}
-
-fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, ConfigError> {
-    toml::from_str(text).map_err(|e| ConfigError::Parse {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })
+    config_file::load(path, |f: &VehicleFileAirframe| f.airframe.validate()).map(|f| f.airframe)
 }
 
 #[cfg(test)]

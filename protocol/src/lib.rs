@@ -6,6 +6,7 @@
 //! - [`time`]: simulation time, the only clock logic reads.
 //! - [`airframe`]: the airframe description the bench simulates and the vehicle mixes for.
 //! - [`process`]: logging and clean stops, the same in every binary.
+//! - [`config_file`]: reading a TOML configuration with errors that name the file and the field.
 //!
 //! `protocol/README.md` documents every encoding for clients in other languages.
 
@@ -13,6 +14,7 @@
 
 pub mod airframe;
 pub mod can;
+pub mod config_file;
 pub mod dronecan;
 pub mod json_float;
 pub mod link;

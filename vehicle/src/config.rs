@@ -6,7 +6,6 @@ use std::path::Path;
 
 use protocol::airframe::Airframe;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 use crate::altitude_estimator::AltitudeEstimatorConfig;
 use crate::control::altitude::AltitudeGains;
@@ -17,34 +16,7 @@ use crate::failsafe::FailsafeConfig;
 use crate::modes::ModeConfig;
 
 /// A configuration that cannot be used; the message names the file and the field.
-#[derive(Debug, Error)]
-pub enum VehicleConfigError {
-    /// The file cannot be read.
-    #[error("cannot read {path}: {source}")]
-    Read {
-        /// The file.
-        path: String,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The TOML does not parse into the expected fields.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// toml's description, naming the key and its line.
-        message: String,
-    },
-    /// A value is out of its range.
-    #[error("{path}: {message}")]
-    Invalid {
-        /// The file.
-        path: String,
-        /// Which field and why.
-        message: String,
-    },
-}
+pub use protocol::config_file::ConfigFileError as VehicleConfigError;
 
 /// Everything the vehicle is configured with.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -90,22 +62,7 @@ impl VehicleConfig {
 
     /// Reads and checks a vehicle TOML file.
     pub fn load(path: &Path) -> Result<Self, VehicleConfigError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| VehicleConfigError::Read {
-            path: name.clone(),
-            source,
-        })?;
-        let config: Self = toml::from_str(&text).map_err(|e| VehicleConfigError::Parse {
-            path: name.clone(),
-            message: e.to_string(),
-        })?;
-        config
-            .validate()
-            .map_err(|message| VehicleConfigError::Invalid {
-                path: name,
-                message,
-            })?;
-        Ok(config)
+        protocol::config_file::load(path, Self::validate)
     }
 }
 
