@@ -118,8 +118,9 @@ fn rotation_compensation_recovers_the_translational_flow_of_cam_d() {
     );
 }
 
-/// Flies cam_f straight at a wall at `SPEED_M_S` and returns (distance, η measured, η true).
-fn approach_wall() -> Vec<(f64, f64, f64)> {
+/// Flies cam_f straight at a wall at `SPEED_M_S` with `config`; returns, per frame pair,
+/// (distance, η measured, η true, S_o).
+fn approach_wall_with(config: VisionConfig) -> Vec<(f64, f64, f64, bool)> {
     let wall_x = 5.0;
     let world = World {
         boxes: vec![bench::camera::AxisBox::new(
@@ -132,7 +133,7 @@ fn approach_wall() -> Vec<(f64, f64, f64)> {
         mount: CameraId::Front,
         ..CameraModel::default()
     };
-    let mut pipeline = Pipeline::new(VisionConfig::default(), true).unwrap();
+    let mut pipeline = Pipeline::new(config, true).unwrap();
     let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
     let level = UnitQuaternion::identity();
     let mut out = Vec::new();
@@ -154,10 +155,14 @@ fn approach_wall() -> Vec<(f64, f64, f64)> {
         if let Some(m) = pipeline.on_front(&frame).unwrap() {
             // Over the interval: the distance at its middle.
             let distance = wall_x - SPEED_M_S * (t - 0.5 / FRAME_HZ);
-            out.push((distance, m.eta_per_s, SPEED_M_S / distance));
+            out.push((distance, m.eta_per_s, SPEED_M_S / distance, m.obstacle));
         }
     }
     out
+}
+
+fn approach_wall() -> Vec<(f64, f64, f64, bool)> {
+    approach_wall_with(VisionConfig::default())
 }
 
 /// Issue 5 asks for 10 % from 4 m; beyond about 2.3 m the per-frame flows on the wall are
@@ -166,7 +171,7 @@ fn approach_wall() -> Vec<(f64, f64, f64)> {
 fn time_to_contact_is_within_10_percent_from_2_m_to_half_a_metre() {
     let samples = approach_wall();
     let mut worst = 0.0f64;
-    for &(distance, eta, truth) in samples.iter().filter(|s| (0.5..=2.0).contains(&s.0)) {
+    for &(distance, eta, truth, _) in samples.iter().filter(|s| (0.5..=2.0).contains(&s.0)) {
         let error = (eta - truth).abs() / truth;
         worst = worst.max(error);
         assert!(
@@ -175,4 +180,26 @@ fn time_to_contact_is_within_10_percent_from_2_m_to_half_a_metre() {
         );
     }
     eprintln!("η within {:.1} % from 2 m to 0.5 m", worst * 100.0);
+}
+
+/// S_o (eq. 20) is raised once η passes its threshold: with ε_obs = V / d_stop the alarm comes
+/// just before the wall is d_stop away, for d_stop of 1.5 m and 1 m.
+#[test]
+fn the_obstacle_alarm_rises_before_a_configurable_distance() {
+    for stop_m in [1.5, 1.0] {
+        let mut config = VisionConfig::default();
+        config.obstacle.eta_threshold_per_s = SPEED_M_S / stop_m;
+        let samples = approach_wall_with(config);
+        let raised = samples
+            .iter()
+            .find(|s| s.3)
+            .unwrap_or_else(|| panic!("S_o never raised for {stop_m} m"));
+        // Raised before the distance, and not long before (three confirming frames at 30 Hz).
+        assert!(
+            raised.0 >= stop_m - 0.05 && raised.0 <= stop_m + 0.3,
+            "S_o for {stop_m} m raised at {:.2} m",
+            raised.0
+        );
+        assert!(samples.iter().filter(|s| s.0 > stop_m + 0.3).all(|s| !s.3));
+    }
 }
