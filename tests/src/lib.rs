@@ -58,6 +58,22 @@ impl ChildGuard {
     pub fn spawn(command: &mut Command) -> Self {
         Self(command.spawn().expect("spawn"))
     }
+
+    /// Waits for the process to end; panics (and the guard kills it) after `limit`.
+    pub fn wait_bounded(&mut self, limit: Duration) -> std::process::ExitStatus {
+        let start = Instant::now();
+        loop {
+            if let Some(status) = self.0.try_wait().expect("wait") {
+                return status;
+            }
+            assert!(
+                start.elapsed() < limit,
+                "{:?} did not finish within {limit:?}",
+                self.0
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
 }
 
 impl Drop for ChildGuard {

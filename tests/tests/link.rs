@@ -328,14 +328,7 @@ fn without_a_bench_in_the_middle_the_link_runs_direct() {
             .stdout(Stdio::null())
             .stderr(Stdio::null()),
     );
-    let start = Instant::now();
-    while bench.0.try_wait().unwrap().is_none() {
-        assert!(
-            start.elapsed() < Duration::from_secs(200),
-            "the bench hangs"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    bench.wait_bounded(Duration::from_secs(200));
     let gcs_log = std::fs::read_to_string(dir.path().join("gcs.log")).unwrap();
     let status = gcs.0.wait().unwrap();
     assert!(

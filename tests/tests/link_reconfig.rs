@@ -59,11 +59,7 @@ with zenoh.open(conf) as s:
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let start = std::time::Instant::now();
-    while bench.0.try_wait().unwrap().is_none() {
-        assert!(start.elapsed() < Duration::from_secs(30));
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    bench.wait_bounded(Duration::from_secs(30));
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
     let latency = &s["link"]["downlink"]["topics"]["telemetry"]["latency"];
     let min = latency["min_ms"].as_f64().unwrap();

@@ -2,7 +2,7 @@
 //! and lockstep turns a vehicle that stops answering into an error, not a hang.
 
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use tests::{ChildGuard, binary, run_bounded, test_bus};
 
@@ -82,11 +82,7 @@ fn lockstep_stops_with_an_error_when_the_vehicle_stops_answering() {
         "the bench stopped early"
     );
     vehicle.0.kill().unwrap();
-    let start = Instant::now();
-    while bench.0.try_wait().unwrap().is_none() {
-        assert!(start.elapsed() < Duration::from_secs(30), "the bench hangs");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    bench.wait_bounded(Duration::from_secs(30));
     let mut stderr = String::new();
     std::io::Read::read_to_string(bench.0.stderr.as_mut().unwrap(), &mut stderr).unwrap();
     assert!(!bench.0.wait().unwrap().success());

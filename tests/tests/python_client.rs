@@ -73,11 +73,7 @@ fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
         assert_eq!(ack["accepted"], true, "{ack}");
     }
     // The bench ends by itself; the vehicle never crashed.
-    let start = std::time::Instant::now();
-    while bench.0.try_wait().unwrap().is_none() {
-        assert!(start.elapsed() < Duration::from_secs(30));
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    bench.wait_bounded(Duration::from_secs(30));
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
     assert_eq!(s["crashed"], false, "{s}");
 }
