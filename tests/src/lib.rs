@@ -92,12 +92,20 @@ pub fn test_bus(name: &str) -> String {
     format!("mcast:{}", 100 + hash % 100)
 }
 
+/// This package's directory: cargo's `CARGO_MANIFEST_DIR` at run time (a cached build may
+/// come from a checkout elsewhere), else the one it was built in.
+pub fn package_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
+}
+
 /// The Python interpreter with the test oracles: `$TAUFLOW_PYTHON`, else the workspace's
 /// `.venv`. Panics with what to do when there is none.
 pub fn python() -> PathBuf {
     let path = std::env::var_os("TAUFLOW_PYTHON")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python"));
+        .unwrap_or_else(|| package_dir().join("../.venv/bin/python"));
     assert!(
         path.exists(),
         "no Python test oracle at {}: run `make test` (it creates the virtualenv) or set TAUFLOW_PYTHON",
@@ -108,7 +116,5 @@ pub fn python() -> PathBuf {
 
 /// A script under `tests/oracle/`.
 pub fn oracle(script: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("oracle")
-        .join(script)
+    package_dir().join("oracle").join(script)
 }

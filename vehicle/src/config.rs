@@ -9,10 +9,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::altitude_estimator::AltitudeEstimatorConfig;
 use crate::control::altitude::AltitudeGains;
+use crate::control::anti_collision::AntiCollisionGains;
 use crate::control::attitude::AttitudeGains;
 use crate::control::flow_speed::FlowSpeedGains;
 use crate::estimator::EstimatorConfig;
 use crate::failsafe::FailsafeConfig;
+use crate::guidance::GuidanceConfig;
 use crate::modes::ModeConfig;
 
 /// A configuration that cannot be used; the message names the file and the field.
@@ -34,6 +36,10 @@ pub struct VehicleConfig {
     pub altitude: AltitudeGains,
     /// `[flow_speed]`: eq. 40.
     pub flow_speed: FlowSpeedGains,
+    /// `[anti_collision]`: eq. 41.
+    pub anti_collision: AntiCollisionGains,
+    /// `[guidance]`: which of the ground station's measurements the loops use.
+    pub guidance: GuidanceConfig,
     /// `[modes]`: take-off and landing.
     pub modes: ModeConfig,
     /// `[failsafe]`: the IMU bounds.
@@ -50,6 +56,8 @@ impl VehicleConfig {
             self.attitude.validate(),
             self.altitude.validate(),
             self.flow_speed.validate(),
+            self.anti_collision.validate(),
+            self.guidance.validate(),
             self.modes.validate(),
             self.failsafe.validate(),
         ];

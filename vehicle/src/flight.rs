@@ -1,23 +1,28 @@
 //! The flight controller: one control step per IMU sample, on that sample's timestamp.
 //! Estimators → mode machine → attitude (eq. 33–35) and altitude (eq. 38, tilt-compensated)
 //! laws → mixer. The speed loop of eq. 40 sets θ_ref and φ_ref from the ground station's
-//! flow measurements; with none (as in hover without a ground station) they are zero.
+//! flow measurements (held between frames, [`crate::guidance`]): towards its references in
+//! displacement, towards zero flow (holding position) in every other airborne mode; with no
+//! fresh measurement (no ground station, a link loss) they are zero. In the ground station's
+//! frontal state the anti-collision law of eq. 41 adds its prevention pitch.
 //! Pure: the node gives it messages and sends what it returns.
 
 use protocol::SimTime;
 use protocol::dronecan::msg::{RangeMeasurement, RawImu};
-use protocol::link::gcs_to_vehicle::{Command, OperatorCommand};
+use protocol::link::gcs_to_vehicle::{Command, Guidance, NavState, OperatorCommand};
 use protocol::link::vehicle_to_gcs::{CommandAck, Failsafe, FlightMode, LoopStats, Telemetry};
 
 use crate::altitude_estimator::{AltitudeEstimate, AltitudeEstimator, vertical_accel_up_m_s2};
 use crate::commands::{CommandGate, Verdict};
 use crate::config::VehicleConfig;
 use crate::control::altitude::{tilt_compensated_n, vertical_thrust_n};
+use crate::control::anti_collision::prevented_pitch_rad;
 use crate::control::attitude::{AttitudeReference, torques_nm};
-use crate::control::flow_speed::{FlowInput, FlowSpeedController};
+use crate::control::flow_speed::FlowSpeedController;
 use crate::control::mixer::{Mixer, Wrench};
 use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
 use crate::failsafe::{ImuGapWatch, LinkAction, LinkLossWatch};
+use crate::guidance::GuidanceHold;
 use crate::modes::{ModeRequest, Modes};
 
 /// Something worth a line in the log and, later, an event on the link.
@@ -74,6 +79,7 @@ pub struct FlightController {
     attitude_estimator: AttitudeEstimator,
     altitude_estimator: AltitudeEstimator,
     flow_speed: FlowSpeedController,
+    guidance: GuidanceHold,
     mixer: Mixer,
     modes: Modes,
     gaps: ImuGapWatch,
@@ -99,6 +105,7 @@ impl FlightController {
             altitude_estimator: AltitudeEstimator::new(config.altitude_estimator.clone())
                 .map_err(|e| e.to_string())?,
             flow_speed: FlowSpeedController::new(config.flow_speed).map_err(|e| e.to_string())?,
+            guidance: GuidanceHold::new(config.guidance),
             mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
             modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
             gaps: ImuGapWatch::new(&config.failsafe),
@@ -182,6 +189,12 @@ impl FlightController {
                 Some(ack)
             }
         }
+    }
+
+    /// Takes the ground station's guidance (applied at the current step); false when it is
+    /// older than the guidance held and was ignored.
+    pub fn on_guidance(&mut self, guidance: &Guidance) -> bool {
+        self.guidance.on_guidance(guidance)
     }
 
     /// A malformed or unusable uplink message was dropped.
@@ -344,18 +357,24 @@ impl FlightController {
         self.note_mode(from, out.mode);
 
         self.commands = if out.motors_on {
-            let tilt = self.flow_speed.update(
-                &FlowInput {
-                    flow_x_px_s: None,
-                    flow_y_px_s: None,
-                    ref_x_px_s: 0.0,
-                    ref_y_px_s: 0.0,
-                },
-                attitude.dt_s,
-            );
+            let displacing = out.mode == FlightMode::Displacement;
+            let input = self
+                .guidance
+                .flow_input(t, altitude.altitude_m, !displacing);
+            let tilt = self.flow_speed.update(&input, attitude.dt_s);
+            let pitch_rad = if displacing && self.guidance.state() == Some(NavState::Frontal) {
+                prevented_pitch_rad(
+                    &self.config.anti_collision,
+                    tilt.pitch_rad,
+                    self.guidance.eta_per_s(t),
+                    self.config.flow_speed.max_tilt_rad,
+                )
+            } else {
+                tilt.pitch_rad
+            };
             let reference = AttitudeReference {
                 roll_rad: tilt.roll_rad,
-                pitch_rad: tilt.pitch_rad,
+                pitch_rad,
                 yaw_rad: self.yaw_ref_rad,
             };
             let torque_nm = torques_nm(&self.config.attitude, &attitude, &reference);

@@ -17,5 +17,6 @@ pub mod error;
 pub mod estimator;
 pub mod failsafe;
 pub mod flight;
+pub mod guidance;
 pub mod modes;
 pub mod node;

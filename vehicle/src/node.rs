@@ -212,7 +212,13 @@ impl Link {
                         false
                     }
                 },
-                LinkTopic::Guidance => decode_json::<Guidance>(&bytes).is_ok(),
+                LinkTopic::Guidance => match decode_json::<Guidance>(&bytes) {
+                    Ok(g) => flight.on_guidance(&g),
+                    Err(e) => {
+                        tracing::warn!(error = %e, "malformed guidance");
+                        false
+                    }
+                },
                 LinkTopic::Heartbeat => decode_json::<Heartbeat>(&bytes).is_ok(),
                 _ => false,
             };

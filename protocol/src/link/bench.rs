@@ -47,3 +47,34 @@ pub struct VehicleTruth {
     /// The ESC commands applied from this time on (the vehicle's answer to this sample).
     pub esc_commands: [i16; 4],
 }
+
+/// The truth for one capture of the two cameras (both are captured at the same instant with
+/// the same sequence number), on `bench/truth/frame`: what the ground station's vision
+/// should measure from those frames. Body frame X forward, Y right, Z down; flows in the
+/// cameras' image axes as [`super::camera_frame`] documents, px/s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FrameTruth {
+    /// The frames' sequence number.
+    pub seq: u32,
+    /// Their capture time.
+    pub capture_us: SimTime,
+    /// Velocity in the body frame, m/s.
+    pub body_velocity_m_s: [f64; 3],
+    /// Body rates about X, Y, Z, rad/s.
+    pub body_rates_rad_s: [f64; 3],
+    /// Depth along `cam_d`'s optical axis to the first surface, m (`None`: nothing there).
+    pub depth_down_m: Option<f64>,
+    /// Depth along `cam_f`'s optical axis to the first surface, m.
+    pub depth_front_m: Option<f64>,
+    /// Distance along the body X axis to the nearest obstacle (boxes only), m.
+    pub frontal_distance_m: Option<f64>,
+    /// Distance to the nearest obstacle in any direction, m (`None` without obstacles).
+    pub nearest_obstacle_m: Option<f64>,
+    /// The translational flow of `cam_d` at its image centre, V̄_OFx^d and V̄_OFy^d
+    /// (eq. 10): −f·V_X/Z and −f·V_Y/Z, px/s.
+    pub flow_down_px_s: Option<[f64; 2]>,
+    /// `cam_d`'s divergence V̄_OFz^d (eq. 15): V_Z/Z, 1/s, positive when closing in.
+    pub divergence_down_per_s: Option<f64>,
+    /// η, `cam_f`'s inverse time-to-contact (eq. 19): V_X over the depth along its axis, 1/s.
+    pub eta_per_s: Option<f64>,
+}

@@ -102,8 +102,15 @@ pub struct Guidance {
     pub flow_ref_x_px_s: f64,
     /// Lateral flow reference V̄_OFy^d ref (eq. 40), px/s.
     pub flow_ref_y_px_s: f64,
+    /// `cam_d`'s divergence Ṽ_OFz (eq. 15), 1/s, positive when closing in.
+    pub divergence_per_s: Option<f64>,
     /// Inverse time-to-contact η (eq. 19), 1/s.
     pub eta_per_s: Option<f64>,
+    /// `cam_f`'s translational flows V̄_OFy^f and V̄_OFz^f along its image axes (body Y and
+    /// Z), px/s.
+    pub front_flow_px_s: Option<[f64; 2]>,
+    /// Their weighted moving averages (eq. 21–22), px/s.
+    pub front_wma_px_s: Option<[f64; 2]>,
     /// The alarms.
     pub alarms: Alarms,
 }
@@ -151,7 +158,10 @@ mod tests {
             flow_y_px_s: None,
             flow_ref_x_px_s: -40.0,
             flow_ref_y_px_s: 0.0,
+            divergence_per_s: None,
             eta_per_s: Some(0.2),
+            front_flow_px_s: Some([1.0, -2.0]),
+            front_wma_px_s: None,
             alarms: Alarms::default(),
         };
         let bytes = encode_json(&g).unwrap();

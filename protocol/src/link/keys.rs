@@ -7,7 +7,7 @@
 //! tauflow/<vehicle>/vehicle/rx/<topic>   link emulator → vehicle        (uplink, delivered)
 //! tauflow/<vehicle>/alive/<side>         liveliness token of a running vehicle or ground station
 //! tauflow/<vehicle>/bench/<topic>        bench only, never crosses the link:
-//!                                        truth/state, link/stats, <side>/delivered,
+//!                                        truth/state, truth/frame, link/stats, <side>/delivered,
 //!                                        <side>/processed
 //! ```
 //!
@@ -109,6 +109,8 @@ impl LinkTopic {
 pub enum BenchTopic {
     /// The vehicle's true state, JSON ([`super::bench::VehicleTruth`]).
     TruthState,
+    /// The truth for each capture of the cameras, JSON ([`super::bench::FrameTruth`]).
+    FrameTruth,
     /// The link emulator's delivery batches to one side, JSON ([`super::bench::Delivered`]).
     Delivered(Side),
     /// One side's answer to a batch, JSON ([`super::bench::Processed`]).
@@ -123,6 +125,7 @@ impl BenchTopic {
     fn suffix(self) -> String {
         match self {
             BenchTopic::TruthState => "truth/state".into(),
+            BenchTopic::FrameTruth => "truth/frame".into(),
             BenchTopic::Delivered(side) => format!("{}/delivered", side.segment()),
             BenchTopic::Processed(side) => format!("{}/processed", side.segment()),
             BenchTopic::LinkStats => "link/stats".into(),

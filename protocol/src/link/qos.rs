@@ -54,7 +54,9 @@ impl BenchTopic {
             BenchTopic::Delivered(_) | BenchTopic::Processed(_) | BenchTopic::LinkConfig => {
                 Qos::block(Priority::RealTime, true)
             }
-            BenchTopic::TruthState | BenchTopic::LinkStats => Qos::block(Priority::DataLow, false),
+            BenchTopic::TruthState | BenchTopic::FrameTruth | BenchTopic::LinkStats => {
+                Qos::block(Priority::DataLow, false)
+            }
         }
     }
 }

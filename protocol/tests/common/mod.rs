@@ -5,6 +5,14 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::thread::JoinHandle;
 
+/// The `protocol` package's directory: cargo's `CARGO_MANIFEST_DIR` at run time (a cached
+/// build may come from a checkout elsewhere), else the one it was built in.
+fn package_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
+}
+
 /// The Python interpreter with the test oracles (pydronecan, eclipse-zenoh): `$TAUFLOW_PYTHON`,
 /// else the workspace's `.venv`. Panics with what to do when there is none.
 #[allow(dead_code)]
@@ -12,7 +20,7 @@ pub fn python() -> PathBuf {
     let path = std::env::var_os("TAUFLOW_PYTHON")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            package_dir()
                 .parent()
                 .expect("workspace root")
                 .join(".venv/bin/python")
@@ -28,9 +36,7 @@ pub fn python() -> PathBuf {
 /// A script under `protocol/tests/oracle/`.
 #[allow(dead_code)]
 pub fn oracle(script: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/oracle")
-        .join(script)
+    package_dir().join("tests/oracle").join(script)
 }
 
 /// Starts an oracle script with `args` and collects the JSON lines it prints until it exits.

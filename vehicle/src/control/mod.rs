@@ -1,9 +1,10 @@
 //! The control laws of the paper's section IV, pure functions of the state, the references
 //! and the time step: attitude (eq. 33–35), altitude (eq. 37–39), optical-flow speed
-//! (eq. 40), the saturation they share (eq. 36), and the mixer that turns thrust and
-//! torques into ESC commands.
+//! (eq. 40), anti-collision (eq. 41), the saturation they share (eq. 36), and the mixer that
+//! turns thrust and torques into ESC commands.
 
 pub mod altitude;
+pub mod anti_collision;
 pub mod attitude;
 pub mod flow_speed;
 pub mod mixer;

@@ -1,0 +1,228 @@
+//! The ground station's guidance as the vehicle holds it between frames: the last flow
+//! measurements and references for the speed loop (eq. 40), η for the anti-collision law
+//! (eq. 41), each with the capture time of the frame it came from.
+//!
+//! Freshness. A measurement is used while its frame is at most `max_age_s` old (simulation
+//! time, capture to now: the downlink, the processing and the uplink together); older, or
+//! below `min_altitude_m` where the downward camera sees too little of the floor, the loop
+//! gets no measurement and levels the vehicle (eq. 40 with no error term). Guidance that is
+//! older than what is held (reordered on the link) is ignored.
+
+use protocol::SimTime;
+use protocol::link::CameraId;
+use protocol::link::gcs_to_vehicle::{Guidance, NavState};
+use serde::{Deserialize, Serialize};
+
+use crate::control::flow_speed::FlowInput;
+use crate::error::{ConfigError, positive};
+
+const SECTION: &str = "guidance";
+
+/// The `[guidance]` section.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GuidanceConfig {
+    /// Oldest frame whose measurements the loops use, s (capture to now).
+    pub max_age_s: f64,
+    /// Lowest altitude at which the speed loop uses the downward flow, m.
+    pub min_altitude_m: f64,
+}
+
+impl Default for GuidanceConfig {
+    fn default() -> Self {
+        Self {
+            max_age_s: 0.5,
+            min_altitude_m: 0.3,
+        }
+    }
+}
+
+impl GuidanceConfig {
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive(SECTION, "max_age_s", self.max_age_s)?;
+        positive(SECTION, "min_altitude_m", self.min_altitude_m)
+    }
+}
+
+/// A value with the capture time of the frame it came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stamped<T> {
+    capture: SimTime,
+    value: T,
+}
+
+/// The held guidance.
+#[derive(Debug, Clone, Default)]
+pub struct GuidanceHold {
+    config: GuidanceConfig,
+    flow: Option<Stamped<(f64, f64)>>,
+    eta: Option<Stamped<f64>>,
+    references: (f64, f64),
+    state: Option<NavState>,
+    latest: Option<SimTime>,
+}
+
+impl GuidanceHold {
+    /// Nothing held yet.
+    pub fn new(config: GuidanceConfig) -> Self {
+        Self {
+            config,
+            ..Self::default()
+        }
+    }
+
+    /// Takes a guidance message; false when it is older than what is held (ignored).
+    pub fn on_guidance(&mut self, g: &Guidance) -> bool {
+        if self.latest.is_some_and(|t| g.t_us < t) {
+            return false;
+        }
+        self.latest = Some(g.t_us);
+        self.references = (g.flow_ref_x_px_s, g.flow_ref_y_px_s);
+        self.state = Some(g.state);
+        // The measurement's age runs from the last frame that gave it.
+        let measured =
+            SimTime::from_micros(g.capture_us.as_micros().saturating_sub(g.staleness_us));
+        let (down_capture, front_capture) = match g.camera {
+            CameraId::Down => (measured, self.eta.map_or(measured, |e| e.capture)),
+            CameraId::Front => (self.flow.map_or(measured, |f| f.capture), measured),
+        };
+        if let (Some(x), Some(y)) = (g.flow_x_px_s, g.flow_y_px_s)
+            && x.is_finite()
+            && y.is_finite()
+        {
+            self.flow = Some(Stamped {
+                capture: down_capture,
+                value: (x, y),
+            });
+        }
+        if let Some(eta) = g.eta_per_s.filter(|e| e.is_finite()) {
+            self.eta = Some(Stamped {
+                capture: front_capture,
+                value: eta,
+            });
+        }
+        true
+    }
+
+    fn fresh<T: Copy>(&self, held: Option<Stamped<T>>, now: SimTime) -> Option<T> {
+        let max_age_us = (self.config.max_age_s * 1e6) as u64;
+        held.filter(|s| now.as_micros().saturating_sub(s.capture.as_micros()) <= max_age_us)
+            .map(|s| s.value)
+    }
+
+    /// The ground station's navigation state, once it has sent one.
+    pub fn state(&self) -> Option<NavState> {
+        self.state
+    }
+
+    /// The speed loop's input at `now` and `altitude_m`: the fresh flows and the ground
+    /// station's references, or zero references when `hold_position` (the vehicle's own
+    /// hover: before the operator's start, during a link-loss hover).
+    pub fn flow_input(&self, now: SimTime, altitude_m: f64, hold_position: bool) -> FlowInput {
+        let flow = self
+            .fresh(self.flow, now)
+            .filter(|_| altitude_m >= self.config.min_altitude_m);
+        let (ref_x_px_s, ref_y_px_s) = if hold_position {
+            (0.0, 0.0)
+        } else {
+            self.references
+        };
+        FlowInput {
+            flow_x_px_s: flow.map(|f| f.0),
+            flow_y_px_s: flow.map(|f| f.1),
+            ref_x_px_s,
+            ref_y_px_s,
+        }
+    }
+
+    /// η at `now` when fresh.
+    pub fn eta_per_s(&self, now: SimTime) -> Option<f64> {
+        self.fresh(self.eta, now)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::link::gcs_to_vehicle::Alarms;
+
+    fn guidance(camera: CameraId, capture_ms: u64, staleness_ms: u64) -> Guidance {
+        Guidance {
+            t_us: SimTime::from_micros(capture_ms * 1000 + 4000),
+            camera,
+            frame_seq: 0,
+            capture_us: SimTime::from_micros(capture_ms * 1000),
+            staleness_us: staleness_ms * 1000,
+            state: NavState::Frontal,
+            flow_x_px_s: Some(-40.0),
+            flow_y_px_s: Some(2.0),
+            flow_ref_x_px_s: -50.0,
+            flow_ref_y_px_s: 0.0,
+            divergence_per_s: None,
+            eta_per_s: Some(0.3),
+            front_flow_px_s: None,
+            front_wma_px_s: None,
+            alarms: Alarms::default(),
+        }
+    }
+
+    fn at_ms(ms: u64) -> SimTime {
+        SimTime::from_micros(ms * 1000)
+    }
+
+    #[test]
+    fn fresh_guidance_feeds_the_loop_with_its_references() {
+        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        assert_eq!(h.flow_input(at_ms(0), 1.0, false).flow_x_px_s, None);
+        assert!(h.on_guidance(&guidance(CameraId::Down, 100, 0)));
+        let input = h.flow_input(at_ms(300), 1.0, false);
+        assert_eq!(input.flow_x_px_s, Some(-40.0));
+        assert_eq!(input.flow_y_px_s, Some(2.0));
+        assert_eq!((input.ref_x_px_s, input.ref_y_px_s), (-50.0, 0.0));
+        assert_eq!(h.state(), Some(NavState::Frontal));
+        // The vehicle's own hover zeroes the references but keeps the measurement.
+        let hold = h.flow_input(at_ms(300), 1.0, true);
+        assert_eq!((hold.ref_x_px_s, hold.flow_x_px_s), (0.0, Some(-40.0)));
+        assert_eq!(h.eta_per_s(at_ms(300)), Some(0.3));
+    }
+
+    #[test]
+    fn old_or_low_measurements_are_not_used() {
+        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        h.on_guidance(&guidance(CameraId::Down, 100, 0));
+        // 0.5 s after its capture: still used; after: not.
+        assert!(h.flow_input(at_ms(600), 1.0, false).flow_x_px_s.is_some());
+        assert!(h.flow_input(at_ms(601), 1.0, false).flow_x_px_s.is_none());
+        assert!(h.eta_per_s(at_ms(601)).is_none());
+        // Below the altitude floor.
+        assert!(h.flow_input(at_ms(200), 0.2, false).flow_x_px_s.is_none());
+        // A staleness report: the value is as old as the last measured frame.
+        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        h.on_guidance(&guidance(CameraId::Down, 1000, 600));
+        assert!(h.flow_input(at_ms(1050), 1.0, false).flow_x_px_s.is_none());
+    }
+
+    #[test]
+    fn reordered_guidance_is_ignored() {
+        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        assert!(h.on_guidance(&guidance(CameraId::Down, 200, 0)));
+        let mut old = guidance(CameraId::Down, 100, 0);
+        old.flow_x_px_s = Some(99.0);
+        assert!(!h.on_guidance(&old));
+        assert_eq!(
+            h.flow_input(at_ms(250), 1.0, false).flow_x_px_s,
+            Some(-40.0)
+        );
+    }
+
+    #[test]
+    fn bad_settings_name_the_field() {
+        let config = GuidanceConfig {
+            max_age_s: 0.0,
+            ..GuidanceConfig::default()
+        };
+        let error = config.validate().unwrap_err().to_string();
+        assert!(error.contains("guidance.max_age_s"), "{error}");
+    }
+}
