@@ -8,8 +8,9 @@ use protocol::airframe::Airframe;
 use protocol::config_file;
 use serde::{Deserialize, Serialize};
 
+use crate::camera::{CamerasConfig, World};
 use crate::dynamics::CrashLimits;
-use crate::link::LinkConfig;
+use crate::link::{LinkChange, LinkConfig};
 use crate::sensors::{ImuConfig, RangeConfig};
 
 /// A configuration that cannot be used; the message names the file and the field.
@@ -30,6 +31,12 @@ pub struct BenchConfig {
     pub crash: CrashLimits,
     /// The radio link's impairments, `[link.downlink]` and `[link.uplink]`.
     pub link: LinkConfig,
+    /// Changes of the link's impairments during the run, `[[link_schedule]]`.
+    pub link_schedule: Vec<LinkChange>,
+    /// The two cameras.
+    pub cameras: CamerasConfig,
+    /// What the cameras see: the floor, an optional ceiling, boxes.
+    pub world: World,
 }
 
 impl Default for BenchConfig {
@@ -40,6 +47,9 @@ impl Default for BenchConfig {
             range: RangeConfig::default(),
             crash: CrashLimits::default(),
             link: LinkConfig::default(),
+            link_schedule: Vec::new(),
+            cameras: CamerasConfig::default(),
+            world: World::open_floor(),
         }
     }
 }
@@ -63,6 +73,12 @@ impl BenchConfig {
         self.range.validate().map_err(|e| format!("range.{e}"))?;
         self.crash.validate().map_err(|e| format!("crash.{e}"))?;
         self.link.validate().map_err(|e| format!("link.{e}"))?;
+        crate::link::schedule::validate(&self.link_schedule)
+            .map_err(|e| format!("link_schedule{e}"))?;
+        self.cameras
+            .validate()
+            .map_err(|e| format!("cameras.{e}"))?;
+        self.world.validate().map_err(|e| format!("world.{e}"))?;
         Ok(())
     }
 
@@ -102,6 +118,31 @@ mod tests {
             BenchConfig::default()
         );
         BenchConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn the_shipped_config_is_the_defaults() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/bench.toml");
+        assert_eq!(BenchConfig::load(&shipped).unwrap(), BenchConfig::default());
+    }
+
+    #[test]
+    fn a_link_schedule_and_a_world_are_read_and_checked() {
+        let file = write(
+            "[[link_schedule]]\nat_s = 2.0\ndownlink = { loss = 1.0 }\n\n[world]\nboxes = [{ min_m = [4, -2, -3], max_m = [4.2, 2, 0] }]\n",
+        );
+        let config = BenchConfig::load(file.path()).unwrap();
+        assert_eq!(config.link_schedule[0].downlink.unwrap().loss, 1.0);
+        assert_eq!(config.world.boxes.len(), 1);
+        let bad = write("[[link_schedule]]\nat_s = -1.0\n");
+        let err = BenchConfig::load(bad.path()).unwrap_err().to_string();
+        assert!(err.contains("link_schedule[0].at_s"), "{err}");
+        let bad = write("[world]\nboxes = [{ min_m = [4, -2, -3], max_m = [3, 2, 0] }]\n");
+        let err = BenchConfig::load(bad.path()).unwrap_err().to_string();
+        assert!(err.contains("world.boxes[0].max_m[0]"), "{err}");
+        let bad = write("[cameras]\nrate_hz = 0\n");
+        let err = BenchConfig::load(bad.path()).unwrap_err().to_string();
+        assert!(err.contains("cameras.rate_hz"), "{err}");
     }
 
     #[test]

@@ -10,6 +10,8 @@
 //! - [`simulation`]: the dynamics and the sensors on one schedule of simulation time.
 //! - [`link`]: the radio-link emulator (latency, jitter, loss, bursts, bandwidth, ordering)
 //!   per direction, seeded; pure, driven by the caller with the time passed in.
+//! - [`sequence`]: rendered sequences with known motion (no vehicle), recorded as MCAP for
+//!   offline tests of the vision; pure but for the recording's writer.
 //! - [`config`]: the bench's TOML and the airframe from the vehicle's TOML.
 //! - [`node`]: the simulation on a CAN bus, paced in real time or lockstep (I/O).
 //! - [`link_io`]: the link emulator on zenoh (I/O).
@@ -23,4 +25,5 @@ pub mod link;
 pub mod link_io;
 pub mod node;
 pub mod sensors;
+pub mod sequence;
 pub mod simulation;

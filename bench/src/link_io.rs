@@ -11,14 +11,14 @@
 use std::time::Duration;
 
 use protocol::SimTime;
-use protocol::link::bench::{Delivered, Processed};
+use protocol::link::bench::{Delivered, FrameTruth, Processed};
 use protocol::link::codec::{decode_json, encode_json, message_time};
 use protocol::link::qos::declare_publisher;
 use protocol::link::{BenchTopic, Keys, LinkTopic, Side};
 use thiserror::Error;
 use tokio::time::Instant;
 
-use crate::link::{LinkConfig, LinkEmulator, LinkStats, Submitted};
+use crate::link::{LinkConfig, LinkEmulator, LinkSchedule, LinkStats, Submitted};
 
 /// How often each side gets a batch marker when nothing is delivered to it.
 pub const MARKER_PERIOD: Duration = Duration::from_millis(100);
@@ -83,6 +83,7 @@ pub struct LinkIo {
     rx: Vec<(LinkTopic, zenoh::pubsub::Publisher<'static>)>,
     delivered_pub: [zenoh::pubsub::Publisher<'static>; 2],
     stats_pub: zenoh::pubsub::Publisher<'static>,
+    frame_truth_pub: zenoh::pubsub::Publisher<'static>,
     received: [u64; 2],
     delivered: [u64; 2],
     next_marker: [SimTime; 2],
@@ -91,6 +92,7 @@ pub struct LinkIo {
     answers: [Option<Processed>; 2],
     alive_sub: Subscriber,
     alive: [bool; 2],
+    schedule: LinkSchedule,
 }
 
 impl LinkIo {
@@ -140,6 +142,13 @@ impl LinkIo {
         )
         .await
         .map_err(zenoh_error)?;
+        let frame_truth_pub = declare_publisher(
+            &session,
+            keys.bench(BenchTopic::FrameTruth),
+            BenchTopic::FrameTruth.qos(),
+        )
+        .await
+        .map_err(zenoh_error)?;
         Ok(Self {
             keys,
             emulator,
@@ -150,6 +159,7 @@ impl LinkIo {
             rx,
             delivered_pub,
             stats_pub,
+            frame_truth_pub,
             received: [0; 2],
             delivered: [0; 2],
             next_marker: [SimTime::ZERO; 2],
@@ -158,7 +168,24 @@ impl LinkIo {
             answers: [None, None],
             alive_sub,
             alive: [false; 2],
+            schedule: LinkSchedule::default(),
         })
+    }
+
+    /// Changes the impairments at set times of the run.
+    pub fn with_schedule(mut self, schedule: LinkSchedule) -> Self {
+        self.schedule = schedule;
+        self
+    }
+
+    /// Applies the scheduled changes due at `now`, before anything is sent at `now`.
+    pub fn apply_schedule(&mut self, now: SimTime) {
+        if let Some(config) = self.schedule.due(now, *self.emulator.config()) {
+            match self.emulator.set_config(config) {
+                Ok(()) => tracing::info!(t = %now, config = ?config, "scheduled link change"),
+                Err(error) => tracing::warn!(%error, "rejected a scheduled link change"),
+            }
+        }
     }
 
     /// The emulator's counters.
@@ -192,6 +219,20 @@ impl LinkIo {
         if let Submitted::Dropped(cause) = self.emulator.submit(t_sent, topic, payload) {
             tracing::trace!(?topic, ?cause, "link dropped a sample");
         }
+    }
+
+    /// Submits a sample that the bench itself sends as the vehicle (its cameras' frames),
+    /// stamped `t`.
+    pub fn submit_local(&mut self, t: SimTime, topic: LinkTopic, payload: Vec<u8>) {
+        if let Submitted::Dropped(cause) = self.emulator.submit(t, topic, payload) {
+            tracing::trace!(?topic, ?cause, "link dropped a sample");
+        }
+    }
+
+    /// Publishes the truth of a camera capture on `bench/truth/frame`.
+    pub async fn publish_frame_truth(&self, truth: &FrameTruth) -> Result<(), LinkIoError> {
+        let bytes = encode_json(truth).map_err(zenoh_error)?;
+        self.frame_truth_pub.put(bytes).await.map_err(zenoh_error)
     }
 
     /// Takes in every sample that has arrived, and any new configuration.

@@ -6,20 +6,25 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
+use bench::camera::CameraRig;
 use bench::config::{BenchConfig, load_airframe};
-use bench::link::{Jitter, LinkEmulator};
+use bench::link::{Jitter, LinkEmulator, LinkSchedule};
 use bench::link_io::LinkIo;
 use bench::node::{Pacing, RunOptions, run};
+use bench::sequence::{SceneConfig, Sequence, record};
 use bench::simulation::Simulation;
 use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
 use protocol::airframe::Airframe;
 use protocol::can::{AnyBus, BusUri};
 use protocol::dronecan::NodeId;
+use protocol::link::recording::RecordingWriter;
 use protocol::link::session::DefaultRole;
 use protocol::link::{Keys, SessionArgs};
 
-/// tauflow bench: simulates the quadrotor (rigid-body dynamics, rotors, floor), its IMU and
-/// sonar, and drives the vehicle over DroneCAN. It owns simulation time.
+/// tauflow bench: simulates the quadrotor (rigid-body dynamics, rotors, floor), its IMU,
+/// sonar and cameras, and drives the vehicle over DroneCAN. It owns simulation time. It also
+/// renders sequences with known motion for offline tests of the vision.
 #[derive(Parser, Debug)]
 #[command(name = "bench", version)]
 struct Cli {
@@ -31,7 +36,25 @@ struct Cli {
 enum Command {
     /// Simulate the vehicle on a CAN bus: publish RawIMU (500 Hz), range Measurement (50 Hz)
     /// and NodeStatus, apply the vehicle's esc.RawCommand
-    Run(RunArgs),
+    Run(Box<RunArgs>),
+    /// Render a sequence with known motion to an MCAP recording, without a vehicle: what the
+    /// ground station would receive over a perfect link (both cameras' frames, telemetry) and
+    /// the truth of each capture, for `groundstation replay`
+    Render(RenderArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct RenderArgs {
+    /// The scene: the bench's [cameras] and [world] sections and a [motion] section (see
+    /// scenes/*.toml)
+    #[arg(value_name = "SCENE.toml")]
+    scene: PathBuf,
+    /// The recording to write (MCAP; protocol/README.md, section 8)
+    #[arg(long, value_name = "SEQ.mcap")]
+    out: PathBuf,
+    /// Seed of the cameras' sensor noise
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
 }
 
 #[derive(clap::Args, Debug)]
@@ -49,7 +72,8 @@ struct RunArgs {
     /// Seed of every noise source: the same seed gives the same run in lockstep
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// The bench's TOML (physics rate, [imu], [range], [crash]); defaults when absent
+    /// The bench's TOML (physics rate, [imu], [range], [crash], [link], [cameras], [world]);
+    /// defaults when absent
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// The vehicle's TOML, for its [airframe]; the default airframe when absent
@@ -93,6 +117,10 @@ struct RunArgs {
     /// burst length 5 messages, 0 to 1
     #[arg(long, value_name = "P")]
     burst_loss: Option<f64>,
+    /// Do not render the cameras (they are on by default with the emulated link; the
+    /// config's [cameras] and [world] describe them)
+    #[arg(long)]
+    no_cameras: bool,
     /// Lockstep: how long to wait for a side's answer to a link batch, s
     #[arg(long, default_value_t = 5.0, value_parser = parse_seconds)]
     answer_timeout: f64,
@@ -177,8 +205,24 @@ async fn run_command(args: RunArgs) -> Result<()> {
         LinkArg::Emulated => {
             let session = args.zenoh.open(DefaultRole::Hub).await?;
             let emulator = LinkEmulator::new(config.link, args.seed ^ 0x11CE_0000_0000_0000)?;
-            Some(LinkIo::open(session, Keys::new(&args.vehicle_name)?, emulator).await?)
+            let schedule = LinkSchedule::new(&config.link_schedule)?;
+            Some(
+                LinkIo::open(session, Keys::new(&args.vehicle_name)?, emulator)
+                    .await?
+                    .with_schedule(schedule),
+            )
         }
+    };
+    let rig = match (&link, config.cameras.enabled && !args.no_cameras) {
+        (Some(_), true) => Some(
+            CameraRig::new(
+                &config.cameras,
+                config.world.clone(),
+                args.seed ^ 0xCA3E_0000_0000_0000,
+            )
+            .context("the cameras")?,
+        ),
+        _ => None,
     };
     let options = RunOptions {
         node_id: args.node_id,
@@ -202,13 +246,14 @@ async fn run_command(args: RunArgs) -> Result<()> {
     };
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");
     let shutdown = protocol::process::shutdown_signal();
-    let summary = run(sim, bus, link, &options, truth.as_mut(), shutdown).await?;
+    let summary = run(sim, bus, link, rig, &options, truth.as_mut(), shutdown).await?;
     tracing::info!(
         sim_time_s = summary.sim_time_s,
         wall_time_s = format!("{:.2}", summary.wall_time_s),
         real_time_factor = format!("{:.1}", summary.real_time_factor),
         samples = summary.imu_samples,
         commands = summary.commands,
+        captures = summary.captures,
         crashed = summary.crashed,
         interrupted = summary.interrupted,
         position_m = ?summary.final_truth.position_m,
@@ -227,10 +272,41 @@ async fn run_command(args: RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn render_command(args: RenderArgs) -> Result<()> {
+    let scene = SceneConfig::load(&args.scene)?;
+    let sequence = Sequence::new(&scene, args.seed)
+        .with_context(|| format!("the scene {}", args.scene.display()))?;
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = ProgressBar::new(sequence.steps());
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} render [{bar:30}] {percent}% eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let writer = RecordingWriter::create(&args.out)?;
+    let started = std::time::Instant::now();
+    let summary = record(sequence, writer, |step| bar.set_position(step))
+        .with_context(|| format!("rendering to {}", args.out.display()))?;
+    bar.finish_and_clear();
+    tracing::info!(
+        out = %args.out.display(),
+        sim_time_s = scene.motion.duration_s,
+        captures = summary.captures,
+        telemetry = summary.telemetry,
+        wall_time_s = format!("{:.2}", started.elapsed().as_secs_f64()),
+        "sequence rendered"
+    );
+    Ok(())
+}
+
 #[tokio::main]
 async fn main() -> Result<()> {
     protocol::process::init_logging();
     match Cli::parse().command {
-        Command::Run(args) => run_command(args).await,
+        Command::Run(args) => run_command(*args).await,
+        Command::Render(args) => render_command(args),
     }
 }

@@ -16,12 +16,13 @@ use protocol::SimTime;
 use protocol::can::AnyBus;
 use protocol::dronecan::msg::NodeStatus;
 use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority, Received};
-use protocol::link::Side;
 use protocol::link::bench::VehicleTruth;
+use protocol::link::{LinkTopic, Side};
 use serde::Serialize;
 use thiserror::Error;
 use tokio::time::Instant;
 
+use crate::camera::{CameraError, CameraRig};
 use crate::dynamics::GroundEvent;
 use crate::link::LinkStats;
 use crate::link_io::{LinkIo, LinkIoError};
@@ -98,6 +99,9 @@ pub enum RunError {
     /// The link side failed.
     #[error(transparent)]
     Link(#[from] LinkIoError),
+    /// A camera could not render.
+    #[error("camera: {0}")]
+    Camera(#[from] CameraError),
 }
 
 /// A floor event with its time.
@@ -124,6 +128,8 @@ pub struct RunSummary {
     pub imu_samples: u64,
     /// ESC commands applied.
     pub commands: u64,
+    /// Camera captures (a frame of each camera) sent into the link.
+    pub captures: u64,
     /// Lift-offs, touchdowns and crashes.
     pub events: Vec<TimedEvent>,
     /// Whether the vehicle crashed.
@@ -185,12 +191,35 @@ fn is_vehicle_status(received: &Received, vehicle: NodeId) -> bool {
         && received.source() == Some(vehicle)
 }
 
+/// Renders the cameras when a capture is due at the current time and submits the frames to
+/// the link as the vehicle's, with their truth on the bench's key; true if it captured.
+async fn capture(
+    rig: &mut CameraRig,
+    truth: &VehicleTruth,
+    link: &mut LinkIo,
+) -> Result<bool, RunError> {
+    let Some(capture) = rig.capture(truth)? else {
+        return Ok(false);
+    };
+    for frame in [&capture.front, &capture.down] {
+        link.submit_local(
+            frame.capture,
+            LinkTopic::Camera(frame.camera),
+            frame.encode(),
+        );
+    }
+    link.publish_frame_truth(&capture.truth).await?;
+    Ok(true)
+}
+
 /// Runs the simulation on `bus` until `options.duration` of simulation time, or until
-/// `shutdown` completes. Each sample's truth goes to `truth` as one JSON line.
+/// `shutdown` completes. Each sample's truth goes to `truth` as one JSON line. The cameras
+/// of `rig` render into the link, when there is one.
 pub async fn run(
     mut sim: Simulation,
     bus: AnyBus,
     mut link: Option<LinkIo>,
+    mut rig: Option<CameraRig>,
     options: &RunOptions,
     truth: &mut dyn Write,
     shutdown: impl std::future::Future<Output = ()>,
@@ -246,8 +275,18 @@ pub async fn run(
     let mut vehicle_link_sent = 0u64;
     let lockstep = matches!(options.pacing, Pacing::Lockstep { .. });
 
+    let mut captures = 0u64;
+
     while !interrupted && sim.now() < end {
         let t = sim.now();
+        if let Some(link) = link.as_mut() {
+            link.apply_schedule(t);
+        }
+        if let (Some(link), Some(rig)) = (link.as_mut(), rig.as_mut())
+            && capture(rig, &sim.truth(), link).await?
+        {
+            captures += 1;
+        }
         if let Some(link) = link.as_mut() {
             // Deliver what is due; in lockstep, wait for each side to take it in and for what
             // it sends back, which may itself be due now.
@@ -393,6 +432,7 @@ pub async fn run(
         },
         imu_samples,
         commands: applied,
+        captures,
         crashed: events.iter().any(|e| e.kind == "crash"),
         events,
         interrupted,

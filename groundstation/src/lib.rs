@@ -1,16 +1,21 @@
 //! The ground station's operator side: commands checked against the vehicle's state and
 //! tracked until acknowledged ([`operator`]), scripted runs ([`script`]), the interactive
 //! prompt ([`console`]), the one-line status ([`status`]) and the loop that joins them
-//! ([`station`]), and the optical-flow math of section II ([`vision`]). All pure but
-//! [`node`], the I/O: no clock; every
-//! call is given the simulation time and the last telemetry, and the node sends what it
-//! returns.
+//! ([`station`]), the optical-flow math of section II ([`vision`]) and its output on the
+//! link ([`perception`]), with their settings ([`config`]), and its offline replay and scoring
+//! on recorded sequences ([`replay`]). All pure but [`node`], the I/O, and
+//! [`replay::replay_file`], which reads a recording: no clock; every call is given the
+//! simulation time and the last telemetry, and the node sends what it returns.
 
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod console;
+pub mod navigation;
 pub mod node;
 pub mod operator;
+pub mod perception;
+pub mod replay;
 pub mod script;
 pub mod station;
 pub mod status;

@@ -4,9 +4,12 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use clap::{Parser, ValueEnum};
+use clap::{Parser, Subcommand, ValueEnum};
+use groundstation::config::GcsConfig;
 use groundstation::node::{NodeOptions, run};
 use groundstation::operator::OperatorConfig;
+use groundstation::perception::Perception;
+use groundstation::replay::replay_file;
 use groundstation::script::{RunnerConfig, ScriptRunner, parse_script};
 use groundstation::station::Station;
 use protocol::link::session::DefaultRole;
@@ -14,10 +17,18 @@ use protocol::link::{Keys, LinkMode, SessionArgs};
 
 /// tauflow groundstation: the base station. Shows the vehicle's telemetry and sends the
 /// operator's commands (arm, take off, start, stop, kill), typed at its prompt or from a
-/// script, resending each until the vehicle acknowledges it.
+/// script, resending each until the vehicle acknowledges it; runs the optical-flow vision on
+/// the vehicle's camera frames and sends the resulting guidance up the link. With
+/// `replay`, runs the vision offline on a recorded sequence and prints its error figures.
 #[derive(Parser, Debug)]
-#[command(name = "groundstation", version)]
+#[command(
+    name = "groundstation",
+    version,
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
     /// Run a script instead of (or before) the prompt, e.g.
     /// "arm; take_off 1.0; wait hover; start; wait 20s; stop; wait disarmed"
     #[arg(long, value_name = "SCRIPT", conflicts_with = "script_file")]
@@ -31,6 +42,9 @@ struct Cli {
     /// Do not read commands from standard input
     #[arg(long)]
     no_console: bool,
+    /// The ground station's TOML ([perception], [vision]); defaults when absent
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
     /// Write every telemetry message received, in order, as JSON lines
     #[arg(long, value_name = "FILE")]
     telemetry_log: Option<PathBuf>,
@@ -54,6 +68,49 @@ struct Cli {
     zenoh: SessionArgs,
 }
 
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run the vision offline on a recording (`bench render`): feed its frames and telemetry
+    /// to the pipeline as the live station does, score each frame's guidance against the
+    /// recorded truth, and print the error figures (cam_d flow and divergence, cam_f eta by
+    /// distance, the alarms). The live mode's flags do not apply
+    Replay(ReplayArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ReplayArgs {
+    /// The recording (MCAP; protocol/README.md, section 8)
+    #[arg(value_name = "SEQ.mcap")]
+    recording: PathBuf,
+    /// The ground station's TOML ([perception], [vision]); defaults when absent
+    #[arg(long, value_name = "GCS.toml")]
+    config: Option<PathBuf>,
+    /// Turn off the gyro compensation of the rotational flow (for comparison)
+    #[arg(long)]
+    no_compensation: bool,
+    /// Also write the figures as JSON
+    #[arg(long, value_name = "OUT")]
+    json: Option<PathBuf>,
+}
+
+fn replay_command(args: &ReplayArgs) -> Result<()> {
+    let mut config = match &args.config {
+        Some(path) => GcsConfig::load(path)?,
+        None => GcsConfig::default(),
+    };
+    if args.no_compensation {
+        config.perception.rotation_compensation = false;
+    }
+    let report = replay_file(&args.recording, &config)
+        .with_context(|| format!("replaying {}", args.recording.display()))?;
+    print!("{report}");
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_vec_pretty(&report)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Link {
     Emulated,
@@ -64,6 +121,9 @@ enum Link {
 async fn main() -> Result<()> {
     protocol::process::init_logging();
     let cli = Cli::parse();
+    if let Some(Command::Replay(args)) = &cli.command {
+        return replay_command(args);
+    }
     let text = match (&cli.script, &cli.script_file) {
         (Some(text), _) => Some(text.clone()),
         (None, Some(path)) => Some(
@@ -95,9 +155,21 @@ async fn main() -> Result<()> {
         exit_after_script: cli.exit_after_script,
         telemetry_log: cli.telemetry_log.clone(),
     };
+    let gcs_config = match &cli.config {
+        Some(path) => GcsConfig::load(path)?,
+        None => GcsConfig::default(),
+    };
+    let perception = Perception::new(gcs_config.perception, gcs_config.vision)?;
     let session = cli.zenoh.open(role).await?;
     tracing::info!(vehicle = %cli.vehicle_name, link = ?cli.link, "ground station starting");
     let shutdown = protocol::process::shutdown_signal();
-    run(session, Station::new(config, runner), &options, shutdown).await?;
+    run(
+        session,
+        Station::new(config, runner),
+        perception,
+        &options,
+        shutdown,
+    )
+    .await?;
     Ok(())
 }

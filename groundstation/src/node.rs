@@ -7,19 +7,25 @@
 //! heartbeat, and a `processed` answer that counts what the station has sent, so that a
 //! lockstep bench sees every effect of a delivery before time moves on. Without an emulator
 //! (direct mode) samples are handled as they arrive and telemetry is the clock.
+//!
+//! Camera frames go through the [`Perception`] as they are handled; each gives one guidance
+//! message on `gcs/tx/guidance`, stamped in simulation time. The wall time the vision takes
+//! per frame is measured here (never used in logic) and logged at the end.
 
 use std::time::Duration;
 
 use protocol::SimTime;
 use protocol::link::bench::{Delivered, Processed};
 use protocol::link::codec::{decode_json, encode_json, message_time};
+use protocol::link::gcs_to_vehicle::Guidance;
 use protocol::link::qos::declare_publisher;
 use protocol::link::vehicle_to_gcs::{Event, Telemetry};
-use protocol::link::{BenchTopic, Keys, LinkMode, LinkTopic, Side};
+use protocol::link::{BenchTopic, CameraFrame, Keys, LinkMode, LinkTopic, Side};
 use thiserror::Error;
 use tokio::io::AsyncBufReadExt;
 
 use crate::console::{CONFIRM_KILL, ConsoleInput, HELP, parse_line};
+use crate::perception::{Perception, PerceptionStats};
 use crate::station::{Output, Station};
 use crate::status::{link_line, status_line};
 
@@ -76,12 +82,17 @@ pub struct NodeSummary {
     pub malformed: u64,
     /// Samples sent on the uplink.
     pub sent: u64,
+    /// Guidance messages among them.
+    pub guidance: u64,
     /// Whether the script finished.
     pub script_done: bool,
+    /// The perception's counters.
+    pub perception: PerceptionStats,
 }
 
 struct Endpoints {
     command: zenoh::pubsub::Publisher<'static>,
+    guidance: zenoh::pubsub::Publisher<'static>,
     heartbeat: zenoh::pubsub::Publisher<'static>,
     processed: zenoh::pubsub::Publisher<'static>,
 }
@@ -90,6 +101,7 @@ struct Endpoints {
 pub async fn run(
     session: zenoh::Session,
     mut station: Station,
+    mut perception: Perception,
     options: &NodeOptions,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<NodeSummary, GcsNodeError> {
@@ -112,6 +124,13 @@ pub async fn run(
             &session,
             keys.tx(LinkTopic::Command),
             LinkTopic::Command.qos(),
+        )
+        .await
+        .map_err(zenoh_error)?,
+        guidance: declare_publisher(
+            &session,
+            keys.tx(LinkTopic::Guidance),
+            LinkTopic::Guidance.qos(),
         )
         .await
         .map_err(zenoh_error)?,
@@ -140,6 +159,7 @@ pub async fn run(
     let mut next_status = SimTime::ZERO;
     let mut last_link: Option<serde_json::Value> = None;
     let mut failure: Option<GcsNodeError> = None;
+    let mut vision_ms: Vec<f64> = Vec::new();
     let mut telemetry_log = match &options.telemetry_log {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path)
@@ -154,6 +174,7 @@ pub async fn run(
 
     loop {
         let mut outputs = Vec::new();
+        let mut guidance = Vec::new();
         let mut clock: Option<SimTime> = None;
         tokio::select! {
             _ = &mut shutdown => break,
@@ -165,8 +186,8 @@ pub async fn run(
                     None => summary.malformed += 1,
                 }
                 if options.mode == LinkMode::Direct {
-                    let latest = handle(&mut station, &mut pending, &mut summary, &mut outputs, &mut telemetry_log);
-                    clock = latest;
+                    let mut handler = Handler { station: &mut station, perception: &mut perception, summary: &mut summary, outputs: &mut outputs, guidance: &mut guidance, telemetry_log: &mut telemetry_log, vision_ms: &mut vision_ms };
+                    clock = handler.handle(&mut pending, None);
                 }
             }
             sample = link_stats.recv_async() => {
@@ -203,19 +224,24 @@ pub async fn run(
         let answered = match batch.filter(|b| summary.received >= b.delivered) {
             Some(b) => {
                 batch = None;
-                handle(
-                    &mut station,
-                    &mut pending,
-                    &mut summary,
-                    &mut outputs,
-                    &mut telemetry_log,
-                );
+                let mut handler = Handler {
+                    station: &mut station,
+                    perception: &mut perception,
+                    summary: &mut summary,
+                    outputs: &mut outputs,
+                    guidance: &mut guidance,
+                    telemetry_log: &mut telemetry_log,
+                    vision_ms: &mut vision_ms,
+                };
+                handler.handle(&mut pending, Some(b.t_us));
                 outputs.extend(station.tick(b.t_us));
+                guidance.extend(perception.tick(b.t_us));
                 Some(b)
             }
             None => {
                 if let Some(t) = clock {
                     outputs.extend(station.tick(t));
+                    guidance.extend(perception.tick(t));
                 }
                 None
             }
@@ -238,7 +264,7 @@ pub async fn run(
                 Output::Send(_) | Output::Heartbeat(_) => {}
             }
         }
-        send(&endpoints, &outputs, &mut summary).await?;
+        send(&endpoints, &outputs, &guidance, &mut summary).await?;
         if let Some(b) = answered {
             let answer = Processed {
                 t_us: b.t_us,
@@ -270,10 +296,22 @@ pub async fn run(
         }
     }
     protocol::link::session::close_bounded(session).await;
+    summary.perception = perception.stats();
+    let stats = summary.perception;
+    let (p50, p99) = percentiles(&mut vision_ms);
     tracing::info!(
         received = summary.received,
         malformed = summary.malformed,
         sent = summary.sent,
+        guidance = summary.guidance,
+        frames = stats.frames,
+        measured = stats.measured,
+        vision_errors = stats.errors,
+        frames_missing = stats.missing,
+        out_of_order = stats.out_of_order,
+        stale_reports = stats.stale_reports,
+        vision_p50_ms = format!("{p50:.2}"),
+        vision_p99_ms = format!("{p99:.2}"),
         "ground station stopped"
     );
     match failure {
@@ -282,60 +320,118 @@ pub async fn run(
     }
 }
 
-/// Handles the queued samples in a fixed order; returns the latest telemetry time.
-fn handle(
-    station: &mut Station,
-    pending: &mut Vec<(LinkTopic, Vec<u8>)>,
-    summary: &mut NodeSummary,
-    outputs: &mut Vec<Output>,
-    telemetry_log: &mut Option<impl std::io::Write>,
-) -> Option<SimTime> {
-    let order = |topic: &LinkTopic| LinkTopic::ALL.iter().position(|t| t == topic);
-    pending.sort_by_cached_key(|(topic, bytes)| {
-        (
-            message_time(*topic, bytes).ok(),
-            order(topic),
-            bytes.clone(),
-        )
-    });
-    let mut latest = None;
-    for (topic, bytes) in pending.drain(..) {
-        match topic {
-            LinkTopic::Telemetry => match decode_json::<Telemetry>(&bytes) {
-                Ok(t) => {
-                    latest = Some(t.t_us);
-                    if let Some(log) = telemetry_log.as_mut() {
-                        let written = log.write_all(&bytes).and_then(|()| log.write_all(b"\n"));
-                        if let Err(e) = written {
-                            tracing::warn!(error = %e, "cannot write the telemetry log");
-                        }
+/// The median and the 99th percentile of `values` (0 when empty).
+fn percentiles(values: &mut [f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (0.0, 0.0);
+    }
+    values.sort_by(f64::total_cmp);
+    let at = |q: f64| values[((values.len() - 1) as f64 * q).round() as usize];
+    (at(0.5), at(0.99))
+}
+
+/// What handling a batch touches.
+struct Handler<'a, W> {
+    station: &'a mut Station,
+    perception: &'a mut Perception,
+    summary: &'a mut NodeSummary,
+    outputs: &'a mut Vec<Output>,
+    guidance: &'a mut Vec<Guidance>,
+    telemetry_log: &'a mut Option<W>,
+    vision_ms: &'a mut Vec<f64>,
+}
+
+impl<W: std::io::Write> Handler<'_, W> {
+    /// Handles the queued samples in a fixed order, frames as arrived at `arrival` (their
+    /// capture time when `None`: direct mode); returns the latest telemetry time.
+    fn handle(
+        &mut self,
+        pending: &mut Vec<(LinkTopic, Vec<u8>)>,
+        arrival: Option<SimTime>,
+    ) -> Option<SimTime> {
+        let order = |topic: &LinkTopic| LinkTopic::ALL.iter().position(|t| t == topic);
+        pending.sort_by_cached_key(|(topic, bytes)| {
+            (
+                message_time(*topic, bytes).ok(),
+                order(topic),
+                bytes.clone(),
+            )
+        });
+        let mut latest = None;
+        for (topic, bytes) in pending.drain(..) {
+            match topic {
+                LinkTopic::Telemetry => match decode_json::<Telemetry>(&bytes) {
+                    Ok(t) => {
+                        latest = Some(t.t_us);
+                        self.log_telemetry(&bytes);
+                        self.perception.on_telemetry(&t);
+                        self.outputs.extend(self.station.on_telemetry(t));
                     }
-                    outputs.extend(station.on_telemetry(t));
+                    Err(e) => {
+                        self.summary.malformed += 1;
+                        tracing::warn!(error = %e, "malformed telemetry");
+                    }
+                },
+                LinkTopic::Event => match decode_json::<Event>(&bytes) {
+                    Ok(e) => self.outputs.extend(self.station.on_event(&e)),
+                    Err(e) => {
+                        self.summary.malformed += 1;
+                        tracing::warn!(error = %e, "malformed event");
+                    }
+                },
+                LinkTopic::Camera(_) => match CameraFrame::decode(&bytes) {
+                    Ok(frame) => self.frame(&frame, arrival.unwrap_or(frame.capture)),
+                    Err(e) => {
+                        self.summary.malformed += 1;
+                        tracing::warn!(error = %e, "malformed camera frame");
+                    }
+                },
+                // The uplink's topics never come down.
+                LinkTopic::Command | LinkTopic::Guidance | LinkTopic::Heartbeat => {
+                    self.summary.malformed += 1;
                 }
-                Err(e) => {
-                    summary.malformed += 1;
-                    tracing::warn!(error = %e, "malformed telemetry");
-                }
-            },
-            LinkTopic::Event => match decode_json::<Event>(&bytes) {
-                Ok(e) => outputs.extend(station.on_event(&e)),
-                Err(e) => {
-                    summary.malformed += 1;
-                    tracing::warn!(error = %e, "malformed event");
-                }
-            },
-            // Camera frames are the vision pipeline's (issue 5).
-            _ => {}
+            }
+        }
+        latest
+    }
+
+    fn frame(&mut self, frame: &CameraFrame, arrival: SimTime) {
+        let started = std::time::Instant::now();
+        let result = self.perception.on_frame(frame, arrival);
+        self.vision_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        match result {
+            Ok(g) => self.guidance.push(g),
+            Err(e) => {
+                tracing::warn!(error = %e, camera = ?frame.camera, seq = frame.seq, "frame not used")
+            }
         }
     }
-    latest
+
+    fn log_telemetry(&mut self, bytes: &[u8]) {
+        if let Some(log) = self.telemetry_log.as_mut() {
+            let written = log.write_all(bytes).and_then(|()| log.write_all(b"\n"));
+            if let Err(e) = written {
+                tracing::warn!(error = %e, "cannot write the telemetry log");
+            }
+        }
+    }
 }
 
 async fn send(
     endpoints: &Endpoints,
     outputs: &[Output],
+    guidance: &[Guidance],
     summary: &mut NodeSummary,
 ) -> Result<(), GcsNodeError> {
+    for g in guidance {
+        endpoints
+            .guidance
+            .put(encode_json(g).map_err(zenoh_error)?)
+            .await
+            .map_err(zenoh_error)?;
+        summary.sent += 1;
+        summary.guidance += 1;
+    }
     for output in outputs {
         let (publisher, bytes) = match output {
             Output::Send(c) => (&endpoints.command, encode_json(c).map_err(zenoh_error)?),

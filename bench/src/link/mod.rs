@@ -15,6 +15,7 @@
 //! - [`latency`]: a bounded histogram of applied latencies.
 //! - [`stats`]: the counters, as published.
 //! - [`emulator`]: [`LinkEmulator`], both directions and the messages in flight.
+//! - [`schedule`]: changes of the impairments at set simulation times.
 
 pub mod channel;
 pub mod config;
@@ -22,6 +23,7 @@ pub mod emulator;
 pub mod gilbert_elliott;
 pub mod jitter;
 pub mod latency;
+pub mod schedule;
 pub mod stats;
 
 pub use config::{DirectionConfig, LinkConfig, LinkConfigError};
@@ -29,6 +31,7 @@ pub use emulator::{Delivery, DropCause, LinkEmulator, Submitted};
 pub use gilbert_elliott::BurstConfig;
 pub use jitter::Jitter;
 pub use latency::LatencySummary;
+pub use schedule::{LinkChange, LinkSchedule};
 pub use stats::{DirectionStats, DropCounts, LinkStats, TopicStats};
 
 use protocol::link::{LinkTopic, Side};

@@ -3,37 +3,53 @@
 //!
 //! One [`AvoidanceAlarm`] runs per axis, fed the deviation e = V̄_OF − WMA (eq. 21–22) of
 //! the forward camera's lateral flow for S1/S2, of its vertical flow for S3/S4, one sample
-//! at a time with its time, from the start of the avoidance (create it or
-//! [`AvoidanceAlarm::reset`] it then: eq. 23's t > 0).
+//! at a time with its time, from the start of the avoidance at its steady speed (create it
+//! or [`AvoidanceAlarm::reset`] it then: eq. 23's t > 0; the acceleration from a hover
+//! would read as a rise).
+//!
+//! Signs (the paper gives none). e is taken along the flow's own direction,
+//! [`deviation_px_s`]: positive when there is more flow than the reference, i.e. a nearer
+//! surface at the same speed, whichever way the vehicle slides or climbs. V̄_OF is the flow
+//! of the mesh's dominant surface ([`super::ttc`]), so what matters is what lies around
+//! the optical axis, not at the mesh's rim.
 //!
 //! The derivative's sign, noise-robust (the paper does not say how). ė is the
 //! least-squares slope b of e against t over the last `slope_window_samples` samples, with
-//! its standard error s_b = s / √Σ(t_i − t̄)² (s the residual spread about the line). The
-//! trend is Rising when b > k s_b + b_min, Falling when b < −(k s_b + b_min), Flat in the
-//! dead band between (and until the window is full); k = `dead_band_sigmas`, b_min =
-//! `min_slope_px_s2`. A trend is confirmed once it has held on `persistence_samples`
-//! consecutive samples.
+//! the standard error s_b = σ / √Σ(t_i − t̄)², σ the noise of e estimated from the window's
+//! successive differences, median |e_i − e_{i−1}| / (√2 × 0.6745): unlike the residuals
+//! about the line, it is not inflated by a step, and the flow steps when the dominant
+//! surface changes at an edge. The trend is Rising when b > k s_b + b_min, Falling when
+//! b < −(k s_b + b_min), Flat in the dead band between (and until the window is full);
+//! k = `dead_band_sigmas`, b_min = `min_slope_px_s2`. A trend is confirmed once it has held
+//! on `persistence_samples` consecutive samples.
 //!
 //! The alarms, a latched outcome decided by the first confirmed fall:
 //!
 //! - S2/S4 (eq. 24, 26: ė > 0 before T − T_e, ė < 0 after T + T_e),
 //!   [`AvoidanceSignal::Blocked`]: a confirmed rise whose last Rising sample is at most
-//!   2 T_e before the first sample of the confirmed fall. The deviation rose then fell:
-//!   the flow kept growing along the obstacle, wider than the manoeuvre can clear.
+//!   2 T_e before the first sample of the confirmed fall. The flow rose above its
+//!   reference, a nearer surface came into the middle of the view, and e fell back, as the
+//!   WMA caught up or the avoiding controller (eq. 42) stopped the vehicle: the obstacle
+//!   goes on, wider (or taller) than the manoeuvre can clear.
 //! - S1/S3 (eq. 23, 25: ė < 0 for all t > 0), [`AvoidanceSignal::Crossed`]: any other
-//!   confirmed fall, i.e. the deviation kept decreasing with no rise turning into it: past
-//!   the obstacle's edge the far background's smaller flow takes over. A rise followed by a
-//!   plateau longer than 2 T_e (the start of the manoeuvre, say) does not count as S2's rise.
+//!   confirmed fall, i.e. the deviation fell with no rise turning into it: past the
+//!   obstacle's edge the far background's smaller flow takes over the middle of the view.
+//!   A rise followed by a plateau longer than 2 T_e does not count as S2's rise.
 //!
-//! Once decided, the outcome holds until `reset`; rises alone decide nothing.
+//! Once decided, the outcome holds until `reset`; rises alone decide nothing. A vehicle
+//! that stops in front of the same surface reads as S1: the alarms assume the lateral (or
+//! vertical) speed is held until the deviation itself stops it.
 
 use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
-use super::{ConfigError, SampleError, at_least, positive};
+use super::{ConfigError, SampleError, at_least, median, positive};
 
 const SECTION: &str = "vision.avoidance";
+
+/// The median of |e_i − e_{i−1}| for white noise of unit σ: √2 × 0.6745.
+const DIFFERENCE_MEDIAN: f64 = std::f64::consts::SQRT_2 * 0.674_489_75;
 
 /// The `[vision.avoidance]` section.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -81,6 +97,13 @@ impl AvoidanceConfig {
             self.transition_half_width_s,
         )
     }
+}
+
+/// The deviation e of eq. 23–26 fed to an [`AvoidanceAlarm`]: V̄_OF − WMA, signed along the
+/// flow's own direction (that of its WMA; positive for a zero WMA), so that e > 0 means
+/// more flow than the reference (a nearer surface) whichever way the vehicle moves.
+pub fn deviation_px_s(flow_px_s: f64, wma_px_s: f64) -> f64 {
+    (flow_px_s - wma_px_s) * if wma_px_s < 0.0 { -1.0 } else { 1.0 }
 }
 
 /// The sign of d/dt(V̄_OF − WMA) over the slope window.
@@ -214,14 +237,14 @@ impl AvoidanceAlarm {
             (a + dt * dt, b + dt * (e - mean_e))
         });
         let slope = sxe / sxx;
-        let residual2 = self
+        let steps: Vec<f64> = self
             .window
             .iter()
-            .map(|&(t, e)| (e - mean_e - slope * (t - t0 - mean_t)).powi(2))
-            .sum::<f64>()
-            / (count - 2.0);
-        let band =
-            self.config.dead_band_sigmas * (residual2 / sxx).sqrt() + self.config.min_slope_px_s2;
+            .zip(self.window.iter().skip(1))
+            .map(|(a, b)| (b.1 - a.1).abs())
+            .collect();
+        let sigma = median(steps) / DIFFERENCE_MEDIAN;
+        let band = self.config.dead_band_sigmas * sigma / sxx.sqrt() + self.config.min_slope_px_s2;
         if slope > band {
             Trend::Rising
         } else if slope < -band {
@@ -294,6 +317,47 @@ mod tests {
             assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
             assert!(t > 1.5 && t < 2.5, "seed {seed}: decided at {t}");
         }
+    }
+
+    /// Past a box's edge the flow of the middle of the view drops to the background's in
+    /// one frame, and e with it; then e recovers over the WMA's second.
+    fn box_edge(t: f64) -> f64 {
+        if t < 1.5 {
+            0.0
+        } else {
+            -30.0 * (2.5 - t).clamp(0.0, 1.0)
+        }
+    }
+
+    /// A nearer section of a wall too wide comes into the middle of the view: a step up,
+    /// and e falls back as the WMA catches up.
+    fn nearer_section(t: f64) -> f64 {
+        if t < 1.5 {
+            0.0
+        } else {
+            15.0 * (2.5 - t).clamp(0.0, 1.0)
+        }
+    }
+
+    #[test]
+    fn a_step_down_raises_s1_and_a_step_up_s2() {
+        for seed in 0..20 {
+            let (signal, t) = run(400 + seed, 4.0, box_edge).expect("decided");
+            assert_eq!(signal, AvoidanceSignal::Crossed, "seed {seed}");
+            assert!(t > 1.5 && t < 1.9, "seed {seed}: decided at {t}");
+            let (signal, t) = run(500 + seed, 4.0, nearer_section).expect("decided");
+            assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
+            assert!(t > 1.5 && t < 2.5, "seed {seed}: decided at {t}");
+        }
+    }
+
+    #[test]
+    fn the_deviation_is_signed_along_the_flow() {
+        // Sliding right the flow is negative: less of it (−8 against −40) is a fall.
+        assert_eq!(deviation_px_s(-8.0, -40.0), -32.0);
+        assert_eq!(deviation_px_s(-48.0, -32.0), 16.0);
+        assert_eq!(deviation_px_s(8.0, 40.0), -32.0);
+        assert_eq!(deviation_px_s(1.0, 0.0), 1.0);
     }
 
     #[test]

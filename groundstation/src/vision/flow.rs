@@ -1,8 +1,23 @@
-//! Pyramidal Lucas–Kanade optical flow between consecutive frames of one camera, with
-//! OpenCV (the paper's reference 10, Bouguet). Two ways to choose the points, as in section II-A:
-//! `cam_d` tracks Shi–Tomasi corners (the "rich texture detector"), re-detected when too few
-//! survive; `cam_f` tracks a fixed mesh. Each frame's pyramid is built once and reused as the
-//! previous pyramid of the next pair.
+//! Pyramidal Lucas–Kanade optical flow between frames of one camera, with OpenCV (the
+//! paper's reference 10, Bouguet). Two ways to choose the points, as in section II-A:
+//! `cam_d` tracks Shi–Tomasi corners (the "rich texture detector") between consecutive
+//! frames, re-detected when too few survive; `cam_f` tracks a fixed mesh. Each frame's
+//! pyramid is built once and kept for the pairs that follow.
+//!
+//! The mesh's baseline. Flying at a wall 4 m away at 0.5 m/s, η = 0.125/s moves a mesh point
+//! 60 px from the focus by 0.25 px between frames at 30 Hz, hardly more than Lucas–Kanade's
+//! own error on the rendered textures (a few hundredths of a pixel, and a bias towards
+//! smaller motion: over consecutive frames η read 5–8 % low from 2.7 m to 4.3 m). So the
+//! mesh is laid on the frame k frames back and tracked directly to the newest one, still
+//! one Lucas–Kanade call per frame: the displacement, and the signal over the tracker's
+//! error, grow k-fold. k adapts to the flow: after each pair it becomes the number of
+//! frames the median point needs to move `target_displacement_px`, between 1 and
+//! `max_baseline_frames` (large flows keep k = 1, so close up nothing changes). The flow of
+//! a pair is its mean over the baseline, and each point is reported at the middle of its
+//! track: for a fronto-parallel wall ahead, displacement over baseline over mid-track
+//! position is exactly V/d at the middle of the baseline, whatever k.
+
+use std::collections::VecDeque;
 
 use opencv::core::{Mat, Point2f, Size, TermCriteria, TermCriteria_Type, Vector};
 use protocol::SimTime;
@@ -49,6 +64,11 @@ pub struct FlowConfig {
     pub iterations: i32,
     /// A point whose LK error exceeds this is dropped.
     pub max_error: f32,
+    /// Mesh only: the median displacement over the baseline aimed at, px.
+    pub target_displacement_px: f64,
+    /// Mesh only: the longest baseline, frames (1: consecutive frames). Corners always
+    /// track consecutive frames.
+    pub max_baseline_frames: usize,
 }
 
 impl Default for FlowConfig {
@@ -66,6 +86,8 @@ impl Default for FlowConfig {
             levels: 3,
             iterations: 20,
             max_error: 30.0,
+            target_displacement_px: 2.0,
+            max_baseline_frames: 1,
         }
     }
 }
@@ -73,11 +95,13 @@ impl Default for FlowConfig {
 impl FlowConfig {
     /// The settings for `cam_f`: a mesh over the middle 60 % of the width and 30 % of the
     /// height, where a frontal obstacle shows before the floor does (at 1 m above the floor
-    /// and 4 m from a wall, the wall's foot is 14° below the optical axis).
+    /// and 4 m from a wall, the wall's foot is 14° below the optical axis), tracked over up
+    /// to 8 frames (0.27 s at 30 Hz) when its flow is small.
     pub fn front() -> Self {
         Self {
             points: PointSource::Mesh,
             mesh_extent: [0.6, 0.3],
+            max_baseline_frames: 8,
             ..Self::default()
         }
     }
@@ -99,38 +123,46 @@ pub enum FlowError {
     },
 }
 
-/// The flow of one frame pair: each tracked point's position in the earlier frame, relative
-/// to the principal point (x right, y down, px), and its flow, px/s.
+/// The flow of one pair of frames, `dt_s` apart (consecutive frames, or the mesh's
+/// baseline): each tracked point's position at the middle of its track, relative to the
+/// principal point (x right, y down, px), and its mean flow over the pair, px/s.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FlowField {
     /// The later frame's capture time.
     pub t: SimTime,
     /// Time between the two frames, s.
     pub dt_s: f64,
-    /// Points relative to the principal point, px.
+    /// Points at mid-track, relative to the principal point, px.
     pub points_px: Vec<[f64; 2]>,
     /// Their flow, px/s.
     pub flow_px_s: Vec<[f64; 2]>,
 }
 
-struct Previous {
+/// A frame kept for the pairs that follow.
+struct Kept {
     pyramid: Vector<Mat>,
-    points: Vector<Point2f>,
     t: SimTime,
-    size: (u16, u16),
 }
 
 /// Tracks one camera's frames.
 pub struct FlowTracker {
     config: FlowConfig,
-    previous: Option<Previous>,
+    /// The last frames, oldest first: at most `max_baseline_frames` (at least one).
+    frames: VecDeque<Kept>,
+    size: (u16, u16),
+    /// Corners: in the newest frame. Mesh: the mesh, laid on whichever frame starts a pair.
+    points: Vector<Point2f>,
+    /// The mesh's next baseline, frames.
+    baseline_frames: usize,
 }
 
 impl std::fmt::Debug for FlowTracker {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("FlowTracker")
             .field("config", &self.config)
-            .field("tracking", &self.previous.as_ref().map(|p| p.points.len()))
+            .field("frames", &self.frames.len())
+            .field("points", &self.points.len())
+            .field("baseline_frames", &self.baseline_frames)
             .finish()
     }
 }
@@ -140,13 +172,22 @@ impl FlowTracker {
     pub fn new(config: FlowConfig) -> Self {
         Self {
             config,
-            previous: None,
+            frames: VecDeque::new(),
+            size: (0, 0),
+            points: Vector::new(),
+            baseline_frames: 1,
         }
     }
 
-    /// Forgets the previous frame (after a gap: a flow across lost frames is not used).
+    /// Forgets the previous frames (after a gap: a flow across lost frames is not used).
     pub fn reset(&mut self) {
-        self.previous = None;
+        self.frames.clear();
+        self.baseline_frames = 1;
+    }
+
+    /// The baseline, frames, the next pair will span (once that many frames are kept).
+    pub fn baseline_frames(&self) -> usize {
+        self.baseline_frames
     }
 
     fn window(&self) -> Size {
@@ -176,16 +217,20 @@ impl FlowTracker {
                 )?;
             }
             PointSource::Mesh => {
-                let margin = c.window_px as f32;
-                let (w, h) = (
-                    f32::from(width) - 2.0 * margin,
-                    f32::from(height) - 2.0 * margin,
-                );
+                // `mesh_extent` of the image around its centre, a window's side from the edges.
+                let margin = f64::from(c.window_px);
+                let (w, h) = (f64::from(width), f64::from(height));
+                let half_x = (c.mesh_extent[0] * w / 2.0).min(w / 2.0 - margin);
+                let half_y = (c.mesh_extent[1] * h / 2.0).min(h / 2.0 - margin);
+                let at = |k: usize, n: usize, half: f64, size: f64| {
+                    (size - 1.0) / 2.0 + half * (2.0 * (k as f64 + 0.5) / n as f64 - 1.0)
+                };
                 for row in 0..c.mesh_rows {
                     for col in 0..c.mesh_cols {
-                        let x = margin + w * (col as f32 + 0.5) / c.mesh_cols as f32;
-                        let y = margin + h * (row as f32 + 0.5) / c.mesh_rows as f32;
-                        points.push(Point2f::new(x, y));
+                        points.push(Point2f::new(
+                            at(col, c.mesh_cols, half_x, w) as f32,
+                            at(row, c.mesh_rows, half_y, h) as f32,
+                        ));
                     }
                 }
             }
@@ -193,7 +238,8 @@ impl FlowTracker {
         Ok(points)
     }
 
-    /// Takes the next frame; returns the flow since the previous one (none for the first).
+    /// Takes the next frame; returns the flow since the frame the pair starts from (none
+    /// for the first frame).
     pub fn track(&mut self, frame: &CameraFrame) -> Result<Option<FlowField>, FlowError> {
         let size = (frame.width, frame.height);
         let image = Mat::new_rows_cols_with_data::<u8>(
@@ -212,36 +258,42 @@ impl FlowTracker {
             opencv::core::BORDER_CONSTANT,
             false,
         )?;
-        let Some(previous) = self.previous.take() else {
-            let points = self.choose_points(&image, frame.width, frame.height)?;
-            self.previous = Some(Previous {
+        if self.frames.is_empty() {
+            self.points = self.choose_points(&image, frame.width, frame.height)?;
+            self.size = size;
+            self.frames.push_back(Kept {
                 pyramid,
-                points,
                 t: frame.capture,
-                size,
             });
             return Ok(None);
-        };
-        if previous.size != size {
+        }
+        if self.size != size {
             return Err(FlowError::SizeChanged {
-                from: previous.size,
+                from: self.size,
                 to: size,
             });
         }
-        let dt_s = frame.capture.saturating_since(previous.t).as_secs_f64();
+        let mesh = self.config.points == PointSource::Mesh;
+        let k = if mesh {
+            self.baseline_frames.clamp(1, self.frames.len())
+        } else {
+            1
+        };
+        let start = &self.frames[self.frames.len() - k];
+        let dt_s = frame.capture.saturating_since(start.t).as_secs_f64();
         let mut next = Vector::<Point2f>::new();
         let mut status = Vector::<u8>::new();
         let mut error = Vector::<f32>::new();
-        if !previous.points.is_empty() {
+        if !self.points.is_empty() {
             let criteria = TermCriteria::new(
                 TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32,
                 self.config.iterations,
                 0.01,
             )?;
             opencv::video::calc_optical_flow_pyr_lk(
-                &previous.pyramid,
+                &start.pyramid,
                 &pyramid,
-                &previous.points,
+                &self.points,
                 &mut next,
                 &mut status,
                 &mut error,
@@ -263,13 +315,11 @@ impl FlowTracker {
             flow_px_s: Vec::new(),
         };
         let mut survivors = Vector::<Point2f>::new();
-        for i in 0..previous.points.len() {
-            let (Ok(ok), Ok(err), Ok(p0), Ok(p1)) = (
-                status.get(i),
-                error.get(i),
-                previous.points.get(i),
-                next.get(i),
-            ) else {
+        let mut moved_px = Vec::new();
+        for i in 0..self.points.len() {
+            let (Ok(ok), Ok(err), Ok(p0), Ok(p1)) =
+                (status.get(i), error.get(i), self.points.get(i), next.get(i))
+            else {
                 continue;
             };
             let inside = p1.x >= 0.0
@@ -279,26 +329,52 @@ impl FlowTracker {
             if ok != 1 || err > self.config.max_error || !inside || dt_s <= 0.0 {
                 continue;
             }
+            let (p0x, p0y, dx, dy) = (
+                f64::from(p0.x),
+                f64::from(p0.y),
+                f64::from(p1.x - p0.x),
+                f64::from(p1.y - p0.y),
+            );
             field
                 .points_px
-                .push([f64::from(p0.x) - cx, f64::from(p0.y) - cy]);
-            field
-                .flow_px_s
-                .push([f64::from(p1.x - p0.x) / dt_s, f64::from(p1.y - p0.y) / dt_s]);
+                .push([p0x + dx / 2.0 - cx, p0y + dy / 2.0 - cy]);
+            field.flow_px_s.push([dx / dt_s, dy / dt_s]);
+            moved_px.push(dx.hypot(dy));
             survivors.push(p1);
         }
-        // Corners move on; a mesh stays where it is.
-        let points = match self.config.points {
-            PointSource::Features if survivors.len() >= self.config.min_tracked => survivors,
-            _ => self.choose_points(&image, frame.width, frame.height)?,
-        };
-        self.previous = Some(Previous {
+        if mesh {
+            self.baseline_frames = self.next_baseline(&mut moved_px, k);
+        } else if survivors.len() >= self.config.min_tracked {
+            // Corners move on; a mesh stays where it is.
+            self.points = survivors;
+        } else {
+            self.points = self.choose_points(&image, frame.width, frame.height)?;
+        }
+        self.frames.push_back(Kept {
             pyramid,
-            points,
             t: frame.capture,
-            size,
         });
+        while self.frames.len() > self.config.max_baseline_frames.max(1) {
+            self.frames.pop_front();
+        }
         Ok(Some(field))
+    }
+
+    /// The frames the median point needs to move `target_displacement_px`, given how far
+    /// the points moved over the last `k` frames; the longest baseline when nothing moved.
+    fn next_baseline(&self, moved_px: &mut [f64], k: usize) -> usize {
+        let longest = self.config.max_baseline_frames.max(1);
+        if moved_px.is_empty() {
+            return longest;
+        }
+        moved_px.sort_by(f64::total_cmp);
+        let per_frame_px = moved_px[moved_px.len() / 2] / k as f64;
+        let frames = (self.config.target_displacement_px / per_frame_px).ceil();
+        if frames.is_finite() {
+            (frames as usize).clamp(1, longest)
+        } else {
+            longest
+        }
     }
 }
 
@@ -364,13 +440,66 @@ mod tests {
     }
 
     #[test]
-    fn a_mesh_stays_put_and_tracks_too() {
-        let mut t = FlowTracker::new(FlowConfig::front());
+    fn the_mesh_covers_its_extent_and_is_reported_at_mid_track() {
+        let mut t = FlowTracker::new(FlowConfig {
+            max_baseline_frames: 1,
+            ..FlowConfig::front()
+        });
         t.track(&frame(0, 0.0, 0.0)).unwrap();
         let a = t.track(&frame(50_000, 1.0, 0.0)).unwrap().unwrap();
         let b = t.track(&frame(100_000, 2.0, 0.0)).unwrap().unwrap();
-        assert_eq!(a.points_px, b.points_px);
-        assert!((mean(&b)[0] - 20.0).abs() < 1.0, "{:?}", mean(&b));
+        assert_eq!(a.points_px.len(), 12 * 9);
+        // The same mesh each time, half the shift along: 12 × 9 over 60 % of the 160 px
+        // width and 30 % of the 120 px height, cell centres at ±44 px and ±16 px.
+        for (p, q) in a.points_px.iter().zip(&b.points_px) {
+            assert!((p[0] - q[0]).abs() < 0.05 && (p[1] - q[1]).abs() < 0.05);
+        }
+        let (x, y): (Vec<f64>, Vec<f64>) = a.points_px.iter().map(|p| (p[0], p[1])).unzip();
+        let range = |v: &[f64]| {
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+            (lo, hi)
+        };
+        let ((x0, x1), (y0, y1)) = (range(&x), range(&y));
+        assert!(
+            (x0 + 43.5).abs() < 0.05 && (x1 - 44.5).abs() < 0.05,
+            "{x0} {x1}"
+        );
+        assert!(
+            (y0 + 16.0).abs() < 0.05 && (y1 - 16.0).abs() < 0.05,
+            "{y0} {y1}"
+        );
+        assert!((mean(&b)[0] - 20.0).abs() < 0.5, "{:?}", mean(&b));
+    }
+
+    #[test]
+    fn a_small_flow_is_tracked_over_more_frames() {
+        let mut t = FlowTracker::new(FlowConfig::front());
+        t.track(&frame(0, 0.0, 0.0)).unwrap();
+        // 0.25 px a frame at 20 Hz (5 px/s): 8 frames make the 2 px aimed at.
+        let mut last = None;
+        for k in 1..=12u32 {
+            last = t
+                .track(&frame(u64::from(k) * 50_000, 0.25 * f64::from(k), 0.0))
+                .unwrap();
+        }
+        let field = last.unwrap();
+        assert_eq!(t.baseline_frames(), 8);
+        assert!((field.dt_s - 0.4).abs() < 1e-9, "{}", field.dt_s);
+        assert!((mean(&field)[0] - 5.0).abs() < 0.1, "{:?}", mean(&field));
+        // 3 px a frame: the baseline shrinks back to consecutive frames within 3 pairs.
+        let mut last = None;
+        for k in 13..=16u32 {
+            let shift = 3.0 + 3.0 * f64::from(k - 12);
+            last = t.track(&frame(u64::from(k) * 50_000, shift, 0.0)).unwrap();
+        }
+        assert_eq!(t.baseline_frames(), 1);
+        let field = last.unwrap();
+        assert!((field.dt_s - 0.05).abs() < 1e-9, "{}", field.dt_s);
+        assert!((mean(&field)[0] - 60.0).abs() < 1.0, "{:?}", mean(&field));
+        // Corners always pair consecutive frames.
+        assert_eq!(FlowConfig::default().max_baseline_frames, 1);
     }
 
     #[test]

@@ -7,10 +7,12 @@
 //! 2. [`kalman::FlowKalman`]: fuse the inliers' mean flow with the gyro (eq. 8–11),
 //!    giving the derotated mean flow Ṽ_OF and the body rates W;
 //! 3. [`egomotion::fit_similarity`]: the three translational flow components (eq. 15);
-//! 4. forward camera only: [`ttc::estimate_ttc`] (focus of expansion and inverse
-//!    time-to-contact η, eq. 16–19), the obstacle alarm S_o ([`ttc::ObstacleAlarm`],
-//!    eq. 20), the weighted moving average of the lateral and vertical flows ([`wma`],
-//!    eq. 21–22) and the avoidance alarms S1–S4 ([`alarms`], eq. 23–26).
+//! 4. forward camera, instead of 1–3 once each point is derotated with eq. 3:
+//!    [`ttc::estimate_ttc`] (the translational flow, the focus of expansion and the
+//!    inverse time-to-contact η on the mesh's dominant surface, eq. 16–19), the obstacle
+//!    alarm S_o ([`ttc::ObstacleAlarm`], eq. 20), the weighted moving average of the
+//!    lateral and vertical flows ([`wma`], eq. 21–22) and the avoidance alarms S1–S4
+//!    ([`alarms`], eq. 23–26).
 //!
 //! Frames. Every function uses the camera frame of eq. 1–3: image coordinates (x, y) in
 //! pixels relative to the principal point, the optical axis z, flows in px/s and body
@@ -115,6 +117,18 @@ fn check_samples(samples: &[FlowSample], needed: usize) -> Result<(), InputError
     }
 }
 
+/// The median of finite values, at least one (the mean of the middle two for an even
+/// count).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    if values.len().is_multiple_of(2) {
+        (values[mid - 1] + values[mid]) / 2.0
+    } else {
+        values[mid]
+    }
+}
+
 fn check_focal(focal_px: f64) -> Result<(), InputError> {
     if !focal_px.is_finite() {
         Err(InputError::NonFinite)
@@ -204,6 +218,8 @@ pub struct VisionConfig {
     pub outliers: outliers::OutlierConfig,
     /// `[vision.kalman]`, eq. 8–11.
     pub kalman: kalman::KalmanConfig,
+    /// `[vision.ttc]`, eq. 16–19.
+    pub ttc: ttc::TtcConfig,
     /// `[vision.obstacle]`, eq. 20.
     pub obstacle: ttc::ObstacleAlarmConfig,
     /// `[vision.wma]`, eq. 21–22.
@@ -217,6 +233,7 @@ impl VisionConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.outliers.validate()?;
         self.kalman.validate()?;
+        self.ttc.validate()?;
         self.obstacle.validate()?;
         self.wma.validate()?;
         self.avoidance.validate()

@@ -29,7 +29,9 @@ use nalgebra::{Matrix2, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::rotation::{RotationConstants, derotate};
-use super::{ConfigError, FlowSample, InputError, at_least, check_focal, check_samples, positive};
+use super::{
+    ConfigError, FlowSample, InputError, at_least, check_focal, check_samples, median, positive,
+};
 
 const SECTION: &str = "vision.outliers";
 
@@ -182,17 +184,6 @@ pub fn select_inliers(
         mean_derotated_px_s: mean_derotated,
         flow_covariance_px2_s2: covariance,
     })
-}
-
-/// The median of finite values (the mean of the middle two for an even count).
-fn median(mut values: Vec<f64>) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let mid = values.len() / 2;
-    if values.len().is_multiple_of(2) {
-        (values[mid - 1] + values[mid]) / 2.0
-    } else {
-        values[mid]
-    }
 }
 
 #[cfg(test)]

@@ -1,11 +1,15 @@
 //! The per-frame pipeline of section II, for both cameras: Lucas–Kanade flow ([`super::flow`]),
 //! then, for `cam_d`, derotation and outlier rejection (eq. 12–14), the Kalman fusion with
-//! the gyro (eq. 8–11) and the egomotion of eq. 15; for `cam_f`, derotation, the focus of
-//! expansion and η (eq. 16–19), S_o (eq. 20), the WMA of the lateral and vertical flows
-//! (eq. 21–22) and S1–S4 (eq. 23–26).
+//! the gyro (eq. 8–11) and the egomotion of eq. 15; for `cam_f`, derotation, the fit of
+//! eq. 16 on the mesh's dominant surface (the translational flow, the focus of expansion
+//! and η, eq. 16–19), S_o (eq. 20), the WMA of the lateral and vertical flows (eq. 21–22)
+//! and S1–S4 (eq. 23–26).
 //!
 //! The gyro comes from the vehicle's telemetry, aligned to each frame interval by timestamp
-//! (the mean of the body rates stamped inside the interval), never by arrival.
+//! (the mean of the body rates stamped inside the interval), never by arrival. For `cam_f`
+//! the interval is the mesh's baseline, up to 8 frames when the flow is small
+//! ([`super::flow`]): its flows are means over it, and η is carried from the middle of it to
+//! the frame's time ([`super::ttc::eta_ahead`]).
 //!
 //! Axes. Flows come out in the body axes the vehicle's speed loop uses: `cam_d`'s image x is
 //! body X and its image y body Y (the paper's Y_d = −Y_r is image "up"), so its flows are
@@ -18,13 +22,13 @@ use nalgebra::{Vector2, Vector3};
 use protocol::SimTime;
 use protocol::link::{CameraFrame, CameraId};
 
-use super::alarms::{AvoidanceAlarm, AvoidanceSignal};
+use super::alarms::{AvoidanceAlarm, AvoidanceSignal, deviation_px_s};
 use super::egomotion::fit_similarity;
 use super::flow::{FlowConfig, FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
 use super::rotation::derotate;
-use super::ttc::{ObstacleAlarm, estimate_ttc};
+use super::ttc::{ObstacleAlarm, estimate_ttc, eta_ahead};
 use super::wma::WeightedMovingAverage;
 use super::{ConfigError, FlowSample, VisionConfig};
 
@@ -100,13 +104,14 @@ pub struct DownMeasurement {
 pub struct FrontMeasurement {
     /// The frame's capture time.
     pub t: SimTime,
-    /// η, the inverse time-to-contact (eq. 19), 1/s.
+    /// η, the inverse time-to-contact (eq. 19) at `t`, 1/s.
     pub eta_per_s: f64,
     /// The focus of expansion, px from the principal point.
     pub foe_px: Option<[f64; 2]>,
     /// S_o (eq. 20).
     pub obstacle: bool,
-    /// V̄_OFy^f and V̄_OFz^f: the translational flow along the image axes, px/s.
+    /// V̄_OFy^f and V̄_OFz^f: the translational flow along the image axes, px/s, the mean
+    /// over the baseline.
     pub flow_px_s: [f64; 2],
     /// Their WMA (eq. 21–22).
     pub wma_px_s: [f64; 2],
@@ -114,6 +119,10 @@ pub struct FrontMeasurement {
     pub lateral: Option<AvoidanceSignal>,
     /// S3 (crossed) or S4 (blocked) on the vertical axis (eq. 25–26).
     pub vertical: Option<AvoidanceSignal>,
+    /// The baseline the flows were measured over, ending at `t`, s.
+    pub baseline_s: f64,
+    /// Mesh points tracked and points kept by the fit (on the dominant surface).
+    pub points: (usize, usize),
 }
 
 /// A frame the pipeline could not use.
@@ -258,34 +267,36 @@ impl Pipeline {
             })
             .collect();
         let t_s = field.t.as_secs_f64();
-        let ttc = estimate_ttc(&derotated).ok();
-        let eta = ttc.map(|e| e.eta_per_s).unwrap_or(0.0);
+        let fit = estimate_ttc(&derotated, &self.config.ttc).ok();
+        let eta = fit
+            .as_ref()
+            .map_or(0.0, |f| eta_ahead(f.eta_per_s, field.dt_s / 2.0));
         let obstacle = self
             .obstacle
             .update(t_s, eta)
             .unwrap_or(self.obstacle.is_raised());
-        let translation = fit_similarity(&derotated)
-            .map(|f| [f.translation_px_s.x, f.translation_px_s.y])
-            .unwrap_or([0.0, 0.0]);
+        let translation = fit
+            .as_ref()
+            .map_or([0.0, 0.0], |f| [f.translation_px_s.x, f.translation_px_s.y]);
         let mut wma = [0.0; 2];
         let mut signals = [None; 2];
         for axis in 0..2 {
             wma[axis] = self.wma[axis].push(translation[axis]).unwrap_or(0.0);
             signals[axis] = self.avoidance[axis]
-                .update(t_s, translation[axis] - wma[axis])
+                .update(t_s, deviation_px_s(translation[axis], wma[axis]))
                 .unwrap_or(None);
         }
         Ok(Some(FrontMeasurement {
             t: field.t,
             eta_per_s: eta,
-            foe_px: ttc
-                .and_then(|e| e.focus)
-                .map(|f| [f.position_px.x, f.position_px.y]),
+            foe_px: fit.as_ref().and_then(|f| f.focus_px).map(|p| [p.x, p.y]),
             obstacle,
             flow_px_s: translation,
             wma_px_s: wma,
             lateral: signals[0],
             vertical: signals[1],
+            baseline_s: field.dt_s,
+            points: (derotated.len(), fit.map_or(0, |f| f.inlier_count())),
         }))
     }
 

@@ -8,6 +8,7 @@ pub mod codec;
 pub mod gcs_to_vehicle;
 pub mod keys;
 pub mod qos;
+pub mod recording;
 pub mod session;
 pub mod vehicle_to_gcs;
 

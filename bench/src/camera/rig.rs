@@ -1,0 +1,378 @@
+//! The vehicle's two cameras on the simulation's schedule: at each capture time both
+//! `cam_f` and `cam_d` are rendered from the true pose, the sensor model is applied, and the
+//! truth of what the ground station should measure from them is computed.
+//!
+//! The configuration is the `[cameras]` section of the bench's TOML:
+//!
+//! ```toml
+//! [cameras]
+//! enabled = true
+//! rate_hz = 30.0
+//! front = { width = 320, height = 240, fov_x_rad = 1.5708 }
+//! down = { width = 320, height = 240, fov_x_rad = 1.5708 }
+//! sensor = { noise_sigma = 2.0, exposure_gain = 1.0 }
+//! ```
+
+use nalgebra::{UnitQuaternion, Vector3};
+use protocol::SimTime;
+use protocol::link::bench::{FrameTruth, VehicleTruth};
+use protocol::link::{CameraFrame, CameraId};
+use serde::{Deserialize, Serialize};
+
+use super::{CameraError, CameraModel, RenderConfig, World, depth_along_axis, positive, render};
+
+/// One camera's image: size and field of view (the mount is fixed by the camera).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImageConfig {
+    /// Width, px.
+    pub width: u16,
+    /// Height, px.
+    pub height: u16,
+    /// Horizontal field of view, rad, in (0, π).
+    pub fov_x_rad: f64,
+}
+
+impl Default for ImageConfig {
+    fn default() -> Self {
+        let model = CameraModel::default();
+        Self {
+            width: model.width,
+            height: model.height,
+            fov_x_rad: model.fov_x_rad,
+        }
+    }
+}
+
+impl ImageConfig {
+    fn model(&self, mount: CameraId) -> CameraModel {
+        CameraModel {
+            width: self.width,
+            height: self.height,
+            fov_x_rad: self.fov_x_rad,
+            mount,
+        }
+    }
+}
+
+/// The `[cameras]` section. Default: both cameras on, 320×240, 90°, 30 Hz, no noise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CamerasConfig {
+    /// Render and send the cameras (they need the link emulator).
+    pub enabled: bool,
+    /// Frame rate of both cameras, Hz (captures fall on IMU sample times).
+    pub rate_hz: f64,
+    /// `cam_f`.
+    pub front: ImageConfig,
+    /// `cam_d`.
+    pub down: ImageConfig,
+    /// Gain and noise of both sensors.
+    pub sensor: RenderConfig,
+}
+
+impl Default for CamerasConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            rate_hz: 30.0,
+            front: ImageConfig::default(),
+            down: ImageConfig::default(),
+            sensor: RenderConfig::default(),
+        }
+    }
+}
+
+impl CamerasConfig {
+    /// Checks every field; the error names the bad one.
+    pub fn validate(&self) -> Result<(), CameraError> {
+        positive("rate_hz", self.rate_hz)?;
+        for (name, image, mount) in [
+            ("front", &self.front, CameraId::Front),
+            ("down", &self.down, CameraId::Down),
+        ] {
+            image.model(mount).validate().map_err(|e| within(e, name))?;
+        }
+        self.sensor.validate().map_err(|e| within(e, "sensor"))
+    }
+}
+
+fn within(error: CameraError, section: &str) -> CameraError {
+    match error {
+        CameraError::Parameter {
+            field,
+            requirement,
+            value,
+        } => CameraError::Parameter {
+            field: format!("{section}.{field}"),
+            requirement,
+            value,
+        },
+        other => other,
+    }
+}
+
+/// One capture: a frame of each camera and their truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Capture {
+    /// `cam_f`'s frame.
+    pub front: CameraFrame,
+    /// `cam_d`'s frame.
+    pub down: CameraFrame,
+    /// What the ground station should measure from them.
+    pub truth: FrameTruth,
+}
+
+/// The two cameras, the world they look at, and their schedule.
+#[derive(Debug, Clone)]
+pub struct CameraRig {
+    world: World,
+    front: CameraModel,
+    down: CameraModel,
+    sensor: RenderConfig,
+    period_us: u64,
+    next: SimTime,
+    seq: u32,
+    seed: u64,
+}
+
+/// The body→world attitude of `truth` (roll, pitch, yaw, ZYX).
+fn attitude(truth: &VehicleTruth) -> UnitQuaternion<f64> {
+    let [roll, pitch, yaw] = truth.attitude_rad;
+    UnitQuaternion::from_euler_angles(roll, pitch, yaw)
+}
+
+impl CameraRig {
+    /// The rig of `config` in `world`; the sensor noise is drawn from `seed`.
+    pub fn new(config: &CamerasConfig, world: World, seed: u64) -> Result<Self, CameraError> {
+        config.validate()?;
+        world.validate()?;
+        Ok(Self {
+            world,
+            front: config.front.model(CameraId::Front),
+            down: config.down.model(CameraId::Down),
+            sensor: config.sensor,
+            period_us: (1e6 / config.rate_hz).round().max(1.0) as u64,
+            next: SimTime::ZERO,
+            seq: 0,
+            seed,
+        })
+    }
+
+    /// The world the cameras see.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Whether a capture is due at `t`.
+    pub fn due(&self, t: SimTime) -> bool {
+        t >= self.next
+    }
+
+    /// Captures both cameras at `truth.t_us` when due (the next capture is one period after
+    /// the previous one's due time, so the rate holds on any sample grid).
+    pub fn capture(&mut self, truth: &VehicleTruth) -> Result<Option<Capture>, CameraError> {
+        let t = truth.t_us;
+        if !self.due(t) {
+            return Ok(None);
+        }
+        while self.next <= t {
+            self.next = self.next + std::time::Duration::from_micros(self.period_us);
+        }
+        let seq = self.seq;
+        self.seq = self.seq.wrapping_add(1);
+        let front = self.frame(&self.front, truth, seq)?;
+        let down = self.frame(&self.down, truth, seq)?;
+        Ok(Some(Capture {
+            front,
+            down,
+            truth: self.truth(truth, seq),
+        }))
+    }
+
+    fn frame(
+        &self,
+        camera: &CameraModel,
+        truth: &VehicleTruth,
+        seq: u32,
+    ) -> Result<CameraFrame, CameraError> {
+        let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
+        render(
+            &self.world,
+            camera,
+            Vector3::from(truth.position_m),
+            attitude(truth),
+            &mut pixels,
+        )?;
+        let stream = u64::from(seq) << 1 | u64::from(camera.mount == CameraId::Down);
+        self.sensor.apply(&mut pixels, self.seed, stream)?;
+        Ok(CameraFrame {
+            camera: camera.mount,
+            seq,
+            capture: truth.t_us,
+            width: camera.width,
+            height: camera.height,
+            intrinsics: camera.intrinsics(),
+            pixels,
+        })
+    }
+
+    /// The truth of the capture at `truth`: the flows of eq. 10 and 15 at `cam_d`'s image
+    /// centre and η of eq. 19 on `cam_f`'s axis, from the body velocity and the depths.
+    pub fn truth(&self, truth: &VehicleTruth, seq: u32) -> FrameTruth {
+        let position = Vector3::from(truth.position_m);
+        let q = attitude(truth);
+        let v_body = q.inverse() * Vector3::from(truth.velocity_m_s);
+        let depth_down_m = depth_along_axis(&self.world, &self.down, position, q);
+        let depth_front_m = depth_along_axis(&self.world, &self.front, position, q);
+        let focal_px = self.down.focal_px();
+        FrameTruth {
+            seq,
+            capture_us: truth.t_us,
+            body_velocity_m_s: v_body.into(),
+            body_rates_rad_s: truth.body_rates_rad_s,
+            depth_down_m,
+            depth_front_m,
+            frontal_distance_m: self.world.frontal_distance(position, q * Vector3::x()),
+            nearest_obstacle_m: self.world.distance_to_nearest_box(position),
+            flow_down_px_s: depth_down_m
+                .map(|z| [-focal_px * v_body.x / z, -focal_px * v_body.y / z]),
+            divergence_down_per_s: depth_down_m.map(|z| v_body.z / z),
+            eta_per_s: depth_front_m.map(|d| v_body.x / d),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::AxisBox;
+
+    fn truth_at(t_us: u64, position_m: [f64; 3], velocity_m_s: [f64; 3]) -> VehicleTruth {
+        VehicleTruth {
+            t_us: SimTime::from_micros(t_us),
+            position_m,
+            velocity_m_s,
+            attitude_rad: [0.0; 3],
+            body_rates_rad_s: [0.0; 3],
+            esc_commands: [0; 4],
+        }
+    }
+
+    fn wall_at(x_m: f64) -> World {
+        World {
+            boxes: vec![AxisBox::new([x_m, -3.0, -3.0], [x_m + 0.2, 3.0, 0.0])],
+            ..World::open_floor()
+        }
+    }
+
+    #[test]
+    fn captures_at_the_frame_rate_on_a_500_hz_grid() {
+        let mut rig = CameraRig::new(&CamerasConfig::default(), World::open_floor(), 1).unwrap();
+        let mut times = Vec::new();
+        for k in 0..500u64 {
+            let truth = truth_at(k * 2000, [0.0, 0.0, -1.0], [0.0; 3]);
+            if let Some(c) = rig.capture(&truth).unwrap() {
+                assert_eq!(c.front.seq, c.down.seq);
+                assert_eq!(c.truth.seq, c.front.seq);
+                assert_eq!(c.front.capture, truth.t_us);
+                times.push(truth.t_us.as_micros());
+            }
+        }
+        // One second at 30 Hz: 30 captures, each on the first sample at or after k/30 s.
+        assert_eq!(times.len(), 30);
+        for (k, t) in times.iter().enumerate() {
+            let due = k as u64 * 33_333;
+            assert!(*t >= due && *t < due + 2000, "capture {k} at {t} µs");
+        }
+    }
+
+    #[test]
+    fn frames_carry_the_configured_size_and_intrinsics() {
+        let config = CamerasConfig {
+            front: ImageConfig {
+                width: 160,
+                height: 120,
+                fov_x_rad: 1.2,
+            },
+            ..CamerasConfig::default()
+        };
+        let mut rig = CameraRig::new(&config, wall_at(3.0), 1).unwrap();
+        let c = rig
+            .capture(&truth_at(0, [0.0, 0.0, -1.0], [0.0; 3]))
+            .unwrap()
+            .unwrap();
+        assert_eq!((c.front.width, c.front.height), (160, 120));
+        assert_eq!(c.front.pixels.len(), 160 * 120);
+        assert_eq!(c.front.camera, CameraId::Front);
+        assert_eq!((c.down.width, c.down.height), (320, 240));
+        assert_eq!(c.down.camera, CameraId::Down);
+        let expected_fx = 80.0 / (0.6f64).tan();
+        assert!((f64::from(c.front.intrinsics.fx_px) - expected_fx).abs() < 1e-3);
+        // Both frames show structure.
+        for frame in [&c.front, &c.down] {
+            let min = frame.pixels.iter().min().unwrap();
+            let max = frame.pixels.iter().max().unwrap();
+            assert!(max - min > 50, "{:?}: {min}..{max}", frame.camera);
+        }
+    }
+
+    #[test]
+    fn the_truth_follows_from_the_geometry() {
+        let rig = CameraRig::new(&CamerasConfig::default(), wall_at(4.0), 1).unwrap();
+        // 1 m above the floor, 3 m from the wall, flying at 0.5 m/s forward, 0.2 m/s right
+        // and 0.1 m/s down.
+        let t = rig.truth(&truth_at(0, [1.0, 0.0, -1.0], [0.5, 0.2, 0.1]), 7);
+        assert_eq!(t.seq, 7);
+        assert!((t.depth_down_m.unwrap() - 1.0).abs() < 1e-9);
+        assert!((t.depth_front_m.unwrap() - 3.0).abs() < 1e-9);
+        assert!((t.frontal_distance_m.unwrap() - 3.0).abs() < 1e-9);
+        assert!((t.eta_per_s.unwrap() - 0.5 / 3.0).abs() < 1e-9);
+        let f = 160.0; // 320 px over 90°
+        let flow = t.flow_down_px_s.unwrap();
+        assert!((flow[0] + f * 0.5).abs() < 1e-6 && (flow[1] + f * 0.2).abs() < 1e-6);
+        assert!((t.divergence_down_per_s.unwrap() - 0.1).abs() < 1e-9);
+        // Nothing ahead: no η.
+        let open = CameraRig::new(&CamerasConfig::default(), World::open_floor(), 1).unwrap();
+        let t = open.truth(&truth_at(0, [1.0, 0.0, -1.0], [0.5, 0.0, 0.0]), 0);
+        assert_eq!((t.eta_per_s, t.frontal_distance_m), (None, None));
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_noisy_frames() {
+        let config = CamerasConfig {
+            sensor: RenderConfig {
+                noise_sigma: 3.0,
+                exposure_gain: 1.0,
+            },
+            ..CamerasConfig::default()
+        };
+        let frames = |seed| {
+            let mut rig = CameraRig::new(&config, World::open_floor(), seed).unwrap();
+            rig.capture(&truth_at(0, [0.0, 0.0, -1.0], [0.0; 3]))
+                .unwrap()
+                .unwrap()
+        };
+        assert_eq!(frames(3), frames(3));
+        assert_ne!(frames(3).down.pixels, frames(4).down.pixels);
+    }
+
+    #[test]
+    fn bad_settings_name_the_field() {
+        let config = CamerasConfig {
+            down: ImageConfig {
+                fov_x_rad: 4.0,
+                ..ImageConfig::default()
+            },
+            ..CamerasConfig::default()
+        };
+        let error = CameraRig::new(&config, World::open_floor(), 1).unwrap_err();
+        assert!(error.to_string().starts_with("down.fov_x_rad"), "{error}");
+        let config = CamerasConfig {
+            rate_hz: 0.0,
+            ..CamerasConfig::default()
+        };
+        let error = CameraRig::new(&config, World::open_floor(), 1).unwrap_err();
+        assert!(error.to_string().starts_with("rate_hz"), "{error}");
+    }
+}

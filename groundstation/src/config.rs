@@ -1,0 +1,67 @@
+//! The ground station's TOML (`--config`): the vision's parameters (`[vision]`, eq. 4–26) and
+//! how its output goes on the link (`[perception]`). Every section and field is optional.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::perception::PerceptionConfig;
+use crate::vision::VisionConfig;
+
+/// A configuration that cannot be used; the message names the file and the field.
+pub use protocol::config_file::ConfigFileError as ConfigError;
+
+/// The ground station's settings.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GcsConfig {
+    /// Stamping and staleness of the guidance.
+    pub perception: PerceptionConfig,
+    /// The vision pipeline.
+    pub vision: VisionConfig,
+}
+
+impl GcsConfig {
+    /// Checks every value; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        self.perception.validate().map_err(|e| e.to_string())?;
+        self.vision.validate().map_err(|e| e.to_string())
+    }
+
+    /// Reads and checks a ground-station TOML file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        protocol::config_file::load(path, Self::validate)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(text: &str) -> Result<GcsConfig, ConfigError> {
+        let file = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(file.path(), text).unwrap();
+        GcsConfig::load(file.path())
+    }
+
+    #[test]
+    fn the_shipped_config_is_the_defaults() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/groundstation.toml");
+        assert_eq!(GcsConfig::load(&shipped).unwrap(), GcsConfig::default());
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        assert_eq!(load("").unwrap(), GcsConfig::default());
+        let err = load("[perception]\nlatency = 3\n").unwrap_err().to_string();
+        assert!(err.contains("latency"), "{err}");
+        let err = load("[perception]\nframe_timeout_ms = -1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("frame_timeout_ms"), "{err}");
+        let err = load("[vision.obstacle]\neta_threshold_per_s = 0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("eta_threshold_per_s"), "{err}");
+    }
+}

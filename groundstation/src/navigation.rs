@@ -1,0 +1,444 @@
+//! The navigation state machine of section IV-C and Fig. 3, pure: the alarms and flows of
+//! the vision in, the navigation state and the flow references of eq. 40 and 42 out, every
+//! transition with its cause and time.
+//!
+//! ```text
+//!   Hover ──(vehicle in displacement: the operator's start)──▶ Frontal
+//!   Frontal ──S_o──▶ hover ──stopped──▶ Lateral
+//!   Lateral ──S1──▶ hover ──▶ Frontal          Lateral ──S2──▶ hover ──▶ Altitude
+//!   Altitude ──S3──▶ hover ──▶ Frontal         Altitude ──S4──▶ DeadEnd (hover)
+//!   any ──(vehicle leaves displacement: stop, kill, link-loss hover)──▶ Hover
+//! ```
+//!
+//! Who decides. The operator's start and stop go to the vehicle, whose mode is the
+//! authority: the machine leaves Hover when the vehicle reports `displacement` and returns
+//! to it whenever the vehicle reports anything else, so a link-loss hover or the operator's
+//! stop end the manoeuvre however they arrive. A dead end stays (references zero) until then.
+//!
+//! The brief hovers of the paper ("smooth transitions by brief instants of hovering
+//! flight"): between two displacement modes the references are zero for at least
+//! `pause_s`, and until the downward flow has stayed below `stopped_flow_px_s` for
+//! `stopped_for_s` (the vehicle has stopped), before the next mode starts.
+//!
+//! Alarms. The vision's S_o and S1–S4 are latched until reset ([`crate::vision`]); the
+//! machine asks for a reset ([`Step::reset_alarms`]) when Frontal starts (S_o) and once a
+//! lateral or altitude displacement has reached its speed (`settle_s` after it starts), as
+//! the avoidance alarms' derivative test needs (eq. 23–26 assume t > 0 at a steady speed).
+//!
+//! References (flows of `cam_d`, −f·V/Z, so forward and rightward motion give negative
+//! flows):
+//! - Frontal: V̄_OFx^d ref = −`cruise_flow_px_s`, V̄_OFy^d ref = 0 (eq. 40); the vehicle adds
+//!   the anti-collision pitch of eq. 41 on board.
+//! - Lateral: V̄_OFx^d ref = 0 and V̄_OFy^d ref = ∓(`lateral_flow_px_s` + V̄_av ref), with eq.
+//!   42's deceleration V̄_av ref = −k_av ‖V̄_OFy^f − WMA‖, floored at zero speed; the sign of
+//!   the side chosen.
+//! - Altitude: both flows zero, and a climb rate `climb_rate_m_s` decelerated the same way by
+//!   k_av^z ‖V̄_OFz^f − WMA‖ (m/s per px/s), floored at zero.
+//!
+//! The side. Chosen when S_o stops the frontal displacement, from the frontal flow: η of
+//! the left and right halves of `cam_f`'s mesh as last measured while approaching; the
+//! half with the smaller η sees farther surfaces and is the way round. Ties, or no
+//! measurement, go to `preferred_side`.
+
+use protocol::SimTime;
+use protocol::link::gcs_to_vehicle::{Alarms, NavState};
+use protocol::link::vehicle_to_gcs::FlightMode;
+use serde::{Deserialize, Serialize};
+
+use crate::vision::ConfigError;
+
+const SECTION: &str = "navigation";
+
+/// A side of the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    /// Towards body −Y.
+    Left,
+    /// Towards body +Y.
+    Right,
+}
+
+/// The `[navigation]` section.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NavigationConfig {
+    /// Frontal displacement's forward flow, px/s (the reference is its negative).
+    pub cruise_flow_px_s: f64,
+    /// Lateral displacement's flow before deceleration, px/s.
+    pub lateral_flow_px_s: f64,
+    /// Altitude displacement's climb rate before deceleration, m/s.
+    pub climb_rate_m_s: f64,
+    /// k_av of eq. 42 on the lateral axis, px/s of reference per px/s of deviation.
+    pub k_av_lateral: f64,
+    /// k_av of eq. 42 on the vertical axis, m/s of climb per px/s of deviation.
+    pub k_av_vertical_m_s_per_px_s: f64,
+    /// The least hover between two displacement modes, s.
+    pub pause_s: f64,
+    /// Below this downward flow (both axes) the vehicle counts as stopped, px/s.
+    pub stopped_flow_px_s: f64,
+    /// For this long, s.
+    pub stopped_for_s: f64,
+    /// Time for a lateral or altitude displacement to reach its speed, after which the
+    /// avoidance alarms start, s.
+    pub settle_s: f64,
+    /// The side to avoid by when the frontal flow does not tell.
+    pub preferred_side: Side,
+}
+
+impl Default for NavigationConfig {
+    fn default() -> Self {
+        Self {
+            cruise_flow_px_s: 60.0,
+            lateral_flow_px_s: 50.0,
+            climb_rate_m_s: 0.3,
+            k_av_lateral: 0.5,
+            k_av_vertical_m_s_per_px_s: 0.005,
+            pause_s: 1.0,
+            stopped_flow_px_s: 10.0,
+            stopped_for_s: 0.3,
+            settle_s: 1.0,
+            preferred_side: Side::Left,
+        }
+    }
+}
+
+impl NavigationConfig {
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |field: &'static str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::NotPositive {
+                    section: SECTION,
+                    field,
+                    value,
+                })
+            }
+        };
+        positive("cruise_flow_px_s", self.cruise_flow_px_s)?;
+        positive("lateral_flow_px_s", self.lateral_flow_px_s)?;
+        positive("climb_rate_m_s", self.climb_rate_m_s)?;
+        positive("stopped_flow_px_s", self.stopped_flow_px_s)?;
+        for (field, value) in [
+            ("k_av_lateral", self.k_av_lateral),
+            (
+                "k_av_vertical_m_s_per_px_s",
+                self.k_av_vertical_m_s_per_px_s,
+            ),
+            ("pause_s", self.pause_s),
+            ("stopped_for_s", self.stopped_for_s),
+            ("settle_s", self.settle_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError::NotPositive {
+                    section: SECTION,
+                    field,
+                    value,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why the state changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Cause {
+    /// The vehicle entered displacement (the operator's start).
+    Start,
+    /// The vehicle left displacement (the operator's stop or kill, a failsafe).
+    VehicleLeftDisplacement,
+    /// S_o: an obstacle ahead (eq. 20).
+    ObstacleAhead,
+    /// S1: crossed laterally (eq. 23).
+    CrossedLaterally,
+    /// S2: lateral avoidance impossible (eq. 24).
+    BlockedLaterally,
+    /// S3: crossed in altitude (eq. 25).
+    CrossedInAltitude,
+    /// S4: a dead end (eq. 26).
+    DeadEnd,
+    /// The hover between two modes is over and the vehicle has stopped.
+    Stopped,
+}
+
+/// A state change.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Transition {
+    /// When (station time).
+    pub t_us: SimTime,
+    /// From.
+    pub from: NavState,
+    /// To.
+    pub to: NavState,
+    /// Why.
+    pub cause: Cause,
+}
+
+/// What the vision says at one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NavInputs {
+    /// The vehicle's mode from its last telemetry.
+    pub vehicle_mode: Option<FlightMode>,
+    /// S_o and S1–S4.
+    pub alarms: Alarms,
+    /// `cam_d`'s flows (V̄_OFx^d, V̄_OFy^d), px/s, when fresh.
+    pub down_flow_px_s: Option<[f64; 2]>,
+    /// `cam_f`'s flows minus their WMA (V̄_OFy^f − WMA, V̄_OFz^f − WMA), px/s.
+    pub front_deviation_px_s: Option<[f64; 2]>,
+    /// η of the left and right halves of `cam_f`'s mesh, 1/s.
+    pub half_eta_per_s: Option<[f64; 2]>,
+}
+
+/// The references of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct References {
+    /// V̄_OFx^d ref, px/s.
+    pub flow_x_px_s: f64,
+    /// V̄_OFy^d ref, px/s.
+    pub flow_y_px_s: f64,
+    /// Climb rate, m/s, positive up.
+    pub climb_rate_m_s: f64,
+}
+
+/// What one step gives.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Step {
+    /// The transitions of the step, in order.
+    pub transitions: Vec<Transition>,
+    /// Reset the latched alarms now.
+    pub reset_alarms: bool,
+}
+
+/// Where the machine is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// Not displacing: the vehicle is not in displacement mode.
+    Idle,
+    Frontal,
+    /// The hover between two modes, then `next`.
+    Pause {
+        next: NavState,
+        until: SimTime,
+    },
+    Lateral {
+        side: Side,
+        since: SimTime,
+        settled: bool,
+    },
+    Altitude {
+        since: SimTime,
+        settled: bool,
+    },
+    DeadEnd,
+}
+
+/// The state machine.
+#[derive(Debug, Clone)]
+pub struct Navigator {
+    config: NavigationConfig,
+    phase: Phase,
+    side: Side,
+    half_eta: Option<[f64; 2]>,
+    stopped_since: Option<SimTime>,
+    deviation: [f64; 2],
+}
+
+fn seconds(s: f64) -> std::time::Duration {
+    std::time::Duration::from_secs_f64(s)
+}
+
+impl Navigator {
+    /// In Hover, once `config` is checked.
+    pub fn new(config: NavigationConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        Ok(Self {
+            side: config.preferred_side,
+            config,
+            phase: Phase::Idle,
+            half_eta: None,
+            stopped_since: None,
+            deviation: [0.0; 2],
+        })
+    }
+
+    /// The navigation state.
+    pub fn state(&self) -> NavState {
+        match self.phase {
+            Phase::Idle | Phase::Pause { .. } => NavState::Hover,
+            Phase::Frontal => NavState::Frontal,
+            Phase::Lateral { .. } => NavState::Lateral,
+            Phase::Altitude { .. } => NavState::Altitude,
+            Phase::DeadEnd => NavState::DeadEnd,
+        }
+    }
+
+    /// The side of the current or last lateral avoidance.
+    pub fn side(&self) -> Side {
+        self.side
+    }
+
+    /// The references of the current state (eq. 40 and 42).
+    pub fn references(&self) -> References {
+        let c = &self.config;
+        match self.phase {
+            Phase::Frontal => References {
+                flow_x_px_s: -c.cruise_flow_px_s,
+                ..References::default()
+            },
+            Phase::Lateral { side, .. } => {
+                let decelerated =
+                    (c.lateral_flow_px_s - c.k_av_lateral * self.deviation[0].abs()).max(0.0);
+                References {
+                    flow_y_px_s: match side {
+                        Side::Right => -decelerated,
+                        Side::Left => decelerated,
+                    },
+                    ..References::default()
+                }
+            }
+            Phase::Altitude { .. } => References {
+                climb_rate_m_s: (c.climb_rate_m_s
+                    - c.k_av_vertical_m_s_per_px_s * self.deviation[1].abs())
+                .max(0.0),
+                ..References::default()
+            },
+            Phase::Idle | Phase::Pause { .. } | Phase::DeadEnd => References::default(),
+        }
+    }
+
+    /// One step at station time `t`.
+    pub fn update(&mut self, t: SimTime, inputs: &NavInputs) -> Step {
+        let mut step = Step::default();
+        if let Some(d) = inputs.front_deviation_px_s {
+            self.deviation = d;
+        }
+        self.track_stop(t, inputs.down_flow_px_s);
+        let displacing = inputs.vehicle_mode == Some(FlightMode::Displacement);
+        if !displacing {
+            if self.phase != Phase::Idle {
+                self.go(t, Phase::Idle, Cause::VehicleLeftDisplacement, &mut step);
+            }
+            return step;
+        }
+        let a = inputs.alarms;
+        match self.phase {
+            Phase::Idle => {
+                self.go(t, Phase::Frontal, Cause::Start, &mut step);
+                step.reset_alarms = true;
+            }
+            Phase::Frontal => {
+                if let Some(h) = inputs
+                    .half_eta_per_s
+                    .filter(|h| h.iter().all(|v| v.is_finite()))
+                {
+                    self.half_eta = Some(h);
+                }
+                if a.s_o {
+                    self.side = self.choose_side();
+                    self.pause(t, NavState::Lateral, Cause::ObstacleAhead, &mut step);
+                }
+            }
+            Phase::Pause { next, until } => {
+                let stopped = self
+                    .stopped_since
+                    .is_some_and(|s| t >= s + seconds(self.config.stopped_for_s));
+                if t >= until && stopped {
+                    let phase = match next {
+                        NavState::Lateral => Phase::Lateral {
+                            side: self.side,
+                            since: t,
+                            settled: false,
+                        },
+                        NavState::Altitude => Phase::Altitude {
+                            since: t,
+                            settled: false,
+                        },
+                        _ => Phase::Frontal,
+                    };
+                    self.go(t, phase, Cause::Stopped, &mut step);
+                    step.reset_alarms = true;
+                }
+            }
+            Phase::Lateral {
+                side,
+                since,
+                settled,
+            } => {
+                if !settled {
+                    if t >= since + seconds(self.config.settle_s) {
+                        self.phase = Phase::Lateral {
+                            side,
+                            since,
+                            settled: true,
+                        };
+                        step.reset_alarms = true;
+                    }
+                } else if a.s1 {
+                    self.half_eta = None;
+                    self.pause(t, NavState::Frontal, Cause::CrossedLaterally, &mut step);
+                } else if a.s2 {
+                    self.pause(t, NavState::Altitude, Cause::BlockedLaterally, &mut step);
+                }
+            }
+            Phase::Altitude { since, settled } => {
+                if !settled {
+                    if t >= since + seconds(self.config.settle_s) {
+                        self.phase = Phase::Altitude {
+                            since,
+                            settled: true,
+                        };
+                        step.reset_alarms = true;
+                    }
+                } else if a.s3 {
+                    self.half_eta = None;
+                    self.pause(t, NavState::Frontal, Cause::CrossedInAltitude, &mut step);
+                } else if a.s4 {
+                    self.go(t, Phase::DeadEnd, Cause::DeadEnd, &mut step);
+                }
+            }
+            Phase::DeadEnd => {}
+        }
+        step
+    }
+
+    fn choose_side(&self) -> Side {
+        match self.half_eta {
+            Some([left, right]) if left < right => Side::Left,
+            Some([left, right]) if right < left => Side::Right,
+            _ => self.config.preferred_side,
+        }
+    }
+
+    fn track_stop(&mut self, t: SimTime, flow: Option<[f64; 2]>) {
+        let limit = self.config.stopped_flow_px_s;
+        match flow {
+            Some([x, y]) if x.abs() < limit && y.abs() < limit => {
+                self.stopped_since.get_or_insert(t);
+            }
+            _ => self.stopped_since = None,
+        }
+    }
+
+    fn pause(&mut self, t: SimTime, next: NavState, cause: Cause, step: &mut Step) {
+        let until = t + seconds(self.config.pause_s);
+        self.go(t, Phase::Pause { next, until }, cause, step);
+    }
+
+    fn go(&mut self, t: SimTime, phase: Phase, cause: Cause, step: &mut Step) {
+        let from = self.state();
+        self.phase = phase;
+        step.transitions.push(Transition {
+            t_us: t,
+            from,
+            to: self.state(),
+            cause,
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,328 @@
+use super::*;
+
+const DISPLACING: Option<FlightMode> = Some(FlightMode::Displacement);
+
+fn at(ms: u64) -> SimTime {
+    SimTime::from_micros(ms * 1000)
+}
+
+fn navigator() -> Navigator {
+    Navigator::new(NavigationConfig::default()).unwrap()
+}
+
+/// Inputs with the vehicle in displacement, stopped, and `alarms`.
+fn stopped(alarms: Alarms) -> NavInputs {
+    NavInputs {
+        vehicle_mode: DISPLACING,
+        alarms,
+        down_flow_px_s: Some([0.0, 0.0]),
+        ..NavInputs::default()
+    }
+}
+
+fn moving(alarms: Alarms) -> NavInputs {
+    NavInputs {
+        down_flow_px_s: Some([-60.0, 0.0]),
+        ..stopped(alarms)
+    }
+}
+
+fn s_o() -> Alarms {
+    Alarms {
+        s_o: true,
+        ..Alarms::default()
+    }
+}
+
+fn alarm(n: u8) -> Alarms {
+    Alarms {
+        s1: n == 1,
+        s2: n == 2,
+        s3: n == 3,
+        s4: n == 4,
+        ..Alarms::default()
+    }
+}
+
+/// Steps every 10 ms from `from_ms` to `to_ms` with `inputs`; the transitions.
+fn run(n: &mut Navigator, from_ms: u64, to_ms: u64, inputs: &NavInputs) -> Vec<Transition> {
+    (from_ms..=to_ms)
+        .step_by(10)
+        .flat_map(|ms| n.update(at(ms), inputs).transitions)
+        .collect()
+}
+
+fn states(transitions: &[Transition]) -> Vec<(NavState, Cause)> {
+    transitions.iter().map(|t| (t.to, t.cause)).collect()
+}
+
+/// Drives a navigator into `target` (Frontal, Lateral settled, Altitude settled, DeadEnd or a
+/// pause); returns it and the time reached, ms.
+fn into(target: NavState) -> (Navigator, u64) {
+    let mut n = navigator();
+    let mut t = 0;
+    n.update(at(t), &moving(Alarms::default()));
+    assert_eq!(n.state(), NavState::Frontal);
+    if target == NavState::Frontal {
+        return (n, t);
+    }
+    t += 10;
+    n.update(at(t), &moving(s_o()));
+    if target == NavState::Hover {
+        return (n, t);
+    }
+    run(&mut n, t + 10, t + 2000, &stopped(Alarms::default()));
+    t += 2000;
+    assert_eq!(n.state(), NavState::Lateral);
+    run(&mut n, t + 10, t + 1500, &moving(Alarms::default()));
+    t += 1500;
+    if target == NavState::Lateral {
+        return (n, t);
+    }
+    n.update(at(t + 10), &moving(alarm(2)));
+    run(&mut n, t + 20, t + 2000, &stopped(Alarms::default()));
+    t += 2000;
+    assert_eq!(n.state(), NavState::Altitude);
+    run(&mut n, t + 10, t + 1500, &moving(Alarms::default()));
+    t += 1500;
+    if target == NavState::Altitude {
+        return (n, t);
+    }
+    n.update(at(t + 10), &moving(alarm(4)));
+    assert_eq!(n.state(), NavState::DeadEnd);
+    (n, t + 10)
+}
+
+#[test]
+fn it_starts_in_hover_and_waits_for_the_vehicle_to_displace() {
+    let mut n = navigator();
+    assert_eq!(n.state(), NavState::Hover);
+    assert_eq!(n.references(), References::default());
+    for mode in [
+        FlightMode::Hovering,
+        FlightMode::TakingOff,
+        FlightMode::Armed,
+    ] {
+        let inputs = NavInputs {
+            vehicle_mode: Some(mode),
+            ..moving(s_o())
+        };
+        assert!(n.update(at(0), &inputs).transitions.is_empty());
+    }
+    let step = n.update(at(100), &moving(Alarms::default()));
+    assert!(step.reset_alarms);
+    assert_eq!(
+        step.transitions,
+        vec![Transition {
+            t_us: at(100),
+            from: NavState::Hover,
+            to: NavState::Frontal,
+            cause: Cause::Start
+        }]
+    );
+    assert_eq!(n.references().flow_x_px_s, -60.0);
+    assert_eq!(n.references().flow_y_px_s, 0.0);
+}
+
+#[test]
+fn an_obstacle_ahead_stops_then_starts_the_lateral_avoidance() {
+    let (mut n, t) = into(NavState::Frontal);
+    let step = n.update(at(t + 10), &moving(s_o()));
+    assert_eq!(
+        states(&step.transitions),
+        [(NavState::Hover, Cause::ObstacleAhead)]
+    );
+    assert_eq!(n.references(), References::default());
+    // Still moving after the pause: no lateral yet.
+    assert!(run(&mut n, t + 20, t + 1500, &moving(s_o())).is_empty());
+    // Stopped: after stopped_for_s, the lateral displacement.
+    let transitions = run(&mut n, t + 1510, t + 2000, &stopped(s_o()));
+    assert_eq!(states(&transitions), [(NavState::Lateral, Cause::Stopped)]);
+    assert!((transitions[0].t_us.as_micros() as i64 - (t as i64 + 1810) * 1000).abs() <= 10_000);
+    // Left by default, positive flow reference (−f·V_y/Z with V_y < 0).
+    assert_eq!(n.side(), Side::Left);
+    assert_eq!(n.references().flow_y_px_s, 50.0);
+    assert_eq!(n.references().flow_x_px_s, 0.0);
+}
+
+#[test]
+fn the_pause_lasts_at_least_pause_s_even_when_stopped() {
+    let (mut n, t) = into(NavState::Frontal);
+    n.update(at(t + 10), &stopped(s_o()));
+    assert!(run(&mut n, t + 20, t + 1000, &stopped(Alarms::default())).is_empty());
+    assert_eq!(
+        run(&mut n, t + 1010, t + 1100, &stopped(Alarms::default())).len(),
+        1
+    );
+}
+
+#[test]
+fn the_side_is_the_half_of_cam_f_that_expands_less() {
+    for (halves, side, sign) in [
+        ([0.5, 0.2], Side::Right, -1.0),
+        ([0.2, 0.5], Side::Left, 1.0),
+    ] {
+        let (mut n, t) = into(NavState::Frontal);
+        let approach = NavInputs {
+            half_eta_per_s: Some(halves),
+            ..moving(Alarms::default())
+        };
+        n.update(at(t + 10), &approach);
+        n.update(at(t + 20), &moving(s_o()));
+        run(&mut n, t + 30, t + 2000, &stopped(Alarms::default()));
+        assert_eq!((n.state(), n.side()), (NavState::Lateral, side));
+        assert_eq!(n.references().flow_y_px_s, sign * 50.0);
+    }
+}
+
+#[test]
+fn eq_42_decelerates_the_avoidance_with_the_frontal_flow_deviation() {
+    let (mut n, t) = into(NavState::Lateral);
+    let deviating = |d: [f64; 2]| NavInputs {
+        front_deviation_px_s: Some(d),
+        ..moving(Alarms::default())
+    };
+    n.update(at(t + 10), &deviating([-40.0, 0.0]));
+    // 50 − 0.5 × 40 = 30 px/s.
+    assert_eq!(n.references().flow_y_px_s, 30.0);
+    n.update(at(t + 20), &deviating([200.0, 0.0]));
+    assert_eq!(n.references().flow_y_px_s, 0.0, "never backwards");
+    let (mut n, t) = into(NavState::Altitude);
+    n.update(at(t + 10), &deviating([0.0, 20.0]));
+    assert!((n.references().climb_rate_m_s - (0.3 - 0.1)).abs() < 1e-12);
+    assert_eq!(n.references().flow_x_px_s, 0.0);
+}
+
+#[test]
+fn avoidance_alarms_count_only_once_the_displacement_has_settled() {
+    let mut n = navigator();
+    n.update(at(0), &moving(Alarms::default()));
+    n.update(at(10), &moving(s_o()));
+    let started = run(&mut n, 20, 2000, &stopped(Alarms::default()));
+    assert_eq!(n.state(), NavState::Lateral);
+    let start_ms = started[0].t_us.as_micros() / 1000;
+    // S1 during the first settle_s (the acceleration) is ignored.
+    assert!(run(&mut n, start_ms + 10, start_ms + 990, &moving(alarm(1))).is_empty());
+    // Settling asks for an alarm reset, once.
+    let resets: usize = (start_ms + 1000..=start_ms + 1500)
+        .step_by(10)
+        .map(|ms| usize::from(n.update(at(ms), &moving(Alarms::default())).reset_alarms))
+        .sum();
+    assert_eq!(resets, 1);
+    let step = n.update(at(start_ms + 1510), &moving(alarm(1)));
+    assert_eq!(
+        states(&step.transitions),
+        [(NavState::Hover, Cause::CrossedLaterally)]
+    );
+}
+
+#[test]
+fn s1_resumes_the_frontal_displacement() {
+    let (mut n, t) = into(NavState::Lateral);
+    let step = n.update(at(t + 10), &moving(alarm(1)));
+    assert_eq!(
+        states(&step.transitions),
+        [(NavState::Hover, Cause::CrossedLaterally)]
+    );
+    let transitions = run(&mut n, t + 20, t + 2000, &stopped(Alarms::default()));
+    assert_eq!(states(&transitions), [(NavState::Frontal, Cause::Stopped)]);
+    assert_eq!(n.references().flow_x_px_s, -60.0);
+}
+
+#[test]
+fn s2_goes_to_altitude_and_s3_back_to_frontal() {
+    let (mut n, t) = into(NavState::Lateral);
+    let step = n.update(at(t + 10), &moving(alarm(2)));
+    assert_eq!(
+        states(&step.transitions),
+        [(NavState::Hover, Cause::BlockedLaterally)]
+    );
+    let transitions = run(&mut n, t + 20, t + 2000, &stopped(Alarms::default()));
+    assert_eq!(states(&transitions), [(NavState::Altitude, Cause::Stopped)]);
+    assert_eq!(n.references().climb_rate_m_s, 0.3);
+    let (mut n, t) = into(NavState::Altitude);
+    let step = n.update(at(t + 10), &moving(alarm(3)));
+    assert_eq!(
+        states(&step.transitions),
+        [(NavState::Hover, Cause::CrossedInAltitude)]
+    );
+    let transitions = run(&mut n, t + 20, t + 2000, &stopped(Alarms::default()));
+    assert_eq!(states(&transitions), [(NavState::Frontal, Cause::Stopped)]);
+}
+
+#[test]
+fn s4_is_a_dead_end_that_holds_until_the_vehicle_stops_displacing() {
+    let (mut n, t) = into(NavState::DeadEnd);
+    assert_eq!(n.references(), References::default());
+    let all = Alarms {
+        s_o: true,
+        s1: true,
+        s2: true,
+        s3: true,
+        s4: true,
+    };
+    assert!(run(&mut n, t + 10, t + 5000, &moving(all)).is_empty());
+    assert_eq!(n.state(), NavState::DeadEnd);
+}
+
+#[test]
+fn stop_kill_and_failsafes_end_every_state_in_hover() {
+    for target in [
+        NavState::Frontal,
+        NavState::Hover,
+        NavState::Lateral,
+        NavState::Altitude,
+        NavState::DeadEnd,
+    ] {
+        // The operator's stop (landing), kill (disarmed), a link-loss hover.
+        for mode in [
+            FlightMode::Landing,
+            FlightMode::Disarmed,
+            FlightMode::Hovering,
+        ] {
+            let (mut n, t) = into(target);
+            let from = n.state();
+            let inputs = NavInputs {
+                vehicle_mode: Some(mode),
+                ..moving(s_o())
+            };
+            let step = n.update(at(t + 10), &inputs);
+            assert_eq!(
+                step.transitions,
+                vec![Transition {
+                    t_us: at(t + 10),
+                    from,
+                    to: NavState::Hover,
+                    cause: Cause::VehicleLeftDisplacement
+                }],
+                "{target:?} with the vehicle {mode:?}"
+            );
+            assert_eq!(n.references(), References::default());
+            // And a new start begins again with the frontal displacement.
+            let step = n.update(at(t + 20), &moving(Alarms::default()));
+            assert_eq!(
+                states(&step.transitions),
+                [(NavState::Frontal, Cause::Start)]
+            );
+        }
+    }
+    // No telemetry at all counts as not displacing.
+    let (mut n, t) = into(NavState::Frontal);
+    let step = n.update(at(t + 10), &NavInputs::default());
+    assert_eq!(step.transitions.len(), 1);
+}
+
+#[test]
+fn bad_settings_name_the_field() {
+    let config = NavigationConfig {
+        cruise_flow_px_s: 0.0,
+        ..NavigationConfig::default()
+    };
+    let error = Navigator::new(config).unwrap_err().to_string();
+    assert!(error.contains("navigation.cruise_flow_px_s"), "{error}");
+    let config = NavigationConfig {
+        pause_s: -1.0,
+        ..NavigationConfig::default()
+    };
+    assert!(Navigator::new(config).is_err());
+}

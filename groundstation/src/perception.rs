@@ -1,0 +1,446 @@
+//! The vision pipeline on the link, pure: camera frames and telemetry in, [`Guidance`] out,
+//! one message per frame, stamped in simulation time.
+//!
+//! Timing. A frame captured at `capture` reaches the station at `arrival` (its delivery
+//! batch's time, after the downlink's delay); processing starts then and takes
+//! `processing_latency_ms`, so its guidance is stamped `max(capture, arrival) + latency`.
+//! In lockstep this makes the closed loop see a realistic delay that does not depend on the
+//! machine; the real cost is measured by the node and logged.
+//!
+//! Staleness. A frame that gives no measurement (the first one, a tracking failure) still
+//! produces guidance, with the camera's last values and `staleness_us` = time since the last
+//! frame that did. When frames stop coming (link loss), a report goes out once no frame of
+//! that camera has arrived for `frame_timeout_ms` of station time, and again every such
+//! period, with the last values and their age (`staleness_us`, up to the report's time), so
+//! the vehicle knows the flow it holds is old.
+
+use std::time::Duration;
+
+use protocol::SimTime;
+use protocol::link::gcs_to_vehicle::{Alarms, Guidance, NavState};
+use protocol::link::vehicle_to_gcs::Telemetry;
+use protocol::link::{CameraFrame, CameraId};
+use serde::{Deserialize, Serialize};
+
+use crate::vision::alarms::AvoidanceSignal;
+use crate::vision::pipeline::{
+    DownMeasurement, FrameOutput, FrontMeasurement, Pipeline, PipelineError,
+};
+use crate::vision::{ConfigError, VisionConfig};
+
+/// The `[perception]` section.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionConfig {
+    /// Processing time added to a frame's arrival for its guidance's stamp, ms. Default 4:
+    /// about the median measured for a frame at 320×240 on a laptop core.
+    pub processing_latency_ms: f64,
+    /// A camera whose frames have stopped arriving for this long (station time) gets a
+    /// staleness report, and again every such period, ms. Default 100 (three frames at
+    /// 30 Hz).
+    pub frame_timeout_ms: f64,
+    /// Compensate the rotation with the gyro (eq. 3–11); off only for comparison.
+    pub rotation_compensation: bool,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Self {
+            processing_latency_ms: 4.0,
+            frame_timeout_ms: 100.0,
+            rotation_compensation: true,
+        }
+    }
+}
+
+impl PerceptionConfig {
+    /// Checks every field; the error names it.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.processing_latency_ms.is_finite() && self.processing_latency_ms >= 0.0) {
+            return Err(ConfigError::NotPositive {
+                section: "perception",
+                field: "processing_latency_ms",
+                value: self.processing_latency_ms,
+            });
+        }
+        if !(self.frame_timeout_ms.is_finite() && self.frame_timeout_ms > 0.0) {
+            return Err(ConfigError::NotPositive {
+                section: "perception",
+                field: "frame_timeout_ms",
+                value: self.frame_timeout_ms,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What the station knows of one camera.
+#[derive(Debug, Clone, Copy, Default)]
+struct CameraTrack {
+    /// The last frame's sequence number, capture time and arrival time.
+    last_frame: Option<(u32, SimTime, SimTime)>,
+    /// The capture time of the last frame that gave a measurement.
+    last_measured: Option<SimTime>,
+    /// When the next staleness report is due, once the camera is silent.
+    next_report: Option<SimTime>,
+}
+
+/// Counters of the perception.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct PerceptionStats {
+    /// Frames handled.
+    pub frames: u64,
+    /// Frames that gave a measurement.
+    pub measured: u64,
+    /// Frames the pipeline refused (bad size, tracking failure).
+    pub errors: u64,
+    /// Frames older than the camera's last one (dropped).
+    pub out_of_order: u64,
+    /// Frames missing from the sequence numbers (lost on the link).
+    pub missing: u64,
+    /// Staleness reports sent while a camera was silent.
+    pub stale_reports: u64,
+}
+
+/// The pipeline and what it last measured.
+#[derive(Debug)]
+pub struct Perception {
+    config: PerceptionConfig,
+    pipeline: Pipeline,
+    tracks: [CameraTrack; 2],
+    down: Option<DownMeasurement>,
+    front: Option<FrontMeasurement>,
+    alarms: Alarms,
+    stats: PerceptionStats,
+}
+
+fn index(camera: CameraId) -> usize {
+    match camera {
+        CameraId::Front => 0,
+        CameraId::Down => 1,
+    }
+}
+
+fn micros(ms: f64) -> Duration {
+    Duration::from_micros((ms * 1e3).round() as u64)
+}
+
+impl Perception {
+    /// A perception with `config` and the vision parameters `vision`.
+    pub fn new(config: PerceptionConfig, vision: VisionConfig) -> Result<Self, PipelineError> {
+        config.validate()?;
+        Ok(Self {
+            pipeline: Pipeline::new(vision, config.rotation_compensation)?,
+            config,
+            tracks: [CameraTrack::default(); 2],
+            down: None,
+            front: None,
+            alarms: Alarms::default(),
+            stats: PerceptionStats::default(),
+        })
+    }
+
+    /// The counters.
+    pub fn stats(&self) -> PerceptionStats {
+        self.stats
+    }
+
+    /// The last `cam_d` measurement.
+    pub fn down(&self) -> Option<&DownMeasurement> {
+        self.down.as_ref()
+    }
+
+    /// The last `cam_f` measurement.
+    pub fn front(&self) -> Option<&FrontMeasurement> {
+        self.front.as_ref()
+    }
+
+    /// Takes the gyro from a telemetry message (the vehicle's body rates at its stamp).
+    pub fn on_telemetry(&mut self, telemetry: &Telemetry) {
+        self.pipeline
+            .on_rates(telemetry.t_us, telemetry.body_rates_rad_s);
+    }
+
+    /// Processes `frame`, which arrived at `arrival`; the guidance to send, or the reason
+    /// there is none (a frame older than the camera's last, or one the pipeline refused).
+    pub fn on_frame(
+        &mut self,
+        frame: &CameraFrame,
+        arrival: SimTime,
+    ) -> Result<Guidance, FrameRejected> {
+        let track = &mut self.tracks[index(frame.camera)];
+        if let Some((seq, capture, _)) = track.last_frame {
+            if frame.capture <= capture {
+                self.stats.out_of_order += 1;
+                return Err(FrameRejected::OutOfOrder {
+                    camera: frame.camera,
+                    seq: frame.seq,
+                    last_seq: seq,
+                });
+            }
+            self.stats.missing += u64::from(frame.seq.wrapping_sub(seq).saturating_sub(1));
+        }
+        track.last_frame = Some((frame.seq, frame.capture, arrival));
+        track.next_report = None;
+        self.stats.frames += 1;
+        let measured = match self.pipeline.on_frame(frame) {
+            Ok(FrameOutput::Down(Some(m))) => {
+                self.down = Some(m);
+                true
+            }
+            Ok(FrameOutput::Front(Some(m))) => {
+                self.front = Some(m);
+                self.alarms = alarms_of(&m);
+                true
+            }
+            Ok(_) => false,
+            Err(e) => {
+                self.stats.errors += 1;
+                return Err(FrameRejected::Pipeline(e));
+            }
+        };
+        let track = &mut self.tracks[index(frame.camera)];
+        if measured {
+            self.stats.measured += 1;
+            track.last_measured = Some(frame.capture);
+        }
+        let t = frame.capture.max(arrival) + micros(self.config.processing_latency_ms);
+        Ok(self.guidance(frame.camera, frame.seq, frame.capture, t, frame.capture))
+    }
+
+    /// Staleness reports due at `now` for cameras that have gone silent.
+    pub fn tick(&mut self, now: SimTime) -> Vec<Guidance> {
+        let timeout = micros(self.config.frame_timeout_ms);
+        let mut out = Vec::new();
+        for camera in [CameraId::Front, CameraId::Down] {
+            let track = &mut self.tracks[index(camera)];
+            let Some((seq, capture, arrival)) = track.last_frame else {
+                continue;
+            };
+            let due = track.next_report.unwrap_or(arrival + timeout);
+            if now < due {
+                continue;
+            }
+            track.next_report = Some(now + timeout);
+            self.stats.stale_reports += 1;
+            out.push(self.guidance(camera, seq, capture, now, now));
+        }
+        out
+    }
+
+    /// The guidance for `camera`'s frame `seq` captured at `capture`, stamped `t`, its
+    /// staleness counted up to `at`.
+    fn guidance(
+        &self,
+        camera: CameraId,
+        seq: u32,
+        capture: SimTime,
+        t: SimTime,
+        at: SimTime,
+    ) -> Guidance {
+        let staleness_us = self.tracks[index(camera)]
+            .last_measured
+            .map_or(at.as_micros(), |m| {
+                at.as_micros().saturating_sub(m.as_micros())
+            });
+        let down = self.down.as_ref();
+        let front = self.front.as_ref();
+        Guidance {
+            t_us: t,
+            camera,
+            frame_seq: seq,
+            capture_us: capture,
+            staleness_us,
+            state: NavState::Hover,
+            flow_x_px_s: down.map(|m| m.flow_x_px_s),
+            flow_y_px_s: down.map(|m| m.flow_y_px_s),
+            flow_ref_x_px_s: 0.0,
+            flow_ref_y_px_s: 0.0,
+            divergence_per_s: down.and_then(|m| m.divergence_per_s),
+            eta_per_s: front.map(|m| m.eta_per_s),
+            front_flow_px_s: front.map(|m| m.flow_px_s),
+            front_wma_px_s: front.map(|m| m.wma_px_s),
+            alarms: self.alarms,
+        }
+    }
+}
+
+/// The alarms S_o and S1–S4 of a `cam_f` measurement.
+fn alarms_of(m: &FrontMeasurement) -> Alarms {
+    Alarms {
+        s_o: m.obstacle,
+        s1: m.lateral == Some(AvoidanceSignal::Crossed),
+        s2: m.lateral == Some(AvoidanceSignal::Blocked),
+        s3: m.vertical == Some(AvoidanceSignal::Crossed),
+        s4: m.vertical == Some(AvoidanceSignal::Blocked),
+    }
+}
+
+/// A frame that gave no guidance.
+#[derive(Debug, thiserror::Error)]
+pub enum FrameRejected {
+    /// Not newer than the camera's last frame (reordered or duplicated on the link).
+    #[error("{camera:?} frame {seq} is not newer than frame {last_seq}: dropped")]
+    OutOfOrder {
+        /// The camera.
+        camera: CameraId,
+        /// Its sequence number.
+        seq: u32,
+        /// The last one handled.
+        last_seq: u32,
+    },
+    /// The pipeline could not use it.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::link::Intrinsics;
+
+    /// A textured frame shifted by `shift_px` columns.
+    fn frame(camera: CameraId, seq: u32, t_us: u64, shift_px: usize) -> CameraFrame {
+        let (w, h) = (160usize, 120usize);
+        let mut pixels = vec![0u8; w * h];
+        for (j, row) in pixels.chunks_exact_mut(w).enumerate() {
+            for (i, p) in row.iter_mut().enumerate() {
+                let x = (i + shift_px) as f64;
+                let y = j as f64;
+                let v = 128.0
+                    + 60.0 * (x * 0.31).sin() * (y * 0.17).cos()
+                    + 40.0 * (x * 0.07 + y * 0.11).sin();
+                *p = v as u8;
+            }
+        }
+        CameraFrame {
+            camera,
+            seq,
+            capture: SimTime::from_micros(t_us),
+            width: w as u16,
+            height: h as u16,
+            intrinsics: Intrinsics {
+                fx_px: 80.0,
+                fy_px: 80.0,
+                cx_px: 79.5,
+                cy_px: 59.5,
+            },
+            pixels,
+        }
+    }
+
+    fn perception() -> Perception {
+        Perception::new(PerceptionConfig::default(), VisionConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn guidance_is_stamped_at_arrival_plus_the_processing_latency() {
+        let mut p = perception();
+        let first = p
+            .on_frame(&frame(CameraId::Down, 0, 0, 0), SimTime::ZERO)
+            .unwrap();
+        // No measurement from a first frame: none to report, stale since the start.
+        assert_eq!(first.flow_x_px_s, None);
+        assert_eq!(first.t_us, SimTime::from_micros(4_000));
+        // The second frame arrives 150 ms after its capture (a slow downlink).
+        let second = p
+            .on_frame(
+                &frame(CameraId::Down, 1, 33_333, 2),
+                SimTime::from_micros(183_333),
+            )
+            .unwrap();
+        assert_eq!(second.t_us, SimTime::from_micros(187_333));
+        assert_eq!(second.capture_us, SimTime::from_micros(33_333));
+        assert_eq!((second.camera, second.frame_seq), (CameraId::Down, 1));
+        assert_eq!(second.staleness_us, 0);
+        // Two columns to the left in 1/30 s: about −60 px/s along x.
+        let flow = second.flow_x_px_s.unwrap();
+        assert!((flow + 60.0).abs() < 6.0, "{flow}");
+        assert_eq!(p.stats().measured, 1);
+    }
+
+    #[test]
+    fn a_silent_camera_gets_staleness_reports() {
+        let mut p = perception();
+        p.on_frame(&frame(CameraId::Down, 0, 0, 0), SimTime::ZERO)
+            .unwrap();
+        p.on_frame(
+            &frame(CameraId::Down, 1, 33_333, 1),
+            SimTime::from_micros(33_333),
+        )
+        .unwrap();
+        assert!(p.tick(SimTime::from_micros(100_000)).is_empty());
+        let reports = p.tick(SimTime::from_micros(133_333));
+        assert_eq!(reports.len(), 1);
+        assert_eq!(reports[0].staleness_us, 100_000);
+        assert_eq!(reports[0].frame_seq, 1);
+        assert_eq!(reports[0].t_us, SimTime::from_micros(133_333));
+        assert!(reports[0].flow_x_px_s.is_some());
+        // Then once per timeout, not at every tick.
+        assert!(p.tick(SimTime::from_micros(200_000)).is_empty());
+        assert_eq!(
+            p.tick(SimTime::from_micros(233_333))[0].staleness_us,
+            200_000
+        );
+        // A frame ends the silence; a lost one in between is counted.
+        let g = p
+            .on_frame(
+                &frame(CameraId::Down, 3, 300_000, 3),
+                SimTime::from_micros(300_000),
+            )
+            .unwrap();
+        assert_eq!(g.staleness_us, 0);
+        assert_eq!(p.stats().missing, 1);
+        assert_eq!(p.stats().stale_reports, 2);
+        assert!(p.tick(SimTime::from_micros(350_000)).is_empty());
+    }
+
+    #[test]
+    fn a_slow_but_steady_link_is_not_stale() {
+        let mut p = perception();
+        // Every frame arrives 150 ms after its capture, none lost.
+        for k in 0..10u64 {
+            let capture = k * 33_333;
+            let arrival = SimTime::from_micros(capture + 150_000);
+            p.on_frame(
+                &frame(CameraId::Down, k as u32, capture, k as usize),
+                arrival,
+            )
+            .unwrap();
+            assert!(p.tick(arrival).is_empty(), "frame {k}");
+        }
+        assert_eq!(p.stats().stale_reports, 0);
+    }
+
+    #[test]
+    fn old_and_bad_frames_are_refused_and_counted() {
+        let mut p = perception();
+        p.on_frame(
+            &frame(CameraId::Front, 5, 100_000, 0),
+            SimTime::from_micros(100_000),
+        )
+        .unwrap();
+        let old = p.on_frame(
+            &frame(CameraId::Front, 4, 66_666, 0),
+            SimTime::from_micros(100_000),
+        );
+        assert!(matches!(old, Err(FrameRejected::OutOfOrder { seq: 4, .. })));
+        let mut bad = frame(CameraId::Front, 6, 133_333, 0);
+        bad.width = 80;
+        assert!(matches!(
+            p.on_frame(&bad, SimTime::from_micros(133_333)),
+            Err(FrameRejected::Pipeline(_))
+        ));
+        assert_eq!((p.stats().out_of_order, p.stats().errors), (1, 1));
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let config = PerceptionConfig {
+            frame_timeout_ms: 0.0,
+            ..PerceptionConfig::default()
+        };
+        let error = Perception::new(config, VisionConfig::default()).unwrap_err();
+        assert!(error.to_string().contains("frame_timeout_ms"), "{error}");
+    }
+}
