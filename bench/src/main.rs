@@ -82,6 +82,10 @@ struct RunArgs {
     /// Write the true state at every IMU sample as JSON lines (VehicleTruth)
     #[arg(long, value_name = "FILE")]
     truth: Option<PathBuf>,
+    /// Write the truth of each camera capture as JSON lines (FrameTruth: depths, the flows
+    /// and eta the vision should measure)
+    #[arg(long, value_name = "FILE")]
+    frame_truth: Option<PathBuf>,
     /// Write the run's summary as JSON
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
@@ -246,7 +250,23 @@ async fn run_command(args: RunArgs) -> Result<()> {
     };
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");
     let shutdown = protocol::process::shutdown_signal();
-    let summary = run(sim, bus, link, rig, &options, truth.as_mut(), shutdown).await?;
+    let mut frame_truth: Box<dyn std::io::Write> = match &args.frame_truth {
+        Some(path) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+        )),
+        None => Box::new(std::io::sink()),
+    };
+    let summary = run(
+        sim,
+        bus,
+        link,
+        rig,
+        &options,
+        truth.as_mut(),
+        frame_truth.as_mut(),
+        shutdown,
+    )
+    .await?;
     tracing::info!(
         sim_time_s = summary.sim_time_s,
         wall_time_s = format!("{:.2}", summary.wall_time_s),

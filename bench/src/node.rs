@@ -197,6 +197,7 @@ async fn capture(
     rig: &mut CameraRig,
     truth: &VehicleTruth,
     link: &mut LinkIo,
+    frame_truth: &mut dyn Write,
 ) -> Result<bool, RunError> {
     let Some(capture) = rig.capture(truth)? else {
         return Ok(false);
@@ -209,12 +210,15 @@ async fn capture(
         );
     }
     link.publish_frame_truth(&capture.truth).await?;
+    serde_json::to_writer(&mut *frame_truth, &capture.truth).map_err(std::io::Error::from)?;
+    frame_truth.write_all(b"\n")?;
     Ok(true)
 }
 
 /// Runs the simulation on `bus` until `options.duration` of simulation time, or until
 /// `shutdown` completes. Each sample's truth goes to `truth` as one JSON line. The cameras
-/// of `rig` render into the link, when there is one.
+/// of `rig` render into the link, when there is one, and each capture's truth goes to
+/// `frame_truth` as one JSON line.
 pub async fn run(
     mut sim: Simulation,
     bus: AnyBus,
@@ -222,6 +226,7 @@ pub async fn run(
     mut rig: Option<CameraRig>,
     options: &RunOptions,
     truth: &mut dyn Write,
+    frame_truth: &mut dyn Write,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<RunSummary, RunError> {
     let mut node = CanNode::new(bus, options.node_id);
@@ -283,7 +288,7 @@ pub async fn run(
             link.apply_schedule(t);
         }
         if let (Some(link), Some(rig)) = (link.as_mut(), rig.as_mut())
-            && capture(rig, &sim.truth(), link).await?
+            && capture(rig, &sim.truth(), link, frame_truth).await?
         {
             captures += 1;
         }
@@ -409,6 +414,7 @@ pub async fn run(
     }
     progress.finish_and_clear();
     truth.flush()?;
+    frame_truth.flush()?;
     let link_stats = link.as_ref().map(LinkIo::stats);
     if let Some(link) = link {
         if link.unstamped() > 0 {

@@ -48,6 +48,9 @@ struct Cli {
     /// Write every telemetry message received, in order, as JSON lines
     #[arg(long, value_name = "FILE")]
     telemetry_log: Option<PathBuf>,
+    /// Write every guidance message sent (one per camera frame), in order, as JSON lines
+    #[arg(long, value_name = "FILE")]
+    guidance_log: Option<PathBuf>,
     /// The link: emulated (through the bench, the zenoh hub) or direct (connect to the
     /// vehicle, which listens)
     #[arg(long, value_enum, default_value_t = Link::Emulated)]
@@ -154,6 +157,7 @@ async fn main() -> Result<()> {
         status_period: Duration::from_secs(1),
         exit_after_script: cli.exit_after_script,
         telemetry_log: cli.telemetry_log.clone(),
+        guidance_log: cli.guidance_log.clone(),
     };
     let gcs_config = match &cli.config {
         Some(path) => GcsConfig::load(path)?,

@@ -12,6 +12,7 @@
 //! message on `gcs/tx/guidance`, stamped in simulation time. The wall time the vision takes
 //! per frame is measured here (never used in logic) and logged at the end.
 
+use std::io::Write;
 use std::time::Duration;
 
 use protocol::SimTime;
@@ -46,6 +47,8 @@ pub struct NodeOptions {
     pub exit_after_script: bool,
     /// Write every telemetry message handled, in order, as JSON lines.
     pub telemetry_log: Option<std::path::PathBuf>,
+    /// Write every guidance message sent, in order, as JSON lines.
+    pub guidance_log: Option<std::path::PathBuf>,
 }
 
 /// Why the node stopped with an error.
@@ -160,13 +163,8 @@ pub async fn run(
     let mut last_link: Option<serde_json::Value> = None;
     let mut failure: Option<GcsNodeError> = None;
     let mut vision_ms: Vec<f64> = Vec::new();
-    let mut telemetry_log = match &options.telemetry_log {
-        Some(path) => Some(std::io::BufWriter::new(
-            std::fs::File::create(path)
-                .map_err(|e| GcsNodeError::Io(format!("creating {}: {e}", path.display())))?,
-        )),
-        None => None,
-    };
+    let mut guidance_log = create_log(options.guidance_log.as_deref())?;
+    let mut telemetry_log = create_log(options.telemetry_log.as_deref())?;
     tokio::pin!(shutdown);
     if options.console {
         println!("{HELP}");
@@ -264,6 +262,16 @@ pub async fn run(
                 Output::Send(_) | Output::Heartbeat(_) => {}
             }
         }
+        if let Some(log) = guidance_log.as_mut() {
+            for g in &guidance {
+                let written = serde_json::to_writer(&mut *log, g)
+                    .map_err(std::io::Error::from)
+                    .and_then(|()| log.write_all(b"\n"));
+                if let Err(e) = written {
+                    tracing::warn!(error = %e, "cannot write the guidance log");
+                }
+            }
+        }
         send(&endpoints, &outputs, &guidance, &mut summary).await?;
         if let Some(b) = answered {
             let answer = Processed {
@@ -295,6 +303,11 @@ pub async fn run(
             break;
         }
     }
+    if let Some(log) = guidance_log.as_mut()
+        && let Err(e) = log.flush()
+    {
+        tracing::warn!(error = %e, "cannot write the guidance log");
+    }
     protocol::link::session::close_bounded(session).await;
     summary.perception = perception.stats();
     let stats = summary.perception;
@@ -318,6 +331,18 @@ pub async fn run(
         Some(e) => Err(e),
         None => Ok(summary),
     }
+}
+
+/// A JSON-lines log at `path`, if one is asked for.
+fn create_log(
+    path: Option<&std::path::Path>,
+) -> Result<Option<std::io::BufWriter<std::fs::File>>, GcsNodeError> {
+    path.map(|path| {
+        std::fs::File::create(path)
+            .map(std::io::BufWriter::new)
+            .map_err(|e| GcsNodeError::Io(format!("creating {}: {e}", path.display())))
+    })
+    .transpose()
 }
 
 /// The median and the 99th percentile of `values` (0 when empty).

@@ -32,8 +32,9 @@ use crate::vision::{ConfigError, VisionConfig};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PerceptionConfig {
-    /// Processing time added to a frame's arrival for its guidance's stamp, ms. Default 4:
-    /// about the median measured for a frame at 320×240 on a laptop core.
+    /// Processing time added to a frame's arrival for its guidance's stamp, ms. Default 2:
+    /// about the median measured per frame at 320×240 (1.4 ms, p99 3.2 ms, on one core of
+    /// the 2-core development machine; the ground station logs its own figures at exit).
     pub processing_latency_ms: f64,
     /// A camera whose frames have stopped arriving for this long (station time) gets a
     /// staleness report, and again every such period, ms. Default 100 (three frames at
@@ -46,7 +47,7 @@ pub struct PerceptionConfig {
 impl Default for PerceptionConfig {
     fn default() -> Self {
         Self {
-            processing_latency_ms: 4.0,
+            processing_latency_ms: 2.0,
             frame_timeout_ms: 100.0,
             rotation_compensation: true,
         }
@@ -341,7 +342,7 @@ mod tests {
             .unwrap();
         // No measurement from a first frame: none to report, stale since the start.
         assert_eq!(first.flow_x_px_s, None);
-        assert_eq!(first.t_us, SimTime::from_micros(4_000));
+        assert_eq!(first.t_us, SimTime::from_micros(2_000));
         // The second frame arrives 150 ms after its capture (a slow downlink).
         let second = p
             .on_frame(
@@ -349,7 +350,7 @@ mod tests {
                 SimTime::from_micros(183_333),
             )
             .unwrap();
-        assert_eq!(second.t_us, SimTime::from_micros(187_333));
+        assert_eq!(second.t_us, SimTime::from_micros(185_333));
         assert_eq!(second.capture_us, SimTime::from_micros(33_333));
         assert_eq!((second.camera, second.frame_seq), (CameraId::Down, 1));
         assert_eq!(second.staleness_us, 0);
