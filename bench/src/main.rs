@@ -10,7 +10,7 @@ use bench::camera::CameraRig;
 use bench::config::{BenchConfig, load_airframe};
 use bench::link::{Jitter, LinkEmulator, LinkSchedule};
 use bench::link_io::LinkIo;
-use bench::node::{Pacing, RunOptions, run};
+use bench::node::{Pacing, Records, RunOptions, run};
 use bench::sequence::{SceneConfig, Sequence, record};
 use bench::simulation::Simulation;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -262,8 +262,10 @@ async fn run_command(args: RunArgs) -> Result<()> {
         link,
         rig,
         &options,
-        truth.as_mut(),
-        frame_truth.as_mut(),
+        Records {
+            truth: truth.as_mut(),
+            frame_truth: frame_truth.as_mut(),
+        },
         shutdown,
     )
     .await?;

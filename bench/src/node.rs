@@ -215,20 +215,27 @@ async fn capture(
     Ok(true)
 }
 
+/// Where a run writes its records, one JSON line each.
+pub struct Records<'a> {
+    /// The true state at every IMU sample ([`VehicleTruth`]).
+    pub truth: &'a mut dyn Write,
+    /// The truth of every camera capture ([`protocol::link::bench::FrameTruth`]).
+    pub frame_truth: &'a mut dyn Write,
+}
+
 /// Runs the simulation on `bus` until `options.duration` of simulation time, or until
-/// `shutdown` completes. Each sample's truth goes to `truth` as one JSON line. The cameras
-/// of `rig` render into the link, when there is one, and each capture's truth goes to
-/// `frame_truth` as one JSON line.
+/// `shutdown` completes. The cameras of `rig` render into the link, when there is one; the
+/// truths go to `records`.
 pub async fn run(
     mut sim: Simulation,
     bus: AnyBus,
     mut link: Option<LinkIo>,
     mut rig: Option<CameraRig>,
     options: &RunOptions,
-    truth: &mut dyn Write,
-    frame_truth: &mut dyn Write,
+    records: Records<'_>,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<RunSummary, RunError> {
+    let Records { truth, frame_truth } = records;
     let mut node = CanNode::new(bus, options.node_id);
     let vehicle = options.vehicle_node_id;
     tokio::pin!(shutdown);
