@@ -1,10 +1,12 @@
-//! The ground station's TOML (`--config`): the vision's parameters (`[vision]`, eq. 4–26) and
-//! how its output goes on the link (`[perception]`). Every section and field is optional.
+//! The ground station's TOML (`--config`): the vision's parameters (`[vision]`, eq. 4–26),
+//! how its output goes on the link (`[perception]`) and the navigation (`[navigation]`,
+//! Fig. 3). Every section and field is optional.
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::navigation::NavigationConfig;
 use crate::perception::PerceptionConfig;
 use crate::vision::VisionConfig;
 
@@ -19,12 +21,15 @@ pub struct GcsConfig {
     pub perception: PerceptionConfig,
     /// The vision pipeline.
     pub vision: VisionConfig,
+    /// The navigation state machine (Fig. 3) and its references.
+    pub navigation: NavigationConfig,
 }
 
 impl GcsConfig {
     /// Checks every value; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
         self.perception.validate().map_err(|e| e.to_string())?;
+        self.navigation.validate().map_err(|e| e.to_string())?;
         self.vision.validate().map_err(|e| e.to_string())
     }
 

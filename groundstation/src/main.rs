@@ -163,7 +163,11 @@ async fn main() -> Result<()> {
         Some(path) => GcsConfig::load(path)?,
         None => GcsConfig::default(),
     };
-    let perception = Perception::new(gcs_config.perception, gcs_config.vision)?;
+    let perception = Perception::new(
+        gcs_config.perception,
+        gcs_config.vision,
+        gcs_config.navigation,
+    )?;
     let session = cli.zenoh.open(role).await?;
     tracing::info!(vehicle = %cli.vehicle_name, link = ?cli.link, "ground station starting");
     let shutdown = protocol::process::shutdown_signal();

@@ -1,5 +1,7 @@
-//! The vision pipeline on the link, pure: camera frames and telemetry in, [`Guidance`] out,
-//! one message per frame, stamped in simulation time.
+//! The vision pipeline and the navigation on the link, pure: camera frames and telemetry in,
+//! [`Guidance`] out, one message per frame, stamped in simulation time. The vision's alarms
+//! and flows drive the [`Navigator`] (Fig. 3), whose state and references each guidance
+//! carries; its transitions are kept for the node to log and publish.
 //!
 //! Timing. A frame captured at `capture` reaches the station at `arrival` (its delivery
 //! batch's time, after the downlink's delay); processing starts then and takes
@@ -7,7 +9,8 @@
 //! In lockstep this makes the closed loop see a realistic delay that does not depend on the
 //! machine; the real cost is measured by the node and logged.
 //!
-//! Staleness. A frame that gives no measurement (the first one, a tracking failure) still
+//! Staleness. A frame that gives no measurement (the first one, a tracking failure, a
+//! `cam_d` frame whose points the outlier test all refused: the Kalman filter predicts) still
 //! produces guidance, with the camera's last values and `staleness_us` = time since the last
 //! frame that did. When frames stop coming (link loss), a report goes out once no frame of
 //! that camera has arrived for `frame_timeout_ms` of station time, and again every such
@@ -17,12 +20,13 @@
 use std::time::Duration;
 
 use protocol::SimTime;
-use protocol::link::gcs_to_vehicle::{Alarms, Guidance, NavState};
-use protocol::link::vehicle_to_gcs::Telemetry;
+use protocol::link::gcs_to_vehicle::{Alarms, Guidance};
+use protocol::link::vehicle_to_gcs::{FlightMode, Telemetry};
 use protocol::link::{CameraFrame, CameraId};
 use serde::{Deserialize, Serialize};
 
-use crate::vision::alarms::AvoidanceSignal;
+use crate::navigation::{NavInputs, NavigationConfig, Navigator, Transition};
+use crate::vision::alarms::{AvoidanceSignal, deviation_px_s};
 use crate::vision::pipeline::{
     DownMeasurement, FrameOutput, FrontMeasurement, Pipeline, PipelineError,
 };
@@ -113,6 +117,11 @@ pub struct Perception {
     front: Option<FrontMeasurement>,
     alarms: Alarms,
     stats: PerceptionStats,
+    navigator: Navigator,
+    vehicle_mode: Option<FlightMode>,
+    nav_time: SimTime,
+    transitions: Vec<Transition>,
+    focal_px: Option<f64>,
 }
 
 fn index(camera: CameraId) -> usize {
@@ -127,10 +136,19 @@ fn micros(ms: f64) -> Duration {
 }
 
 impl Perception {
-    /// A perception with `config` and the vision parameters `vision`.
-    pub fn new(config: PerceptionConfig, vision: VisionConfig) -> Result<Self, PipelineError> {
+    /// A perception with `config`, the vision parameters `vision` and the navigation's.
+    pub fn new(
+        config: PerceptionConfig,
+        vision: VisionConfig,
+        navigation: NavigationConfig,
+    ) -> Result<Self, PipelineError> {
         config.validate()?;
         Ok(Self {
+            navigator: Navigator::new(navigation)?,
+            vehicle_mode: None,
+            nav_time: SimTime::ZERO,
+            transitions: Vec::new(),
+            focal_px: None,
             pipeline: Pipeline::new(vision, config.rotation_compensation)?,
             config,
             tracks: [CameraTrack::default(); 2],
@@ -156,10 +174,54 @@ impl Perception {
         self.front.as_ref()
     }
 
-    /// Takes the gyro from a telemetry message (the vehicle's body rates at its stamp).
+    /// The navigation state machine.
+    pub fn navigator(&self) -> &Navigator {
+        &self.navigator
+    }
+
+    /// The navigation's transitions since the last call.
+    pub fn take_transitions(&mut self) -> Vec<Transition> {
+        std::mem::take(&mut self.transitions)
+    }
+
+    /// Takes the gyro (the vehicle's body rates at its stamp) and the vehicle's mode from a
+    /// telemetry message.
     pub fn on_telemetry(&mut self, telemetry: &Telemetry) {
         self.pipeline
             .on_rates(telemetry.t_us, telemetry.body_rates_rad_s);
+        self.vehicle_mode = Some(telemetry.mode);
+        self.navigate(telemetry.t_us);
+    }
+
+    /// Runs the navigation at `t` (never backwards) on the latest measurements.
+    fn navigate(&mut self, t: SimTime) {
+        self.nav_time = self.nav_time.max(t);
+        let t = self.nav_time;
+        let timeout = micros(self.config.frame_timeout_ms);
+        let down_fresh = self.tracks[index(CameraId::Down)]
+            .last_measured
+            .is_some_and(|m| t <= m + timeout + timeout);
+        let inputs = NavInputs {
+            vehicle_mode: self.vehicle_mode,
+            alarms: self.alarms,
+            down_flow_px_s: self
+                .down
+                .filter(|_| down_fresh)
+                .map(|m| [m.flow_x_px_s, m.flow_y_px_s]),
+            front_deviation_px_s: self.front.map(|m| {
+                [
+                    deviation_px_s(m.flow_px_s[0], m.wma_px_s[0]),
+                    deviation_px_s(m.flow_px_s[1], m.wma_px_s[1]),
+                ]
+            }),
+            half_eta_per_s: self.front.and_then(|m| m.half_eta_per_s),
+        };
+        let step = self.navigator.update(t, &inputs);
+        if step.reset_alarms {
+            self.pipeline.reset_avoidance();
+            self.alarms = Alarms::default();
+        }
+        self.transitions.extend(step.transitions);
     }
 
     /// Processes `frame`, which arrived at `arrival`; the guidance to send, or the reason
@@ -185,9 +247,11 @@ impl Perception {
         track.next_report = None;
         self.stats.frames += 1;
         let measured = match self.pipeline.on_frame(frame) {
+            // Fused into the Kalman filter this frame; otherwise its prediction, kept but
+            // not counted as a measurement.
             Ok(FrameOutput::Down(Some(m))) => {
                 self.down = Some(m);
-                true
+                m.staleness_s == 0.0
             }
             Ok(FrameOutput::Front(Some(m))) => {
                 self.front = Some(m);
@@ -205,12 +269,17 @@ impl Perception {
             self.stats.measured += 1;
             track.last_measured = Some(frame.capture);
         }
+        if frame.camera == CameraId::Down {
+            self.focal_px = Some(f64::from(frame.intrinsics.fx_px));
+        }
         let t = frame.capture.max(arrival) + micros(self.config.processing_latency_ms);
+        self.navigate(t);
         Ok(self.guidance(frame.camera, frame.seq, frame.capture, t, frame.capture))
     }
 
     /// Staleness reports due at `now` for cameras that have gone silent.
     pub fn tick(&mut self, now: SimTime) -> Vec<Guidance> {
+        self.navigate(now);
         let timeout = micros(self.config.frame_timeout_ms);
         let mut out = Vec::new();
         for camera in [CameraId::Front, CameraId::Down] {
@@ -246,17 +315,20 @@ impl Perception {
             });
         let down = self.down.as_ref();
         let front = self.front.as_ref();
+        let references = self.navigator.references();
         Guidance {
             t_us: t,
             camera,
             frame_seq: seq,
             capture_us: capture,
             staleness_us,
-            state: NavState::Hover,
+            state: self.navigator.state(),
             flow_x_px_s: down.map(|m| m.flow_x_px_s),
             flow_y_px_s: down.map(|m| m.flow_y_px_s),
-            flow_ref_x_px_s: 0.0,
-            flow_ref_y_px_s: 0.0,
+            flow_ref_x_px_s: references.flow_x_px_s,
+            flow_ref_y_px_s: references.flow_y_px_s,
+            climb_rate_ref_m_s: references.climb_rate_m_s,
+            down_focal_px: self.focal_px,
             divergence_per_s: down.and_then(|m| m.divergence_per_s),
             eta_per_s: front.map(|m| m.eta_per_s),
             front_flow_px_s: front.map(|m| m.flow_px_s),
@@ -331,7 +403,12 @@ mod tests {
     }
 
     fn perception() -> Perception {
-        Perception::new(PerceptionConfig::default(), VisionConfig::default()).unwrap()
+        Perception::new(
+            PerceptionConfig::default(),
+            VisionConfig::default(),
+            NavigationConfig::default(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -441,7 +518,8 @@ mod tests {
             frame_timeout_ms: 0.0,
             ..PerceptionConfig::default()
         };
-        let error = Perception::new(config, VisionConfig::default()).unwrap_err();
+        let error = Perception::new(config, VisionConfig::default(), NavigationConfig::default())
+            .unwrap_err();
         assert!(error.to_string().contains("frame_timeout_ms"), "{error}");
     }
 }

@@ -122,8 +122,9 @@ where
     E: From<ReplayError>,
 {
     let routes = routes()?;
-    let mut perception = Perception::new(config.perception, config.vision.clone())
-        .map_err(|e| E::from(ReplayError::from(e)))?;
+    let mut perception =
+        Perception::new(config.perception, config.vision.clone(), config.navigation)
+            .map_err(|e| E::from(ReplayError::from(e)))?;
     let mut out = Replayed {
         rotation_compensation: config.perception.rotation_compensation,
         ..Replayed::default()
@@ -561,6 +562,8 @@ mod tests {
             flow_y_px_s: None,
             flow_ref_x_px_s: 0.0,
             flow_ref_y_px_s: 0.0,
+            climb_rate_ref_m_s: 0.0,
+            down_focal_px: Some(160.0),
             divergence_per_s: None,
             eta_per_s: None,
             front_flow_px_s: None,

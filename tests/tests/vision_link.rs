@@ -158,7 +158,7 @@ fn the_vision_runs_through_150_ms_latency_and_10_percent_loss_and_reports_stalen
             .any(|g| g.t_us.as_secs_f64() > BLACKOUT_S.1 + 0.5 && g.staleness_us == 0)
     );
 
-    // The downward flow against the truth, over consecutive frames received in flight: the
+    // The downward flow against the truth, over consecutive frames received in hover: the
     // flow of a pair is its mean, so the truth is the mean of the pair's two captures.
     let mut errors = Vec::new();
     let mut magnitudes = Vec::new();
@@ -177,7 +177,8 @@ fn the_vision_runs_through_150_ms_latency_and_10_percent_loss_and_reports_stalen
         else {
             continue;
         };
-        if depth < 0.5 || g.staleness_us > 0 {
+        // At a steady altitude (eq. 10–15 assume no divergence to speak of).
+        if depth < 0.5 || g.staleness_us > 0 || b.body_velocity_m_s[2].abs() > 0.1 {
             continue;
         }
         let true_flow = [(fa[0] + fb[0]) / 2.0, (fa[1] + fb[1]) / 2.0];

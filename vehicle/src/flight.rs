@@ -2,8 +2,8 @@
 //! Estimators → mode machine → attitude (eq. 33–35) and altitude (eq. 38, tilt-compensated)
 //! laws → mixer. The speed loop of eq. 40 sets θ_ref and φ_ref from the ground station's
 //! flow measurements (held between frames, [`crate::guidance`]): towards its references in
-//! displacement, towards zero flow (holding position) in every other airborne mode; with no
-//! fresh measurement (no ground station, a link loss) they are zero. In the ground station's
+//! displacement, towards zero flow (holding position) in hover; taking off and landing, and
+//! with no fresh measurement (no ground station, a link loss), they are zero. In the ground station's
 //! frontal state the anti-collision law of eq. 41 adds its prevention pitch.
 //! Pure: the node gives it messages and sends what it returns.
 
@@ -18,7 +18,8 @@ use crate::config::VehicleConfig;
 use crate::control::altitude::{tilt_compensated_n, vertical_thrust_n};
 use crate::control::anti_collision::prevented_pitch_rad;
 use crate::control::attitude::{AttitudeReference, torques_nm};
-use crate::control::flow_speed::FlowSpeedController;
+use crate::control::flow_prediction::TiltIntegral;
+use crate::control::flow_speed::{FlowInput, FlowSpeedController};
 use crate::control::mixer::{Mixer, Wrench};
 use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
 use crate::failsafe::{ImuGapWatch, LinkAction, LinkLossWatch};
@@ -80,6 +81,7 @@ pub struct FlightController {
     altitude_estimator: AltitudeEstimator,
     flow_speed: FlowSpeedController,
     guidance: GuidanceHold,
+    tilt: TiltIntegral,
     mixer: Mixer,
     modes: Modes,
     gaps: ImuGapWatch,
@@ -106,6 +108,7 @@ impl FlightController {
                 .map_err(|e| e.to_string())?,
             flow_speed: FlowSpeedController::new(config.flow_speed).map_err(|e| e.to_string())?,
             guidance: GuidanceHold::new(config.guidance),
+            tilt: TiltIntegral::new(config.guidance.max_age_s),
             mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
             modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
             gaps: ImuGapWatch::new(&config.failsafe),
@@ -347,6 +350,9 @@ impl FlightController {
         {
             self.stats.range_rejected = self.altitude_estimator.rejected();
         }
+        self.tilt.push(t, attitude.roll_rad, attitude.pitch_rad);
+        self.modes
+            .climb(self.guidance.climb_rate_m_s(t), attitude.dt_s);
         let altitude = self.altitude_estimator.estimate();
         let from = self.modes.mode();
         let out = self.modes.update(
@@ -358,9 +364,14 @@ impl FlightController {
 
         self.commands = if out.motors_on {
             let displacing = out.mode == FlightMode::Displacement;
-            let input = self
-                .guidance
-                .flow_input(t, altitude.altitude_m, !displacing);
+            // At a steady altitude only: climbing or descending, the divergence of `cam_d`
+            // swamps the translational flow that eq. 10–15 assume.
+            let input = if matches!(out.mode, FlightMode::Hovering | FlightMode::Displacement) {
+                self.guidance
+                    .flow_input(t, altitude.altitude_m, !displacing, &self.tilt)
+            } else {
+                FlowInput::default()
+            };
             let tilt = self.flow_speed.update(&input, attitude.dt_s);
             let pitch_rad = if displacing && self.guidance.state() == Some(NavState::Frontal) {
                 prevented_pitch_rad(

@@ -7,12 +7,17 @@
 //! below `min_altitude_m` where the downward camera sees too little of the floor, the loop
 //! gets no measurement and levels the vehicle (eq. 40 with no error term). Guidance that is
 //! older than what is held (reordered on the link) is ignored.
+//!
+//! Delay. With `predict_delay` the flow is carried from its frame's capture to now with the
+//! vehicle's own attitude ([`crate::control::flow_prediction`]), so the loop does not act
+//! on the flow of a link delay ago.
 
 use protocol::SimTime;
 use protocol::link::CameraId;
 use protocol::link::gcs_to_vehicle::{Guidance, NavState};
 use serde::{Deserialize, Serialize};
 
+use crate::control::flow_prediction::{TiltIntegral, predicted_flow_px_s};
 use crate::control::flow_speed::FlowInput;
 use crate::error::{ConfigError, positive};
 
@@ -26,6 +31,8 @@ pub struct GuidanceConfig {
     pub max_age_s: f64,
     /// Lowest altitude at which the speed loop uses the downward flow, m.
     pub min_altitude_m: f64,
+    /// Carry the flow over the delay from its capture to now with the attitude.
+    pub predict_delay: bool,
 }
 
 impl Default for GuidanceConfig {
@@ -33,6 +40,7 @@ impl Default for GuidanceConfig {
         Self {
             max_age_s: 0.5,
             min_altitude_m: 0.3,
+            predict_delay: true,
         }
     }
 }
@@ -59,6 +67,8 @@ pub struct GuidanceHold {
     flow: Option<Stamped<(f64, f64)>>,
     eta: Option<Stamped<f64>>,
     references: (f64, f64),
+    climb_rate_m_s: f64,
+    focal_px: Option<f64>,
     state: Option<NavState>,
     latest: Option<SimTime>,
 }
@@ -79,6 +89,10 @@ impl GuidanceHold {
         }
         self.latest = Some(g.t_us);
         self.references = (g.flow_ref_x_px_s, g.flow_ref_y_px_s);
+        self.climb_rate_m_s = g.climb_rate_ref_m_s;
+        if let Some(f) = g.down_focal_px.filter(|f| f.is_finite() && *f > 0.0) {
+            self.focal_px = Some(f);
+        }
         self.state = Some(g.state);
         // The measurement's age runs from the last frame that gave it.
         let measured =
@@ -105,10 +119,21 @@ impl GuidanceHold {
         true
     }
 
-    fn fresh<T: Copy>(&self, held: Option<Stamped<T>>, now: SimTime) -> Option<T> {
+    fn fresh<T: Copy>(&self, held: Option<Stamped<T>>, now: SimTime) -> Option<Stamped<T>> {
         let max_age_us = (self.config.max_age_s * 1e6) as u64;
         held.filter(|s| now.as_micros().saturating_sub(s.capture.as_micros()) <= max_age_us)
-            .map(|s| s.value)
+    }
+
+    /// The climb rate of the ground station's altitude displacement, while its guidance is
+    /// fresh; 0 otherwise, m/s.
+    pub fn climb_rate_m_s(&self, now: SimTime) -> f64 {
+        let max_age_us = (self.config.max_age_s * 1e6) as u64;
+        match self.latest {
+            Some(t) if now.as_micros().saturating_sub(t.as_micros()) <= max_age_us => {
+                self.climb_rate_m_s
+            }
+            _ => 0.0,
+        }
     }
 
     /// The ground station's navigation state, once it has sent one.
@@ -116,13 +141,26 @@ impl GuidanceHold {
         self.state
     }
 
-    /// The speed loop's input at `now` and `altitude_m`: the fresh flows and the ground
-    /// station's references, or zero references when `hold_position` (the vehicle's own
-    /// hover: before the operator's start, during a link-loss hover).
-    pub fn flow_input(&self, now: SimTime, altitude_m: f64, hold_position: bool) -> FlowInput {
+    /// The speed loop's input at `now` and `altitude_m`: the fresh flows (carried to now with
+    /// `tilt` when `predict_delay`) and the ground station's references, or zero references
+    /// when `hold_position` (the vehicle's own hover: before the operator's start, during a
+    /// link-loss hover).
+    pub fn flow_input(
+        &self,
+        now: SimTime,
+        altitude_m: f64,
+        hold_position: bool,
+        tilt: &TiltIntegral,
+    ) -> FlowInput {
         let flow = self
             .fresh(self.flow, now)
-            .filter(|_| altitude_m >= self.config.min_altitude_m);
+            .filter(|_| altitude_m >= self.config.min_altitude_m)
+            .map(|s| match self.focal_px {
+                Some(f) if self.config.predict_delay => {
+                    predicted_flow_px_s(s.value, s.capture, tilt, f, altitude_m)
+                }
+                _ => s.value,
+            });
         let (ref_x_px_s, ref_y_px_s) = if hold_position {
             (0.0, 0.0)
         } else {
@@ -138,7 +176,7 @@ impl GuidanceHold {
 
     /// η at `now` when fresh.
     pub fn eta_per_s(&self, now: SimTime) -> Option<f64> {
-        self.fresh(self.eta, now)
+        self.fresh(self.eta, now).map(|s| s.value)
     }
 }
 
@@ -159,6 +197,8 @@ mod tests {
             flow_y_px_s: Some(2.0),
             flow_ref_x_px_s: -50.0,
             flow_ref_y_px_s: 0.0,
+            climb_rate_ref_m_s: 0.0,
+            down_focal_px: Some(160.0),
             divergence_per_s: None,
             eta_per_s: Some(0.3),
             front_flow_px_s: None,
@@ -171,18 +211,26 @@ mod tests {
         SimTime::from_micros(ms * 1000)
     }
 
+    /// No attitude history: nothing to predict with.
+    fn level() -> TiltIntegral {
+        TiltIntegral::new(1.0)
+    }
+
     #[test]
     fn fresh_guidance_feeds_the_loop_with_its_references() {
         let mut h = GuidanceHold::new(GuidanceConfig::default());
-        assert_eq!(h.flow_input(at_ms(0), 1.0, false).flow_x_px_s, None);
+        assert_eq!(
+            h.flow_input(at_ms(0), 1.0, false, &level()).flow_x_px_s,
+            None
+        );
         assert!(h.on_guidance(&guidance(CameraId::Down, 100, 0)));
-        let input = h.flow_input(at_ms(300), 1.0, false);
+        let input = h.flow_input(at_ms(300), 1.0, false, &level());
         assert_eq!(input.flow_x_px_s, Some(-40.0));
         assert_eq!(input.flow_y_px_s, Some(2.0));
         assert_eq!((input.ref_x_px_s, input.ref_y_px_s), (-50.0, 0.0));
         assert_eq!(h.state(), Some(NavState::Frontal));
         // The vehicle's own hover zeroes the references but keeps the measurement.
-        let hold = h.flow_input(at_ms(300), 1.0, true);
+        let hold = h.flow_input(at_ms(300), 1.0, true, &level());
         assert_eq!((hold.ref_x_px_s, hold.flow_x_px_s), (0.0, Some(-40.0)));
         assert_eq!(h.eta_per_s(at_ms(300)), Some(0.3));
     }
@@ -192,15 +240,67 @@ mod tests {
         let mut h = GuidanceHold::new(GuidanceConfig::default());
         h.on_guidance(&guidance(CameraId::Down, 100, 0));
         // 0.5 s after its capture: still used; after: not.
-        assert!(h.flow_input(at_ms(600), 1.0, false).flow_x_px_s.is_some());
-        assert!(h.flow_input(at_ms(601), 1.0, false).flow_x_px_s.is_none());
+        assert!(
+            h.flow_input(at_ms(600), 1.0, false, &level())
+                .flow_x_px_s
+                .is_some()
+        );
+        assert!(
+            h.flow_input(at_ms(601), 1.0, false, &level())
+                .flow_x_px_s
+                .is_none()
+        );
         assert!(h.eta_per_s(at_ms(601)).is_none());
         // Below the altitude floor.
-        assert!(h.flow_input(at_ms(200), 0.2, false).flow_x_px_s.is_none());
+        assert!(
+            h.flow_input(at_ms(200), 0.2, false, &level())
+                .flow_x_px_s
+                .is_none()
+        );
         // A staleness report: the value is as old as the last measured frame.
         let mut h = GuidanceHold::new(GuidanceConfig::default());
         h.on_guidance(&guidance(CameraId::Down, 1000, 600));
-        assert!(h.flow_input(at_ms(1050), 1.0, false).flow_x_px_s.is_none());
+        assert!(
+            h.flow_input(at_ms(1050), 1.0, false, &level())
+                .flow_x_px_s
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn the_flow_is_carried_over_the_delay_and_the_climb_rate_held_while_fresh() {
+        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        let mut g = guidance(CameraId::Down, 100, 0);
+        g.climb_rate_ref_m_s = 0.3;
+        h.on_guidance(&g);
+        let mut tilt = TiltIntegral::new(1.0);
+        for k in 0..=150 {
+            tilt.push(at_ms(2 * k), 0.0, 0.1);
+        }
+        // 200 ms nose up since the capture at 100 ms, f = 160 px, 1 m up.
+        let input = h.flow_input(at_ms(300), 1.0, false, &tilt);
+        let expected = -40.0 + 160.0 * 9.80665 * 0.1f64.tan() * 0.2;
+        assert!(
+            (input.flow_x_px_s.unwrap() - expected).abs() < 0.1,
+            "{input:?}"
+        );
+        let off = GuidanceHold {
+            config: GuidanceConfig {
+                predict_delay: false,
+                ..GuidanceConfig::default()
+            },
+            ..h.clone()
+        };
+        assert_eq!(
+            off.flow_input(at_ms(300), 1.0, false, &tilt).flow_x_px_s,
+            Some(-40.0)
+        );
+        assert_eq!(h.climb_rate_m_s(at_ms(500)), 0.3);
+        assert_eq!(
+            h.climb_rate_m_s(at_ms(700)),
+            0.0,
+            "stale guidance: no climb"
+        );
     }
 
     #[test]
@@ -211,7 +311,7 @@ mod tests {
         old.flow_x_px_s = Some(99.0);
         assert!(!h.on_guidance(&old));
         assert_eq!(
-            h.flow_input(at_ms(250), 1.0, false).flow_x_px_s,
+            h.flow_input(at_ms(250), 1.0, false, &level()).flow_x_px_s,
             Some(-40.0)
         );
     }

@@ -154,6 +154,19 @@ impl Modes {
         Ok(next)
     }
 
+    /// In displacement only: raises the altitude reference at `rate_m_s` for `dt_s` (the
+    /// ground station's altitude displacement, eq. 42 on the z axis), at most at the take-off
+    /// climb rate and up to `max_altitude_m`; nothing otherwise.
+    pub fn climb(&mut self, rate_m_s: f64, dt_s: f64) {
+        if self.mode != FlightMode::Displacement || !(rate_m_s.is_finite() && dt_s.is_finite()) {
+            return;
+        }
+        let rate = rate_m_s.clamp(0.0, self.config.climb_rate_m_s);
+        self.altitude_ref_m =
+            (self.altitude_ref_m + rate * dt_s.max(0.0)).min(self.config.max_altitude_m);
+        self.target_m = self.altitude_ref_m;
+    }
+
     /// Advances the references by `dt_s` at the current altitude and vertical speed
     /// estimates.
     pub fn update(&mut self, dt_s: f64, altitude_m: f64, vertical_speed_m_s: f64) -> ModeOutput {
@@ -194,6 +207,44 @@ impl Modes {
             motors_on: !matches!(self.mode, Disarmed | Armed),
             altitude_ref_m: self.altitude_ref_m,
         }
+    }
+}
+
+#[cfg(test)]
+mod climb_tests {
+    use super::*;
+
+    #[test]
+    fn the_altitude_displacement_climbs_only_while_displacing_and_within_bounds() {
+        let mut m = Modes::new(ModeConfig::default()).unwrap();
+        m.request(ModeRequest::Arm, 0.0).unwrap();
+        m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0)
+            .unwrap();
+        m.climb(0.3, 1.0);
+        assert_eq!(
+            m.update(0.0, 0.0, 0.0).altitude_ref_m,
+            0.0,
+            "not while taking off"
+        );
+        for _ in 0..1000 {
+            m.update(0.01, 1.0, 0.0);
+        }
+        m.request(ModeRequest::Start, 1.0).unwrap();
+        m.climb(0.3, 1.0);
+        assert!((m.update(0.0, 1.0, 0.0).altitude_ref_m - 1.3).abs() < 1e-12);
+        // Never faster than the take-off climb rate, never down, never above the ceiling.
+        let max = ModeConfig::default();
+        m.climb(10.0, 1.0);
+        assert!(
+            (m.update(0.0, 1.3, 0.0).altitude_ref_m - (1.3 + max.climb_rate_m_s)).abs() < 1e-12
+        );
+        m.climb(-1.0, 1.0);
+        m.climb(f64::NAN, 1.0);
+        assert!(
+            (m.update(0.0, 1.8, 0.0).altitude_ref_m - (1.3 + max.climb_rate_m_s)).abs() < 1e-12
+        );
+        m.climb(0.5, 100.0);
+        assert_eq!(m.update(0.0, 1.8, 0.0).altitude_ref_m, max.max_altitude_m);
     }
 }
 

@@ -168,8 +168,13 @@ impl std::fmt::Debug for FlowTracker {
 }
 
 impl FlowTracker {
-    /// A tracker with no frame yet.
+    /// A tracker with no frame yet. OpenCV is set to run on one thread (a setting of the
+    /// process): its parallel loops would make corner detection and tracking differ from
+    /// run to run, and lockstep runs must repeat exactly.
     pub fn new(config: FlowConfig) -> Self {
+        if let Err(error) = opencv::core::set_num_threads(1) {
+            tracing::warn!(%error, "OpenCV keeps its threads: runs may not repeat exactly");
+        }
         Self {
             config,
             frames: VecDeque::new(),

@@ -28,7 +28,7 @@ use super::flow::{FlowConfig, FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
 use super::rotation::derotate;
-use super::ttc::{ObstacleAlarm, estimate_ttc, eta_ahead};
+use super::ttc::{ObstacleAlarm, estimate_ttc, eta_ahead, half_etas};
 use super::wma::WeightedMovingAverage;
 use super::{ConfigError, FlowSample, VisionConfig};
 
@@ -119,6 +119,9 @@ pub struct FrontMeasurement {
     pub lateral: Option<AvoidanceSignal>,
     /// S3 (crossed) or S4 (blocked) on the vertical axis (eq. 25–26).
     pub vertical: Option<AvoidanceSignal>,
+    /// η of the mesh's left and right halves, 1/s ([`super::ttc::half_etas`]): the nearer
+    /// side expands faster.
+    pub half_eta_per_s: Option<[f64; 2]>,
     /// The baseline the flows were measured over, ending at `t`, s.
     pub baseline_s: f64,
     /// Mesh points tracked and points kept by the fit (on the dominant surface).
@@ -297,6 +300,7 @@ impl Pipeline {
             vertical: signals[1],
             baseline_s: field.dt_s,
             points: (derotated.len(), fit.map_or(0, |f| f.inlier_count())),
+            half_eta_per_s: half_etas(&derotated),
         }))
     }
 

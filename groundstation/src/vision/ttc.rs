@@ -281,6 +281,24 @@ pub fn estimate_ttc(samples: &[FlowSample], config: &TtcConfig) -> Result<TtcEst
     })
 }
 
+/// η of the left (image x < 0: body −Y) and right halves of the mesh, each fitted on all of
+/// its own points with eq. 16's least squares: which side is nearer, for the choice of the
+/// avoidance side (section IV-C). `None` when a half has fewer than three points or no
+/// spread.
+pub fn half_etas(samples: &[FlowSample]) -> Option<[f64; 2]> {
+    let fit = |left: bool| {
+        let mask: Vec<bool> = samples
+            .iter()
+            .map(|s| (s.position_px.x < 0.0) == left)
+            .collect();
+        if mask.iter().filter(|&&m| m).count() < 3 {
+            return None;
+        }
+        least_squares(samples, &mask).ok().map(|r| r.0)
+    };
+    Some([fit(true)?, fit(false)?])
+}
+
 /// η `ahead_s` after the time it was measured for, at constant speed (1/η, the
 /// time-to-contact, decreasing at 1 s/s): η / (1 − η Δ). Within a time-to-contact of 2 Δ
 /// the extrapolation is not trusted further: η is at most doubled.
@@ -569,6 +587,25 @@ mod tests {
         alarm.reset();
         assert!(!alarm.is_raised());
         assert!(!feed(&mut alarm, high));
+    }
+
+    #[test]
+    fn each_half_of_the_mesh_gets_its_own_eta() {
+        // A wall at 2 m on the left half, a box at 1 m on the right, closing in at 0.5 m/s:
+        // η = V/d on each side.
+        let samples: Vec<FlowSample> = grid(8, 6, 20.0, [0.0, 0.0])
+            .into_iter()
+            .map(|p| {
+                let eta = if p[0] < 0.0 { 0.25 } else { 0.5 };
+                FlowSample::new(p, [eta * p[0], eta * p[1]])
+            })
+            .collect();
+        let [left, right] = half_etas(&samples).unwrap();
+        assert!(
+            (left - 0.25).abs() < 1e-9 && (right - 0.5).abs() < 1e-9,
+            "{left} {right}"
+        );
+        assert_eq!(half_etas(&samples[..2]), None);
     }
 
     #[test]

@@ -100,8 +100,14 @@ pub struct Guidance {
     pub flow_y_px_s: Option<f64>,
     /// Forward flow reference V̄_OFx^d ref (eq. 40), px/s.
     pub flow_ref_x_px_s: f64,
-    /// Lateral flow reference V̄_OFy^d ref (eq. 40), px/s.
+    /// Lateral flow reference V̄_OFy^d ref (eq. 40, decelerated by eq. 42), px/s.
     pub flow_ref_y_px_s: f64,
+    /// Climb rate reference of the altitude displacement (eq. 42 on the z axis), m/s,
+    /// positive up; 0 outside it.
+    pub climb_rate_ref_m_s: f64,
+    /// `cam_d`'s focal length, px (from its frames' intrinsics): the scale between its flows
+    /// and speeds over depth.
+    pub down_focal_px: Option<f64>,
     /// `cam_d`'s divergence Ṽ_OFz (eq. 15), 1/s, positive when closing in.
     pub divergence_per_s: Option<f64>,
     /// Inverse time-to-contact η (eq. 19), 1/s.
@@ -158,6 +164,8 @@ mod tests {
             flow_y_px_s: None,
             flow_ref_x_px_s: -40.0,
             flow_ref_y_px_s: 0.0,
+            climb_rate_ref_m_s: 0.0,
+            down_focal_px: Some(160.0),
             divergence_per_s: None,
             eta_per_s: Some(0.2),
             front_flow_px_s: Some([1.0, -2.0]),

@@ -1,0 +1,145 @@
+//! The downward flow carried over the link's delay, so that the speed loop of eq. 40 acts
+//! on the flow of now rather than that of the frame's capture (a Smith-predictor-like
+//! correction; the paper's base station had the same delay and does not treat it).
+//!
+//! Model. The attitude sets the acceleration (eq. 27–28 linearised about hover, drag
+//! neglected): V̇_x = −g tan θ, V̇_y = g tan φ, so the flows −f V/Z of `cam_d` change as
+//!
+//!   d V̄_OFx/dt = (f g / Z) tan θ,   d V̄_OFy/dt = −(f g / Z) tan φ,
+//!
+//! and the flow at `now` is the measured one plus (f g / Z) times the integral of
+//! (tan θ, −tan φ) from the capture to now. The vehicle knows θ, φ (its estimator) and Z
+//! (its range sensor, over the tilt); f comes with the guidance. The integral is kept as a
+//! running sum at every control step, over the last `horizon_s`.
+
+use std::collections::VecDeque;
+
+use protocol::SimTime;
+use protocol::airframe::Airframe;
+
+/// The running integral of (tan θ, −tan φ) at the control steps.
+#[derive(Debug, Clone, Default)]
+pub struct TiltIntegral {
+    /// (t, ∫tan θ dt, ∫−tan φ dt) from the first step kept, s.
+    steps: VecDeque<(SimTime, f64, f64)>,
+    horizon_us: u64,
+}
+
+impl TiltIntegral {
+    /// An integral that keeps `horizon_s` of history.
+    pub fn new(horizon_s: f64) -> Self {
+        Self {
+            steps: VecDeque::new(),
+            horizon_us: (horizon_s.max(0.0) * 1e6) as u64,
+        }
+    }
+
+    /// Adds the step at `t` with the attitude held since the previous one.
+    pub fn push(&mut self, t: SimTime, roll_rad: f64, pitch_rad: f64) {
+        let (ix, iy) = match self.steps.back() {
+            Some(&(last, ix, iy)) if t > last => {
+                let dt = (t.as_micros() - last.as_micros()) as f64 * 1e-6;
+                (ix + pitch_rad.tan() * dt, iy - roll_rad.tan() * dt)
+            }
+            Some(_) => return,
+            None => (0.0, 0.0),
+        };
+        if !(ix.is_finite() && iy.is_finite()) {
+            return;
+        }
+        self.steps.push_back((t, ix, iy));
+        while self
+            .steps
+            .front()
+            .is_some_and(|(first, ..)| t.as_micros() - first.as_micros() > self.horizon_us)
+        {
+            self.steps.pop_front();
+        }
+    }
+
+    /// ∫(tan θ, −tan φ) dt from `since` to the last step, s; `None` when `since` is older
+    /// than the history kept.
+    pub fn since(&self, since: SimTime) -> Option<(f64, f64)> {
+        let &(_, ix_now, iy_now) = self.steps.back()?;
+        let first = self.steps.front()?.0;
+        if since < first {
+            return None;
+        }
+        // The last step at or before `since` (the attitude is held between steps).
+        let k = self.steps.partition_point(|(t, ..)| *t <= since);
+        let &(_, ix, iy) = self.steps.get(k.saturating_sub(1))?;
+        Some((ix_now - ix, iy_now - iy))
+    }
+}
+
+/// The flows `measured_px_s` of the frame captured at `capture`, carried to the last step of
+/// `tilt` at height `depth_m` with focal length `focal_px`; unchanged when the history does
+/// not reach back to the capture or the depth is not positive.
+pub fn predicted_flow_px_s(
+    measured_px_s: (f64, f64),
+    capture: SimTime,
+    tilt: &TiltIntegral,
+    focal_px: f64,
+    depth_m: f64,
+) -> (f64, f64) {
+    let gain = focal_px * Airframe::GRAVITY_M_S2 / depth_m;
+    match tilt.since(capture) {
+        Some((ix, iy)) if gain.is_finite() && depth_m > 0.0 => {
+            (measured_px_s.0 + gain * ix, measured_px_s.1 + gain * iy)
+        }
+        _ => measured_px_s,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at_ms(ms: u64) -> SimTime {
+        SimTime::from_micros(ms * 1000)
+    }
+
+    #[test]
+    fn a_held_pitch_changes_the_forward_flow_at_f_g_over_z() {
+        let mut tilt = TiltIntegral::new(1.0);
+        // Nose up 0.1 rad for 200 ms at 500 Hz.
+        for k in 0..=100 {
+            tilt.push(at_ms(2 * k), 0.0, 0.1);
+        }
+        let (x, y) = predicted_flow_px_s((-40.0, 5.0), at_ms(50), &tilt, 160.0, 1.0);
+        let expected = -40.0 + 160.0 * Airframe::GRAVITY_M_S2 * 0.1f64.tan() * 0.15;
+        assert!((x - expected).abs() < 1e-9, "{x} vs {expected}");
+        assert_eq!(y, 5.0);
+    }
+
+    #[test]
+    fn a_held_roll_changes_the_lateral_flow_the_other_way() {
+        let mut tilt = TiltIntegral::new(1.0);
+        for k in 0..=50 {
+            tilt.push(at_ms(2 * k), 0.05, 0.0);
+        }
+        let (x, y) = predicted_flow_px_s((0.0, 0.0), at_ms(0), &tilt, 160.0, 2.0);
+        let expected = -80.0 * Airframe::GRAVITY_M_S2 * 0.05f64.tan() * 0.1;
+        assert!(x.abs() < 1e-12 && (y - expected).abs() < 1e-9, "{y}");
+    }
+
+    #[test]
+    fn without_history_back_to_the_capture_nothing_is_predicted() {
+        let mut tilt = TiltIntegral::new(0.1);
+        for k in 0..=100 {
+            tilt.push(at_ms(2 * k), 0.1, 0.1);
+        }
+        // Kept: the last 100 ms.
+        assert!(tilt.since(at_ms(50)).is_none());
+        assert!(tilt.since(at_ms(150)).is_some());
+        assert_eq!(
+            predicted_flow_px_s((1.0, 2.0), at_ms(50), &tilt, 160.0, 1.0),
+            (1.0, 2.0)
+        );
+        assert_eq!(
+            predicted_flow_px_s((1.0, 2.0), at_ms(150), &tilt, 160.0, 0.0),
+            (1.0, 2.0)
+        );
+        assert_eq!(TiltIntegral::new(1.0).since(at_ms(0)), None);
+    }
+}
