@@ -15,6 +15,8 @@
 //! - [`config`]: the bench's TOML and the airframe from the vehicle's TOML.
 //! - [`node`]: the simulation on a CAN bus, paced in real time or lockstep (I/O).
 //! - [`link_io`]: the link emulator on zenoh (I/O).
+//! - [`scenario`]: scenario files, their runs with the vehicle and the ground station, and
+//!   their scores.
 
 #![warn(missing_docs)]
 
@@ -24,6 +26,7 @@ pub mod dynamics;
 pub mod link;
 pub mod link_io;
 pub mod node;
+pub mod scenario;
 pub mod sensors;
 pub mod sequence;
 pub mod simulation;

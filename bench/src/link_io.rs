@@ -90,8 +90,11 @@ pub struct LinkIo {
     next_stats: SimTime,
     unstamped: u64,
     answers: [Option<Processed>; 2],
+    marked: [u64; 2],
+    incoming: Vec<(SimTime, LinkTopic, Vec<u8>)>,
     alive_sub: Subscriber,
     alive: [bool; 2],
+    seen: [bool; 2],
     schedule: LinkSchedule,
 }
 
@@ -166,8 +169,11 @@ impl LinkIo {
             next_stats: SimTime::ZERO,
             unstamped: 0,
             answers: [None, None],
+            marked: [0; 2],
+            incoming: Vec::new(),
             alive_sub,
             alive: [false; 2],
+            seen: [false; 2],
             schedule: LinkSchedule::default(),
         })
     }
@@ -216,8 +222,20 @@ impl LinkIo {
                 now
             }
         };
-        if let Submitted::Dropped(cause) = self.emulator.submit(t_sent, topic, payload) {
-            tracing::trace!(?topic, ?cause, "link dropped a sample");
+        self.incoming.push((t_sent, topic, payload));
+    }
+
+    /// Submits what was taken in, in a fixed order (stamp, topic, bytes) rather than the
+    /// order zenoh delivered it in: topics of different priorities may overtake one another
+    /// on the way, and the emulator's draws go by submission order.
+    fn submit_incoming(&mut self) {
+        let order = |topic: &LinkTopic| LinkTopic::ALL.iter().position(|t| t == topic);
+        let mut incoming = std::mem::take(&mut self.incoming);
+        incoming.sort_by(|a, b| (a.0, order(&a.1), &a.2).cmp(&(b.0, order(&b.1), &b.2)));
+        for (t_sent, topic, payload) in incoming {
+            if let Submitted::Dropped(cause) = self.emulator.submit(t_sent, topic, payload) {
+                tracing::trace!(?topic, ?cause, "link dropped a sample");
+            }
         }
     }
 
@@ -242,6 +260,7 @@ impl LinkIo {
                 self.take(sender, &sample, now);
             }
         }
+        self.submit_incoming();
         while let Ok(Some(sample)) = self.config.try_recv() {
             match decode_json::<LinkConfig>(&sample.payload().to_bytes())
                 .map_err(|e| e.to_string())
@@ -279,6 +298,7 @@ impl LinkIo {
                 .map_err(zenoh_error)?;
             self.take(sender, &sample, now);
         }
+        self.submit_incoming();
         Ok(())
     }
 
@@ -321,6 +341,7 @@ impl LinkIo {
             .put(encode_json(&marker).map_err(zenoh_error)?)
             .await
             .map_err(zenoh_error)?;
+        self.marked[i] = self.delivered[i];
         self.next_marker[i] = now + MARKER_PERIOD;
         Ok(())
     }
@@ -356,12 +377,22 @@ impl LinkIo {
                     }
                 }
                 self.alive[index(side)] = alive;
+                self.seen[index(side)] |= alive;
             }
         }
     }
 
-    /// Lockstep: waits for `side`'s answer to the batch at `t`, then for the samples that
-    /// answer says it sent. A side that has left the link (its liveliness token is gone: the
+    /// Whether `side` was on the link and has left it (its liveliness token is gone).
+    pub fn has_left(&mut self, side: Side) -> bool {
+        while let Ok(Some(sample)) = self.alive_sub.try_recv() {
+            self.take_liveliness(&sample);
+        }
+        self.seen[index(side)] && !self.alive[index(side)]
+    }
+
+    /// Lockstep: waits for `side`'s answer to the batch at `t` (the last one marked: an
+    /// answer that echoes its time and count), then for the samples that answer says it
+    /// sent. A side that has left the link (its liveliness token is gone: the
     /// ground station killed in flight) is not waited for; it is again once it is back.
     pub async fn wait_answer(
         &mut self,
@@ -378,7 +409,10 @@ impl LinkIo {
             if !self.alive[index(side)] {
                 return Ok(());
             }
-            if let Some(answer) = self.answers[index(side)].filter(|a| a.t_us >= t) {
+            let marked = self.marked[index(side)];
+            if let Some(answer) =
+                self.answers[index(side)].filter(|a| a.t_us >= t && a.delivered >= marked)
+            {
                 return self.wait_received(side, answer.sent, t, timeout).await;
             }
             tokio::select! {
@@ -397,7 +431,8 @@ impl LinkIo {
     }
 
     /// Lockstep start: repeats the batch at time zero to every side until each answers, so
-    /// that every subscriber is in place before anything is delivered.
+    /// that every subscriber is in place before anything is delivered, then waits for the
+    /// samples those answers count.
     pub async fn handshake(&mut self, timeout: Duration) -> Result<(), LinkIoError> {
         let deadline = Instant::now() + timeout;
         let mut resend = tokio::time::interval(Duration::from_millis(200));
@@ -421,6 +456,14 @@ impl LinkIo {
                 }
             }
             self.next_marker[index(side)] = SimTime::ZERO;
+        }
+        // What the sides sent in answer to the batch at zero (the ground station's first
+        // commands and heartbeat) is in before time starts, whatever the processes' speed.
+        for side in [Side::Vehicle, Side::Gcs] {
+            if let Some(answer) = self.answers[index(side)] {
+                self.wait_received(side, answer.sent, SimTime::ZERO, timeout)
+                    .await?;
+            }
         }
         Ok(())
     }

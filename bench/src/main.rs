@@ -11,6 +11,8 @@ use bench::config::{BenchConfig, load_airframe};
 use bench::link::{Jitter, LinkEmulator, LinkSchedule};
 use bench::link_io::LinkIo;
 use bench::node::{Pacing, Records, RunOptions, run};
+use bench::scenario::Scenario;
+use bench::scenario::runner::{RunnerOptions, run_scenario};
 use bench::sequence::{SceneConfig, Sequence, record};
 use bench::simulation::Simulation;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -59,13 +61,27 @@ struct RenderArgs {
 
 #[derive(clap::Args, Debug)]
 struct RunArgs {
+    /// A scenario (scenarios/*.toml): the bench starts the vehicle and the ground station
+    /// itself, runs each variant and seed in lockstep (unless --mode real-time), writes
+    /// every run's files under --out and a JSON summary, and exits with status 1 when an
+    /// expectation is missed (--latency-ms, --jitter-ms, --loss, --burst-loss override its
+    /// [link])
+    #[arg(value_name = "SCENARIO", conflicts_with_all = ["config", "vehicle_config", "truth", "frame_truth"])]
+    scenario: Option<PathBuf>,
+    /// With a scenario: where the runs' directories go
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    out: PathBuf,
+    /// With a scenario: run these seeds instead of the scenario's (comma-separated)
+    #[arg(long, value_name = "SEEDS", value_delimiter = ',')]
+    seeds: Option<Vec<u64>>,
     /// The CAN bus: mcast:N[?iface=ADDR] or socketcan:IFACE
     #[arg(long, default_value = "mcast:0")]
     can: BusUri,
     /// real-time: one simulated second per second; lockstep: each IMU sample waits for the
-    /// vehicle's ESC command (deterministic, as fast as the vehicle answers)
-    #[arg(long, value_enum, default_value_t = Mode::RealTime)]
-    mode: Mode,
+    /// vehicle's ESC command (deterministic, as fast as the vehicle answers). Default
+    /// real-time, lockstep with a scenario
+    #[arg(long, value_enum)]
+    mode: Option<Mode>,
     /// Simulation time to run, s
     #[arg(long, default_value_t = 20.0, value_parser = parse_seconds)]
     duration: f64,
@@ -188,7 +204,83 @@ fn parse_node_id(text: &str) -> Result<NodeId, String> {
     NodeId::new(value).map_err(|e| e.to_string())
 }
 
+fn pacing(mode: Mode, reply_timeout_s: f64) -> Pacing {
+    match mode {
+        Mode::RealTime => Pacing::RealTime,
+        Mode::Lockstep => Pacing::Lockstep {
+            reply_timeout: Duration::from_secs_f64(reply_timeout_s),
+        },
+    }
+}
+
+async fn scenario_command(args: &RunArgs, path: &std::path::Path) -> Result<()> {
+    let mut scenario = Scenario::load(path)?;
+    link_overrides(args, &mut scenario.bench.link);
+    scenario
+        .bench
+        .link
+        .validate()
+        .map_err(|e| anyhow::anyhow!("the link options: {e}"))?;
+    let endpoint = args
+        .zenoh
+        .listen
+        .first()
+        .cloned()
+        .unwrap_or_else(|| protocol::link::session::DEFAULT_ENDPOINT.to_owned());
+    let options = RunnerOptions {
+        out: args.out.clone(),
+        bus: args.can.clone(),
+        endpoint,
+        pacing: pacing(args.mode.unwrap_or(Mode::Lockstep), args.reply_timeout),
+        seeds: args.seeds.clone(),
+        progress: std::io::stderr().is_terminal(),
+        answer_timeout: Duration::from_secs_f64(args.answer_timeout),
+    };
+    tracing::info!(scenario = %scenario.name, description = %scenario.description, "scenario starting");
+    let summary = run_scenario(&scenario, &options, protocol::process::shutdown_signal()).await?;
+    let path = args
+        .summary
+        .clone()
+        .unwrap_or_else(|| args.out.join(&scenario.name).join("summary.json"));
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    std::fs::write(&path, serde_json::to_vec_pretty(&summary)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    for run in &summary.runs {
+        let verdict = if run.failures.is_empty() {
+            "passed"
+        } else {
+            "FAILED"
+        };
+        println!(
+            "{} {} seed {}: {verdict}; states {:?}; min distance {:?} m; stop distance {:?} m; {:.1} s",
+            scenario.name,
+            run.variant,
+            run.seed,
+            run.modes,
+            run.min_obstacle_distance_m,
+            run.stop_distance_m,
+            run.sim_time_s
+        );
+        for failure in &run.failures {
+            println!("    {failure}");
+        }
+    }
+    for failure in &summary.failures {
+        println!("{}: {failure}", scenario.name);
+    }
+    println!("summary: {}", path.display());
+    if !summary.passed {
+        anyhow::bail!("scenario {} missed its expectations", scenario.name);
+    }
+    Ok(())
+}
+
 async fn run_command(args: RunArgs) -> Result<()> {
+    if let Some(path) = args.scenario.clone() {
+        return scenario_command(&args, &path).await;
+    }
     let mut config = match &args.config {
         Some(path) => BenchConfig::load(path)?,
         None => BenchConfig::default(),
@@ -231,16 +323,12 @@ async fn run_command(args: RunArgs) -> Result<()> {
     let options = RunOptions {
         node_id: args.node_id,
         vehicle_node_id: args.vehicle_node_id,
-        pacing: match args.mode {
-            Mode::RealTime => Pacing::RealTime,
-            Mode::Lockstep => Pacing::Lockstep {
-                reply_timeout: Duration::from_secs_f64(args.reply_timeout),
-            },
-        },
+        pacing: pacing(args.mode.unwrap_or(Mode::RealTime), args.reply_timeout),
         duration: Duration::from_secs_f64(args.duration),
         wait_for_vehicle: Duration::from_secs_f64(args.wait_for_vehicle),
         progress: std::io::stderr().is_terminal(),
         answer_timeout: Duration::from_secs_f64(args.answer_timeout),
+        end_when_gcs_leaves: false,
     };
     let mut truth: Box<dyn std::io::Write> = match &args.truth {
         Some(path) => Box::new(std::io::BufWriter::new(

@@ -6,7 +6,9 @@
 //! reading (when due) and the IMU sample, then collects what the vehicle sends: in
 //! **lockstep** until the vehicle's ESC command for sample k arrives (no answer within the
 //! reply timeout is an error, not a hang); in **real time** until the wall clock reaches
-//! t_{k+1}. The last command received is held over [t_k, t_{k+1}).
+//! t_{k+1}. The last command received is held over [t_k, t_{k+1}). While a lockstep bench
+//! waits for the link's answers it sends its NodeStatus every 100 ms of wall time, which the
+//! vehicle's IMU watchdog takes as a sign of life.
 
 use std::io::Write;
 use std::time::Duration;
@@ -27,6 +29,9 @@ use crate::dynamics::GroundEvent;
 use crate::link::LinkStats;
 use crate::link_io::{LinkIo, LinkIoError};
 use crate::simulation::{Simulation, SimulationError};
+
+/// Lockstep: while the bench waits for the link, a NodeStatus this often (wall clock).
+const LOCKSTEP_KEEPALIVE: Duration = Duration::from_millis(100);
 
 /// How often the ESCs report their status (esc.Status), simulation time.
 const ESC_STATUS_PERIOD: Duration = Duration::from_millis(100);
@@ -60,6 +65,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Lockstep: how long to wait for a side's answer to a link batch.
     pub answer_timeout: Duration,
+    /// End the run when the ground station leaves the link (its script is done).
+    pub end_when_gcs_leaves: bool,
 }
 
 /// A run that could not go on.
@@ -140,6 +147,8 @@ pub struct RunSummary {
     pub final_truth: VehicleTruth,
     /// The link emulator's counters, when it ran.
     pub link: Option<LinkStats>,
+    /// When the ground station left the link, s of simulation time.
+    pub gcs_left_at_s: Option<f64>,
 }
 
 fn timed(t: SimTime, event: GroundEvent) -> TimedEvent {
@@ -159,6 +168,16 @@ fn timed(t: SimTime, event: GroundEvent) -> TimedEvent {
             kind: "crash",
             speed_m_s: Some(crash.speed_m_s),
         },
+    }
+}
+
+/// The bench's NodeStatus at simulation time `t`.
+fn status_at(t: SimTime) -> NodeStatus {
+    NodeStatus {
+        uptime_sec: (t.as_micros() / 1_000_000) as u32,
+        health: NodeStatus::HEALTH_OK,
+        mode: NodeStatus::MODE_OPERATIONAL,
+        ..Default::default()
     }
 }
 
@@ -288,10 +307,16 @@ pub async fn run(
     let lockstep = matches!(options.pacing, Pacing::Lockstep { .. });
 
     let mut captures = 0u64;
+    let mut gcs_left_at_s = None;
 
     while !interrupted && sim.now() < end {
         let t = sim.now();
         if let Some(link) = link.as_mut() {
+            if options.end_when_gcs_leaves && link.has_left(Side::Gcs) {
+                tracing::info!(%t, "the ground station has left: the run ends");
+                gcs_left_at_s = Some(t.as_secs_f64());
+                break;
+            }
             link.apply_schedule(t);
         }
         if let (Some(link), Some(rig)) = (link.as_mut(), rig.as_mut())
@@ -317,20 +342,27 @@ pub async fn run(
                     }
                 }
             };
-            tokio::select! {
-                r = step => r?,
-                _ = &mut shutdown => { interrupted = true; break; }
+            // Holding time, the bench says it is alive so that the vehicle's IMU watchdog
+            // (wall clock) does not take the wait for a dead bench.
+            tokio::pin!(step);
+            let mut keepalive =
+                tokio::time::interval_at(Instant::now() + LOCKSTEP_KEEPALIVE, LOCKSTEP_KEEPALIVE);
+            loop {
+                tokio::select! {
+                    r = &mut step => { r?; break; }
+                    _ = keepalive.tick() => {
+                        node.publish(Priority::LOWEST, &status_at(t)).await?;
+                    }
+                    _ = &mut shutdown => { interrupted = true; break; }
+                }
+            }
+            if interrupted {
+                break;
             }
         }
         let sample = sim.sample();
         if t >= next_status {
-            let status = NodeStatus {
-                uptime_sec: (t.as_micros() / 1_000_000) as u32,
-                health: NodeStatus::HEALTH_OK,
-                mode: NodeStatus::MODE_OPERATIONAL,
-                ..Default::default()
-            };
-            node.publish(Priority::LOWEST, &status).await?;
+            node.publish(Priority::LOWEST, &status_at(t)).await?;
             next_status = t + Duration::from_secs(1);
         }
         if t >= next_esc_status {
@@ -451,5 +483,6 @@ pub async fn run(
         interrupted,
         final_truth: sim.truth(),
         link: link_stats,
+        gcs_left_at_s,
     })
 }

@@ -84,6 +84,9 @@ pub struct NavigationConfig {
     pub settle_s: f64,
     /// The side to avoid by when the frontal flow does not tell.
     pub preferred_side: Side,
+    /// The frontal reference rises from zero to the cruise flow over this long, s (a ramp
+    /// for a smooth start without overshoot, as the paper's Fig. 5 shows).
+    pub ramp_s: f64,
 }
 
 impl Default for NavigationConfig {
@@ -99,6 +102,7 @@ impl Default for NavigationConfig {
             stopped_for_s: 0.3,
             settle_s: 1.0,
             preferred_side: Side::Left,
+            ramp_s: 1.0,
         }
     }
 }
@@ -130,6 +134,7 @@ impl NavigationConfig {
             ("pause_s", self.pause_s),
             ("stopped_for_s", self.stopped_for_s),
             ("settle_s", self.settle_s),
+            ("ramp_s", self.ramp_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::NotPositive {
@@ -245,6 +250,8 @@ pub struct Navigator {
     half_eta: Option<[f64; 2]>,
     stopped_since: Option<SimTime>,
     deviation: [f64; 2],
+    frontal_since: SimTime,
+    ramp: f64,
 }
 
 fn seconds(s: f64) -> std::time::Duration {
@@ -262,6 +269,8 @@ impl Navigator {
             half_eta: None,
             stopped_since: None,
             deviation: [0.0; 2],
+            frontal_since: SimTime::ZERO,
+            ramp: 1.0,
         })
     }
 
@@ -286,7 +295,7 @@ impl Navigator {
         let c = &self.config;
         match self.phase {
             Phase::Frontal => References {
-                flow_x_px_s: -c.cruise_flow_px_s,
+                flow_x_px_s: -c.cruise_flow_px_s * self.ramp,
                 ..References::default()
             },
             Phase::Lateral { side, .. } => {
@@ -325,6 +334,26 @@ impl Navigator {
             return step;
         }
         let a = inputs.alarms;
+        let step = self.transition(t, inputs, a, step);
+        if self.phase == Phase::Frontal {
+            if step
+                .transitions
+                .last()
+                .is_some_and(|tr| tr.to == NavState::Frontal)
+            {
+                self.frontal_since = t;
+            }
+            let elapsed_s = t.as_secs_f64() - self.frontal_since.as_secs_f64();
+            self.ramp = if self.config.ramp_s > 0.0 {
+                (elapsed_s / self.config.ramp_s).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+        }
+        step
+    }
+
+    fn transition(&mut self, t: SimTime, inputs: &NavInputs, a: Alarms, mut step: Step) -> Step {
         match self.phase {
             Phase::Idle => {
                 self.go(t, Phase::Frontal, Cause::Start, &mut step);

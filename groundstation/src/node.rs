@@ -276,6 +276,7 @@ pub async fn run(
         if let Some(b) = answered {
             let answer = Processed {
                 t_us: b.t_us,
+                delivered: b.delivered,
                 sent: summary.sent,
             };
             endpoints

@@ -276,10 +276,79 @@ fn two_lockstep_runs_through_a_lossy_jittery_link_give_identical_telemetry() {
     let a = fly("determinism_a", FULL_SEQUENCE, 22, 10, &DEGRADED);
     let b = fly("determinism_b", FULL_SEQUENCE, 22, 10, &DEGRADED);
     assert!(a.telemetry_bytes.len() > 10_000, "too little telemetry");
-    assert!(
-        a.telemetry_bytes == b.telemetry_bytes,
-        "the telemetry streams differ"
-    );
+    if a.telemetry_bytes != b.telemetry_bytes {
+        let (ta, tb) = (
+            String::from_utf8_lossy(&a.telemetry_bytes),
+            String::from_utf8_lossy(&b.telemetry_bytes),
+        );
+        let first = ta
+            .lines()
+            .zip(tb.lines())
+            .position(|(x, y)| x != y)
+            .unwrap_or(0);
+        let notes = |log: &str| {
+            log.lines()
+                .filter(|l| {
+                    ["WARN", "ERROR", "failsafe", "command"]
+                        .iter()
+                        .any(|k| l.contains(k))
+                })
+                .take(8)
+                .collect::<Vec<_>>()
+                .join("\n")
+        };
+        let acks = |text: &str| {
+            let mut out = Vec::new();
+            let mut last = serde_json::Value::Null;
+            for line in text.lines() {
+                let v: serde_json::Value = serde_json::from_str(line).unwrap();
+                if v["last_command"] != last {
+                    last = v["last_command"].clone();
+                    out.push(format!("{}:{}", v["t_us"], last["seq"]));
+                }
+            }
+            out.join(" ")
+        };
+        eprintln!("acks a: {}\nacks b: {}", acks(&ta), acks(&tb));
+        for m in [&a, &b] {
+            for direction in ["downlink", "uplink"] {
+                let topics = &m.summary["link"][direction]["topics"];
+                let counts: Vec<String> = topics
+                    .as_object()
+                    .map(|o| {
+                        o.iter()
+                            .map(|(k, v)| format!("{k}={}/{}", v["sent"], v["delivered"]))
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                eprintln!("{direction}: {}", counts.join(" "));
+            }
+        }
+        let truth_a = String::from_utf8_lossy(&a.truth_bytes);
+        let truth_b = String::from_utf8_lossy(&b.truth_bytes);
+        let truth_first = truth_a
+            .lines()
+            .zip(truth_b.lines())
+            .position(|(x, y)| x != y);
+        eprintln!(
+            "the trajectories part at IMU sample {truth_first:?}:\n{}\n{}",
+            truth_first
+                .and_then(|i| truth_a.lines().nth(i))
+                .unwrap_or(""),
+            truth_first
+                .and_then(|i| truth_b.lines().nth(i))
+                .unwrap_or("")
+        );
+        panic!(
+            "the telemetry streams differ from line {first}:\n{}\n{}\nvehicle a:\n{}\nvehicle b:\n{}\nground station a:\n{}\nground station b:\n{}",
+            ta.lines().nth(first).unwrap_or(""),
+            tb.lines().nth(first).unwrap_or(""),
+            notes(&a.vehicle_log),
+            notes(&b.vehicle_log),
+            notes(&a.gcs_log),
+            notes(&b.gcs_log),
+        );
+    }
     assert!(a.truth_bytes == b.truth_bytes, "the trajectories differ");
 }
 

@@ -18,7 +18,7 @@ use crate::config::VehicleConfig;
 use crate::control::altitude::{tilt_compensated_n, vertical_thrust_n};
 use crate::control::anti_collision::prevented_pitch_rad;
 use crate::control::attitude::{AttitudeReference, torques_nm};
-use crate::control::flow_prediction::TiltIntegral;
+use crate::control::flow_prediction::{TiltIntegral, drag_per_s};
 use crate::control::flow_speed::{FlowInput, FlowSpeedController};
 use crate::control::mixer::{Mixer, Wrench};
 use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
@@ -107,7 +107,7 @@ impl FlightController {
             altitude_estimator: AltitudeEstimator::new(config.altitude_estimator.clone())
                 .map_err(|e| e.to_string())?,
             flow_speed: FlowSpeedController::new(config.flow_speed).map_err(|e| e.to_string())?,
-            guidance: GuidanceHold::new(config.guidance),
+            guidance: GuidanceHold::new(config.guidance, drag_per_s(&config.airframe)),
             tilt: TiltIntegral::new(config.guidance.max_age_s),
             mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
             modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
@@ -372,7 +372,9 @@ impl FlightController {
             } else {
                 FlowInput::default()
             };
-            let tilt = self.flow_speed.update(&input, attitude.dt_s);
+            let tilt = self
+                .flow_speed
+                .update(&input, attitude.dt_s, altitude.altitude_m);
             let pitch_rad = if displacing && self.guidance.state() == Some(NavState::Frontal) {
                 prevented_pitch_rad(
                     &self.config.anti_collision,

@@ -71,13 +71,16 @@ pub struct GuidanceHold {
     focal_px: Option<f64>,
     state: Option<NavState>,
     latest: Option<SimTime>,
+    drag_per_s: [f64; 2],
 }
 
 impl GuidanceHold {
-    /// Nothing held yet.
-    pub fn new(config: GuidanceConfig) -> Self {
+    /// Nothing held yet; the prediction over the delay uses the drag per unit mass
+    /// `drag_per_s` along body X and Y ([`crate::control::flow_prediction::drag_per_s`]).
+    pub fn new(config: GuidanceConfig, drag_per_s: [f64; 2]) -> Self {
         Self {
             config,
+            drag_per_s,
             ..Self::default()
         }
     }
@@ -157,7 +160,7 @@ impl GuidanceHold {
             .filter(|_| altitude_m >= self.config.min_altitude_m)
             .map(|s| match self.focal_px {
                 Some(f) if self.config.predict_delay => {
-                    predicted_flow_px_s(s.value, s.capture, tilt, f, altitude_m)
+                    predicted_flow_px_s(s.value, s.capture, tilt, f, altitude_m, self.drag_per_s)
                 }
                 _ => s.value,
             });
@@ -218,7 +221,7 @@ mod tests {
 
     #[test]
     fn fresh_guidance_feeds_the_loop_with_its_references() {
-        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        let mut h = GuidanceHold::new(GuidanceConfig::default(), [0.0; 2]);
         assert_eq!(
             h.flow_input(at_ms(0), 1.0, false, &level()).flow_x_px_s,
             None
@@ -237,7 +240,7 @@ mod tests {
 
     #[test]
     fn old_or_low_measurements_are_not_used() {
-        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        let mut h = GuidanceHold::new(GuidanceConfig::default(), [0.0; 2]);
         h.on_guidance(&guidance(CameraId::Down, 100, 0));
         // 0.5 s after its capture: still used; after: not.
         assert!(
@@ -258,7 +261,7 @@ mod tests {
                 .is_none()
         );
         // A staleness report: the value is as old as the last measured frame.
-        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        let mut h = GuidanceHold::new(GuidanceConfig::default(), [0.0; 2]);
         h.on_guidance(&guidance(CameraId::Down, 1000, 600));
         assert!(
             h.flow_input(at_ms(1050), 1.0, false, &level())
@@ -269,7 +272,7 @@ mod tests {
 
     #[test]
     fn the_flow_is_carried_over_the_delay_and_the_climb_rate_held_while_fresh() {
-        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        let mut h = GuidanceHold::new(GuidanceConfig::default(), [0.0; 2]);
         let mut g = guidance(CameraId::Down, 100, 0);
         g.climb_rate_ref_m_s = 0.3;
         h.on_guidance(&g);
@@ -305,7 +308,7 @@ mod tests {
 
     #[test]
     fn reordered_guidance_is_ignored() {
-        let mut h = GuidanceHold::new(GuidanceConfig::default());
+        let mut h = GuidanceHold::new(GuidanceConfig::default(), [0.0; 2]);
         assert!(h.on_guidance(&guidance(CameraId::Down, 200, 0)));
         let mut old = guidance(CameraId::Down, 100, 0);
         old.flow_x_px_s = Some(99.0);

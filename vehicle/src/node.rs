@@ -4,7 +4,8 @@
 //! CAN: every RawIMU transfer is answered with one esc.RawCommand computed on that sample's
 //! timestamp; range readings feed the altitude estimator; NodeStatus goes out at 1 Hz; an IMU
 //! silent for longer than the bound cuts the motors (a wall-clock watchdog: silence carries
-//! no message time).
+//! no message time). A NodeStatus from the node that sends the IMU restarts the watchdog: a
+//! lockstep bench sends one every 100 ms while it holds time waiting for the link.
 //!
 //! Link: uplink samples (commands, guidance, heartbeats) are queued as they arrive and applied
 //! at the next control step in a fixed order, so their effect does not depend on arrival
@@ -176,6 +177,7 @@ impl Link {
             self.batch = None;
             let answer = Processed {
                 t_us: batch.t_us,
+                delivered: batch.delivered,
                 sent: self.sent,
             };
             self.processed
@@ -334,6 +336,7 @@ pub async fn run(
     let mut autostart = options.autostart;
     let started = Instant::now();
     let mut last_imu: Option<Instant> = None;
+    let mut imu_source = None;
     let mut next_status_sim = SimTime::ZERO;
     // Until the first IMU sample there is no simulation time: announce ourselves on the
     // wall clock so that a lockstep bench sees us.
@@ -391,12 +394,21 @@ pub async fn run(
                 }
             }
             received = node.receive() => {
-                match received?.message {
+                let received = received?;
+                let source = received.source();
+                match received.message {
                     Some(Ok(AnyMessage::RangeMeasurement(m))) => {
                         summary.range_readings += 1;
                         flight.on_range(&m);
                     }
+                    // A lockstep bench holding time while it waits for the link.
+                    Some(Ok(AnyMessage::NodeStatus(_)))
+                        if last_imu.is_some() && source.is_some() && source == imu_source =>
+                    {
+                        last_imu = Some(Instant::now());
+                    }
                     Some(Ok(AnyMessage::RawImu(m))) => {
+                        imu_source = source;
                         let t = SimTime::from_micros(m.timestamp.usec);
                         flight.begin_step(t);
                         if let Some(a) = autostart.filter(|a| t >= a.at) {

@@ -6,8 +6,13 @@ fn at(ms: u64) -> SimTime {
     SimTime::from_micros(ms * 1000)
 }
 
+/// Without the reference ramp, so that references are checked as soon as a state starts.
 fn navigator() -> Navigator {
-    Navigator::new(NavigationConfig::default()).unwrap()
+    Navigator::new(NavigationConfig {
+        ramp_s: 0.0,
+        ..NavigationConfig::default()
+    })
+    .unwrap()
 }
 
 /// Inputs with the vehicle in displacement, stopped, and `alarms`.
@@ -310,6 +315,19 @@ fn stop_kill_and_failsafes_end_every_state_in_hover() {
     let (mut n, t) = into(NavState::Frontal);
     let step = n.update(at(t + 10), &NavInputs::default());
     assert_eq!(step.transitions.len(), 1);
+}
+
+#[test]
+fn the_frontal_reference_ramps_up_from_zero() {
+    let mut n = Navigator::new(NavigationConfig::default()).unwrap();
+    n.update(at(1000), &moving(Alarms::default()));
+    assert_eq!(n.references().flow_x_px_s, 0.0);
+    n.update(at(1500), &moving(Alarms::default()));
+    assert_eq!(n.references().flow_x_px_s, -30.0);
+    n.update(at(2000), &moving(Alarms::default()));
+    assert_eq!(n.references().flow_x_px_s, -60.0);
+    n.update(at(9000), &moving(Alarms::default()));
+    assert_eq!(n.references().flow_x_px_s, -60.0);
 }
 
 #[test]

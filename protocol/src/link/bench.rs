@@ -20,11 +20,14 @@ pub struct Delivered {
 
 /// A side has received the `delivered` samples of the [`Delivered`] batch at `t_us`, handled
 /// them in a fixed order, and published everything they caused: `sent` samples on its `tx`
-/// keys since the start of the run. On `bench/<side>/processed`.
+/// keys since the start of the run. On `bench/<side>/processed`. The batch's `t_us` and
+/// `delivered` are echoed: two batches at the same time differ in their count.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Processed {
     /// The batch's time.
     pub t_us: SimTime,
+    /// The batch's count of samples delivered since the start of the run.
+    pub delivered: u64,
     /// Samples published on this side's `tx` keys since the start of the run.
     pub sent: u64,
 }

@@ -2,14 +2,17 @@
 //! on the flow of now rather than that of the frame's capture (a Smith-predictor-like
 //! correction; the paper's base station had the same delay and does not treat it).
 //!
-//! Model. The attitude sets the acceleration (eq. 27–28 linearised about hover, drag
-//! neglected): V̇_x = −g tan θ, V̇_y = g tan φ, so the flows −f V/Z of `cam_d` change as
+//! Model. The attitude and the air's linear drag set the acceleration (eq. 27–28 linearised
+//! about hover): V̇_x = −g tan θ − d_x V_x, V̇_y = g tan φ − d_y V_y, d = drag / mass, so the
+//! flows −f V/Z of `cam_d` change as
 //!
-//!   d V̄_OFx/dt = (f g / Z) tan θ,   d V̄_OFy/dt = −(f g / Z) tan φ,
+//!   d V̄_OFx/dt = (f g / Z) tan θ − d_x V̄_OFx,   d V̄_OFy/dt = −(f g / Z) tan φ − d_y V̄_OFy,
 //!
 //! and the flow at `now` is the measured one plus (f g / Z) times the integral of
-//! (tan θ, −tan φ) from the capture to now. The vehicle knows θ, φ (its estimator) and Z
-//! (its range sensor, over the tilt); f comes with the guidance. The integral is kept as a
+//! (tan θ, −tan φ) from the capture to now, less the drag's d·V̄·Δ over that delay Δ (first
+//! order: without it, the tilt that holds a cruise against the drag would read as an
+//! acceleration and bias the loop). The vehicle knows θ, φ (its estimator), Z (its range
+//! sensor) and its drag (the airframe); f comes with the guidance. The integral is kept as a
 //! running sum at every control step, over the last `horizon_s`.
 
 use std::collections::VecDeque;
@@ -57,10 +60,10 @@ impl TiltIntegral {
         }
     }
 
-    /// ∫(tan θ, −tan φ) dt from `since` to the last step, s; `None` when `since` is older
-    /// than the history kept.
-    pub fn since(&self, since: SimTime) -> Option<(f64, f64)> {
-        let &(_, ix_now, iy_now) = self.steps.back()?;
+    /// ∫(tan θ, −tan φ) dt from `since` to the last step, s, and that span, s; `None` when
+    /// `since` is older than the history kept.
+    pub fn since(&self, since: SimTime) -> Option<(f64, f64, f64)> {
+        let &(now, ix_now, iy_now) = self.steps.back()?;
         let first = self.steps.front()?.0;
         if since < first {
             return None;
@@ -68,25 +71,36 @@ impl TiltIntegral {
         // The last step at or before `since` (the attitude is held between steps).
         let k = self.steps.partition_point(|(t, ..)| *t <= since);
         let &(_, ix, iy) = self.steps.get(k.saturating_sub(1))?;
-        Some((ix_now - ix, iy_now - iy))
+        let span_s = now.as_micros().saturating_sub(since.as_micros()) as f64 * 1e-6;
+        Some((ix_now - ix, iy_now - iy, span_s))
     }
 }
 
+/// The drag per unit mass along body X and Y, 1/s.
+pub fn drag_per_s(airframe: &Airframe) -> [f64; 2] {
+    [
+        airframe.linear_drag_n_s_m[0] / airframe.mass_kg,
+        airframe.linear_drag_n_s_m[1] / airframe.mass_kg,
+    ]
+}
+
 /// The flows `measured_px_s` of the frame captured at `capture`, carried to the last step of
-/// `tilt` at height `depth_m` with focal length `focal_px`; unchanged when the history does
-/// not reach back to the capture or the depth is not positive.
+/// `tilt` at height `depth_m` with focal length `focal_px` and drag `drag_per_s`; unchanged
+/// when the history does not reach back to the capture or the depth is not positive.
 pub fn predicted_flow_px_s(
     measured_px_s: (f64, f64),
     capture: SimTime,
     tilt: &TiltIntegral,
     focal_px: f64,
     depth_m: f64,
+    drag_per_s: [f64; 2],
 ) -> (f64, f64) {
     let gain = focal_px * Airframe::GRAVITY_M_S2 / depth_m;
     match tilt.since(capture) {
-        Some((ix, iy)) if gain.is_finite() && depth_m > 0.0 => {
-            (measured_px_s.0 + gain * ix, measured_px_s.1 + gain * iy)
-        }
+        Some((ix, iy, span_s)) if gain.is_finite() && depth_m > 0.0 => (
+            measured_px_s.0 * (1.0 - drag_per_s[0] * span_s) + gain * ix,
+            measured_px_s.1 * (1.0 - drag_per_s[1] * span_s) + gain * iy,
+        ),
         _ => measured_px_s,
     }
 }
@@ -106,10 +120,24 @@ mod tests {
         for k in 0..=100 {
             tilt.push(at_ms(2 * k), 0.0, 0.1);
         }
-        let (x, y) = predicted_flow_px_s((-40.0, 5.0), at_ms(50), &tilt, 160.0, 1.0);
+        let (x, y) = predicted_flow_px_s((-40.0, 5.0), at_ms(50), &tilt, 160.0, 1.0, [0.0; 2]);
         let expected = -40.0 + 160.0 * Airframe::GRAVITY_M_S2 * 0.1f64.tan() * 0.15;
         assert!((x - expected).abs() < 1e-9, "{x} vs {expected}");
         assert_eq!(y, 5.0);
+    }
+
+    #[test]
+    fn a_cruise_held_against_the_drag_predicts_no_change() {
+        // The tilt that balances the drag at −40 px/s (1 m, f = 160 px, d = 0.3/s):
+        // (f g / Z) tan θ = d × flow.
+        let drag = [0.3, 0.3];
+        let pitch = (drag[0] * -40.0 / (160.0 * Airframe::GRAVITY_M_S2)).atan();
+        let mut tilt = TiltIntegral::new(1.0);
+        for k in 0..=100 {
+            tilt.push(at_ms(2 * k), 0.0, pitch);
+        }
+        let (x, _) = predicted_flow_px_s((-40.0, 0.0), at_ms(50), &tilt, 160.0, 1.0, drag);
+        assert!((x + 40.0).abs() < 1e-9, "{x}");
     }
 
     #[test]
@@ -118,7 +146,7 @@ mod tests {
         for k in 0..=50 {
             tilt.push(at_ms(2 * k), 0.05, 0.0);
         }
-        let (x, y) = predicted_flow_px_s((0.0, 0.0), at_ms(0), &tilt, 160.0, 2.0);
+        let (x, y) = predicted_flow_px_s((0.0, 0.0), at_ms(0), &tilt, 160.0, 2.0, [0.3; 2]);
         let expected = -80.0 * Airframe::GRAVITY_M_S2 * 0.05f64.tan() * 0.1;
         assert!(x.abs() < 1e-12 && (y - expected).abs() < 1e-9, "{y}");
     }
@@ -133,11 +161,11 @@ mod tests {
         assert!(tilt.since(at_ms(50)).is_none());
         assert!(tilt.since(at_ms(150)).is_some());
         assert_eq!(
-            predicted_flow_px_s((1.0, 2.0), at_ms(50), &tilt, 160.0, 1.0),
+            predicted_flow_px_s((1.0, 2.0), at_ms(50), &tilt, 160.0, 1.0, [0.3; 2]),
             (1.0, 2.0)
         );
         assert_eq!(
-            predicted_flow_px_s((1.0, 2.0), at_ms(150), &tilt, 160.0, 0.0),
+            predicted_flow_px_s((1.0, 2.0), at_ms(150), &tilt, 160.0, 0.0, [0.3; 2]),
             (1.0, 2.0)
         );
         assert_eq!(TiltIntegral::new(1.0).since(at_ms(0)), None);

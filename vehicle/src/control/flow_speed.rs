@@ -13,8 +13,11 @@
 //!
 //! i.e. eq. 40 as printed holds for roll, and for pitch with k_p^θ, k_i^θ negative.
 //!
-//! The loop gain scales with f/Z: the defaults suit f ≈ 200 px at about 1 m; at 0.5 m the
-//! loop is twice as stiff, at 2 m half.
+//! Gain scheduling. The plant's gain scales with f/Z (d V̄_OF/dt = (f g / Z) tan θ), so the
+//! gains are given for a reference height Z_0 = `reference_altitude_m` and multiplied by
+//! Z / Z_0 (within ¼ and 4), which keeps the loop's dynamics the same at every altitude.
+//! The defaults were tuned on the `speed` scenario (f = 160 px, through the ground
+//! station's vision and the link).
 //!
 //! Anti-windup: the integral term is held within the tilt limit and stops integrating
 //! while the output is saturated in the direction of the error. Without a measurement on
@@ -38,15 +41,18 @@ pub struct FlowSpeedGains {
     pub max_tilt_rad: f64,
     /// The longest step the integral takes, s: a gap between measurements counts as this.
     pub max_dt_s: f64,
+    /// The height the gains are given for, m (they scale with the altitude).
+    pub reference_altitude_m: f64,
 }
 
 impl Default for FlowSpeedGains {
     fn default() -> Self {
         Self {
-            kp_rad_s_per_px: 6e-4,
-            ki_rad_per_px: 1.5e-4,
+            kp_rad_s_per_px: 2e-3,
+            ki_rad_per_px: 4e-4,
             max_tilt_rad: 0.2,
             max_dt_s: 0.2,
+            reference_altitude_m: 1.0,
         }
     }
 }
@@ -64,7 +70,8 @@ impl FlowSpeedGains {
             0.0,
             std::f64::consts::FRAC_PI_4,
         )?;
-        positive(SECTION, "max_dt_s", self.max_dt_s)
+        positive(SECTION, "max_dt_s", self.max_dt_s)?;
+        positive(SECTION, "reference_altitude_m", self.reference_altitude_m)
     }
 }
 
@@ -99,14 +106,21 @@ struct PiAxis {
 impl PiAxis {
     /// k_p e + k_i ∫e dt, clamped, with conditional integration; 0 and a reset without a
     /// (finite) error.
-    fn step(&mut self, gains: &FlowSpeedGains, error_px_s: Option<f64>, dt_s: f64) -> f64 {
+    fn step(
+        &mut self,
+        gains: &FlowSpeedGains,
+        scale: f64,
+        error_px_s: Option<f64>,
+        dt_s: f64,
+    ) -> f64 {
         let Some(e) = error_px_s.filter(|e| e.is_finite()) else {
             self.integral_rad = 0.0;
             return 0.0;
         };
         let limit = gains.max_tilt_rad;
-        let proportional = gains.kp_rad_s_per_px * e;
-        let integrated = (self.integral_rad + gains.ki_rad_per_px * e * dt_s).clamp(-limit, limit);
+        let proportional = scale * gains.kp_rad_s_per_px * e;
+        let integrated =
+            (self.integral_rad + scale * gains.ki_rad_per_px * e * dt_s).clamp(-limit, limit);
         let unclamped = proportional + integrated;
         let pushing_further = unclamped.abs() > limit && unclamped.signum() == e.signum();
         if !pushing_further {
@@ -142,8 +156,14 @@ impl FlowSpeedController {
     }
 
     /// One step of `dt_s` (the time since the previous measurement, clamped to
-    /// 0..=max_dt_s): the tilt that drives each flow to its reference.
-    pub fn update(&mut self, input: &FlowInput, dt_s: f64) -> TiltReference {
+    /// 0..=max_dt_s) at `altitude_m`: the tilt that drives each flow to its reference.
+    pub fn update(&mut self, input: &FlowInput, dt_s: f64, altitude_m: f64) -> TiltReference {
+        let ratio = altitude_m / self.gains.reference_altitude_m;
+        let scale = if ratio.is_finite() {
+            ratio.clamp(0.25, 4.0)
+        } else {
+            1.0
+        };
         let dt = if dt_s.is_finite() {
             dt_s.clamp(0.0, self.gains.max_dt_s)
         } else {
@@ -152,8 +172,8 @@ impl FlowSpeedController {
         let error_x = input.flow_x_px_s.map(|f| f - input.ref_x_px_s);
         let error_y = input.flow_y_px_s.map(|f| f - input.ref_y_px_s);
         TiltReference {
-            pitch_rad: -self.pitch.step(&self.gains, error_x, dt),
-            roll_rad: self.roll.step(&self.gains, error_y, dt),
+            pitch_rad: -self.pitch.step(&self.gains, scale, error_x, dt),
+            roll_rad: self.roll.step(&self.gains, scale, error_y, dt),
         }
     }
 }
@@ -179,13 +199,18 @@ mod tests {
 
     #[test]
     fn matches_hand_computed_references() {
-        let mut c = FlowSpeedController::new(FlowSpeedGains::default()).unwrap();
+        let gains = FlowSpeedGains {
+            kp_rad_s_per_px: 6e-4,
+            ki_rad_per_px: 1.5e-4,
+            ..FlowSpeedGains::default()
+        };
+        let mut c = FlowSpeedController::new(gains).unwrap();
         // e = 10 px/s on both axes for 0.1 s: k_p e + k_i e dt = 6e-3 + 1.5e-4.
-        let t = c.update(&measured(10.0, 10.0, 0.0, 0.0), 0.1);
+        let t = c.update(&measured(10.0, 10.0, 0.0, 0.0), 0.1, 1.0);
         assert!((t.pitch_rad + 6.15e-3).abs() < 1e-12, "{t:?}");
         assert!((t.roll_rad - 6.15e-3).abs() < 1e-12, "{t:?}");
         // A second step adds another k_i e dt; the proportional part follows the error.
-        let t = c.update(&measured(-30.0, 10.0, -40.0, 0.0), 0.1);
+        let t = c.update(&measured(-30.0, 10.0, -40.0, 0.0), 0.1, 1.0);
         assert!((t.pitch_rad + (6e-3 + 3e-4)).abs() < 1e-12, "{t:?}");
         assert!((t.roll_rad - (6e-3 + 3e-4)).abs() < 1e-12, "{t:?}");
     }
@@ -195,14 +220,14 @@ mod tests {
         let mut c = FlowSpeedController::new(FlowSpeedGains::default()).unwrap();
         // Hovering (flow 0) with a forward reference (−40 px/s): nose down, θ_ref < 0.
         // Drifting right (flow_y < 0) with a zero reference: roll left, φ_ref < 0.
-        let t = c.update(&measured(0.0, -20.0, -40.0, 0.0), FRAME_DT_S);
+        let t = c.update(&measured(0.0, -20.0, -40.0, 0.0), FRAME_DT_S, 1.0);
         assert!(t.pitch_rad < 0.0 && t.roll_rad < 0.0, "{t:?}");
     }
 
     #[test]
     fn output_is_clamped_to_the_tilt_limit() {
         let mut c = FlowSpeedController::new(FlowSpeedGains::default()).unwrap();
-        let t = c.update(&measured(1e4, -1e4, 0.0, 0.0), FRAME_DT_S);
+        let t = c.update(&measured(1e4, -1e4, 0.0, 0.0), FRAME_DT_S, 1.0);
         assert_eq!((t.pitch_rad, t.roll_rad), (-0.2, -0.2));
     }
 
@@ -211,18 +236,21 @@ mod tests {
         let gains = FlowSpeedGains::default();
         let mut c = FlowSpeedController::new(gains).unwrap();
         for _ in 0..300 {
-            let t = c.update(&measured(1_000.0, 0.0, 0.0, 0.0), FRAME_DT_S);
+            let t = c.update(&measured(1_000.0, 0.0, 0.0, 0.0), FRAME_DT_S, 1.0);
             assert_eq!(t.pitch_rad, -0.2);
             assert!(c.pitch.integral_rad.abs() <= gains.max_tilt_rad);
         }
         // Ten seconds saturated, then the error reverses to a small one: the output
         // follows at once instead of unwinding a large integral.
-        let t = c.update(&measured(-50.0, 0.0, 0.0, 0.0), FRAME_DT_S);
-        assert!(t.pitch_rad > 0.0 && t.pitch_rad < 0.05, "{t:?}");
+        let t = c.update(&measured(-50.0, 0.0, 0.0, 0.0), FRAME_DT_S, 1.0);
+        assert!(
+            t.pitch_rad > 0.0 && t.pitch_rad < gains.max_tilt_rad,
+            "{t:?}"
+        );
         // A long unsaturated error cannot push the integral past the limit either.
         let mut c = FlowSpeedController::new(gains).unwrap();
         for _ in 0..3_000 {
-            c.update(&measured(0.0, 100.0, 0.0, 0.0), FRAME_DT_S);
+            c.update(&measured(0.0, 100.0, 0.0, 0.0), FRAME_DT_S, 1.0);
             assert!(c.roll.integral_rad.abs() <= gains.max_tilt_rad);
         }
     }
@@ -231,24 +259,24 @@ mod tests {
     fn without_a_measurement_it_levels_and_resets() {
         let mut c = FlowSpeedController::new(FlowSpeedGains::default()).unwrap();
         for _ in 0..30 {
-            c.update(&measured(20.0, 20.0, 0.0, 0.0), FRAME_DT_S);
+            c.update(&measured(20.0, 20.0, 0.0, 0.0), FRAME_DT_S, 1.0);
         }
         assert!(c.pitch.integral_rad != 0.0 && c.roll.integral_rad != 0.0);
         let lost = FlowInput {
             ref_x_px_s: -40.0,
             ..Default::default()
         };
-        assert_eq!(c.update(&lost, FRAME_DT_S), TiltReference::default());
+        assert_eq!(c.update(&lost, FRAME_DT_S, 1.0), TiltReference::default());
         assert_eq!((c.pitch.integral_rad, c.roll.integral_rad), (0.0, 0.0));
         // One axis lost, the other kept; a NaN flow counts as lost.
         for _ in 0..30 {
-            c.update(&measured(20.0, 20.0, 0.0, 0.0), FRAME_DT_S);
+            c.update(&measured(20.0, 20.0, 0.0, 0.0), FRAME_DT_S, 1.0);
         }
         let half = FlowInput {
             flow_x_px_s: Some(f64::NAN),
             ..measured(0.0, 20.0, 0.0, 0.0)
         };
-        let t = c.update(&half, FRAME_DT_S);
+        let t = c.update(&half, FRAME_DT_S, 1.0);
         assert_eq!(t.pitch_rad, 0.0);
         assert!(t.roll_rad > 0.0 && c.roll.integral_rad > 0.0);
         c.reset();
@@ -316,7 +344,7 @@ mod tests {
                         ..Default::default()
                     }
                 };
-                let t = c.update(&input, FRAME_DT_S);
+                let t = c.update(&input, FRAME_DT_S, self.height_m);
                 let tilt_ref = if self.pitch_axis {
                     t.pitch_rad
                 } else {
@@ -362,7 +390,7 @@ mod tests {
     fn config_parses_partially_and_names_bad_fields() {
         let g: FlowSpeedGains = toml::from_str("max_tilt_rad = 0.15").unwrap();
         assert_eq!(g.max_tilt_rad, 0.15);
-        assert_eq!(g.kp_rad_s_per_px, 6e-4);
+        assert_eq!(g.kp_rad_s_per_px, FlowSpeedGains::default().kp_rad_s_per_px);
         g.validate().unwrap();
         assert!(toml::from_str::<FlowSpeedGains>("kp = 1.0").is_err());
         let bad = FlowSpeedGains {
