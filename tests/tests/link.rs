@@ -67,6 +67,23 @@ fn fly_and(
     let endpoint = free_tcp_endpoint();
     let bus = test_bus(name);
     let log = |n: &str| std::fs::File::create(file(dir.path(), n)).unwrap();
+    // The bench first: it listens on the endpoint before the others open theirs.
+    let truth = file(dir.path(), "truth.jsonl");
+    let summary = file(dir.path(), "summary.json");
+    let mut bench = ChildGuard::spawn(
+        Command::new(binary("bench"))
+            .args(["run", "--can", &bus, "--mode", "lockstep", "--seed", "7"])
+            .args(["--duration", &duration_s.to_string()])
+            .args(["--answer-timeout", &answer_timeout_s.to_string()])
+            .args(["--zenoh-listen", &endpoint])
+            .arg("--truth")
+            .arg(&truth)
+            .arg("--summary")
+            .arg(&summary)
+            .args(bench_args)
+            .stdout(Stdio::null())
+            .stderr(log("bench.log")),
+    );
     let mut vehicle = ChildGuard::spawn(
         Command::new(binary("vehicle"))
             .args(["--can", &bus, "--zenoh-connect", &endpoint])
@@ -86,22 +103,6 @@ fn fly_and(
             .arg(file(dir.path(), "telemetry.jsonl"))
             .stdout(Stdio::null())
             .stderr(log("gcs.log")),
-    );
-    let truth = file(dir.path(), "truth.jsonl");
-    let summary = file(dir.path(), "summary.json");
-    let mut bench = ChildGuard::spawn(
-        Command::new(binary("bench"))
-            .args(["run", "--can", &bus, "--mode", "lockstep", "--seed", "7"])
-            .args(["--duration", &duration_s.to_string()])
-            .args(["--answer-timeout", &answer_timeout_s.to_string()])
-            .args(["--zenoh-listen", &endpoint])
-            .arg("--truth")
-            .arg(&truth)
-            .arg("--summary")
-            .arg(&summary)
-            .args(bench_args)
-            .stdout(Stdio::null())
-            .stderr(log("bench.log")),
     );
     let started = Instant::now();
     let bench_status = loop {

@@ -43,6 +43,20 @@ fn the_vision_runs_through_150_ms_latency_and_10_percent_loss_and_reports_stalen
     let endpoint = free_tcp_endpoint();
     let bus = test_bus("vision_link");
     let log = |name: &str| std::fs::File::create(file(name)).unwrap();
+    // The bench first: it listens on the endpoint before the others open theirs (an
+    // ephemeral port of theirs could otherwise take it).
+    let mut bench = ChildGuard::spawn(
+        Command::new(binary("bench"))
+            .args(["run", "--can", &bus, "--mode", "lockstep", "--seed", "3"])
+            .args(["--wait-for-vehicle", "30", "--answer-timeout", "10"])
+            .args(["--duration", "16", "--zenoh-listen", &endpoint])
+            .arg("--config")
+            .arg(file("bench.toml"))
+            .arg("--frame-truth")
+            .arg(file("frames.jsonl"))
+            .stdout(Stdio::null())
+            .stderr(log("bench.log")),
+    );
     let _vehicle = ChildGuard::spawn(
         Command::new(binary("vehicle"))
             .args(["--can", &bus, "--zenoh-connect", &endpoint])
@@ -63,24 +77,36 @@ fn the_vision_runs_through_150_ms_latency_and_10_percent_loss_and_reports_stalen
             .stdout(Stdio::null())
             .stderr(log("gcs.log")),
     );
-    let mut bench = ChildGuard::spawn(
-        Command::new(binary("bench"))
-            .args(["run", "--can", &bus, "--mode", "lockstep", "--seed", "3"])
-            .args(["--duration", "14", "--zenoh-listen", &endpoint])
-            .arg("--config")
-            .arg(file("bench.toml"))
-            .arg("--frame-truth")
-            .arg(file("frames.jsonl"))
-            .stdout(Stdio::null())
-            .stderr(log("bench.log")),
-    );
     let bench_status = bench.wait_bounded(Duration::from_secs(400));
-    let gcs_status = gcs.wait_bounded(Duration::from_secs(30));
+    let logs = || {
+        ["bench.log", "gcs.log", "vehicle.log"]
+            .map(|n| {
+                format!(
+                    "== {n}\n{}",
+                    std::fs::read_to_string(file(n)).unwrap_or_default()
+                )
+            })
+            .join("\n")
+    };
+    assert!(bench_status.success(), "bench {bench_status}\n{}", logs());
+    // The script ends well before the bench does; give the station a moment to exit.
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    let gcs_status = loop {
+        if let Some(status) = gcs.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the ground station did not finish its script\n{}",
+            logs()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
     let gcs_log = std::fs::read_to_string(file("gcs.log")).unwrap();
     assert!(
-        bench_status.success() && gcs_status.success(),
-        "bench {bench_status}, ground station {gcs_status}\n{}\n{gcs_log}",
-        std::fs::read_to_string(file("bench.log")).unwrap()
+        gcs_status.success(),
+        "ground station {gcs_status}\n{}",
+        logs()
     );
 
     // Every frame that arrived was processed.
