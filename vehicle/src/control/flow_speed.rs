@@ -295,7 +295,7 @@ mod tests {
     }
 
     impl PointMass {
-        const FOCAL_PX: f64 = 200.0;
+        const FOCAL_PX: f64 = 160.0;
 
         /// The brief's model: no drag, no latency, a 0.1 s attitude loop.
         fn ideal(pitch_axis: bool, height_m: f64) -> Self {
@@ -309,12 +309,13 @@ mod tests {
         }
 
         /// The default airframe's drag (0.3 N/(m/s) on 1.2 kg), a slower attitude loop and
-        /// four frames (133 ms) of camera, vision and link latency.
+        /// one frame (33 ms) of camera and vision latency: the link's delay is carried over
+        /// by the vehicle ([`super::super::flow_prediction`]) and is not the loop's.
         fn realistic(pitch_axis: bool, height_m: f64) -> Self {
             Self {
                 attitude_lag_s: 0.15,
                 drag_per_s: 0.25,
-                delay_frames: 4,
+                delay_frames: 1,
                 ..Self::ideal(pitch_axis, height_m)
             }
         }
