@@ -1,5 +1,6 @@
-//! The scenarios of `scenarios/`, each run by `bench run SCENARIO` (which starts the vehicle
-//! and the ground station itself, in lockstep) and checked against its own expectations;
+//! The scenarios of `scenarios/` (`hover`, `speed`, `frontal-stop`), each run by `bench run
+//! SCENARIO` (which starts the vehicle and the ground station itself, in lockstep) and
+//! checked against its own expectations;
 //! `hover` again through a link with 100 ms latency and 5 % loss both ways. (`speed` through
 //! that link settles in about 7 s, not 5: issue 6 is open on it.)
 
@@ -64,4 +65,18 @@ fn speed_reaches_its_set_point_in_under_5_s_and_holds_it() {
     let speed = &summary["runs"][0]["speed"];
     assert!(speed["settle_time_s"].as_f64().unwrap() <= 5.0, "{speed}");
     assert!(speed["duration_s"].as_f64().unwrap() >= 10.0, "{speed}");
+}
+
+#[test]
+fn frontal_stop_stops_before_the_wall_farther_with_a_larger_k_prev() {
+    let summary = run("frontal-stop", &[]);
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 3);
+    let stops: Vec<f64> = runs
+        .iter()
+        .map(|r| r["stop_distance_m"].as_f64().unwrap())
+        .collect();
+    assert!(stops[0] >= 0.3, "{stops:?}");
+    assert!(stops.windows(2).all(|w| w[1] > w[0]), "{stops:?}");
+    assert!(runs.iter().all(|r| r["collisions"] == 0), "{runs:?}");
 }
