@@ -1,4 +1,4 @@
-//! The scenarios of `scenarios/` (`hover`, `speed`, `frontal-stop`), each run by `bench run
+//! The scenarios of `scenarios/` (`hover`, `speed`, `frontal-stop`, `lateral`), each run by `bench run
 //! SCENARIO` (which starts the vehicle and the ground station itself, in lockstep) and
 //! checked against its own expectations;
 //! `hover` again through a link with 100 ms latency and 5 % loss both ways. (`speed` through
@@ -79,4 +79,15 @@ fn frontal_stop_stops_before_the_wall_farther_with_a_larger_k_prev() {
     assert!(stops[0] >= 0.3, "{stops:?}");
     assert!(stops.windows(2).all(|w| w[1] > w[0]), "{stops:?}");
     assert!(runs.iter().all(|r| r["collisions"] == 0), "{runs:?}");
+}
+
+#[test]
+fn lateral_avoids_a_box_narrower_than_the_way() {
+    let summary = run("lateral", &[]);
+    let run = &summary["runs"][0];
+    assert_eq!(
+        run["modes"],
+        serde_json::json!(["hover", "frontal", "lateral", "frontal", "hover"])
+    );
+    assert_eq!(run["collisions"], 0);
 }
