@@ -277,6 +277,16 @@ async fn scenario_command(args: &RunArgs, path: &std::path::Path) -> Result<()> 
     Ok(())
 }
 
+/// A JSON-lines record at `path`, or nowhere.
+fn record_file(path: Option<&std::path::Path>) -> Result<Box<dyn std::io::Write>> {
+    Ok(match path {
+        Some(path) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+        )),
+        None => Box::new(std::io::sink()),
+    })
+}
+
 async fn run_command(args: RunArgs) -> Result<()> {
     if let Some(path) = args.scenario.clone() {
         return scenario_command(&args, &path).await;
@@ -330,20 +340,10 @@ async fn run_command(args: RunArgs) -> Result<()> {
         answer_timeout: Duration::from_secs_f64(args.answer_timeout),
         end_when_gcs_leaves: false,
     };
-    let mut truth: Box<dyn std::io::Write> = match &args.truth {
-        Some(path) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
-        )),
-        None => Box::new(std::io::sink()),
-    };
+    let mut truth = record_file(args.truth.as_deref())?;
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");
     let shutdown = protocol::process::shutdown_signal();
-    let mut frame_truth: Box<dyn std::io::Write> = match &args.frame_truth {
-        Some(path) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
-        )),
-        None => Box::new(std::io::sink()),
-    };
+    let mut frame_truth = record_file(args.frame_truth.as_deref())?;
     let summary = run(
         sim,
         bus,

@@ -173,7 +173,7 @@ pub async fn run(
     loop {
         let mut outputs = Vec::new();
         let mut guidance = Vec::new();
-        let mut clock: Option<SimTime> = None;
+        let mut direct_sample = false;
         tokio::select! {
             _ = &mut shutdown => break,
             sample = downlink.recv_async() => {
@@ -183,10 +183,7 @@ pub async fn run(
                     Some(topic) => pending.push((topic, sample.payload().to_bytes().into_owned())),
                     None => summary.malformed += 1,
                 }
-                if options.mode == LinkMode::Direct {
-                    let mut handler = Handler { station: &mut station, perception: &mut perception, summary: &mut summary, outputs: &mut outputs, guidance: &mut guidance, telemetry_log: &mut telemetry_log, vision_ms: &mut vision_ms };
-                    clock = handler.handle(&mut pending, None);
-                }
+                direct_sample = options.mode == LinkMode::Direct;
             }
             sample = link_stats.recv_async() => {
                 if let Ok(sample) = sample {
@@ -218,32 +215,29 @@ pub async fn run(
                 }
             }
         }
-        // A complete batch: handle it in order, advance the clock, answer it last.
-        let answered = match batch.filter(|b| summary.received >= b.delivered) {
-            Some(b) => {
-                batch = None;
-                let mut handler = Handler {
-                    station: &mut station,
-                    perception: &mut perception,
-                    summary: &mut summary,
-                    outputs: &mut outputs,
-                    guidance: &mut guidance,
-                    telemetry_log: &mut telemetry_log,
-                    vision_ms: &mut vision_ms,
-                };
-                handler.handle(&mut pending, Some(b.t_us));
-                outputs.extend(station.tick(b.t_us));
-                guidance.extend(perception.tick(b.t_us));
-                Some(b)
+        // A complete batch: handle it in order, advance the clock to its time, answer it
+        // last. Direct: handle each sample as it comes; telemetry is the clock.
+        let answered = batch.filter(|b| summary.received >= b.delivered);
+        if answered.is_some() {
+            batch = None;
+        }
+        if answered.is_some() || direct_sample {
+            let arrival = answered.map(|b| b.t_us);
+            let mut handler = Handler {
+                station: &mut station,
+                perception: &mut perception,
+                summary: &mut summary,
+                outputs: &mut outputs,
+                guidance: &mut guidance,
+                telemetry_log: &mut telemetry_log,
+                vision_ms: &mut vision_ms,
+            };
+            let latest_telemetry = handler.handle(&mut pending, arrival);
+            if let Some(t) = arrival.or(latest_telemetry) {
+                outputs.extend(station.tick(t));
+                guidance.extend(perception.tick(t));
             }
-            None => {
-                if let Some(t) = clock {
-                    outputs.extend(station.tick(t));
-                    guidance.extend(perception.tick(t));
-                }
-                None
-            }
-        };
+        }
         for output in &outputs {
             match output {
                 Output::Say(text) => tracing::info!("{text}"),

@@ -55,6 +55,10 @@ pub enum RunnerError {
     Run(String),
 }
 
+fn run_error(e: impl std::fmt::Display) -> RunnerError {
+    RunnerError::Run(e.to_string())
+}
+
 fn file_error(path: &Path, e: impl std::fmt::Display) -> RunnerError {
     RunnerError::File {
         path: path.display().to_string(),
@@ -177,15 +181,13 @@ async fn run_one(
 ) -> Result<(RunScore, bool), RunnerError> {
     std::fs::create_dir_all(dir).map_err(|e| file_error(dir, e))?;
     let file = |name: &str| dir.join(name);
-    let to_toml = |t: &toml::Table| toml::to_string(t).map_err(|e| RunnerError::Run(e.to_string()));
+    let to_toml = |t: &toml::Table| toml::to_string(t).map_err(run_error);
     write(&file("vehicle.toml"), &to_toml(vehicle)?)?;
     write(&file("groundstation.toml"), &to_toml(groundstation)?)?;
-    let airframe =
-        load_airframe(&file("vehicle.toml")).map_err(|e| RunnerError::Run(e.to_string()))?;
+    let airframe = load_airframe(&file("vehicle.toml")).map_err(run_error)?;
 
     let config = &scenario.bench;
-    let sim =
-        Simulation::new(&airframe, config, seed).map_err(|e| RunnerError::Run(e.to_string()))?;
+    let sim = Simulation::new(&airframe, config, seed).map_err(run_error)?;
     let rig = config
         .cameras
         .enabled
@@ -208,15 +210,14 @@ async fn run_one(
     }
     .open(DefaultRole::Hub)
     .await
-    .map_err(|e| RunnerError::Run(e.to_string()))?;
-    let emulator = LinkEmulator::new(config.link, seed ^ 0x11CE_0000_0000_0000)
-        .map_err(|e| RunnerError::Run(e.to_string()))?;
-    let schedule =
-        LinkSchedule::new(&config.link_schedule).map_err(|e| RunnerError::Run(e.to_string()))?;
-    let keys = Keys::new(Keys::DEFAULT_VEHICLE).map_err(|e| RunnerError::Run(e.to_string()))?;
+    .map_err(run_error)?;
+    let emulator =
+        LinkEmulator::new(config.link, seed ^ 0x11CE_0000_0000_0000).map_err(run_error)?;
+    let schedule = LinkSchedule::new(&config.link_schedule).map_err(run_error)?;
+    let keys = Keys::new(Keys::DEFAULT_VEHICLE).map_err(run_error)?;
     let link = LinkIo::open(session, keys, emulator)
         .await
-        .map_err(|e| RunnerError::Run(e.to_string()))?
+        .map_err(run_error)?
         .with_schedule(schedule);
 
     let path = |name: &str| file(name).display().to_string();
@@ -235,10 +236,8 @@ async fn run_one(
     let mut gcs_child = spawn("groundstation", &gcs_args, &file("groundstation.log"))?;
 
     let run_options = RunOptions {
-        node_id: protocol::dronecan::NodeId::new(100)
-            .map_err(|e| RunnerError::Run(e.to_string()))?,
-        vehicle_node_id: protocol::dronecan::NodeId::new(10)
-            .map_err(|e| RunnerError::Run(e.to_string()))?,
+        node_id: protocol::dronecan::NodeId::new(100).map_err(run_error)?,
+        vehicle_node_id: protocol::dronecan::NodeId::new(10).map_err(run_error)?,
         pacing: options.pacing,
         duration: Duration::from_secs_f64(scenario.duration_s),
         wait_for_vehicle: Duration::from_secs(20),
@@ -262,7 +261,7 @@ async fn run_one(
         &mut *shutdown,
     )
     .await
-    .map_err(|e| RunnerError::Run(e.to_string()))?;
+    .map_err(run_error)?;
     drop((truth_file, frames_file));
     let gcs_status = tokio::time::timeout(GCS_EXIT_TIMEOUT, gcs_child.wait()).await;
     let script_done = matches!(&gcs_status, Ok(Ok(status)) if status.success());
@@ -272,7 +271,7 @@ async fn run_one(
     let _ = vehicle_child.kill().await;
     write(
         &file("summary.json"),
-        &serde_json::to_string_pretty(&summary).map_err(|e| RunnerError::Run(e.to_string()))?,
+        &serde_json::to_string_pretty(&summary).map_err(run_error)?,
     )?;
 
     let truth: Vec<VehicleTruth> = read_lines(&file("truth.jsonl"))?;
@@ -294,7 +293,7 @@ async fn run_one(
     let scored = score(variant, seed, &recorded, &scenario.expect);
     write(
         &file("score.json"),
-        &serde_json::to_string_pretty(&scored).map_err(|e| RunnerError::Run(e.to_string()))?,
+        &serde_json::to_string_pretty(&scored).map_err(run_error)?,
     )?;
     Ok((scored, summary.interrupted))
 }
