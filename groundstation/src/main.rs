@@ -30,7 +30,9 @@ struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
     /// Run a script instead of (or before) the prompt, e.g.
-    /// "arm; take_off 1.0; wait hover; start; wait 20s; stop; wait disarmed"
+    /// "arm; take_off 1.0; wait hover; start; wait 20s; stop; wait disarmed". Steps: arm,
+    /// take_off [ALT], start, stop, kill, wait MODE (a flight mode), wait nav STATE (hover,
+    /// frontal, lateral, altitude, dead_end), wait N s / N ms (simulation time)
     #[arg(long, value_name = "SCRIPT", conflicts_with = "script_file")]
     script: Option<String>,
     /// Read the script from a file (one step per line or separated by `;`, `#` comments)

@@ -20,9 +20,15 @@
 //! `pause_s`, and until the downward flow has stayed below `stopped_flow_px_s` for
 //! `stopped_for_s` (the vehicle has stopped), before the next mode starts.
 //!
+//! Clearance. S1 and S3 rise as the optical axis clears the obstacle's edge, when the
+//! vehicle's body has not yet: the displacement goes on for `clearance_s` (references
+//! unchanged, the state still Lateral or Altitude) before its brief hover, so the frontal
+//! displacement that follows passes with room.
+//!
 //! Alarms. The vision's S_o and S1–S4 are latched until reset ([`crate::vision`]); the
 //! machine asks for a reset ([`Step::reset_alarms`]) when Frontal starts (S_o) and once a
-//! lateral or altitude displacement has reached its speed (`settle_s` after it starts), as
+//! lateral or altitude displacement has reached its speed (`lateral_settle_s` or
+//! `altitude_settle_s` after it starts), as
 //! the avoidance alarms' derivative test needs (eq. 23–26 assume t > 0 at a steady speed).
 //!
 //! References (flows of `cam_d`, −f·V/Z, so forward and rightward motion give negative
@@ -80,29 +86,36 @@ pub struct NavigationConfig {
     /// For this long, s.
     pub stopped_for_s: f64,
     /// Time for a lateral or altitude displacement to reach its speed, after which the
-    /// avoidance alarms start, s.
-    pub settle_s: f64,
+    /// Time for a lateral displacement to reach its speed (the flow loop's overshoot on
+    /// starting the slide would read as a rise), after which S1 and S2 count, s.
+    pub lateral_settle_s: f64,
+    /// The same for the altitude displacement, S3 and S4, s.
+    pub altitude_settle_s: f64,
     /// The side to avoid by when the frontal flow does not tell.
     pub preferred_side: Side,
     /// The frontal reference rises from zero to the cruise flow over this long, s (a ramp
     /// for a smooth start without overshoot, as the paper's Fig. 5 shows).
     pub ramp_s: f64,
+    /// After S1 or S3 the displacement goes on this long before its hover, s.
+    pub clearance_s: f64,
 }
 
 impl Default for NavigationConfig {
     fn default() -> Self {
         Self {
             cruise_flow_px_s: 60.0,
-            lateral_flow_px_s: 50.0,
+            lateral_flow_px_s: 25.0,
             climb_rate_m_s: 0.3,
             k_av_lateral: 0.5,
             k_av_vertical_m_s_per_px_s: 0.005,
             pause_s: 1.0,
             stopped_flow_px_s: 10.0,
             stopped_for_s: 0.3,
-            settle_s: 1.0,
+            lateral_settle_s: 3.0,
+            altitude_settle_s: 2.0,
             preferred_side: Side::Left,
             ramp_s: 1.0,
+            clearance_s: 1.0,
         }
     }
 }
@@ -133,8 +146,10 @@ impl NavigationConfig {
             ),
             ("pause_s", self.pause_s),
             ("stopped_for_s", self.stopped_for_s),
-            ("settle_s", self.settle_s),
+            ("lateral_settle_s", self.lateral_settle_s),
+            ("altitude_settle_s", self.altitude_settle_s),
             ("ramp_s", self.ramp_s),
+            ("clearance_s", self.clearance_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::NotPositive {
@@ -238,7 +253,21 @@ enum Phase {
         since: SimTime,
         settled: bool,
     },
+    /// S1 or S3 has risen: the avoidance `of` goes on until `until`, then the hover
+    /// (cause `cause`) before the frontal displacement.
+    Clearing {
+        of: Avoidance,
+        until: SimTime,
+        cause: Cause,
+    },
     DeadEnd,
+}
+
+/// Which avoidance a clearance continues.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Avoidance {
+    Lateral(Side),
+    Altitude,
 }
 
 /// The state machine.
@@ -279,8 +308,16 @@ impl Navigator {
         match self.phase {
             Phase::Idle | Phase::Pause { .. } => NavState::Hover,
             Phase::Frontal => NavState::Frontal,
-            Phase::Lateral { .. } => NavState::Lateral,
-            Phase::Altitude { .. } => NavState::Altitude,
+            Phase::Lateral { .. }
+            | Phase::Clearing {
+                of: Avoidance::Lateral(_),
+                ..
+            } => NavState::Lateral,
+            Phase::Altitude { .. }
+            | Phase::Clearing {
+                of: Avoidance::Altitude,
+                ..
+            } => NavState::Altitude,
             Phase::DeadEnd => NavState::DeadEnd,
         }
     }
@@ -298,7 +335,11 @@ impl Navigator {
                 flow_x_px_s: -c.cruise_flow_px_s * self.ramp,
                 ..References::default()
             },
-            Phase::Lateral { side, .. } => {
+            Phase::Lateral { side, .. }
+            | Phase::Clearing {
+                of: Avoidance::Lateral(side),
+                ..
+            } => {
                 let decelerated =
                     (c.lateral_flow_px_s - c.k_av_lateral * self.deviation[0].abs()).max(0.0);
                 References {
@@ -309,7 +350,11 @@ impl Navigator {
                     ..References::default()
                 }
             }
-            Phase::Altitude { .. } => References {
+            Phase::Altitude { .. }
+            | Phase::Clearing {
+                of: Avoidance::Altitude,
+                ..
+            } => References {
                 climb_rate_m_s: (c.climb_rate_m_s
                     - c.k_av_vertical_m_s_per_px_s * self.deviation[1].abs())
                 .max(0.0),
@@ -398,7 +443,7 @@ impl Navigator {
                 settled,
             } => {
                 if !settled {
-                    if t >= since + seconds(self.config.settle_s) {
+                    if t >= since + seconds(self.config.lateral_settle_s) {
                         self.phase = Phase::Lateral {
                             side,
                             since,
@@ -407,15 +452,19 @@ impl Navigator {
                         step.reset_alarms = true;
                     }
                 } else if a.s1 {
-                    self.half_eta = None;
-                    self.pause(t, NavState::Frontal, Cause::CrossedLaterally, &mut step);
+                    self.clear(
+                        t,
+                        Avoidance::Lateral(side),
+                        Cause::CrossedLaterally,
+                        &mut step,
+                    );
                 } else if a.s2 {
                     self.pause(t, NavState::Altitude, Cause::BlockedLaterally, &mut step);
                 }
             }
             Phase::Altitude { since, settled } => {
                 if !settled {
-                    if t >= since + seconds(self.config.settle_s) {
+                    if t >= since + seconds(self.config.altitude_settle_s) {
                         self.phase = Phase::Altitude {
                             since,
                             settled: true,
@@ -423,15 +472,34 @@ impl Navigator {
                         step.reset_alarms = true;
                     }
                 } else if a.s3 {
-                    self.half_eta = None;
-                    self.pause(t, NavState::Frontal, Cause::CrossedInAltitude, &mut step);
+                    self.clear(t, Avoidance::Altitude, Cause::CrossedInAltitude, &mut step);
                 } else if a.s4 {
                     self.go(t, Phase::DeadEnd, Cause::DeadEnd, &mut step);
+                }
+            }
+            Phase::Clearing { until, cause, .. } => {
+                if t >= until {
+                    self.half_eta = None;
+                    self.pause(t, NavState::Frontal, cause, &mut step);
                 }
             }
             Phase::DeadEnd => {}
         }
         step
+    }
+
+    /// S1 or S3: the avoidance goes on for `clearance_s`, then its hover.
+    fn clear(&mut self, t: SimTime, of: Avoidance, cause: Cause, step: &mut Step) {
+        if self.config.clearance_s > 0.0 {
+            self.phase = Phase::Clearing {
+                of,
+                until: t + seconds(self.config.clearance_s),
+                cause,
+            };
+        } else {
+            self.half_eta = None;
+            self.pause(t, NavState::Frontal, cause, step);
+        }
     }
 
     fn choose_side(&self) -> Side {

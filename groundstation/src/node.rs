@@ -233,6 +233,7 @@ pub async fn run(
                 vision_ms: &mut vision_ms,
             };
             let latest_telemetry = handler.handle(&mut pending, arrival);
+            station.on_nav_state(perception.navigator().state());
             if let Some(t) = arrival.or(latest_telemetry) {
                 outputs.extend(station.tick(t));
                 guidance.extend(perception.tick(t));

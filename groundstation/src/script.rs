@@ -9,20 +9,21 @@
 //!
 //! Steps: `arm`, `take_off [ALT]` (or `takeoff`, ALT in m, default 1.0), `start`, `stop`,
 //! `kill`, `wait MODE` (a flight mode in snake_case: `disarmed`, `armed`, `taking_off`,
-//! `hovering` or `hover`, `displacement`, `landing`) and `wait N s` / `wait N ms`
-//! (simulation time, the unit attached or not).
+//! `hovering` or `hover`, `displacement`, `landing`), `wait nav STATE` (a state of the
+//! navigation machine, Fig. 3: `hover`, `frontal`, `lateral`, `altitude`, `dead_end`) and
+//! `wait N s` / `wait N ms` (simulation time, the unit attached or not).
 //!
 //! The runner issues a command step and waits for its ack; a refusal (by the operator or
-//! the vehicle) or a command that is never acknowledged fails the script. `wait MODE` fails
-//! it when the mode is not seen within the wait timeout (default 60 s); `wait N s` always
-//! lasts N s.
+//! the vehicle) or a command that is never acknowledged fails the script. `wait MODE` and
+//! `wait nav STATE` fail it when the mode or state is not seen within the wait timeout
+//! (default 60 s); `wait N s` always lasts N s.
 
 use std::fmt;
 use std::num::NonZeroU64;
 use std::time::Duration;
 
 use protocol::SimTime;
-use protocol::link::gcs_to_vehicle::{Command, OperatorCommand};
+use protocol::link::gcs_to_vehicle::{Command, NavState, OperatorCommand};
 use protocol::link::vehicle_to_gcs::{FlightMode, Telemetry};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -42,6 +43,27 @@ const FLIGHT_MODES: [FlightMode; 6] = [
 ];
 
 const MODE_LIST: &str = "disarmed, armed, taking_off, hovering, displacement, landing";
+
+const NAV_STATES: [NavState; 5] = [
+    NavState::Hover,
+    NavState::Frontal,
+    NavState::Lateral,
+    NavState::Altitude,
+    NavState::DeadEnd,
+];
+
+const NAV_STATE_LIST: &str = "hover, frontal, lateral, altitude, dead_end";
+
+/// A navigation state's name on the wire and in scripts, e.g. `dead_end`.
+pub fn nav_state_name(state: NavState) -> &'static str {
+    match state {
+        NavState::Hover => "hover",
+        NavState::Frontal => "frontal",
+        NavState::Lateral => "lateral",
+        NavState::Altitude => "altitude",
+        NavState::DeadEnd => "dead_end",
+    }
+}
 
 /// A mode's name on the wire and in scripts, e.g. `taking_off`.
 pub fn mode_name(mode: FlightMode) -> &'static str {
@@ -133,6 +155,8 @@ pub enum Step {
     Command(Command),
     /// Wait until the telemetry reports this mode.
     WaitMode(FlightMode),
+    /// Wait until the navigation machine is in this state.
+    WaitNav(NavState),
     /// Wait this long, in simulation time.
     WaitFor(Duration),
 }
@@ -143,6 +167,7 @@ impl fmt::Display for Step {
         match self {
             Step::Command(c) => f.write_str(&command_text(c)),
             Step::WaitMode(m) => write!(f, "wait {}", mode_name(*m)),
+            Step::WaitNav(s) => write!(f, "wait nav {}", nav_state_name(*s)),
             Step::WaitFor(d) if d.subsec_micros() == 0 => write!(f, "wait {}s", d.as_secs()),
             Step::WaitFor(d) if d.as_micros() % 1000 == 0 => write!(f, "wait {}ms", d.as_millis()),
             Step::WaitFor(d) => write!(f, "wait {}s", d.as_secs_f64()),
@@ -162,6 +187,9 @@ pub enum StepError {
     /// `wait` alone.
     #[error("wait needs a flight mode ({MODE_LIST}) or a duration such as 20s or 500ms")]
     MissingWaitTarget,
+    /// `wait nav` followed by no state or something else.
+    #[error("`wait nav` needs a navigation state ({NAV_STATE_LIST})")]
+    BadNavState,
     /// `wait` followed by something else.
     #[error("`{0}` is neither a flight mode ({MODE_LIST}) nor a duration such as 20s or 500ms")]
     BadWaitTarget(String),
@@ -204,6 +232,17 @@ fn parse_step(text: &str) -> Result<Step, StepError> {
     let words: Vec<&str> = lower.split_whitespace().collect();
     match words.as_slice() {
         ["wait"] => Err(StepError::MissingWaitTarget),
+        ["wait", "nav", rest @ ..] => match rest {
+            [name, extra @ ..] => {
+                no_more("wait nav", extra)?;
+                NAV_STATES
+                    .into_iter()
+                    .find(|s| nav_state_name(*s) == *name)
+                    .map(Step::WaitNav)
+                    .ok_or(StepError::BadNavState)
+            }
+            [] => Err(StepError::BadNavState),
+        },
         ["wait", n, unit, rest @ ..] if matches!(*unit, "s" | "ms") => {
             no_more("wait", rest)?;
             parse_wait(&format!("{n}{unit}"))
@@ -276,6 +315,21 @@ pub enum FailureReason {
         /// The command's sequence number.
         seq: u64,
     },
+    /// The navigation state was not reached in time.
+    #[error(
+        "no navigation state {} within {} ms (last: {})",
+        nav_state_name(*.state),
+        .timeout_ms,
+        nav_state_name(*.last_seen)
+    )]
+    NavTimeout {
+        /// The state waited for.
+        state: NavState,
+        /// The timeout, ms.
+        timeout_ms: u64,
+        /// The state the machine was in.
+        last_seen: NavState,
+    },
     /// The mode was not reached in time.
     #[error(
         "no {} within {} ms (last seen: {})",
@@ -325,6 +379,8 @@ enum RunState {
     AwaitingAck { seq: u64 },
     /// Waiting for a mode since `since`.
     WaitingMode { mode: FlightMode, since: SimTime },
+    /// Waiting for a navigation state since `since`.
+    WaitingNav { state: NavState, since: SimTime },
     /// Waiting until `until`.
     WaitingUntil { until: SimTime },
     /// Stopped.
@@ -359,12 +415,13 @@ impl ScriptRunner {
         self.steps.get(self.index).map(|s| (self.index + 1, s))
     }
 
-    /// Advances as far as `now` and the last telemetry allow; the failure, once the script
-    /// has failed (every later call returns it again).
+    /// Advances as far as `now`, the last telemetry and the navigation state allow; the
+    /// failure, once the script has failed (every later call returns it again).
     pub fn next(
         &mut self,
         now: SimTime,
         last_telemetry: Option<&Telemetry>,
+        nav_state: NavState,
     ) -> Result<RunnerOutput, ScriptFailure> {
         let idle = RunnerOutput {
             issue: None,
@@ -390,6 +447,9 @@ impl ScriptRunner {
                     Step::WaitMode(mode) => {
                         self.state = RunState::WaitingMode { mode, since: now };
                     }
+                    Step::WaitNav(state) => {
+                        self.state = RunState::WaitingNav { state, since: now };
+                    }
                     Step::WaitFor(d) => self.state = RunState::WaitingUntil { until: now + d },
                 },
                 RunState::Issuing | RunState::AwaitingAck { .. } => return Ok(idle),
@@ -399,6 +459,18 @@ impl ScriptRunner {
                     if last_telemetry.is_some_and(|t| t.mode == *mode) =>
                 {
                     self.advance()
+                }
+                RunState::WaitingNav { state, .. } if nav_state == *state => self.advance(),
+                &RunState::WaitingNav { state, since } => {
+                    let timeout_ms = self.config.wait_timeout_ms.get();
+                    if now.saturating_since(since) < Duration::from_millis(timeout_ms) {
+                        return Ok(idle);
+                    }
+                    self.fail(FailureReason::NavTimeout {
+                        state,
+                        timeout_ms,
+                        last_seen: nav_state,
+                    });
                 }
                 &RunState::WaitingMode { mode, since } => {
                     let timeout_ms = self.config.wait_timeout_ms.get();
@@ -499,6 +571,39 @@ mod tests {
                 Step::WaitMode(FlightMode::Disarmed),
             ]
         );
+    }
+
+    #[test]
+    fn wait_nav_waits_for_a_navigation_state() {
+        let mut b = Bench::new(
+            "wait nav lateral; wait nav dead_end",
+            RunnerConfig {
+                wait_timeout_ms: NonZeroU64::new(500).unwrap(),
+            },
+        );
+        assert_eq!(step_text(&b.runner).as_deref(), Some("1 wait nav lateral"));
+        for _ in 0..10 {
+            assert!(!b.step().unwrap().done);
+        }
+        b.nav = NavState::Lateral;
+        b.step().unwrap();
+        assert_eq!(step_text(&b.runner).as_deref(), Some("2 wait nav dead_end"));
+        let failure = (0..60).find_map(|_| b.step().err()).unwrap();
+        assert_eq!(
+            failure.to_string(),
+            "script failed at step 2 `wait nav dead_end`: no navigation state dead_end \
+             within 500 ms (last: lateral)"
+        );
+        for (text, error) in [
+            ("wait nav", StepError::BadNavState),
+            ("wait nav hovering", StepError::BadNavState),
+        ] {
+            assert_eq!(parse_script(text).unwrap_err().error, error, "{text}");
+        }
+        assert!(matches!(
+            parse_script("wait nav frontal now").unwrap_err().error,
+            StepError::Command(CommandError::Unexpected { .. })
+        ));
     }
 
     #[test]
@@ -608,6 +713,7 @@ mod tests {
         operator: Operator,
         runner: ScriptRunner,
         telemetry: Telemetry,
+        nav: NavState,
         sent: Vec<(u64, OperatorCommand)>,
         ack_after_us: Option<u64>,
         accept: bool,
@@ -620,6 +726,7 @@ mod tests {
                 operator: Operator::new(OperatorConfig::default()),
                 runner: ScriptRunner::new(parse_script(script).unwrap(), config),
                 telemetry: telemetry(0, FlightMode::Disarmed),
+                nav: NavState::Hover,
                 sent: Vec::new(),
                 ack_after_us: Some(20_000),
                 accept: true,
@@ -642,7 +749,7 @@ mod tests {
             for a in self.operator.poll(now) {
                 self.runner.on_action(&a);
             }
-            let out = self.runner.next(now, Some(&self.telemetry))?;
+            let out = self.runner.next(now, Some(&self.telemetry), self.nav)?;
             if let Some(command) = out.issue {
                 let result = self.operator.issue(command, now, Some(&self.telemetry));
                 self.runner.issued(&result);
@@ -824,7 +931,7 @@ mod tests {
         // Nothing handed out yet: a report of an issue changes nothing.
         runner.issued(&Err(Refusal::NoTelemetry));
         assert_eq!(
-            runner.next(now, Some(&tel)).unwrap().issue,
+            runner.next(now, Some(&tel), NavState::Hover).unwrap().issue,
             Some(Command::Arm)
         );
         let sent = OperatorCommand {
@@ -845,7 +952,7 @@ mod tests {
         });
         runner.on_action(&OperatorAction::Resend(sent));
         assert_eq!(
-            runner.next(now, Some(&tel)).unwrap(),
+            runner.next(now, Some(&tel), NavState::Hover).unwrap(),
             RunnerOutput {
                 issue: None,
                 done: false
@@ -856,7 +963,7 @@ mod tests {
             accepted: true,
             reason: String::new(),
         });
-        assert!(runner.next(now, Some(&tel)).unwrap().done);
+        assert!(runner.next(now, Some(&tel), NavState::Hover).unwrap().done);
     }
 
     #[test]

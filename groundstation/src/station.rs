@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use protocol::SimTime;
-use protocol::link::gcs_to_vehicle::{Command, Heartbeat, OperatorCommand};
+use protocol::link::gcs_to_vehicle::{Command, Heartbeat, NavState, OperatorCommand};
 use protocol::link::vehicle_to_gcs::{Event, Telemetry};
 
 use crate::operator::{Operator, OperatorAction, OperatorConfig, OperatorEvent};
@@ -36,6 +36,7 @@ pub struct Station {
     runner: Option<ScriptRunner>,
     script_over: bool,
     telemetry: Option<Telemetry>,
+    nav_state: NavState,
     now: SimTime,
     next_heartbeat: SimTime,
     heartbeat_seq: u64,
@@ -49,6 +50,7 @@ impl Station {
             runner,
             script_over: false,
             telemetry: None,
+            nav_state: NavState::Hover,
             now: SimTime::ZERO,
             next_heartbeat: SimTime::ZERO,
             heartbeat_seq: 0,
@@ -97,6 +99,11 @@ impl Station {
             }
         }
         out
+    }
+
+    /// Takes the navigation machine's state (for the script's `wait nav`).
+    pub fn on_nav_state(&mut self, state: NavState) {
+        self.nav_state = state;
     }
 
     /// Takes a vehicle event.
@@ -159,7 +166,7 @@ impl Station {
             && self.telemetry.is_some()
             && let Some(runner) = self.runner.as_mut()
         {
-            match runner.next(now, self.telemetry.as_ref()) {
+            match runner.next(now, self.telemetry.as_ref(), self.nav_state) {
                 Ok(step) if step.done => {
                     self.script_over = true;
                     out.push(Output::ScriptDone);

@@ -1,8 +1,7 @@
-//! The scenarios of `scenarios/` (`hover`, `speed`, `frontal-stop`, `lateral`), each run by `bench run
-//! SCENARIO` (which starts the vehicle and the ground station itself, in lockstep) and
-//! checked against its own expectations;
-//! `hover` again through a link with 100 ms latency and 5 % loss both ways. (`speed` through
-//! that link settles in about 7 s, not 5: issue 6 is open on it.)
+//! The scenarios of `scenarios/`, each run by `bench run SCENARIO` (which starts the vehicle
+//! and the ground station itself, in lockstep) and checked against its own expectations
+//! (collisions, least distance, the states of Fig. 3, completion, failsafes), then again
+//! through a link with 100 ms latency and 5 % loss on both directions.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -52,42 +51,92 @@ fn run(name: &str, extra: &[&str]) -> serde_json::Value {
 
 const DEGRADED: [&str; 4] = ["--latency-ms", "100", "--loss", "0.05"];
 
+/// Runs `name` on the ideal link and on the degraded one; both summaries.
+fn both(name: &str) -> [serde_json::Value; 2] {
+    [run(name, &[]), run(name, &DEGRADED)]
+}
+
+/// The modes (states without the brief hovers) of the first run, and no collision in any.
+fn check_modes(summary: &serde_json::Value, modes: &[&str]) {
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs[0]["modes"], serde_json::json!(modes), "{summary}");
+    assert!(runs.iter().all(|r| r["collisions"] == 0), "{summary}");
+}
+
 #[test]
 fn hover() {
-    let summary = run("hover", &[]);
-    assert_eq!(summary["runs"][0]["collisions"], 0);
-    run("hover", &DEGRADED);
+    for summary in both("hover") {
+        check_modes(&summary, &["hover"]);
+    }
 }
 
 #[test]
 fn speed_reaches_its_set_point_in_under_5_s_and_holds_it() {
-    let summary = run("speed", &[]);
-    let speed = &summary["runs"][0]["speed"];
-    assert!(speed["settle_time_s"].as_f64().unwrap() <= 5.0, "{speed}");
-    assert!(speed["duration_s"].as_f64().unwrap() >= 10.0, "{speed}");
+    for summary in both("speed") {
+        let speed = &summary["runs"][0]["speed"];
+        assert!(speed["settle_time_s"].as_f64().unwrap() <= 5.0, "{speed}");
+        assert!(speed["duration_s"].as_f64().unwrap() >= 10.0, "{speed}");
+    }
 }
 
 #[test]
 fn frontal_stop_stops_before_the_wall_farther_with_a_larger_k_prev() {
-    let summary = run("frontal-stop", &[]);
-    let runs = summary["runs"].as_array().unwrap();
-    assert_eq!(runs.len(), 3);
-    let stops: Vec<f64> = runs
-        .iter()
-        .map(|r| r["stop_distance_m"].as_f64().unwrap())
-        .collect();
-    assert!(stops[0] >= 0.3, "{stops:?}");
-    assert!(stops.windows(2).all(|w| w[1] > w[0]), "{stops:?}");
-    assert!(runs.iter().all(|r| r["collisions"] == 0), "{runs:?}");
+    for summary in both("frontal-stop") {
+        let runs = summary["runs"].as_array().unwrap();
+        assert_eq!(runs.len(), 3);
+        let stops: Vec<f64> = runs
+            .iter()
+            .map(|r| r["stop_distance_m"].as_f64().unwrap())
+            .collect();
+        assert!(stops[0] >= 0.3, "{stops:?}");
+        assert!(stops.windows(2).all(|w| w[1] > w[0]), "{stops:?}");
+        assert!(runs.iter().all(|r| r["collisions"] == 0), "{runs:?}");
+    }
 }
 
 #[test]
 fn lateral_avoids_a_box_narrower_than_the_way() {
-    let summary = run("lateral", &[]);
-    let run = &summary["runs"][0];
-    assert_eq!(
-        run["modes"],
-        serde_json::json!(["hover", "frontal", "lateral", "frontal", "hover"])
-    );
-    assert_eq!(run["collisions"], 0);
+    for summary in both("lateral") {
+        check_modes(
+            &summary,
+            &["hover", "frontal", "lateral", "frontal", "hover"],
+        );
+    }
+}
+
+#[test]
+fn altitude_climbs_over_a_low_wall_across_the_way() {
+    for summary in both("altitude") {
+        check_modes(
+            &summary,
+            &[
+                "hover", "frontal", "lateral", "altitude", "frontal", "hover",
+            ],
+        );
+    }
+}
+
+#[test]
+fn dead_end_hovers_before_a_wall_across_the_whole_way() {
+    for summary in both("dead-end") {
+        check_modes(
+            &summary,
+            &[
+                "hover", "frontal", "lateral", "altitude", "dead_end", "hover",
+            ],
+        );
+    }
+}
+
+#[test]
+fn course_passes_a_box_and_a_low_wall_in_a_row() {
+    for summary in both("course") {
+        check_modes(
+            &summary,
+            &[
+                "hover", "frontal", "lateral", "frontal", "lateral", "altitude", "frontal", "hover",
+            ],
+        );
+        assert_eq!(summary["runs"][0]["completed"], true, "{summary}");
+    }
 }

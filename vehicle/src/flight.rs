@@ -2,9 +2,11 @@
 //! Estimators → mode machine → attitude (eq. 33–35) and altitude (eq. 38, tilt-compensated)
 //! laws → mixer. The speed loop of eq. 40 sets θ_ref and φ_ref from the ground station's
 //! flow measurements (held between frames, [`crate::guidance`]): towards its references in
-//! displacement, towards zero flow (holding position) in hover; taking off and landing, and
-//! with no fresh measurement (no ground station, a link loss), they are zero. In the ground station's
-//! frontal state the anti-collision law of eq. 41 adds its prevention pitch.
+//! displacement, towards zero flow (holding position) in hover, taking off and landing (the
+//! ground station takes the divergence out of the flow, eq. 9); with no fresh measurement
+//! (no ground station, a link loss, below the guidance's least altitude) they are zero. In
+//! the ground station's frontal state the anti-collision law of eq. 41 adds its prevention
+//! pitch.
 //! Pure: the node gives it messages and sends what it returns.
 
 use protocol::SimTime;
@@ -364,9 +366,15 @@ impl FlightController {
 
         self.commands = if out.motors_on {
             let displacing = out.mode == FlightMode::Displacement;
-            // At a steady altitude only: climbing or descending, the divergence of `cam_d`
-            // swamps the translational flow that eq. 10–15 assume.
-            let input = if matches!(out.mode, FlightMode::Hovering | FlightMode::Displacement) {
+            // Holding position while taking off and landing too: the attitude estimate
+            // drifts after a hard braking, and with no flow to hold on, so would the vehicle.
+            let input = if matches!(
+                out.mode,
+                FlightMode::TakingOff
+                    | FlightMode::Hovering
+                    | FlightMode::Displacement
+                    | FlightMode::Landing
+            ) {
                 self.guidance
                     .flow_input(t, altitude.altitude_m, !displacing, &self.tilt)
             } else {

@@ -6,10 +6,14 @@ fn at(ms: u64) -> SimTime {
     SimTime::from_micros(ms * 1000)
 }
 
-/// Without the reference ramp, so that references are checked as soon as a state starts.
+/// Without the reference ramp and the clearance, so that references and transitions are
+/// checked as soon as a state starts; avoidances settle in 1 s.
 fn navigator() -> Navigator {
     Navigator::new(NavigationConfig {
         ramp_s: 0.0,
+        clearance_s: 0.0,
+        lateral_settle_s: 1.0,
+        lateral_flow_px_s: 50.0,
         ..NavigationConfig::default()
     })
     .unwrap()
@@ -64,7 +68,10 @@ fn states(transitions: &[Transition]) -> Vec<(NavState, Cause)> {
 /// Drives a navigator into `target` (Frontal, Lateral settled, Altitude settled, DeadEnd or a
 /// pause); returns it and the time reached, ms.
 fn into(target: NavState) -> (Navigator, u64) {
-    let mut n = navigator();
+    into_with(navigator(), target)
+}
+
+fn into_with(mut n: Navigator, target: NavState) -> (Navigator, u64) {
     let mut t = 0;
     n.update(at(t), &moving(Alarms::default()));
     assert_eq!(n.state(), NavState::Frontal);
@@ -206,7 +213,7 @@ fn avoidance_alarms_count_only_once_the_displacement_has_settled() {
     let started = run(&mut n, 20, 2000, &stopped(Alarms::default()));
     assert_eq!(n.state(), NavState::Lateral);
     let start_ms = started[0].t_us.as_micros() / 1000;
-    // S1 during the first settle_s (the acceleration) is ignored.
+    // S1 during the first lateral_settle_s (the acceleration) is ignored.
     assert!(run(&mut n, start_ms + 10, start_ms + 990, &moving(alarm(1))).is_empty());
     // Settling asks for an alarm reset, once.
     let resets: usize = (start_ms + 1000..=start_ms + 1500)
@@ -232,6 +239,31 @@ fn s1_resumes_the_frontal_displacement() {
     let transitions = run(&mut n, t + 20, t + 2000, &stopped(Alarms::default()));
     assert_eq!(states(&transitions), [(NavState::Frontal, Cause::Stopped)]);
     assert_eq!(n.references().flow_x_px_s, -60.0);
+}
+
+#[test]
+fn after_s1_and_s3_the_avoidance_goes_on_for_its_clearance() {
+    for (crossed, state, cause) in [
+        (1, NavState::Lateral, Cause::CrossedLaterally),
+        (3, NavState::Altitude, Cause::CrossedInAltitude),
+    ] {
+        let mut config = navigator().config;
+        config.clearance_s = 0.5;
+        let (mut n, t) = into_with(Navigator::new(config).unwrap(), state);
+        let references = n.references();
+        assert!(
+            n.update(at(t + 10), &moving(alarm(crossed)))
+                .transitions
+                .is_empty()
+        );
+        // The alarm is latched; the avoidance goes on with its references for 0.5 s.
+        assert!(run(&mut n, t + 20, t + 500, &moving(alarm(crossed))).is_empty());
+        assert_eq!((n.state(), n.references()), (state, references));
+        let step = n.update(at(t + 510), &moving(alarm(crossed)));
+        assert_eq!(states(&step.transitions), [(NavState::Hover, cause)]);
+        let transitions = run(&mut n, t + 520, t + 2500, &stopped(Alarms::default()));
+        assert_eq!(states(&transitions), [(NavState::Frontal, Cause::Stopped)]);
+    }
 }
 
 #[test]

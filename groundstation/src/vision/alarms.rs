@@ -23,6 +23,14 @@
 //! k = `dead_band_sigmas`, b_min = `min_slope_px_s2`. A trend is confirmed once it has held
 //! on `persistence_samples` consecutive samples.
 //!
+//! How large (the paper does not say either). The flow of a surface wanders slowly with its
+//! texture as the vehicle slides, more than the successive differences show: on a plain
+//! wall a fall of 1 px/s over half a second passes the slope test. So a deviation counts
+//! only when it is large against the reference itself: the gate g = max(`min_deviation_px_s`,
+//! `min_deviation_ratio` × |WMA|). A rise confirms only while e ≥ g; a fall decides S1/S3
+//! only once e ≤ −g (past an edge the background's flow is a fraction of the obstacle's);
+//! the fall of S2/S4, from the top of a rise, needs no gate.
+//!
 //! The alarms, a latched outcome decided by the first confirmed fall:
 //!
 //! - S2/S4 (eq. 24, 26: ė > 0 before T − T_e, ė < 0 after T + T_e),
@@ -65,6 +73,10 @@ pub struct AvoidanceConfig {
     pub persistence_samples: usize,
     /// T_e of eq. 24 and 26: half the longest turn from rise to fall, s.
     pub transition_half_width_s: f64,
+    /// The gate's share of |WMA|.
+    pub min_deviation_ratio: f64,
+    /// The gate's floor, px/s.
+    pub min_deviation_px_s: f64,
 }
 
 impl Default for AvoidanceConfig {
@@ -75,6 +87,8 @@ impl Default for AvoidanceConfig {
             min_slope_px_s2: 2.0,
             persistence_samples: 8,
             transition_half_width_s: 0.5,
+            min_deviation_ratio: 0.2,
+            min_deviation_px_s: 1.5,
         }
     }
 }
@@ -95,7 +109,9 @@ impl AvoidanceConfig {
             SECTION,
             "transition_half_width_s",
             self.transition_half_width_s,
-        )
+        )?;
+        positive(SECTION, "min_deviation_ratio", self.min_deviation_ratio)?;
+        positive(SECTION, "min_deviation_px_s", self.min_deviation_px_s)
     }
 }
 
@@ -156,14 +172,15 @@ impl AvoidanceAlarm {
         })
     }
 
-    /// Takes e = V̄_OF − WMA at `t_s`; gives the outcome once decided. A rejected sample
-    /// changes nothing.
+    /// Takes e = V̄_OF − WMA at `t_s`, with |WMA| (`reference_px_s`, for the gate); gives the
+    /// outcome once decided. A rejected sample changes nothing.
     pub fn update(
         &mut self,
         t_s: f64,
         deviation_px_s: f64,
+        reference_px_s: f64,
     ) -> Result<Option<AvoidanceSignal>, SampleError> {
-        if !t_s.is_finite() || !deviation_px_s.is_finite() {
+        if !t_s.is_finite() || !deviation_px_s.is_finite() || !reference_px_s.is_finite() {
             return Err(SampleError::NonFinite);
         }
         if let Some(&(previous_s, _)) = self.window.back()
@@ -188,21 +205,25 @@ impl AvoidanceAlarm {
             },
         };
         self.run = Some(run);
+        let gate = self
+            .config
+            .min_deviation_px_s
+            .max(self.config.min_deviation_ratio * reference_px_s.abs());
         if self.signal.is_none() && run.samples >= self.config.persistence_samples {
             match run.trend {
-                Trend::Rising => self.rise_end_t_s = Some(t_s),
+                Trend::Rising if deviation_px_s >= gate => self.rise_end_t_s = Some(t_s),
                 Trend::Falling => {
                     let turn_s = 2.0 * self.config.transition_half_width_s;
                     let rose_into_it = self
                         .rise_end_t_s
                         .is_some_and(|end_s| run.first_t_s - end_s <= turn_s);
-                    self.signal = Some(if rose_into_it {
-                        AvoidanceSignal::Blocked
-                    } else {
-                        AvoidanceSignal::Crossed
-                    });
+                    if rose_into_it {
+                        self.signal = Some(AvoidanceSignal::Blocked);
+                    } else if deviation_px_s <= -gate {
+                        self.signal = Some(AvoidanceSignal::Crossed);
+                    }
                 }
-                Trend::Flat => {}
+                Trend::Rising | Trend::Flat => {}
             }
         }
         Ok(self.signal)
@@ -262,6 +283,8 @@ mod tests {
 
     const DT: f64 = 1.0 / 30.0;
     const NOISE_PX_S: f64 = 0.5;
+    /// |WMA|: a box 1 m away passed at 0.125 m/s by a camera of 160 px focal length.
+    const REFERENCE_PX_S: f64 = 20.0;
 
     /// Feeds `deviation(t)` plus noise for `duration_s`; gives the outcome and when.
     fn run(
@@ -275,7 +298,7 @@ mod tests {
         for k in 0..(duration_s / DT) as usize {
             let t = k as f64 * DT;
             let signal = alarm
-                .update(t, deviation(t) + noise.gauss(NOISE_PX_S))
+                .update(t, deviation(t) + noise.gauss(NOISE_PX_S), REFERENCE_PX_S)
                 .unwrap();
             if let (Some(s), None) = (signal, decided) {
                 decided = Some((s, t));
@@ -367,6 +390,12 @@ mod tests {
         }
         // Nor a slow drift inside the dead band's floor.
         assert_eq!(run(200, 20.0, |t| 1.0 * t), None);
+        // Nor the wander of a plain wall's flow: falls of 2 px/s over 0.6 s, steeper than
+        // the dead band, but small against the reference's 20 px/s.
+        for seed in 0..20 {
+            let wander = |t: f64| 2.0 * (t * std::f64::consts::TAU / 1.2).sin();
+            assert_eq!(run(600 + seed, 20.0, wander), None, "seed {seed}");
+        }
     }
 
     #[test]
@@ -390,19 +419,22 @@ mod tests {
         let mut t = 0.0;
         let mut decided = None;
         while decided.is_none() {
-            decided = alarm.update(t, -20.0 * t).unwrap();
+            decided = alarm.update(t, -20.0 * t, REFERENCE_PX_S).unwrap();
             t += DT;
         }
         assert_eq!(alarm.signal(), Some(AvoidanceSignal::Crossed));
         assert_eq!(alarm.trend(), Trend::Falling);
-        assert_eq!(alarm.update(t, f64::NAN), Err(SampleError::NonFinite));
+        assert_eq!(
+            alarm.update(t, f64::NAN, REFERENCE_PX_S),
+            Err(SampleError::NonFinite)
+        );
         assert!(matches!(
-            alarm.update(0.0, 0.0),
+            alarm.update(0.0, 0.0, REFERENCE_PX_S),
             Err(SampleError::TimeNotIncreasing { t_s: 0.0, .. })
         ));
         alarm.reset();
         assert_eq!(alarm.signal(), None);
         assert_eq!(alarm.trend(), Trend::Flat);
-        assert_eq!(alarm.update(0.0, 0.0), Ok(None));
+        assert_eq!(alarm.update(0.0, 0.0, REFERENCE_PX_S), Ok(None));
     }
 }

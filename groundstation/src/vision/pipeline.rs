@@ -222,10 +222,16 @@ impl Pipeline {
         let (estimate, kept, divergence) =
             match select_inliers(&all, focal, rates, &self.config.outliers) {
                 Ok(inliers) => {
-                    let m = FlowMeasurement::from_inliers(&inliers, rates);
                     let divergence = fit_similarity(&inliers.derotated)
                         .ok()
                         .map(|f| f.divergence_per_s);
+                    let mut m = FlowMeasurement::from_inliers(&inliers, rates);
+                    // Eq. 9's divergence term K V̄_OFz, with V̄_OFz fitted by eq. 15: out of
+                    // the mean, a climb or a descent does not read as a translation
+                    // (the inliers are seldom centred on the principal point).
+                    if let Some(d) = divergence {
+                        m.mean_flow_px_s -= inliers.rotation.divergence_gain_px() * d;
+                    }
                     (
                         self.kalman.step(t_s, Some(&m)).ok(),
                         inliers.indices.len(),
@@ -286,7 +292,7 @@ impl Pipeline {
         for axis in 0..2 {
             wma[axis] = self.wma[axis].push(translation[axis]).unwrap_or(0.0);
             signals[axis] = self.avoidance[axis]
-                .update(t_s, deviation_px_s(translation[axis], wma[axis]))
+                .update(t_s, deviation_px_s(translation[axis], wma[axis]), wma[axis])
                 .unwrap_or(None);
         }
         Ok(Some(FrontMeasurement {

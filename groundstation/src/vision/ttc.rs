@@ -321,7 +321,7 @@ pub struct ObstacleAlarmConfig {
 impl Default for ObstacleAlarmConfig {
     fn default() -> Self {
         Self {
-            eta_threshold_per_s: 0.5,
+            eta_threshold_per_s: 0.25,
             confirm_samples: 3,
             max_gap_s: 0.2,
         }

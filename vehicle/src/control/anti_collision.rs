@@ -28,7 +28,9 @@ pub struct AntiCollisionGains {
 
 impl Default for AntiCollisionGains {
     fn default() -> Self {
-        Self { k_prev_rad_s: 0.1 }
+        Self {
+            k_prev_rad_s: 0.0384,
+        }
     }
 }
 
