@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# The main job, for now the largest working piece: the three processes over DroneCAN and the
-# emulated radio link, in lockstep. The ground station runs the base-station sequence (arm,
-# take off to 1.0 m, start, stop, land) through a link with 100 ms latency, 20 ms jitter and
-# 5 % bursty loss; a bus monitor decodes a sample of the CAN traffic.
+# The main job: the `course` scenario in lockstep. The bench starts the vehicle and the ground
+# station itself; the vehicle takes off, the frontal displacement stops before a box (S_o),
+# slides past it (S1), goes on, stops before a low wall (S_o), slides until blocked (S2),
+# climbs over (S3) and goes on, then the operator's script stops and lands it. A bus monitor
+# decodes a sample of the CAN traffic meanwhile.
 # Outputs go to runs/demo/ (DEMO_OUT to change; DEMO_BUS and DEMO_ZENOH for other addresses).
 set -euo pipefail
 bin="${CARGO_TARGET_DIR:-target}/debug"
@@ -12,26 +13,29 @@ out="${DEMO_OUT:-runs/demo}"
 python="${TAUFLOW_PYTHON:-python3}"
 mkdir -p "$out"
 
-"$bin/vehicle" --can "$bus" --config config/vehicle.toml --zenoh-connect "$zenoh" 2>"$out/vehicle.log" &
-vehicle=$!
-"$bin/groundstation" --no-console --exit-after-script --zenoh-connect "$zenoh" \
-    --script "arm; take_off 1.0; wait hover; start; wait 3s; stop; wait disarmed" \
-    --telemetry-log "$out/telemetry.jsonl" >"$out/groundstation.out" 2>"$out/groundstation.log" &
-gcs=$!
-trap 'kill "$vehicle" "$gcs" 2>/dev/null || true' EXIT
 "$bin/tauflow-can" monitor "$bus" --count 12 >"$out/can-sample.txt" 2>/dev/null &
+monitor=$!
+trap 'kill "$monitor" 2>/dev/null || true' EXIT
 
-echo "== bench (lockstep, 20 s) + vehicle + ground station, CAN on $bus, zenoh on $zenoh"
-"$bin/bench" run --can "$bus" --zenoh-listen "$zenoh" --mode lockstep --duration 20 --seed 1 \
-    --config config/bench.toml --vehicle-config config/vehicle.toml \
-    --latency-ms 100 --jitter-ms 20 --burst-loss 0.05 \
-    --truth "$out/truth.jsonl" --summary "$out/summary.json" 2>"$out/bench.log"
-grep -E "bench finished|floor" "$out/bench.log" | sed 's/^.*INFO //' | cut -c1-160
+echo "== bench run scenarios/course.toml (lockstep; CAN on $bus, zenoh on $zenoh)"
+status=0
+"$bin/bench" run scenarios/course.toml --can "$bus" --zenoh-listen "$zenoh" --out "$out" \
+    2>"$out/bench.log" || status=$?
+run="$out/course/default-seed1"
 
-echo "== the ground station's log ($out/groundstation.log):"
-grep -E "script|command|vehicle" "$out/groundstation.log" | sed 's/^.*INFO [a-z:]*: //' | cut -c1-120
+echo "== the navigation's transitions (the ground station's log, $run/groundstation.log):"
+grep -E "navigation" "$run/groundstation.log" | sed 's/^.*INFO [a-z:]*: //' | cut -c1-140 || true
 echo "== the first transfers on the CAN bus, decoded ($out/can-sample.txt):"
 cut -c1-120 "$out/can-sample.txt"
-echo "== the flight, from the bench's ground truth:"
-"$python" scripts/hover_report.py "$out/truth.jsonl"
-echo "== files in $out: truth.jsonl, telemetry.jsonl, summary.json (with the link's counters), *.log"
+echo "== the score ($run/score.json):"
+"$python" - "$run/score.json" <<'EOF'
+import json, sys
+s = json.load(open(sys.argv[1]))
+print(f"  modes: {' -> '.join(s['modes'])}")
+print(f"  collisions: {s['collisions']}, least distance to an obstacle: {s['min_obstacle_distance_m']:.2f} m")
+print(f"  completed: {s['completed']} in {s['time_to_complete_s']:.1f} s of simulation; failsafes: {s['failsafes']}")
+print(f"  missed: {s['failures'] or 'nothing'}")
+EOF
+echo "== summary: $out/course/summary.json"
+echo "== recording of the run (truth, camera truth, guidance, telemetry, logs): $run/"
+exit "$status"

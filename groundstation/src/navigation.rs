@@ -115,7 +115,7 @@ impl Default for NavigationConfig {
             altitude_settle_s: 2.0,
             preferred_side: Side::Left,
             ramp_s: 1.0,
-            clearance_s: 1.0,
+            clearance_s: 2.0,
         }
     }
 }

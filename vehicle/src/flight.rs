@@ -404,6 +404,7 @@ impl FlightController {
                 self.config.airframe.mass_kg,
                 &altitude,
                 out.altitude_ref_m,
+                out.climb_rate_ref_m_s,
             );
             let thrust_n = tilt_compensated_n(
                 &self.config.altitude,

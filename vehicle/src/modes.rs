@@ -82,6 +82,8 @@ pub struct ModeOutput {
     pub motors_on: bool,
     /// Altitude reference for eq. 38, m.
     pub altitude_ref_m: f64,
+    /// The reference's rate, m/s up: the altitude displacement's climb (zero otherwise).
+    pub climb_rate_ref_m_s: f64,
 }
 
 /// The mode machine.
@@ -91,6 +93,7 @@ pub struct Modes {
     mode: FlightMode,
     altitude_ref_m: f64,
     target_m: f64,
+    climb_rate_m_s: f64,
 }
 
 impl Modes {
@@ -102,6 +105,7 @@ impl Modes {
             mode: FlightMode::Disarmed,
             altitude_ref_m: 0.0,
             target_m: 0.0,
+            climb_rate_m_s: 0.0,
         })
     }
 
@@ -158,12 +162,16 @@ impl Modes {
     /// ground station's altitude displacement, eq. 42 on the z axis), at most at the take-off
     /// climb rate and up to `max_altitude_m`; nothing otherwise.
     pub fn climb(&mut self, rate_m_s: f64, dt_s: f64) {
+        self.climb_rate_m_s = 0.0;
         if self.mode != FlightMode::Displacement || !(rate_m_s.is_finite() && dt_s.is_finite()) {
             return;
         }
         let rate = rate_m_s.clamp(0.0, self.config.climb_rate_m_s);
-        self.altitude_ref_m =
-            (self.altitude_ref_m + rate * dt_s.max(0.0)).min(self.config.max_altitude_m);
+        let next = (self.altitude_ref_m + rate * dt_s.max(0.0)).min(self.config.max_altitude_m);
+        if next > self.altitude_ref_m {
+            self.climb_rate_m_s = rate;
+        }
+        self.altitude_ref_m = next;
         self.target_m = self.altitude_ref_m;
     }
 
@@ -206,6 +214,11 @@ impl Modes {
             mode: self.mode,
             motors_on: !matches!(self.mode, Disarmed | Armed),
             altitude_ref_m: self.altitude_ref_m,
+            climb_rate_ref_m_s: if self.mode == Displacement {
+                self.climb_rate_m_s
+            } else {
+                0.0
+            },
         }
     }
 }

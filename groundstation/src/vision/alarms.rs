@@ -27,9 +27,14 @@
 //! texture as the vehicle slides, more than the successive differences show: on a plain
 //! wall a fall of 1 px/s over half a second passes the slope test. So a deviation counts
 //! only when it is large against the reference itself: the gate g = max(`min_deviation_px_s`,
-//! `min_deviation_ratio` × |WMA|). A rise confirms only while e ≥ g; a fall decides S1/S3
-//! only once e ≤ −g (past an edge the background's flow is a fraction of the obstacle's);
-//! the fall of S2/S4, from the top of a rise, needs no gate.
+//! `min_deviation_ratio` × |WMA|). A rise counts once e has reached g during it; a fall
+//! decides S1/S3 once e has reached −g during it (past an edge the background's flow is a
+//! fraction of the obstacle's); the fall of S2/S4, from the top of a rise, needs no gate.
+//! (The extremes of the run, not its last sample: at an edge the dominant surface may
+//! flicker between the two for a few frames while the trend is being confirmed.) The same
+//! flicker widens the dead band, which can hide the fall after the rise: so S2/S4 are also
+//! decided once e, after a confirmed rise, has come back below g/2 on half the persistence's
+//! samples in a row, from within 2 T_e of the rise's end.
 //!
 //! The alarms, a latched outcome decided by the first confirmed fall:
 //!
@@ -147,6 +152,9 @@ struct Run {
     trend: Trend,
     samples: usize,
     first_t_s: f64,
+    /// The largest e of the run, and the smallest.
+    highest_px_s: f64,
+    lowest_px_s: f64,
 }
 
 /// S1/S2 (or S3/S4) for one axis, fed one deviation sample at a time.
@@ -156,6 +164,8 @@ pub struct AvoidanceAlarm {
     window: VecDeque<(f64, f64)>,
     run: Option<Run>,
     rise_end_t_s: Option<f64>,
+    /// Since when, and on how many samples, e has been back below g/2 after a rise.
+    back_down: Option<(f64, usize)>,
     signal: Option<AvoidanceSignal>,
 }
 
@@ -168,6 +178,7 @@ impl AvoidanceAlarm {
             window: VecDeque::with_capacity(config.slope_window_samples),
             run: None,
             rise_end_t_s: None,
+            back_down: None,
             signal: None,
         })
     }
@@ -196,12 +207,16 @@ impl AvoidanceAlarm {
         let run = match self.run {
             Some(run) if run.trend == trend => Run {
                 samples: run.samples + 1,
+                highest_px_s: run.highest_px_s.max(deviation_px_s),
+                lowest_px_s: run.lowest_px_s.min(deviation_px_s),
                 ..run
             },
             _ => Run {
                 trend,
                 samples: 1,
                 first_t_s: t_s,
+                highest_px_s: deviation_px_s,
+                lowest_px_s: deviation_px_s,
             },
         };
         self.run = Some(run);
@@ -209,17 +224,29 @@ impl AvoidanceAlarm {
             .config
             .min_deviation_px_s
             .max(self.config.min_deviation_ratio * reference_px_s.abs());
+        let turn_s = 2.0 * self.config.transition_half_width_s;
+        self.back_down = match (self.rise_end_t_s, self.back_down) {
+            (Some(_), Some((since, n))) if deviation_px_s <= gate / 2.0 => Some((since, n + 1)),
+            (Some(_), None) if deviation_px_s <= gate / 2.0 => Some((t_s, 1)),
+            _ => None,
+        };
+        if let (None, Some(end_s), Some((since_s, n))) =
+            (self.signal, self.rise_end_t_s, self.back_down)
+            && 2 * n >= self.config.persistence_samples
+            && since_s - end_s <= turn_s
+        {
+            self.signal = Some(AvoidanceSignal::Blocked);
+        }
         if self.signal.is_none() && run.samples >= self.config.persistence_samples {
             match run.trend {
-                Trend::Rising if deviation_px_s >= gate => self.rise_end_t_s = Some(t_s),
+                Trend::Rising if run.highest_px_s >= gate => self.rise_end_t_s = Some(t_s),
                 Trend::Falling => {
-                    let turn_s = 2.0 * self.config.transition_half_width_s;
                     let rose_into_it = self
                         .rise_end_t_s
                         .is_some_and(|end_s| run.first_t_s - end_s <= turn_s);
                     if rose_into_it {
                         self.signal = Some(AvoidanceSignal::Blocked);
-                    } else if deviation_px_s <= -gate {
+                    } else if run.lowest_px_s <= -gate {
                         self.signal = Some(AvoidanceSignal::Crossed);
                     }
                 }
@@ -239,6 +266,7 @@ impl AvoidanceAlarm {
         self.window.clear();
         self.run = None;
         self.rise_end_t_s = None;
+        self.back_down = None;
         self.signal = None;
     }
 
@@ -371,6 +399,25 @@ mod tests {
             let (signal, t) = run(500 + seed, 4.0, nearer_section).expect("decided");
             assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
             assert!(t > 1.5 && t < 2.5, "seed {seed}: decided at {t}");
+        }
+    }
+
+    /// A nearer section, whose first frames flicker between it and the farther one.
+    fn flickering_step(t: f64) -> f64 {
+        let k = ((t - 1.5) / DT).round() as i64;
+        match k {
+            ..0 => 0.0,
+            2 | 3 | 5 => -1.0,
+            _ => 12.0 * (1.0 - (t - 1.5) / 1.2).max(0.0),
+        }
+    }
+
+    #[test]
+    fn a_step_up_that_flickers_is_still_s2() {
+        for seed in 0..20 {
+            let (signal, t) = run(700 + seed, 4.0, flickering_step).expect("decided");
+            assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
+            assert!(t > 1.5 && t < 3.0, "seed {seed}: decided at {t}");
         }
     }
 

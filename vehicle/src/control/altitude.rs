@@ -1,6 +1,8 @@
-//! The altitude law, eq. 37–39: u = m (σ(−k₁ ż − k₂ (z − z_ref)) + g), with z the altitude
-//! (up), so the closed loop is z̈ = −k₁ ż − k₂ (z − z_ref) (eq. 39) while the commanded
-//! acceleration stays inside σ's bound (eq. 36). The thrust along body −Z is then divided by
+//! The altitude law, eq. 37–39: u = m (σ(−k₁ (ż − ż_ref) − k₂ (z − z_ref)) + g), with z the
+//! altitude (up), so the closed loop is z̈ = −k₁ (ż − ż_ref) − k₂ (z − z_ref) (eq. 39) while
+//! the commanded acceleration stays inside σ's bound (eq. 36). ż_ref is the reference's rate
+//! in the altitude displacement's climb and zero otherwise (the paper's law exactly): fed
+//! forward, the climb reaches its rate in about 1 s instead of 2 and without the k₁/k₂ lag. The thrust along body −Z is then divided by
 //! cos θ cos φ so that its vertical part is u when tilted, with the cosine floored.
 
 use protocol::airframe::Airframe;
@@ -56,14 +58,16 @@ impl AltitudeGains {
     }
 }
 
-/// The vertical thrust u of eq. 38, N, for a vehicle of `mass_kg`.
+/// The vertical thrust u of eq. 38, N, for a vehicle of `mass_kg`, towards `altitude_ref_m`
+/// rising at `climb_rate_ref_m_s`.
 pub fn vertical_thrust_n(
     gains: &AltitudeGains,
     mass_kg: f64,
     estimate: &AltitudeEstimate,
     altitude_ref_m: f64,
+    climb_rate_ref_m_s: f64,
 ) -> f64 {
-    let accel = -gains.k1_per_s * estimate.vertical_speed_m_s
+    let accel = -gains.k1_per_s * (estimate.vertical_speed_m_s - climb_rate_ref_m_s)
         - gains.k2_per_s2 * (estimate.altitude_m - altitude_ref_m);
     mass_kg * (sigma(gains.accel_bound_m_s2, accel) + Airframe::GRAVITY_M_S2)
 }
@@ -100,20 +104,26 @@ mod tests {
     fn matches_hand_computed_thrust() {
         let g = AltitudeGains::default();
         // Hover at the reference: the weight.
-        assert!((vertical_thrust_n(&g, 1.2, &at(1.0, 0.0), 1.0) - 1.2 * G).abs() < 1e-12);
+        assert!((vertical_thrust_n(&g, 1.2, &at(1.0, 0.0), 1.0, 0.0) - 1.2 * G).abs() < 1e-12);
         // 0.2 m low, sinking at 0.1 m/s: a = 4·0.1 + 4·0.2 = 1.2 m/s².
-        let u = vertical_thrust_n(&g, 1.2, &at(0.8, -0.1), 1.0);
+        let u = vertical_thrust_n(&g, 1.2, &at(0.8, -0.1), 1.0, 0.0);
         assert!((u - 1.2 * (1.2 + G)).abs() < 1e-12, "{u}");
         // 0.5 m high: a = −2 m/s².
-        let u = vertical_thrust_n(&g, 1.2, &at(1.5, 0.0), 1.0);
+        let u = vertical_thrust_n(&g, 1.2, &at(1.5, 0.0), 1.0, 0.0);
         assert!((u - 1.2 * (G - 2.0)).abs() < 1e-12, "{u}");
+        // Climbing at the reference's rate, on the reference: the weight; at rest with a
+        // 0.3 m/s climb asked: a = 4·0.3 m/s².
+        let u = vertical_thrust_n(&g, 1.2, &at(1.0, 0.3), 1.0, 0.3);
+        assert!((u - 1.2 * G).abs() < 1e-12, "{u}");
+        let u = vertical_thrust_n(&g, 1.2, &at(1.0, 0.0), 1.0, 0.3);
+        assert!((u - 1.2 * (G + 1.2)).abs() < 1e-12, "{u}");
     }
 
     #[test]
     fn the_commanded_acceleration_saturates() {
         let g = AltitudeGains::default();
-        let climb = vertical_thrust_n(&g, 1.2, &at(0.0, 0.0), 10.0);
-        let sink = vertical_thrust_n(&g, 1.2, &at(10.0, 5.0), 0.0);
+        let climb = vertical_thrust_n(&g, 1.2, &at(0.0, 0.0), 10.0, 0.0);
+        let sink = vertical_thrust_n(&g, 1.2, &at(10.0, 5.0), 0.0, 0.0);
         assert!((climb - 1.2 * (G + 4.0)).abs() < 1e-12);
         assert!((sink - 1.2 * (G - 4.0)).abs() < 1e-12 && sink > 0.0);
     }
@@ -153,7 +163,7 @@ mod tests {
             } else {
                 at(z, v)
             };
-            let command = vertical_thrust_n(&gains, mass, &seen, to_m);
+            let command = vertical_thrust_n(&gains, mass, &seen, to_m, 0.0);
             for _ in 0..substeps {
                 thrust += (command - thrust) * dt / airframe.motor_time_constant_s;
                 v += (thrust / mass - G) * dt;
