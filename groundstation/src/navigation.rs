@@ -93,8 +93,9 @@ pub struct NavigationConfig {
     pub altitude_settle_s: f64,
     /// The side to avoid by when the frontal flow does not tell.
     pub preferred_side: Side,
-    /// The frontal reference rises from zero to the cruise flow over this long, s (a ramp
-    /// for a smooth start without overshoot, as the paper's Fig. 5 shows).
+    /// The frontal and lateral references rise from zero to their flows over this long, s (a
+    /// ramp for a smooth start without overshoot, as the paper's Fig. 5 shows; through a
+    /// delayed link a step overshoots by half and is still ringing when the alarms start).
     pub ramp_s: f64,
     /// After S1 or S3 the displacement goes on this long before its hover, s.
     pub clearance_s: f64,
@@ -279,7 +280,7 @@ pub struct Navigator {
     half_eta: Option<[f64; 2]>,
     stopped_since: Option<SimTime>,
     deviation: [f64; 2],
-    frontal_since: SimTime,
+    displacement_since: SimTime,
     ramp: f64,
 }
 
@@ -298,7 +299,7 @@ impl Navigator {
             half_eta: None,
             stopped_since: None,
             deviation: [0.0; 2],
-            frontal_since: SimTime::ZERO,
+            displacement_since: SimTime::ZERO,
             ramp: 1.0,
         })
     }
@@ -340,8 +341,9 @@ impl Navigator {
                 of: Avoidance::Lateral(side),
                 ..
             } => {
-                let decelerated =
-                    (c.lateral_flow_px_s - c.k_av_lateral * self.deviation[0].abs()).max(0.0);
+                let decelerated = (c.lateral_flow_px_s * self.ramp
+                    - c.k_av_lateral * self.deviation[0].abs())
+                .max(0.0);
                 References {
                     flow_y_px_s: match side {
                         Side::Right => -decelerated,
@@ -380,15 +382,15 @@ impl Navigator {
         }
         let a = inputs.alarms;
         let step = self.transition(t, inputs, a, step);
-        if self.phase == Phase::Frontal {
+        if matches!(self.phase, Phase::Frontal | Phase::Lateral { .. }) {
             if step
                 .transitions
                 .last()
-                .is_some_and(|tr| tr.to == NavState::Frontal)
+                .is_some_and(|tr| matches!(tr.to, NavState::Frontal | NavState::Lateral))
             {
-                self.frontal_since = t;
+                self.displacement_since = t;
             }
-            let elapsed_s = t.as_secs_f64() - self.frontal_since.as_secs_f64();
+            let elapsed_s = t.as_secs_f64() - self.displacement_since.as_secs_f64();
             self.ramp = if self.config.ramp_s > 0.0 {
                 (elapsed_s / self.config.ramp_s).clamp(0.0, 1.0)
             } else {

@@ -1,10 +1,7 @@
 //! The scenarios of `scenarios/`, each run by `bench run SCENARIO` (which starts the vehicle
 //! and the ground station itself, in lockstep) and checked against its own expectations
 //! (collisions, least distance, the states of Fig. 3, completion, failsafes), then again
-//! through a link with 100 ms latency and 5 % loss on both directions. (`lateral` and `course`
-//! through that link are not here: the slide's speed loop oscillates with the delay, and the
-//! deviation of the frontal flow reads the oscillation as a nearer surface, S2; issue 6 is
-//! open on it.)
+//! through a link with 100 ms latency and 5 % loss on both directions.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -99,11 +96,12 @@ fn frontal_stop_stops_before_the_wall_farther_with_a_larger_k_prev() {
 
 #[test]
 fn lateral_avoids_a_box_narrower_than_the_way() {
-    let summary = run("lateral", &[]);
-    check_modes(
-        &summary,
-        &["hover", "frontal", "lateral", "frontal", "hover"],
-    );
+    for summary in both("lateral") {
+        check_modes(
+            &summary,
+            &["hover", "frontal", "lateral", "frontal", "hover"],
+        );
+    }
 }
 
 #[test]
@@ -132,12 +130,13 @@ fn dead_end_hovers_before_a_wall_across_the_whole_way() {
 
 #[test]
 fn course_passes_a_box_and_a_low_wall_in_a_row() {
-    let summary = run("course", &[]);
-    check_modes(
-        &summary,
-        &[
-            "hover", "frontal", "lateral", "frontal", "lateral", "altitude", "frontal", "hover",
-        ],
-    );
-    assert_eq!(summary["runs"][0]["completed"], true, "{summary}");
+    for summary in both("course") {
+        check_modes(
+            &summary,
+            &[
+                "hover", "frontal", "lateral", "frontal", "lateral", "altitude", "frontal", "hover",
+            ],
+        );
+        assert_eq!(summary["runs"][0]["completed"], true, "{summary}");
+    }
 }

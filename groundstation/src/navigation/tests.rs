@@ -350,6 +350,30 @@ fn stop_kill_and_failsafes_end_every_state_in_hover() {
 }
 
 #[test]
+fn the_lateral_reference_ramps_up_from_zero_too() {
+    let config = NavigationConfig {
+        ramp_s: 1.0,
+        ..navigator().config
+    };
+    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Hover);
+    let start_ms = (t + 10..t + 2000)
+        .step_by(10)
+        .find(|&ms| {
+            !n.update(at(ms), &stopped(Alarms::default()))
+                .transitions
+                .is_empty()
+        })
+        .unwrap();
+    assert_eq!(n.state(), NavState::Lateral);
+    assert_eq!(n.references().flow_y_px_s, 0.0);
+    for (after_ms, flow_px_s) in [(500, 25.0), (1000, 50.0), (3000, 50.0)] {
+        n.update(at(start_ms + after_ms), &moving(Alarms::default()));
+        let y = n.references().flow_y_px_s;
+        assert!((y - flow_px_s).abs() < 1e-9, "{after_ms} ms: {y}");
+    }
+}
+
+#[test]
 fn the_frontal_reference_ramps_up_from_zero() {
     let mut n = Navigator::new(NavigationConfig::default()).unwrap();
     n.update(at(1000), &moving(Alarms::default()));
