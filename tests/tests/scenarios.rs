@@ -1,9 +1,7 @@
 //! The scenarios of `scenarios/`, each run by `bench run SCENARIO` (which starts the vehicle
 //! and the ground station itself, in lockstep) and checked against its own expectations
 //! (collisions, least distance, the states of Fig. 3, completion, failsafes), then again
-//! through a link with 100 ms latency and 5 % loss on both directions (but `dead-end`: through
-//! that link S1 rises at the recess's edge instead of S2, and the machine gets to the dead end
-//! by a detour, Frontal and Lateral again; issue 6 is open on it).
+//! through a link with 100 ms latency and 5 % loss on both directions.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -120,13 +118,14 @@ fn altitude_climbs_over_a_low_wall_across_the_way() {
 
 #[test]
 fn dead_end_hovers_before_a_wall_across_the_whole_way() {
-    let summary = run("dead-end", &[]);
-    check_modes(
-        &summary,
-        &[
-            "hover", "frontal", "lateral", "altitude", "dead_end", "hover",
-        ],
-    );
+    for summary in both("dead-end") {
+        check_modes(
+            &summary,
+            &[
+                "hover", "frontal", "lateral", "altitude", "dead_end", "hover",
+            ],
+        );
+    }
 }
 
 #[test]

@@ -32,9 +32,11 @@
 //! fraction of the obstacle's); the fall of S2/S4, from the top of a rise, needs no gate.
 //! (The extremes of the run, not its last sample: at an edge the dominant surface may
 //! flicker between the two for a few frames while the trend is being confirmed.) The same
-//! flicker widens the dead band, which can hide the fall after the rise: so S2/S4 are also
-//! decided once e, after a confirmed rise, has come back below g/2 on half the persistence's
-//! samples in a row, from within 2 T_e of the rise's end.
+//! flicker widens the dead band and breaks the runs of the slope test, so a step up counts
+//! as a rise at once (e ≥ g, up by more than g from the sample before: a nearer surface has
+//! taken the middle of the view), and S2/S4 are also decided once e, after a rise, has come
+//! back below g/2 on half the persistence's samples in a row, from within 2 T_e of the
+//! rise's end.
 //!
 //! The alarms, a latched outcome decided by the first confirmed fall:
 //!
@@ -199,6 +201,7 @@ impl AvoidanceAlarm {
         {
             return Err(SampleError::TimeNotIncreasing { t_s, previous_s });
         }
+        let previous_px_s = self.window.back().map(|&(_, e)| e);
         if self.window.len() == self.config.slope_window_samples {
             self.window.pop_front();
         }
@@ -224,6 +227,10 @@ impl AvoidanceAlarm {
             .config
             .min_deviation_px_s
             .max(self.config.min_deviation_ratio * reference_px_s.abs());
+        let stepped_up = previous_px_s.is_some_and(|p| deviation_px_s - p >= gate);
+        if self.signal.is_none() && stepped_up && deviation_px_s >= gate {
+            self.rise_end_t_s = Some(t_s);
+        }
         let turn_s = 2.0 * self.config.transition_half_width_s;
         self.back_down = match (self.rise_end_t_s, self.back_down) {
             (Some(_), Some((since, n))) if deviation_px_s <= gate / 2.0 => Some((since, n + 1)),
@@ -409,6 +416,27 @@ mod tests {
             ..0 => 0.0,
             2 | 3 | 5 => -1.0,
             _ => 12.0 * (1.0 - (t - 1.5) / 1.2).max(0.0),
+        }
+    }
+
+    /// As recorded at a recess's edge through a delayed link: e jumps, flickers back and
+    /// forth for six frames, then falls below the reference as the WMA catches up and the
+    /// vehicle slows (eq. 42).
+    fn step_with_a_long_flicker(t: f64) -> f64 {
+        let k = ((t - 1.5) / DT).round() as i64;
+        match k {
+            ..0 => 0.0,
+            1 | 3 | 4 | 6 => 0.4,
+            _ => 12.0 - 17.0 * ((t - 1.5) / 1.2).min(1.0),
+        }
+    }
+
+    #[test]
+    fn a_step_up_broken_at_once_by_the_flicker_is_still_s2() {
+        for seed in 0..20 {
+            let (signal, t) = run(800 + seed, 4.0, step_with_a_long_flicker).expect("decided");
+            assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
+            assert!(t > 1.5 && t < 3.0, "seed {seed}: decided at {t}");
         }
     }
 
