@@ -424,10 +424,12 @@ mod tests {
     /// vehicle slows (eq. 42).
     fn step_with_a_long_flicker(t: f64) -> f64 {
         let k = ((t - 1.5) / DT).round() as i64;
-        match k {
-            ..0 => 0.0,
-            1 | 3 | 4 | 6 => 0.4,
-            _ => 12.0 - 17.0 * ((t - 1.5) / 1.2).min(1.0),
+        if k < 0 {
+            0.0
+        } else if matches!(k, 1 | 3 | 4 | 6) {
+            0.4
+        } else {
+            12.0 - 17.0 * ((t - 1.5) / 1.2).min(1.0)
         }
     }
 
