@@ -462,10 +462,9 @@ impl ScriptRunner {
                 }
                 RunState::WaitingNav { state, .. } if nav_state == *state => self.advance(),
                 &RunState::WaitingNav { state, since } => {
-                    let timeout_ms = self.config.wait_timeout_ms.get();
-                    if now.saturating_since(since) < Duration::from_millis(timeout_ms) {
+                    let Some(timeout_ms) = self.timed_out(now, since) else {
                         return Ok(idle);
-                    }
+                    };
                     self.fail(FailureReason::NavTimeout {
                         state,
                         timeout_ms,
@@ -473,10 +472,9 @@ impl ScriptRunner {
                     });
                 }
                 &RunState::WaitingMode { mode, since } => {
-                    let timeout_ms = self.config.wait_timeout_ms.get();
-                    if now.saturating_since(since) < Duration::from_millis(timeout_ms) {
+                    let Some(timeout_ms) = self.timed_out(now, since) else {
                         return Ok(idle);
-                    }
+                    };
                     self.fail(FailureReason::WaitTimeout {
                         mode,
                         timeout_ms,
@@ -485,6 +483,12 @@ impl ScriptRunner {
                 }
             }
         }
+    }
+
+    /// The wait timeout, ms, once a wait begun at `since` has outlasted it.
+    fn timed_out(&self, now: SimTime, since: SimTime) -> Option<u64> {
+        let timeout_ms = self.config.wait_timeout_ms.get();
+        (now.saturating_since(since) >= Duration::from_millis(timeout_ms)).then_some(timeout_ms)
     }
 
     /// Reports what [`crate::operator::Operator::issue`] made of the command last handed
