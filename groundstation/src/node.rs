@@ -238,6 +238,9 @@ pub async fn run(
                 outputs.extend(station.tick(t));
                 guidance.extend(perception.tick(t));
             }
+            for tr in perception.take_transitions() {
+                tracing::info!(t = %tr.t_us, cause = ?tr.cause, "navigation: {:?} -> {:?}", tr.from, tr.to);
+            }
         }
         for output in &outputs {
             match output {

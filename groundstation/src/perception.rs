@@ -1,7 +1,7 @@
 //! The vision pipeline and the navigation on the link, pure: camera frames and telemetry in,
 //! [`Guidance`] out, one message per frame, stamped in simulation time. The vision's alarms
 //! and flows drive the [`Navigator`] (Fig. 3), whose state and references each guidance
-//! carries; its transitions are kept for the node to log and publish.
+//! carries; its transitions are kept for the node to log.
 //!
 //! Timing. A frame captured at `capture` reaches the station at `arrival` (its delivery
 //! batch's time, after the downlink's delay); processing starts then and takes

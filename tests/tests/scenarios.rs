@@ -15,8 +15,8 @@ fn scenario(name: &str) -> PathBuf {
         .join(format!("{name}.toml"))
 }
 
-/// Runs `name` with `extra` flags; its summary.
-fn run(name: &str, extra: &[&str]) -> serde_json::Value {
+/// Runs `name` with `extra` flags; its summary and the first run's ground station log.
+fn run_with_log(name: &str, extra: &[&str]) -> (serde_json::Value, String) {
     let dir = tempfile::tempdir().unwrap();
     let bus = test_bus(&format!("scenario_{name}_{}", extra.len()));
     let out = run_bounded(
@@ -46,7 +46,14 @@ fn run(name: &str, extra: &[&str]) -> serde_json::Value {
         serde_json::to_string_pretty(&summary).unwrap()
     );
     eprintln!("{name} {extra:?}: {stdout}");
-    summary
+    let run_dir = dir.path().join(name).join("default-seed1");
+    let log = std::fs::read_to_string(run_dir.join("groundstation.log")).unwrap_or_default();
+    (summary, log)
+}
+
+/// Runs `name` with `extra` flags; its summary.
+fn run(name: &str, extra: &[&str]) -> serde_json::Value {
+    run_with_log(name, extra).0
 }
 
 const DEGRADED: [&str; 4] = ["--latency-ms", "100", "--loss", "0.05"];
@@ -96,6 +103,20 @@ fn frontal_stop_stops_before_the_wall_farther_with_a_larger_k_prev() {
 
 #[test]
 fn lateral_avoids_a_box_narrower_than_the_way() {
+    // Every transition is logged with its cause and time.
+    let (_, log) = run_with_log("lateral", &[]);
+    for (line, cause) in [
+        ("navigation: Hover -> Frontal", "Start"),
+        ("navigation: Frontal -> Hover", "ObstacleAhead"),
+        ("navigation: Hover -> Lateral", "Stopped"),
+        ("navigation: Lateral -> Hover", "CrossedLaterally"),
+    ] {
+        assert!(
+            log.lines()
+                .any(|l| l.contains(line) && l.contains(cause) && l.contains(" t=")),
+            "no `{line}` ({cause}) in the ground station's log:\n{log}"
+        );
+    }
     for summary in both("lateral") {
         check_modes(
             &summary,
