@@ -479,12 +479,7 @@ impl Navigator {
                     self.go(t, Phase::DeadEnd, Cause::DeadEnd, &mut step);
                 }
             }
-            Phase::Clearing { until, cause, .. } => {
-                if t >= until {
-                    self.half_eta = None;
-                    self.pause(t, NavState::Frontal, cause, &mut step);
-                }
-            }
+            Phase::Clearing { .. } => self.end_clearance(t, &mut step),
             Phase::DeadEnd => {}
         }
         step
@@ -492,13 +487,19 @@ impl Navigator {
 
     /// S1 or S3: the avoidance goes on for `clearance_s`, then its hover.
     fn clear(&mut self, t: SimTime, of: Avoidance, cause: Cause, step: &mut Step) {
-        if self.config.clearance_s > 0.0 {
-            self.phase = Phase::Clearing {
-                of,
-                until: t + seconds(self.config.clearance_s),
-                cause,
-            };
-        } else {
+        self.phase = Phase::Clearing {
+            of,
+            until: t + seconds(self.config.clearance_s),
+            cause,
+        };
+        self.end_clearance(t, step);
+    }
+
+    /// Once the clearance is over, the hover before the frontal displacement.
+    fn end_clearance(&mut self, t: SimTime, step: &mut Step) {
+        if let Phase::Clearing { until, cause, .. } = self.phase
+            && t >= until
+        {
             self.half_eta = None;
             self.pause(t, NavState::Frontal, cause, step);
         }

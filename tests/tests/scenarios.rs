@@ -104,7 +104,7 @@ fn frontal_stop_stops_before_the_wall_farther_with_a_larger_k_prev() {
 #[test]
 fn lateral_avoids_a_box_narrower_than_the_way() {
     // Every transition is logged with its cause and time.
-    let (_, log) = run_with_log("lateral", &[]);
+    let (ideal, log) = run_with_log("lateral", &[]);
     for (line, cause) in [
         ("navigation: Hover -> Frontal", "Start"),
         ("navigation: Frontal -> Hover", "ObstacleAhead"),
@@ -117,7 +117,7 @@ fn lateral_avoids_a_box_narrower_than_the_way() {
             "no `{line}` ({cause}) in the ground station's log:\n{log}"
         );
     }
-    for summary in both("lateral") {
+    for summary in [ideal, run("lateral", &DEGRADED)] {
         check_modes(
             &summary,
             &["hover", "frontal", "lateral", "frontal", "hover"],

@@ -21,7 +21,7 @@ use crate::control::altitude::{tilt_compensated_n, vertical_thrust_n};
 use crate::control::anti_collision::prevented_pitch_rad;
 use crate::control::attitude::{AttitudeReference, torques_nm};
 use crate::control::flow_prediction::{TiltIntegral, drag_per_s};
-use crate::control::flow_speed::{FlowInput, FlowSpeedController};
+use crate::control::flow_speed::FlowSpeedController;
 use crate::control::mixer::{Mixer, Wrench};
 use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
 use crate::failsafe::{ImuGapWatch, LinkAction, LinkLossWatch};
@@ -366,20 +366,11 @@ impl FlightController {
 
         self.commands = if out.motors_on {
             let displacing = out.mode == FlightMode::Displacement;
-            // Holding position while taking off and landing too: the attitude estimate
+            // In every airborne mode, taking off and landing too: the attitude estimate
             // drifts after a hard braking, and with no flow to hold on, so would the vehicle.
-            let input = if matches!(
-                out.mode,
-                FlightMode::TakingOff
-                    | FlightMode::Hovering
-                    | FlightMode::Displacement
-                    | FlightMode::Landing
-            ) {
-                self.guidance
-                    .flow_input(t, altitude.altitude_m, !displacing, &self.tilt)
-            } else {
-                FlowInput::default()
-            };
+            let input = self
+                .guidance
+                .flow_input(t, altitude.altitude_m, !displacing, &self.tilt);
             let tilt = self
                 .flow_speed
                 .update(&input, attitude.dt_s, altitude.altitude_m);

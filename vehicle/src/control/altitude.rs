@@ -2,8 +2,9 @@
 //! altitude (up), so the closed loop is z̈ = −k₁ (ż − ż_ref) − k₂ (z − z_ref) (eq. 39) while
 //! the commanded acceleration stays inside σ's bound (eq. 36). ż_ref is the reference's rate
 //! in the altitude displacement's climb and zero otherwise (the paper's law exactly): fed
-//! forward, the climb reaches its rate in about 1 s instead of 2 and without the k₁/k₂ lag. The thrust along body −Z is then divided by
-//! cos θ cos φ so that its vertical part is u when tilted, with the cosine floored.
+//! forward, the climb reaches its rate in about 1 s instead of 2 and without the k₁/k₂ lag.
+//! The thrust along body −Z is then divided by cos θ cos φ so that its vertical part is u
+//! when tilted, with the cosine floored.
 
 use protocol::airframe::Airframe;
 use serde::{Deserialize, Serialize};
