@@ -37,5 +37,7 @@ print(f"  completed: {s['completed']} in {s['time_to_complete_s']:.1f} s of simu
 print(f"  missed: {s['failures'] or 'nothing'}")
 EOF
 echo "== summary: $out/course/summary.json"
-echo "== recording of the run (truth, camera truth, guidance, telemetry, logs): $run/"
+echo "== the run's files (truth, camera truth, guidance, telemetry, logs): $run/"
+echo "== the recording, for Foxglove (File > Open local file; layout foxglove/layout.json): $run/run.mcap"
+echo "== the report, with its plots: $run/report.md"
 exit "$status"

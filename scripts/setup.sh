@@ -7,7 +7,7 @@ set -euo pipefail
 venv="${1:-.venv}"
 here="$(cd "$(dirname "$0")/.." && pwd)"
 
-packages=(build-essential pkg-config clang libclang-dev libopencv-dev python3 python3-venv python3-pip)
+packages=(build-essential pkg-config clang libclang-dev libopencv-dev python3 python3-venv python3-pip tmux)
 
 sudo_cmd=()
 if [ "$(id -u)" -ne 0 ]; then

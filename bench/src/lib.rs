@@ -17,6 +17,9 @@
 //! - [`link_io`]: the link emulator on zenoh (I/O).
 //! - [`scenario`]: scenario files, their runs with the vehicle and the ground station, and
 //!   their scores.
+//! - [`recorder`]: the run's MCAP recording: every message on both sides of the link, the
+//!   CAN traffic raw and decoded, the truth, and Foxglove's views of them.
+//! - [`report`]: a run's report from its recording: Markdown, SVG plots and JSON.
 
 #![warn(missing_docs)]
 
@@ -26,6 +29,8 @@ pub mod dynamics;
 pub mod link;
 pub mod link_io;
 pub mod node;
+pub mod recorder;
+pub mod report;
 pub mod scenario;
 pub mod sensors;
 pub mod sequence;

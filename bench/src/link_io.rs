@@ -7,18 +7,23 @@
 //! [`Processed`] answer, and for the samples that answer says were sent, before simulation
 //! time goes on. A `LinkConfig` as JSON on `bench/link/config` replaces the impairments
 //! during a run; the counters go out on `bench/link/stats` every second.
+//!
+//! With [`LinkIo::with_recording`] it also keeps what it saw for the run's recording
+//! ([`LinkIo::take_records`]): each message as sent with its fate, each delivery, the
+//! counters, and the ground station's diagnostics (`gcs/diag/**`).
 
 use std::time::Duration;
 
 use protocol::SimTime;
-use protocol::link::bench::{Delivered, FrameTruth, Processed};
+use protocol::link::bench::{Delivered, FrameTruth, LinkFate, Processed};
 use protocol::link::codec::{decode_json, encode_json, message_time};
+use protocol::link::diagnostics::DiagTopic;
 use protocol::link::qos::declare_publisher;
 use protocol::link::{BenchTopic, Keys, LinkTopic, Side};
 use thiserror::Error;
 use tokio::time::Instant;
 
-use crate::link::{LinkConfig, LinkEmulator, LinkSchedule, LinkStats, Submitted};
+use crate::link::{DropCause, LinkConfig, LinkEmulator, LinkSchedule, LinkStats, Submitted};
 
 /// How often each side gets a batch marker when nothing is delivered to it.
 pub const MARKER_PERIOD: Duration = Duration::from_millis(100);
@@ -69,6 +74,68 @@ fn describe(side: Side) -> (&'static str, &'static str) {
     }
 }
 
+/// Something the link saw, for the run's recording.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LinkRecord {
+    /// A message as its sender sent it, and what the emulator did with it.
+    Sent {
+        /// Its topic.
+        topic: LinkTopic,
+        /// Its bytes.
+        payload: Vec<u8>,
+        /// Its delay or loss.
+        fate: LinkFate,
+    },
+    /// A message handed to its receiver at `t`.
+    Delivered {
+        /// When.
+        t: SimTime,
+        /// Its topic.
+        topic: LinkTopic,
+        /// Its bytes.
+        payload: Vec<u8>,
+    },
+    /// A ground-station diagnostics message (stamped inside).
+    Diag {
+        /// Its topic.
+        topic: DiagTopic,
+        /// Its bytes.
+        payload: Vec<u8>,
+    },
+    /// The counters at `t`.
+    Stats {
+        /// When.
+        t: SimTime,
+        /// The counters.
+        stats: LinkStats,
+    },
+}
+
+fn fate(t_sent: SimTime, topic: LinkTopic, bytes: usize, submitted: Submitted) -> LinkFate {
+    let (deliver_at_us, dropped) = match submitted {
+        Submitted::Scheduled { deliver_at } => (Some(deliver_at), None),
+        Submitted::Dropped(cause) => (
+            None,
+            Some(
+                match cause {
+                    DropCause::Loss => "loss",
+                    DropCause::Burst => "burst",
+                    DropCause::QueueFull => "queue_full",
+                }
+                .to_owned(),
+            ),
+        ),
+    };
+    LinkFate {
+        t_sent_us: t_sent,
+        topic: topic.suffix(),
+        downlink: topic.sender() == Side::Vehicle,
+        bytes: bytes as u64,
+        deliver_at_us,
+        dropped,
+    }
+}
+
 type Subscriber =
     zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
@@ -96,6 +163,8 @@ pub struct LinkIo {
     alive: [bool; 2],
     seen: [bool; 2],
     schedule: LinkSchedule,
+    records: Option<Vec<LinkRecord>>,
+    diag: Subscriber,
 }
 
 impl LinkIo {
@@ -115,6 +184,7 @@ impl LinkIo {
         ];
         let processed = sub(format!("{}/*/processed", keys.bench_prefix())).await?;
         let config = sub(keys.bench(BenchTopic::LinkConfig)).await?;
+        let diag = sub(keys.diag_all()).await?;
         let alive_sub = session
             .liveliness()
             .declare_subscriber(keys.alive_all())
@@ -175,7 +245,48 @@ impl LinkIo {
             alive: [false; 2],
             seen: [false; 2],
             schedule: LinkSchedule::default(),
+            records: None,
+            diag,
         })
+    }
+
+    /// Keeps what the link sees for [`LinkIo::take_records`].
+    pub fn with_recording(mut self) -> Self {
+        self.records = Some(Vec::new());
+        self
+    }
+
+    /// What the link saw since the last call, in order; the ground station's diagnostics
+    /// that have arrived are taken in first.
+    pub fn take_records(&mut self) -> Vec<LinkRecord> {
+        while let Ok(Some(sample)) = self.diag.try_recv() {
+            let topic = self.keys.parse_diag(sample.key_expr().as_str());
+            if let (Some(topic), Some(records)) = (topic, self.records.as_mut()) {
+                records.push(LinkRecord::Diag {
+                    topic,
+                    payload: sample.payload().to_bytes().into_owned(),
+                });
+            }
+        }
+        self.records
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
+    fn submit(&mut self, t_sent: SimTime, topic: LinkTopic, payload: Vec<u8>) {
+        let kept = self.records.is_some().then(|| payload.clone());
+        let submitted = self.emulator.submit(t_sent, topic, payload);
+        if let Submitted::Dropped(cause) = submitted {
+            tracing::trace!(?topic, ?cause, "link dropped a sample");
+        }
+        if let (Some(records), Some(payload)) = (self.records.as_mut(), kept) {
+            records.push(LinkRecord::Sent {
+                topic,
+                fate: fate(t_sent, topic, payload.len(), submitted),
+                payload,
+            });
+        }
     }
 
     /// Changes the impairments at set times of the run.
@@ -233,18 +344,14 @@ impl LinkIo {
         let mut incoming = std::mem::take(&mut self.incoming);
         incoming.sort_by(|a, b| (a.0, order(&a.1), &a.2).cmp(&(b.0, order(&b.1), &b.2)));
         for (t_sent, topic, payload) in incoming {
-            if let Submitted::Dropped(cause) = self.emulator.submit(t_sent, topic, payload) {
-                tracing::trace!(?topic, ?cause, "link dropped a sample");
-            }
+            self.submit(t_sent, topic, payload);
         }
     }
 
     /// Submits a sample that the bench itself sends as the vehicle (its cameras' frames),
     /// stamped `t`.
     pub fn submit_local(&mut self, t: SimTime, topic: LinkTopic, payload: Vec<u8>) {
-        if let Submitted::Dropped(cause) = self.emulator.submit(t, topic, payload) {
-            tracing::trace!(?topic, ?cause, "link dropped a sample");
-        }
+        self.submit(t, topic, payload);
     }
 
     /// Publishes the truth of a camera capture on `bench/truth/frame`.
@@ -310,6 +417,13 @@ impl LinkIo {
         for delivery in due {
             let receiver = delivery.topic.sender().other();
             if let Some((_, publisher)) = self.rx.iter().find(|(t, _)| *t == delivery.topic) {
+                if let Some(records) = self.records.as_mut() {
+                    records.push(LinkRecord::Delivered {
+                        t: now,
+                        topic: delivery.topic,
+                        payload: delivery.payload.clone(),
+                    });
+                }
                 publisher.put(delivery.payload).await.map_err(zenoh_error)?;
                 self.delivered[index(receiver)] += 1;
                 got[index(receiver)] = true;
@@ -324,7 +438,11 @@ impl LinkIo {
             }
         }
         if now >= self.next_stats {
-            let bytes = encode_json(&self.emulator.stats()).map_err(zenoh_error)?;
+            let stats = self.emulator.stats();
+            let bytes = encode_json(&stats).map_err(zenoh_error)?;
+            if let Some(records) = self.records.as_mut() {
+                records.push(LinkRecord::Stats { t: now, stats });
+            }
             self.stats_pub.put(bytes).await.map_err(zenoh_error)?;
             self.next_stats = now + STATS_PERIOD;
         }

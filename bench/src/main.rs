@@ -11,8 +11,9 @@ use bench::config::{BenchConfig, load_airframe};
 use bench::link::{Jitter, LinkEmulator, LinkSchedule};
 use bench::link_io::LinkIo;
 use bench::node::{Pacing, Records, RunOptions, run};
+use bench::recorder::RunRecorder;
 use bench::scenario::Scenario;
-use bench::scenario::runner::{RunnerOptions, run_scenario};
+use bench::scenario::runner::{RECORDING, RunnerOptions, run_dir, run_scenario};
 use bench::sequence::{SceneConfig, Sequence, record};
 use bench::simulation::Simulation;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -43,6 +44,20 @@ enum Command {
     /// ground station would receive over a perfect link (both cameras' frames, telemetry) and
     /// the truth of each capture, for `groundstation replay`
     Render(RenderArgs),
+    /// Write a run's report from its recording: report.md with SVG plots (the trajectory, the
+    /// flow as in Fig. 5, eta as in Fig. 6, the navigation states, the link) and report.json;
+    /// prints the paths written
+    Report(ReportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ReportArgs {
+    /// The run's recording (MCAP; protocol/README.md, section 8)
+    #[arg(value_name = "RUN.mcap")]
+    recording: PathBuf,
+    /// Where to write the report; default: the recording's directory
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -105,6 +120,11 @@ struct RunArgs {
     /// Write the run's summary as JSON
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
+    /// Record the run as MCAP (for Foxglove; protocol/README.md, section 8) and write its
+    /// report (report.md, report.json, SVG plots) next to it. A scenario's runs always
+    /// record, to run.mcap in each run's directory
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "scenario")]
+    record: Option<PathBuf>,
     /// The bench's DroneCAN node ID
     #[arg(long, default_value = "100", value_parser = parse_node_id)]
     node_id: NodeId,
@@ -266,6 +286,9 @@ async fn scenario_command(args: &RunArgs, path: &std::path::Path) -> Result<()> 
         for failure in &run.failures {
             println!("    {failure}");
         }
+        let dir = run_dir(&args.out, &scenario.name, &run.variant, run.seed);
+        println!("    recording: {}", dir.join(RECORDING).display());
+        println!("    report: {}", dir.join("report.md").display());
     }
     for failure in &summary.failures {
         println!("{}: {failure}", scenario.name);
@@ -344,7 +367,16 @@ async fn run_command(args: RunArgs) -> Result<()> {
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");
     let shutdown = protocol::process::shutdown_signal();
     let mut frame_truth = record_file(args.frame_truth.as_deref())?;
-    let summary = run(
+    let mut recorder = args
+        .record
+        .as_deref()
+        .map(|path| {
+            let mut recorder = RunRecorder::create(path)?;
+            recorder.world(&config.world, protocol::SimTime::ZERO)?;
+            Ok::<_, protocol::link::recording::RecordingError>(recorder)
+        })
+        .transpose()?;
+    let outcome = run(
         sim,
         bus,
         link,
@@ -353,10 +385,27 @@ async fn run_command(args: RunArgs) -> Result<()> {
         Records {
             truth: truth.as_mut(),
             frame_truth: frame_truth.as_mut(),
+            recorder: recorder.as_mut(),
         },
         shutdown,
     )
-    .await?;
+    .await;
+    // Finished whatever the outcome (an error, Ctrl-C): nothing recorded is lost.
+    let recording = recorder.map(RunRecorder::finish).transpose()?;
+    let mut summary = outcome?;
+    if let Some(recording) = recording {
+        let dir = recording
+            .path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."))
+            .to_owned();
+        let report = bench::report::write_report(&recording.path, &dir)
+            .with_context(|| format!("reporting {}", recording.path.display()))?;
+        println!("recording: {}", recording.path.display());
+        println!("report: {}", report.markdown.display());
+        summary.recording = Some(recording);
+    }
     tracing::info!(
         sim_time_s = summary.sim_time_s,
         wall_time_s = format!("{:.2}", summary.wall_time_s),
@@ -412,11 +461,26 @@ fn render_command(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
+fn report_command(args: ReportArgs) -> Result<()> {
+    let out = args
+        .out
+        .unwrap_or_else(|| bench::report::default_out_dir(&args.recording));
+    let paths = bench::report::write_report(&args.recording, &out)?;
+    for path in [&paths.markdown, &paths.json]
+        .into_iter()
+        .chain(&paths.plots)
+    {
+        println!("{}", path.display());
+    }
+    Ok(())
+}
+
 #[tokio::main]
 async fn main() -> Result<()> {
     protocol::process::init_logging();
     match Cli::parse().command {
         Command::Run(args) => run_command(*args).await,
         Command::Render(args) => render_command(args),
+        Command::Report(args) => report_command(args),
     }
 }

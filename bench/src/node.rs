@@ -19,6 +19,7 @@ use protocol::can::AnyBus;
 use protocol::dronecan::msg::NodeStatus;
 use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority, Received};
 use protocol::link::bench::VehicleTruth;
+use protocol::link::recording::RecordingError;
 use protocol::link::{LinkTopic, Side};
 use serde::Serialize;
 use thiserror::Error;
@@ -28,10 +29,15 @@ use crate::camera::{CameraError, CameraRig};
 use crate::dynamics::GroundEvent;
 use crate::link::LinkStats;
 use crate::link_io::{LinkIo, LinkIoError};
+use crate::recorder::{RecordingSummary, RunRecorder};
 use crate::simulation::{Simulation, SimulationError};
 
 /// Lockstep: while the bench waits for the link, a NodeStatus this often (wall clock).
 const LOCKSTEP_KEEPALIVE: Duration = Duration::from_millis(100);
+
+/// At the end of a recorded run, how long to wait for the ground station's last
+/// diagnostics (wall clock; they carry their own times).
+const DIAG_GRACE: Duration = Duration::from_millis(200);
 
 /// How often the ESCs report their status (esc.Status), simulation time.
 const ESC_STATUS_PERIOD: Duration = Duration::from_millis(100);
@@ -109,10 +115,13 @@ pub enum RunError {
     /// A camera could not render.
     #[error("camera: {0}")]
     Camera(#[from] CameraError),
+    /// The recording could not be written.
+    #[error("recording: {0}")]
+    Recording(#[from] RecordingError),
 }
 
 /// A floor event with its time.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct TimedEvent {
     /// When.
     pub t_us: SimTime,
@@ -123,7 +132,7 @@ pub struct TimedEvent {
 }
 
 /// What a run did.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct RunSummary {
     /// Simulation time reached.
     pub sim_time_s: f64,
@@ -149,6 +158,8 @@ pub struct RunSummary {
     pub link: Option<LinkStats>,
     /// When the ground station left the link, s of simulation time.
     pub gcs_left_at_s: Option<f64>,
+    /// The recording, when one was made (filled in by its owner once finished).
+    pub recording: Option<RecordingSummary>,
 }
 
 fn timed(t: SimTime, event: GroundEvent) -> TimedEvent {
@@ -217,6 +228,7 @@ async fn capture(
     truth: &VehicleTruth,
     link: &mut LinkIo,
     frame_truth: &mut dyn Write,
+    recorder: Option<&mut RunRecorder>,
 ) -> Result<bool, RunError> {
     let Some(capture) = rig.capture(truth)? else {
         return Ok(false);
@@ -231,15 +243,37 @@ async fn capture(
     link.publish_frame_truth(&capture.truth).await?;
     serde_json::to_writer(&mut *frame_truth, &capture.truth).map_err(std::io::Error::from)?;
     frame_truth.write_all(b"\n")?;
+    if let Some(recorder) = recorder {
+        recorder.frame_truth(&capture.truth)?;
+    }
     Ok(true)
 }
 
-/// Where a run writes its records, one JSON line each.
+/// What one step adds to the recording: the CAN frames and what the link saw.
+fn record_step(
+    recorder: &mut RunRecorder,
+    t: SimTime,
+    node: &mut CanNode<AnyBus>,
+    link: Option<&mut LinkIo>,
+) -> Result<(), RunError> {
+    recorder.can(t, &node.take_tapped())?;
+    if let Some(link) = link {
+        for record in link.take_records() {
+            recorder.link(record)?;
+        }
+    }
+    Ok(())
+}
+
+/// Where a run writes its records: JSON lines, and the recording.
 pub struct Records<'a> {
     /// The true state at every IMU sample ([`VehicleTruth`]).
     pub truth: &'a mut dyn Write,
     /// The truth of every camera capture ([`protocol::link::bench::FrameTruth`]).
     pub frame_truth: &'a mut dyn Write,
+    /// The run's MCAP recording, if one is made (the caller finishes it, whatever the
+    /// run's outcome).
+    pub recorder: Option<&'a mut RunRecorder>,
 }
 
 /// Runs the simulation on `bus` until `options.duration` of simulation time, or until
@@ -254,8 +288,16 @@ pub async fn run(
     records: Records<'_>,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<RunSummary, RunError> {
-    let Records { truth, frame_truth } = records;
+    let Records {
+        truth,
+        frame_truth,
+        mut recorder,
+    } = records;
     let mut node = CanNode::new(bus, options.node_id);
+    if recorder.is_some() {
+        node = node.tap_frames();
+        link = link.map(LinkIo::with_recording);
+    }
     let vehicle = options.vehicle_node_id;
     tokio::pin!(shutdown);
     let mut interrupted = false;
@@ -320,7 +362,14 @@ pub async fn run(
             link.apply_schedule(t);
         }
         if let (Some(link), Some(rig)) = (link.as_mut(), rig.as_mut())
-            && capture(rig, &sim.truth(), link, frame_truth).await?
+            && capture(
+                rig,
+                &sim.truth(),
+                link,
+                frame_truth,
+                recorder.as_deref_mut(),
+            )
+            .await?
         {
             captures += 1;
         }
@@ -443,9 +492,16 @@ pub async fn run(
         };
         serde_json::to_writer(&mut *truth, &now_truth).map_err(std::io::Error::from)?;
         truth.write_all(b"\n")?;
+        if let Some(recorder) = recorder.as_deref_mut() {
+            recorder.truth(&now_truth)?;
+            record_step(recorder, t, &mut node, link.as_mut())?;
+        }
         for event in sim.advance(commands)? {
             let event = timed(sim.now(), event);
             tracing::info!(t = %event.t_us, kind = event.kind, speed_m_s = ?event.speed_m_s, "floor");
+            if let Some(recorder) = recorder.as_deref_mut() {
+                recorder.event(&event)?;
+            }
             events.push(event);
         }
         progress.set_position(sim.now().as_micros() / 1000);
@@ -454,6 +510,14 @@ pub async fn run(
     progress.finish_and_clear();
     truth.flush()?;
     frame_truth.flush()?;
+    if let Some(recorder) = recorder {
+        if let Some(link) = link.as_mut() {
+            // The ground station's last diagnostics may still be on their way.
+            tokio::time::sleep(DIAG_GRACE).await;
+            link.drain(sim.now());
+        }
+        record_step(recorder, sim.now(), &mut node, link.as_mut())?;
+    }
     let link_stats = link.as_ref().map(LinkIo::stats);
     if let Some(link) = link {
         if link.unstamped() > 0 {
@@ -484,5 +548,6 @@ pub async fn run(
         final_truth: sim.truth(),
         link: link_stats,
         gcs_left_at_s,
+        recording: None,
     })
 }

@@ -35,9 +35,7 @@ use protocol::SimTime;
 use protocol::config_file::{self, ConfigFileError};
 use protocol::link::bench::{FrameTruth, VehicleTruth};
 use protocol::link::codec::encode_json;
-use protocol::link::recording::{
-    ChannelId, Encoding, RecordingError, RecordingWriter, relative_key,
-};
+use protocol::link::recording::{ChannelId, Format, RecordingError, RecordingWriter, relative_key};
 use protocol::link::vehicle_to_gcs::{Failsafe, FlightMode, LoopStats, Telemetry};
 use protocol::link::{BenchTopic, CameraId, KeyError, Keys, LinkTopic};
 use serde::{Deserialize, Serialize};
@@ -357,20 +355,23 @@ struct Channels {
 impl Channels {
     fn add<W: Write + Seek>(writer: &mut RecordingWriter<W>) -> Result<Self, SequenceError> {
         let keys = Keys::new(Keys::DEFAULT_VEHICLE)?;
-        let mut channel = |key: String, encoding| -> Result<ChannelId, SequenceError> {
-            Ok(writer.channel(relative_key(&key)?, encoding)?)
+        let mut channel = |key: String, format: Format| -> Result<ChannelId, SequenceError> {
+            Ok(writer.channel(relative_key(&key)?, &format)?)
         };
         Ok(Self {
-            telemetry: channel(keys.rx(LinkTopic::Telemetry), Encoding::Json)?,
+            telemetry: channel(keys.rx(LinkTopic::Telemetry), Format::json::<Telemetry>())?,
             front: channel(
                 keys.rx(LinkTopic::Camera(CameraId::Front)),
-                Encoding::CameraFrame,
+                Format::camera_frame(),
             )?,
             down: channel(
                 keys.rx(LinkTopic::Camera(CameraId::Down)),
-                Encoding::CameraFrame,
+                Format::camera_frame(),
             )?,
-            truth: channel(keys.bench(BenchTopic::FrameTruth), Encoding::Json)?,
+            truth: channel(
+                keys.bench(BenchTopic::FrameTruth),
+                Format::json::<FrameTruth>(),
+            )?,
         })
     }
 }

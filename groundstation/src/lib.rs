@@ -1,16 +1,18 @@
 //! The ground station's operator side: commands checked against the vehicle's state and
 //! tracked until acknowledged ([`operator`]), scripted runs ([`script`]), the interactive
-//! prompt ([`console`]), the one-line status ([`status`]) and the loop that joins them
-//! ([`station`]), the optical-flow math of section II ([`vision`]) and its output on the
-//! link ([`perception`]), with their settings ([`config`]), and its offline replay and scoring
-//! on recorded sequences ([`replay`]). All pure but [`node`], the I/O, and
-//! [`replay::replay_file`], which reads a recording: no clock; every call is given the
-//! simulation time and the last telemetry, and the node sends what it returns.
+//! prompt ([`console`]) and terminal UI ([`tui`]), the live view for Foxglove ([`live`]), the one-line status ([`status`]) and the
+//! loop that joins them ([`station`]), the optical-flow math of section II ([`vision`]) and
+//! its output on the link ([`perception`]), with their settings ([`config`]), and its offline
+//! replay and scoring on recorded sequences ([`replay`]). All pure but the I/O of [`node`]
+//! and [`tui::terminal`], and [`replay::replay_file`], which reads a recording: no clock;
+//! every call is given the simulation time and the last telemetry, and the node sends what
+//! it returns.
 
 #![warn(missing_docs)]
 
 pub mod config;
 pub mod console;
+pub mod live;
 pub mod navigation;
 pub mod node;
 pub mod operator;
@@ -19,6 +21,8 @@ pub mod replay;
 pub mod script;
 pub mod station;
 pub mod status;
+pub mod tui;
+pub mod views;
 pub mod vision;
 
 #[cfg(test)]

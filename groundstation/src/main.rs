@@ -5,13 +5,17 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
+use std::io::IsTerminal;
+
 use groundstation::config::GcsConfig;
+use groundstation::live::LiveAddress;
 use groundstation::node::{NodeOptions, run};
 use groundstation::operator::OperatorConfig;
 use groundstation::perception::Perception;
 use groundstation::replay::replay_file;
 use groundstation::script::{RunnerConfig, ScriptRunner, parse_script};
 use groundstation::station::Station;
+use groundstation::tui::ConsoleSettings;
 use protocol::link::session::DefaultRole;
 use protocol::link::{Keys, LinkMode, SessionArgs};
 
@@ -41,9 +45,22 @@ struct Cli {
     /// Exit when the script is done (exit status 1 if it failed)
     #[arg(long)]
     exit_after_script: bool,
-    /// Do not read commands from standard input
+    /// Do not read commands from standard input. Without it, on a terminal the console is a
+    /// full-screen UI (keys: a arm, t take off, s start, x stop, k kill (confirm with y),
+    /// q quit, ? help); on a pipe, a prompt that reads one command per line
     #[arg(long)]
     no_console: bool,
+    /// The line prompt even on a terminal, instead of the full-screen console
+    #[arg(long, conflicts_with = "no_console")]
+    line_console: bool,
+    /// Where the log goes while the full-screen console has the terminal
+    #[arg(long, value_name = "FILE", default_value = "groundstation.log")]
+    log_file: PathBuf,
+    /// Serve the live view for the Foxglove app on [ADDR:]PORT (off by default; the flag
+    /// alone: 127.0.0.1:8765). In Foxglove: Open connection, Foxglove WebSocket,
+    /// ws://127.0.0.1:8765; layout foxglove/layout.json
+    #[arg(long, value_name = "[ADDR:]PORT", num_args = 0..=1, default_missing_value = "8765")]
+    live_view: Option<LiveAddress>,
     /// The ground station's TOML ([perception], [vision]); defaults when absent
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
@@ -122,10 +139,34 @@ enum Link {
     Direct,
 }
 
+/// Logging to `path` (no colours), while the console has the terminal.
+fn log_to_file(path: &std::path::Path) -> Result<()> {
+    let file = std::fs::File::create(path)
+        .with_context(|| format!("creating the log file {}", path.display()))?;
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
+        )
+        .with_writer(std::sync::Mutex::new(file))
+        .with_ansi(false)
+        .init();
+    Ok(())
+}
+
 #[tokio::main]
 async fn main() -> Result<()> {
-    protocol::process::init_logging();
     let cli = Cli::parse();
+    let full_screen = cli.command.is_none()
+        && !cli.no_console
+        && !cli.line_console
+        && std::io::stdin().is_terminal()
+        && std::io::stdout().is_terminal();
+    if full_screen {
+        log_to_file(&cli.log_file)?;
+    } else {
+        protocol::process::init_logging();
+    }
     if let Some(Command::Replay(args)) = &cli.command {
         return replay_command(args);
     }
@@ -160,10 +201,20 @@ async fn main() -> Result<()> {
         exit_after_script: cli.exit_after_script,
         telemetry_log: cli.telemetry_log.clone(),
         guidance_log: cli.guidance_log.clone(),
+        tui: None,
+        live_view: cli.live_view.clone(),
     };
     let gcs_config = match &cli.config {
         Some(path) => GcsConfig::load(path)?,
         None => GcsConfig::default(),
+    };
+    let options = NodeOptions {
+        console: !cli.no_console && !full_screen,
+        tui: full_screen.then_some(ConsoleSettings {
+            link_lost_after: options.link_lost_after,
+            eta_threshold_per_s: gcs_config.vision.obstacle.eta_threshold_per_s,
+        }),
+        ..options
     };
     let perception = Perception::new(
         gcs_config.perception,

@@ -9,7 +9,9 @@
 //! (direct mode) samples are handled as they arrive and telemetry is the clock.
 //!
 //! Camera frames go through the [`Perception`] as they are handled; each gives one guidance
-//! message on `gcs/tx/guidance`, stamped in simulation time. The wall time the vision takes
+//! message on `gcs/tx/guidance`, stamped in simulation time, and its diagnostics (the flow
+//! field, η) on `gcs/diag/frame/<camera>`; navigation transitions go on
+//! `gcs/diag/transition` (ground side only, for the recording and the live view). The wall time the vision takes
 //! per frame is measured here (never used in logic) and logged at the end.
 
 use std::io::Write;
@@ -18,17 +20,21 @@ use std::time::Duration;
 use protocol::SimTime;
 use protocol::link::bench::{Delivered, Processed};
 use protocol::link::codec::{decode_json, encode_json, message_time};
+use protocol::link::diagnostics::{DiagTopic, FrameDiagnostics, NavTransition};
 use protocol::link::gcs_to_vehicle::Guidance;
 use protocol::link::qos::declare_publisher;
 use protocol::link::vehicle_to_gcs::{Event, Telemetry};
-use protocol::link::{BenchTopic, CameraFrame, Keys, LinkMode, LinkTopic, Side};
+use protocol::link::{BenchTopic, CameraFrame, CameraId, Keys, LinkMode, LinkTopic, Side};
 use thiserror::Error;
 use tokio::io::AsyncBufReadExt;
 
 use crate::console::{CONFIRM_KILL, ConsoleInput, HELP, parse_line};
+use crate::live::{LiveAddress, LiveView};
 use crate::perception::{Perception, PerceptionStats};
 use crate::station::{Output, Station};
 use crate::status::{link_line, status_line};
+use crate::tui::{Console, ConsoleAction, ConsoleModel, ConsoleSettings};
+use crate::views::{Step, Views};
 
 /// How the node is set up.
 #[derive(Debug, Clone)]
@@ -49,6 +55,10 @@ pub struct NodeOptions {
     pub telemetry_log: Option<std::path::PathBuf>,
     /// Write every guidance message sent, in order, as JSON lines.
     pub guidance_log: Option<std::path::PathBuf>,
+    /// The terminal console's settings, when it replaces the line prompt.
+    pub tui: Option<ConsoleSettings>,
+    /// Serve the Foxglove live view here.
+    pub live_view: Option<LiveAddress>,
 }
 
 /// Why the node stopped with an error.
@@ -98,6 +108,16 @@ struct Endpoints {
     guidance: zenoh::pubsub::Publisher<'static>,
     heartbeat: zenoh::pubsub::Publisher<'static>,
     processed: zenoh::pubsub::Publisher<'static>,
+    diag_front: zenoh::pubsub::Publisher<'static>,
+    diag_down: zenoh::pubsub::Publisher<'static>,
+    transition: zenoh::pubsub::Publisher<'static>,
+}
+
+/// What the ground station publishes for itself (never counted as sent on the link).
+#[derive(Debug, Default)]
+struct Diagnostics {
+    frames: Vec<FrameDiagnostics>,
+    transitions: Vec<NavTransition>,
 }
 
 /// Runs until `shutdown`, the end of the script (with `exit_after_script`) or `quit`.
@@ -147,6 +167,27 @@ pub async fn run(
         processed: declare_publisher(&session, keys.bench(processed_topic), processed_topic.qos())
             .await
             .map_err(zenoh_error)?,
+        diag_front: declare_publisher(
+            &session,
+            keys.diag(DiagTopic::Frame(CameraId::Front)),
+            LinkTopic::Guidance.qos(),
+        )
+        .await
+        .map_err(zenoh_error)?,
+        diag_down: declare_publisher(
+            &session,
+            keys.diag(DiagTopic::Frame(CameraId::Down)),
+            LinkTopic::Guidance.qos(),
+        )
+        .await
+        .map_err(zenoh_error)?,
+        transition: declare_publisher(
+            &session,
+            keys.diag(DiagTopic::Transition),
+            LinkTopic::Command.qos(),
+        )
+        .await
+        .map_err(zenoh_error)?,
     };
     // Declared last: once the bench sees it, every subscriber above is in place.
     let _alive = session
@@ -154,8 +195,22 @@ pub async fn run(
         .declare_token(keys.alive(Side::Gcs))
         .await
         .map_err(zenoh_error)?;
+    let mut views = Views::default();
+    if let Some(address) = &options.live_view {
+        views.live = Some(
+            LiveView::start(&address.host, address.port)
+                .await
+                .map_err(|e| GcsNodeError::Io(e.to_string()))?,
+        );
+    }
+    if let Some(settings) = options.tui {
+        views.console = Some(
+            Console::start(ConsoleModel::new(settings))
+                .map_err(|e| GcsNodeError::Io(format!("the console: {e}")))?,
+        );
+    }
     let mut stdin = tokio::io::BufReader::new(tokio::io::stdin()).lines();
-    let mut console_open = options.console;
+    let mut console_open = options.console && !views.has_console();
     let mut summary = NodeSummary::default();
     let mut pending: Vec<(LinkTopic, Vec<u8>)> = Vec::new();
     let mut batch: Option<Delivered> = None;
@@ -166,13 +221,14 @@ pub async fn run(
     let mut guidance_log = create_log(options.guidance_log.as_deref())?;
     let mut telemetry_log = create_log(options.telemetry_log.as_deref())?;
     tokio::pin!(shutdown);
-    if options.console {
+    if console_open {
         println!("{HELP}");
     }
 
     loop {
         let mut outputs = Vec::new();
         let mut guidance = Vec::new();
+        let mut diagnostics = Diagnostics::default();
         let mut direct_sample = false;
         tokio::select! {
             _ = &mut shutdown => break,
@@ -185,10 +241,17 @@ pub async fn run(
                 }
                 direct_sample = options.mode == LinkMode::Direct;
             }
+            action = views.action() => match action {
+                Some(ConsoleAction::Command(c)) => outputs.extend(station.command(c)),
+                Some(ConsoleAction::Quit) | None => break,
+            },
             sample = link_stats.recv_async() => {
                 if let Ok(sample) = sample {
                     match serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
-                        Ok(stats) => last_link = Some(stats),
+                        Ok(stats) => {
+                            views.link_stats(&stats);
+                            last_link = Some(stats);
+                        }
                         Err(e) => tracing::warn!(error = %e, "malformed link counters"),
                     }
                 }
@@ -229,8 +292,10 @@ pub async fn run(
                 summary: &mut summary,
                 outputs: &mut outputs,
                 guidance: &mut guidance,
+                diagnostics: &mut diagnostics.frames,
                 telemetry_log: &mut telemetry_log,
                 vision_ms: &mut vision_ms,
+                views: &mut views,
             };
             let latest_telemetry = handler.handle(&mut pending, arrival);
             station.on_nav_state(perception.navigator().state());
@@ -240,6 +305,12 @@ pub async fn run(
             }
             for tr in perception.take_transitions() {
                 tracing::info!(t = %tr.t_us, cause = ?tr.cause, "navigation: {:?} -> {:?}", tr.from, tr.to);
+                diagnostics.transitions.push(NavTransition {
+                    t_us: tr.t_us,
+                    from: tr.from,
+                    to: tr.to,
+                    cause: format!("{:?}", tr.cause),
+                });
             }
         }
         for output in &outputs {
@@ -270,7 +341,16 @@ pub async fn run(
                 }
             }
         }
+        views.step(&Step {
+            now: station.now(),
+            guidance: &guidance,
+            frames: &diagnostics.frames,
+            transitions: &diagnostics.transitions,
+            outputs: &outputs,
+            outstanding: station.outstanding(),
+        });
         send(&endpoints, &outputs, &guidance, &mut summary).await?;
+        publish_diagnostics(&endpoints, &diagnostics).await?;
         if let Some(b) = answered {
             let answer = Processed {
                 t_us: b.t_us,
@@ -283,7 +363,7 @@ pub async fn run(
                 .await
                 .map_err(zenoh_error)?;
         }
-        if station.now() >= next_status && station.telemetry().is_some() {
+        if station.now() >= next_status && station.telemetry().is_some() && !views.has_console() {
             println!(
                 "{}",
                 status_line(
@@ -307,6 +387,7 @@ pub async fn run(
     {
         tracing::warn!(error = %e, "cannot write the guidance log");
     }
+    views.close().await;
     protocol::link::session::close_bounded(session).await;
     summary.perception = perception.stats();
     let stats = summary.perception;
@@ -361,8 +442,10 @@ struct Handler<'a, W> {
     summary: &'a mut NodeSummary,
     outputs: &'a mut Vec<Output>,
     guidance: &'a mut Vec<Guidance>,
+    diagnostics: &'a mut Vec<FrameDiagnostics>,
     telemetry_log: &'a mut Option<W>,
     vision_ms: &'a mut Vec<f64>,
+    views: &'a mut Views,
 }
 
 impl<W: std::io::Write> Handler<'_, W> {
@@ -388,6 +471,7 @@ impl<W: std::io::Write> Handler<'_, W> {
                     Ok(t) => {
                         latest = Some(t.t_us);
                         self.log_telemetry(&bytes);
+                        self.views.telemetry(&t, arrival);
                         self.perception.on_telemetry(&t);
                         self.outputs.extend(self.station.on_telemetry(t));
                     }
@@ -397,7 +481,10 @@ impl<W: std::io::Write> Handler<'_, W> {
                     }
                 },
                 LinkTopic::Event => match decode_json::<Event>(&bytes) {
-                    Ok(e) => self.outputs.extend(self.station.on_event(&e)),
+                    Ok(e) => {
+                        self.views.event(&e);
+                        self.outputs.extend(self.station.on_event(&e));
+                    }
                     Err(e) => {
                         self.summary.malformed += 1;
                         tracing::warn!(error = %e, "malformed event");
@@ -420,11 +507,16 @@ impl<W: std::io::Write> Handler<'_, W> {
     }
 
     fn frame(&mut self, frame: &CameraFrame, arrival: SimTime) {
+        self.views.frame(frame);
         let started = std::time::Instant::now();
         let result = self.perception.on_frame(frame, arrival);
         self.vision_ms.push(started.elapsed().as_secs_f64() * 1e3);
         match result {
-            Ok(g) => self.guidance.push(g),
+            Ok(g) => {
+                self.diagnostics
+                    .push(self.perception.diagnostics(frame, &g));
+                self.guidance.push(g);
+            }
             Err(e) => {
                 tracing::warn!(error = %e, camera = ?frame.camera, seq = frame.seq, "frame not used")
             }
@@ -439,6 +531,32 @@ impl<W: std::io::Write> Handler<'_, W> {
             }
         }
     }
+}
+
+/// Publishes the diagnostics, before the batch's answer (so that a lockstep bench has them
+/// with the batch).
+async fn publish_diagnostics(
+    endpoints: &Endpoints,
+    diagnostics: &Diagnostics,
+) -> Result<(), GcsNodeError> {
+    for d in &diagnostics.frames {
+        let publisher = match d.camera {
+            CameraId::Front => &endpoints.diag_front,
+            CameraId::Down => &endpoints.diag_down,
+        };
+        publisher
+            .put(encode_json(d).map_err(zenoh_error)?)
+            .await
+            .map_err(zenoh_error)?;
+    }
+    for t in &diagnostics.transitions {
+        endpoints
+            .transition
+            .put(encode_json(t).map_err(zenoh_error)?)
+            .await
+            .map_err(zenoh_error)?;
+    }
+    Ok(())
 }
 
 async fn send(

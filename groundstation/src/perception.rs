@@ -20,6 +20,7 @@
 use std::time::Duration;
 
 use protocol::SimTime;
+use protocol::link::diagnostics::FrameDiagnostics;
 use protocol::link::gcs_to_vehicle::{Alarms, Guidance};
 use protocol::link::vehicle_to_gcs::{FlightMode, Telemetry};
 use protocol::link::{CameraFrame, CameraId};
@@ -275,6 +276,39 @@ impl Perception {
         let t = frame.capture.max(arrival) + micros(self.config.processing_latency_ms);
         self.navigate(t);
         Ok(self.guidance(frame.camera, frame.seq, frame.capture, t, frame.capture))
+    }
+
+    /// What the vision saw in `frame`, which gave `guidance`: its flow field in image pixels
+    /// (from the top-left corner), η and the focus of expansion (`cam_f`), and ε_obs.
+    pub fn diagnostics(&self, frame: &CameraFrame, guidance: &Guidance) -> FrameDiagnostics {
+        let (cx, cy) = (
+            f64::from(frame.intrinsics.cx_px),
+            f64::from(frame.intrinsics.cy_px),
+        );
+        let image = |p: [f64; 2]| [p[0] + cx, p[1] + cy];
+        let field = self
+            .pipeline
+            .last_field(frame.camera)
+            .filter(|f| f.t == frame.capture);
+        let front = self
+            .front
+            .as_ref()
+            .filter(|m| frame.camera == CameraId::Front && m.t == frame.capture);
+        FrameDiagnostics {
+            t_us: guidance.t_us,
+            camera: frame.camera,
+            frame_seq: frame.seq,
+            capture_us: frame.capture,
+            width: u32::from(frame.width),
+            height: u32::from(frame.height),
+            points_px: field.map_or_else(Vec::new, |f| {
+                f.points_px.iter().copied().map(image).collect()
+            }),
+            flow_px_s: field.map_or_else(Vec::new, |f| f.flow_px_s.clone()),
+            eta_per_s: front.map(|m| m.eta_per_s),
+            eta_threshold_per_s: self.pipeline.config().obstacle.eta_threshold_per_s,
+            foe_px: front.and_then(|m| m.foe_px).map(image),
+        }
     }
 
     /// Staleness reports due at `now` for cameras that have gone silent.

@@ -51,6 +51,13 @@ impl JsonFloat {
 
 /// One `f32`.
 pub mod scalar {
+    /// The JSON Schema: a number, or one of the three strings.
+    pub fn schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "anyOf": [{"type": "number"}, {"enum": ["NaN", "Infinity", "-Infinity"]}]
+        })
+    }
+
     use super::*;
 
     /// Serialises one float.
@@ -66,6 +73,11 @@ pub mod scalar {
 
 /// A fixed or growable sequence of `f32` (`[f32; N]` or `Vec<f32>`).
 pub mod seq {
+    /// The JSON Schema: an array of [`super::scalar::schema`]'s values.
+    pub fn schema(generator: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({"type": "array", "items": super::scalar::schema(generator)})
+    }
+
     use super::*;
 
     /// Serialises a sequence of floats.

@@ -16,6 +16,7 @@ pub mod airframe;
 pub mod can;
 pub mod config_file;
 pub mod dronecan;
+pub mod foxglove;
 pub mod json_float;
 pub mod link;
 pub mod process;

@@ -13,6 +13,20 @@ use serde::{Deserialize, Serialize};
 #[serde(transparent)]
 pub struct SimTime(u64);
 
+impl schemars::JsonSchema for SimTime {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "SimTime".into()
+    }
+
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "type": "integer",
+            "minimum": 0,
+            "description": "simulation time, µs since the start of the run"
+        })
+    }
+}
+
 impl SimTime {
     /// The start of the run.
     pub const ZERO: Self = Self(0);

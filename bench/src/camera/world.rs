@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use super::{CameraError, mix, positive};
 
 /// An axis-aligned box, world frame, m.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AxisBox {
     /// The corner with the smallest x, y and z (z down: the top of a box on the floor).
@@ -124,7 +124,7 @@ pub(super) fn slab_inverse(reciprocal: f64) -> f64 {
 
 /// The scene: a floor, an optional ceiling and boxes, each surface with its own texture.
 /// Default: the open floor.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct World {
     /// The seed from which the floor's, the ceiling's and unseeded boxes' textures are drawn.

@@ -15,7 +15,7 @@ const SUB_BITS: u32 = 8;
 const SUB_BUCKETS: u64 = 1 << SUB_BITS;
 
 /// A summary of applied latencies, ms.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct LatencySummary {
     /// Messages counted.
     pub count: u64,

@@ -17,7 +17,7 @@ use serde::Serialize;
 use super::latency::LatencySummary;
 
 /// Both directions.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct LinkStats {
     /// Vehicle → ground station.
     pub downlink: DirectionStats,
@@ -26,7 +26,7 @@ pub struct LinkStats {
 }
 
 /// One direction.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct DirectionStats {
     /// Submissions earlier than the one before, sent at the earlier's time instead.
     pub out_of_order_submissions: u64,
@@ -39,7 +39,7 @@ pub struct DirectionStats {
 }
 
 /// One topic.
-#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, schemars::JsonSchema)]
 pub struct TopicStats {
     /// Messages submitted.
     pub sent: u64,
@@ -57,7 +57,7 @@ pub struct TopicStats {
 }
 
 /// Dropped messages by cause.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, schemars::JsonSchema)]
 pub struct DropCounts {
     /// Independent loss.
     pub loss: u64,

@@ -4,7 +4,9 @@
 //! ground station's script is done (or the scenario's duration), and scores what was
 //! recorded. Every run leaves in its directory: `vehicle.toml`, `groundstation.toml`, the
 //! three processes' logs, `truth.jsonl`, `frames.jsonl`, `guidance.jsonl`,
-//! `telemetry.jsonl`, `summary.json` (the bench's) and `score.json`.
+//! `telemetry.jsonl`, `summary.json` (the bench's), `score.json`, the recording `run.mcap`
+//! (for Foxglove; [`crate::recorder`]) and its report (`report.md`, `report.json`, the SVG
+//! plots; [`crate::report`]).
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -26,7 +28,43 @@ use crate::config::load_airframe;
 use crate::link::{LinkEmulator, LinkSchedule};
 use crate::link_io::LinkIo;
 use crate::node::{Pacing, Records, RunOptions, run};
+use crate::recorder::RunRecorder;
+use crate::report::write_report;
 use crate::simulation::Simulation;
+
+/// The recording's file name in a run's directory.
+pub const RECORDING: &str = "run.mcap";
+
+/// Starts a run's recording: its configurations attached, its name, variant and seed as
+/// metadata, and the world.
+fn start_recording(
+    recorder: &mut RunRecorder,
+    scenario: &Scenario,
+    variant: &str,
+    seed: u64,
+    dir: &Path,
+) -> Result<(), RunnerError> {
+    for name in ["vehicle.toml", "groundstation.toml"] {
+        let path = dir.join(name);
+        let text = std::fs::read_to_string(&path).map_err(|e| file_error(&path, e))?;
+        recorder.attach(name, &text).map_err(run_error)?;
+    }
+    let bench = toml::to_string(&scenario.bench).map_err(run_error)?;
+    recorder.attach("bench.toml", &bench).map_err(run_error)?;
+    let pairs = [
+        ("scenario", scenario.name.clone()),
+        ("description", scenario.description.clone()),
+        ("variant", variant.to_owned()),
+        ("seed", seed.to_string()),
+        ("script", scenario.mission.script.clone()),
+    ];
+    recorder
+        .metadata(pairs.into_iter().map(|(k, v)| (k.to_owned(), v)).collect())
+        .map_err(run_error)?;
+    recorder
+        .world(&scenario.bench.world, protocol::SimTime::ZERO)
+        .map_err(run_error)
+}
 
 /// How long the ground station gets to exit once the run is over.
 const GCS_EXIT_TIMEOUT: Duration = Duration::from_secs(10);
@@ -96,6 +134,11 @@ pub struct ScenarioSummary {
     pub failures: Vec<String>,
     /// Whether every run met every expectation.
     pub passed: bool,
+}
+
+/// The directory of a run of `scenario` under `out`.
+pub fn run_dir(out: &Path, scenario: &str, variant: &str, seed: u64) -> PathBuf {
+    out.join(scenario).join(slug(variant, seed))
 }
 
 /// The directory name of a run.
@@ -247,8 +290,10 @@ async fn run_one(
     };
     let mut truth_file = std::io::BufWriter::new(create(&file("truth.jsonl"))?);
     let mut frames_file = std::io::BufWriter::new(create(&file("frames.jsonl"))?);
+    let mut recorder = RunRecorder::create(&file(RECORDING)).map_err(run_error)?;
+    start_recording(&mut recorder, scenario, variant, seed, dir).map_err(run_error)?;
     tracing::info!(scenario = %scenario.name, variant, seed, dir = %dir.display(), "run starting");
-    let summary = run(
+    let outcome = run(
         sim,
         bus,
         Some(link),
@@ -257,12 +302,16 @@ async fn run_one(
         Records {
             truth: &mut truth_file,
             frame_truth: &mut frames_file,
+            recorder: Some(&mut recorder),
         },
         &mut *shutdown,
     )
-    .await
-    .map_err(run_error)?;
+    .await;
     drop((truth_file, frames_file));
+    // Finished whatever the outcome: a failed run's recording is the one worth reading.
+    let recording = recorder.finish().map_err(run_error)?;
+    let mut summary = outcome.map_err(run_error)?;
+    summary.recording = Some(recording);
     let gcs_status = tokio::time::timeout(GCS_EXIT_TIMEOUT, gcs_child.wait()).await;
     let script_done = matches!(&gcs_status, Ok(Ok(status)) if status.success());
     if gcs_status.is_err() {
@@ -295,6 +344,8 @@ async fn run_one(
         &file("score.json"),
         &serde_json::to_string_pretty(&scored).map_err(run_error)?,
     )?;
+    let report = write_report(&file(RECORDING), dir).map_err(run_error)?;
+    tracing::info!(report = %report.markdown.display(), "run reported");
     Ok((scored, summary.interrupted))
 }
 
@@ -313,7 +364,7 @@ pub async fn run_scenario(
     let mut runs = Vec::new();
     'runs: for (variant, vehicle, groundstation) in scenario.runs() {
         for &seed in &seeds {
-            let dir = options.out.join(&scenario.name).join(slug(&variant, seed));
+            let dir = run_dir(&options.out, &scenario.name, &variant, seed);
             let (scored, interrupted) = run_one(
                 scenario,
                 &variant,

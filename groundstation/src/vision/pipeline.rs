@@ -150,6 +150,8 @@ pub struct Pipeline {
     avoidance: [AvoidanceAlarm; 2],
     gyro: GyroHistory,
     compensate: bool,
+    /// The last flow field of `cam_f` and `cam_d`, for the diagnostics.
+    fields: [Option<FlowField>; 2],
 }
 
 impl std::fmt::Debug for Pipeline {
@@ -157,6 +159,13 @@ impl std::fmt::Debug for Pipeline {
         f.debug_struct("Pipeline")
             .field("config", &self.config)
             .finish()
+    }
+}
+
+fn camera_index(camera: CameraId) -> usize {
+    match camera {
+        CameraId::Front => 0,
+        CameraId::Down => 1,
     }
 }
 
@@ -189,7 +198,19 @@ impl Pipeline {
             gyro: GyroHistory::default(),
             compensate,
             config,
+            fields: [None, None],
         })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &VisionConfig {
+        &self.config
+    }
+
+    /// The flow field of `camera`'s last frame (`None` when that frame gave none: the first
+    /// one, a lost track).
+    pub fn last_field(&self, camera: CameraId) -> Option<&FlowField> {
+        self.fields[camera_index(camera)].as_ref()
     }
 
     /// Takes the vehicle's body rates stamped `t` (from telemetry).
@@ -213,6 +234,7 @@ impl Pipeline {
         let Some(field) = self.down.track(frame)? else {
             return Ok(None);
         };
+        self.fields[camera_index(CameraId::Down)] = Some(field.clone());
         let focal = f64::from(frame.intrinsics.fx_px);
         let rates = self.rates(&field);
         let all = samples(&field);
@@ -265,6 +287,7 @@ impl Pipeline {
         let Some(field) = self.front.track(frame)? else {
             return Ok(None);
         };
+        self.fields[camera_index(CameraId::Front)] = Some(field.clone());
         let focal = f64::from(frame.intrinsics.fx_px);
         let body = self.rates(&field);
         let rates = Vector3::new(body.y, body.z, body.x);
@@ -312,6 +335,7 @@ impl Pipeline {
 
     /// A frame of either camera.
     pub fn on_frame(&mut self, frame: &CameraFrame) -> Result<FrameOutput, PipelineError> {
+        self.fields[camera_index(frame.camera)] = None;
         Ok(match frame.camera {
             CameraId::Down => FrameOutput::Down(self.on_down(frame)?),
             CameraId::Front => FrameOutput::Front(self.on_front(frame)?),

@@ -14,6 +14,6 @@ pub mod tx;
 
 pub use id::{CanId, NodeId, Priority};
 pub use msg::{AnyMessage, Message};
-pub use node::{CanNode, NodeError, Received};
+pub use node::{CanNode, NodeError, Received, TappedFrame};
 pub use tail::TransferId;
 pub use transfer::Transfer;

@@ -11,7 +11,7 @@ use super::msg::{AnyMessage, Message};
 use super::rx::{Reassembler, RxOutcome, RxStats};
 use super::transfer::Transfer;
 use super::tx::{Transmitter, TxError};
-use crate::can::{BusError, BusStats, CanBus};
+use crate::can::{BusError, BusStats, CanBus, CanFrame};
 
 /// A failure of a node.
 #[derive(Debug, Error)]
@@ -54,6 +54,15 @@ pub struct NodeStats {
     pub decode_errors: u64,
 }
 
+/// A frame the node sent or heard, kept by its tap ([`CanNode::tap_frames`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TappedFrame {
+    /// Sent by this node (true) or heard from the bus (false).
+    pub sent: bool,
+    /// The frame.
+    pub frame: CanFrame,
+}
+
 /// A node: a transmitter, a reassembler and a bus.
 #[derive(Debug)]
 pub struct CanNode<B: CanBus> {
@@ -63,6 +72,7 @@ pub struct CanNode<B: CanBus> {
     epoch: Instant,
     unknown_types: u64,
     decode_errors: u64,
+    tap: Option<Vec<TappedFrame>>,
 }
 
 impl<B: CanBus> CanNode<B> {
@@ -75,7 +85,30 @@ impl<B: CanBus> CanNode<B> {
             epoch: Instant::now(),
             unknown_types: 0,
             decode_errors: 0,
+            tap: None,
         }
+    }
+
+    /// Keeps every frame sent and heard from now on, for [`CanNode::take_tapped`] (a
+    /// recorder's view of the bus).
+    pub fn tap_frames(mut self) -> Self {
+        self.tap = Some(Vec::new());
+        self
+    }
+
+    /// The frames kept since the last call, in the order they were sent or heard.
+    pub fn take_tapped(&mut self) -> Vec<TappedFrame> {
+        self.tap.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    async fn send(&mut self, frames: Vec<CanFrame>) -> Result<(), NodeError> {
+        for frame in frames {
+            self.bus.send(&frame).await?;
+            if let Some(tap) = self.tap.as_mut() {
+                tap.push(TappedFrame { sent: true, frame });
+            }
+        }
+        Ok(())
     }
 
     /// This node's ID.
@@ -89,10 +122,8 @@ impl<B: CanBus> CanNode<B> {
         priority: Priority,
         message: &M,
     ) -> Result<(), NodeError> {
-        for frame in self.tx.message(priority, message)? {
-            self.bus.send(&frame).await?;
-        }
-        Ok(())
+        let frames = self.tx.message(priority, message)?;
+        self.send(frames).await
     }
 
     /// Broadcasts any of our message types.
@@ -101,10 +132,8 @@ impl<B: CanBus> CanNode<B> {
         priority: Priority,
         message: &AnyMessage,
     ) -> Result<(), NodeError> {
-        for frame in self.tx.any(priority, message)? {
-            self.bus.send(&frame).await?;
-        }
-        Ok(())
+        let frames = self.tx.any(priority, message)?;
+        self.send(frames).await
     }
 
     /// Waits for the next complete transfer from another node. Bad frames are counted and
@@ -112,6 +141,9 @@ impl<B: CanBus> CanNode<B> {
     pub async fn receive(&mut self) -> Result<Received, NodeError> {
         loop {
             let frame = self.bus.recv().await?;
+            if let Some(tap) = self.tap.as_mut() {
+                tap.push(TappedFrame { sent: false, frame });
+            }
             let now_us = self.epoch.elapsed().as_micros() as u64;
             let RxOutcome::Complete(transfer) = self.rx.accept(&frame, now_us) else {
                 continue;

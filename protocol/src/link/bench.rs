@@ -10,7 +10,7 @@ use crate::time::SimTime;
 ///
 /// In lockstep the bench then waits for that side's [`Processed`] with the same `t_us`
 /// before simulation time goes on, which makes every delivery's effect deterministic.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Delivered {
     /// Simulation time of the batch.
     pub t_us: SimTime,
@@ -22,7 +22,7 @@ pub struct Delivered {
 /// them in a fixed order, and published everything they caused: `sent` samples on its `tx`
 /// keys since the start of the run. On `bench/<side>/processed`. The batch's `t_us` and
 /// `delivered` are echoed: two batches at the same time differ in their count.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Processed {
     /// The batch's time.
     pub t_us: SimTime,
@@ -32,10 +32,39 @@ pub struct Processed {
     pub sent: u64,
 }
 
+/// What the link emulator did with one message, in the run's recording (`bench/link/fate`,
+/// one per message submitted, at its send time):
+/// `{"t_sent_us": 1000000, "topic": "camera/front", "downlink": true, "bytes": 19240,
+/// "deliver_at_us": 1042000, "dropped": null}`, or with `"deliver_at_us": null` and
+/// `"dropped": "loss"` (`loss`, `burst` or `queue_full`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct LinkFate {
+    /// When the message left its sender.
+    pub t_sent_us: SimTime,
+    /// Its topic, by key suffix (`telemetry`, `camera/front`, `guidance`, …).
+    pub topic: String,
+    /// Vehicle → ground station (true) or ground station → vehicle (false).
+    pub downlink: bool,
+    /// Its payload's size, bytes.
+    pub bytes: u64,
+    /// When it is delivered; `None` when dropped.
+    pub deliver_at_us: Option<SimTime>,
+    /// Why it was dropped: `loss`, `burst` or `queue_full`; `None` when delivered.
+    pub dropped: Option<String>,
+}
+
+impl LinkFate {
+    /// The latency applied to it, s; `None` when dropped.
+    pub fn latency_s(&self) -> Option<f64> {
+        self.deliver_at_us
+            .map(|t| (t.as_micros() as f64 - self.t_sent_us.as_micros() as f64) * 1e-6)
+    }
+}
+
 /// The vehicle's true state from the bench's dynamics, on `bench/truth/state`. World frame:
 /// x forward along the corridor, y right, z down (NED-like); body frame X forward, Y right,
 /// Z down.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct VehicleTruth {
     /// Simulation time.
     pub t_us: SimTime,
@@ -55,7 +84,7 @@ pub struct VehicleTruth {
 /// the same sequence number), on `bench/truth/frame`: what the ground station's vision
 /// should measure from those frames. Body frame X forward, Y right, Z down; flows in the
 /// cameras' image axes as [`super::camera_frame`] documents, px/s.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct FrameTruth {
     /// The frames' sequence number.
     pub seq: u32,

@@ -20,7 +20,17 @@ use thiserror::Error;
 use crate::time::SimTime;
 
 /// The two cameras of the paper's Fig. 1.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    serde::Serialize,
+    serde::Deserialize,
+    schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum CameraId {
     /// `cam_f`: optical axis along the roll axis X_r.

@@ -6,7 +6,7 @@ use super::camera_frame::CameraId;
 use crate::time::SimTime;
 
 /// An operator command (the paper's base-station sequence).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "command", rename_all = "snake_case")]
 pub enum Command {
     /// Arm the motors.
@@ -26,7 +26,7 @@ pub enum Command {
 
 /// A command with its sequence number, on `gcs/tx/command`:
 /// `{"seq": 3, "t_us": 1200000, "command": "take_off", "altitude_m": 1.0}`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct OperatorCommand {
     /// Increases by one per new command; a resend keeps its number. The vehicle ignores
     /// numbers it has already handled.
@@ -40,7 +40,7 @@ pub struct OperatorCommand {
 
 /// The ground station's keep-alive, on `gcs/tx/heartbeat` at 10 Hz: proof of a live uplink
 /// when there is no command or guidance to send.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Heartbeat {
     /// The ground station's simulation time.
     pub t_us: SimTime,
@@ -49,7 +49,7 @@ pub struct Heartbeat {
 }
 
 /// The navigation state of the paper's Fig. 3.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum NavState {
     /// Flow references zero.
@@ -65,7 +65,9 @@ pub enum NavState {
 }
 
 /// The alarms of eq. 20 and 23–26.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct Alarms {
     /// S_o: an obstacle ahead (η above its threshold, eq. 20).
     pub s_o: bool,
@@ -80,7 +82,7 @@ pub struct Alarms {
 }
 
 /// The ground station's output for one camera frame, on `gcs/tx/guidance`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Guidance {
     /// When this applies: the source frame's capture time plus the processing latency.
     pub t_us: SimTime,

@@ -9,6 +9,8 @@
 //! tauflow/<vehicle>/bench/<topic>        bench only, never crosses the link:
 //!                                        truth/state, truth/frame, link/stats, <side>/delivered,
 //!                                        <side>/processed
+//! tauflow/<vehicle>/gcs/diag/<topic>     the ground station's diagnostics, for the recording and
+//!                                        the live view: frame/front, frame/down, transition
 //! ```
 //!
 //! Downlink topics: `telemetry`, `event`, `camera/front`, `camera/down`. Uplink topics:
@@ -18,6 +20,7 @@
 use thiserror::Error;
 
 use super::camera_frame::CameraId;
+use super::diagnostics::DiagTopic;
 
 /// The first segment of every key.
 pub const ROOT: &str = "tauflow";
@@ -225,6 +228,22 @@ impl Keys {
         (topic.sender() != receiver).then_some(topic)
     }
 
+    /// Where the ground station publishes a diagnostics topic.
+    pub fn diag(&self, topic: DiagTopic) -> String {
+        format!("{}/gcs/diag/{}", self.prefix, topic.suffix())
+    }
+
+    /// Every diagnostics topic: `tauflow/<vehicle>/gcs/diag/**`.
+    pub fn diag_all(&self) -> String {
+        format!("{}/gcs/diag/**", self.prefix)
+    }
+
+    /// The diagnostics topic of `key`, if it is one of this vehicle's.
+    pub fn parse_diag(&self, key: &str) -> Option<DiagTopic> {
+        let rest = key.strip_prefix(&self.prefix)?.strip_prefix("/gcs/diag/")?;
+        DiagTopic::from_suffix(rest)
+    }
+
     /// Everything `side` sends: `tauflow/<vehicle>/<side>/tx/**`.
     pub fn tx_all(&self, side: Side) -> String {
         format!("{}/{}/tx/**", self.prefix, side.segment())
@@ -279,6 +298,17 @@ mod tests {
             "tauflow/uav1/vehicle/tx/camera/down"
         );
         assert_eq!(k.tx_all(Side::Gcs), "tauflow/uav1/gcs/tx/**");
+        let transition = k.diag(DiagTopic::Transition);
+        assert_eq!(transition, "tauflow/uav1/gcs/diag/transition");
+        assert_eq!(k.parse_diag(&transition), Some(DiagTopic::Transition));
+        let front = k.diag(DiagTopic::Frame(CameraId::Front));
+        assert_eq!(front, "tauflow/uav1/gcs/diag/frame/front");
+        assert_eq!(
+            k.parse_diag(&front),
+            Some(DiagTopic::Frame(CameraId::Front))
+        );
+        assert_eq!(k.parse_diag("tauflow/uav2/gcs/diag/transition"), None);
+        assert_eq!(k.diag_all(), "tauflow/uav1/gcs/diag/**");
         assert_eq!(
             k.bench(BenchTopic::Processed(Side::Gcs)),
             "tauflow/uav1/bench/gcs/processed"

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod camera_frame;
 pub mod codec;
+pub mod diagnostics;
 pub mod gcs_to_vehicle;
 pub mod keys;
 pub mod qos;

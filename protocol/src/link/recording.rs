@@ -3,9 +3,9 @@
 //!
 //! - One channel per key, named by the key relative to `tauflow/<vehicle>/`
 //!   ([`relative_key`]): `gcs/rx/telemetry`, `gcs/rx/camera/down`, `bench/truth/frame`.
-//! - Message encoding [`Encoding::Json`] (`json`) for the JSON messages,
-//!   [`Encoding::CameraFrame`] (`tauflow.camera_frame`) for the binary frames of
-//!   [`super::camera_frame`]; no schemas.
+//! - Every channel has a schema ([`Format`]): `json` messages with their JSON Schema
+//!   (`jsonschema`), the binary frames of [`super::camera_frame`] as
+//!   `tauflow.camera_frame`, and Foxglove's messages as `protobuf`.
 //! - `log_time`: the simulation time the sample was delivered, ns; `publish_time`: the
 //!   message's own stamp (`t_us`, a frame's capture time), ns; `sequence`: per channel, from 0.
 //! - Chunked, zstd-compressed, with the summary and message indexes, so a reader can go
@@ -55,15 +55,15 @@ pub enum RecordingError {
     /// A key that is not `tauflow/<vehicle>/<rest>`.
     #[error("`{0}` is not a tauflow key (tauflow/<vehicle>/<topic>)")]
     NotAKey(String),
-    /// A channel added again with another encoding.
+    /// A channel added again with another format.
     #[error("channel `{key}` is already recorded as {existing}, not {requested}")]
-    ChannelEncoding {
+    ChannelFormat {
         /// The channel's key.
         key: String,
-        /// Its encoding.
-        existing: &'static str,
+        /// Its schema.
+        existing: String,
         /// The one asked for.
-        requested: &'static str,
+        requested: String,
     },
     /// A message on a channel the summary does not list.
     #[error("a message refers to channel {0}, which the recording does not declare")]
@@ -73,22 +73,64 @@ pub enum RecordingError {
     TimeOverflow(SimTime),
 }
 
-/// How a channel's messages are encoded (the MCAP channel's `message_encoding`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Encoding {
-    /// One JSON object per message, as on the link (`json`).
-    Json,
-    /// A camera frame: the 40-byte `TFCF` header and the pixels (`tauflow.camera_frame`).
-    CameraFrame,
+/// How a channel's messages are encoded (its MCAP `message_encoding`) and their schema.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Format {
+    message_encoding: &'static str,
+    schema_name: String,
+    schema_encoding: &'static str,
+    schema_data: Vec<u8>,
 }
 
-impl Encoding {
-    /// The MCAP `message_encoding` string.
-    pub fn name(self) -> &'static str {
-        match self {
-            Encoding::Json => "json",
-            Encoding::CameraFrame => "tauflow.camera_frame",
+/// The schema of [`Format::camera_frame`]: the layout of protocol/README.md, section 4.
+const CAMERA_FRAME_SCHEMA: &str = "tauflow camera frame, little-endian: magic 'TFCF' (4), \
+version u8 = 1, camera u8 (0 front, 1 down), reserved u16, seq u32, capture_us u64, \
+width u16, height u16, fx fy cx cy f32 (px), then width*height mono8 pixels, row-major. \
+Python: struct.unpack_from('<4sBBHIQHHffff', data), pixels data[40:].";
+
+impl Format {
+    /// One JSON object per message (`json`), with `T`'s JSON Schema (`jsonschema`).
+    pub fn json<T: schemars::JsonSchema>() -> Self {
+        let schema = schemars::schema_for!(T);
+        Self {
+            message_encoding: "json",
+            schema_name: T::schema_name().into_owned(),
+            schema_encoding: "jsonschema",
+            // A Schema is a JSON value: it always serialises.
+            schema_data: serde_json::to_vec(&schema).unwrap_or_default(),
         }
+    }
+
+    /// A camera frame as on the link: the 40-byte `TFCF` header and the pixels
+    /// (`tauflow.camera_frame`; the schema is the layout in words).
+    pub fn camera_frame() -> Self {
+        Self {
+            message_encoding: "tauflow.camera_frame",
+            schema_name: "tauflow.CameraFrame".into(),
+            schema_encoding: "tauflow.camera_frame",
+            schema_data: CAMERA_FRAME_SCHEMA.as_bytes().to_vec(),
+        }
+    }
+
+    /// A Foxglove message (`protobuf`, its `FileDescriptorSet`).
+    pub fn protobuf<T: foxglove::Encode>() -> Self {
+        let schema = T::get_schema();
+        Self {
+            message_encoding: "protobuf",
+            schema_name: schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
+            schema_encoding: "protobuf",
+            schema_data: schema.map(|s| s.data.into_owned()).unwrap_or_default(),
+        }
+    }
+
+    /// The MCAP `message_encoding` string.
+    pub fn message_encoding(&self) -> &'static str {
+        self.message_encoding
+    }
+
+    /// The schema's name, e.g. `Guidance` or `foxglove.RawImage`.
+    pub fn schema_name(&self) -> &str {
+        &self.schema_name
     }
 }
 
@@ -119,7 +161,7 @@ pub struct ChannelId(u16);
 /// Writes a recording: add a channel per key, write samples, finish.
 pub struct RecordingWriter<W: Write + Seek> {
     inner: mcap::Writer<W>,
-    channels: HashMap<String, (ChannelId, Encoding)>,
+    channels: HashMap<String, (ChannelId, Format)>,
     sequences: HashMap<ChannelId, u32>,
 }
 
@@ -156,26 +198,64 @@ impl<W: Write + Seek> RecordingWriter<W> {
         })
     }
 
-    /// The channel of `key` (relative, as [`relative_key`] gives it), added on first use;
-    /// the same key with another encoding is an error.
-    pub fn channel(&mut self, key: &str, encoding: Encoding) -> Result<ChannelId, RecordingError> {
-        if let Some(&(id, existing)) = self.channels.get(key) {
-            return if existing == encoding {
-                Ok(id)
+    /// The channel of `key` (relative, as [`relative_key`] gives it), added with its schema
+    /// on first use; the same key in another format is an error.
+    pub fn channel(&mut self, key: &str, format: &Format) -> Result<ChannelId, RecordingError> {
+        if let Some((id, existing)) = self.channels.get(key) {
+            return if existing == format {
+                Ok(*id)
             } else {
-                Err(RecordingError::ChannelEncoding {
+                Err(RecordingError::ChannelFormat {
                     key: key.to_owned(),
-                    existing: existing.name(),
-                    requested: encoding.name(),
+                    existing: existing.schema_name.clone(),
+                    requested: format.schema_name.clone(),
                 })
             };
         }
-        let id = ChannelId(
-            self.inner
-                .add_channel(0, key, encoding.name(), &Default::default())?,
-        );
-        self.channels.insert(key.to_owned(), (id, encoding));
+        let schema = self.inner.add_schema(
+            &format.schema_name,
+            format.schema_encoding,
+            &format.schema_data,
+        )?;
+        let id = ChannelId(self.inner.add_channel(
+            schema,
+            key,
+            format.message_encoding,
+            &Default::default(),
+        )?);
+        self.channels.insert(key.to_owned(), (id, format.clone()));
         Ok(id)
+    }
+
+    /// Attaches a file (a configuration the run used) at `log_time`.
+    pub fn attach(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        log_time: SimTime,
+        data: &[u8],
+    ) -> Result<(), RecordingError> {
+        self.inner.attach(&mcap::Attachment {
+            log_time: nanos(log_time)?,
+            create_time: nanos(log_time)?,
+            name: name.to_owned(),
+            media_type: media_type.to_owned(),
+            data: std::borrow::Cow::Borrowed(data),
+        })?;
+        Ok(())
+    }
+
+    /// Writes a metadata record `name` of key-value pairs.
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        pairs: std::collections::BTreeMap<String, String>,
+    ) -> Result<(), RecordingError> {
+        self.inner.write_metadata(&mcap::records::Metadata {
+            name: name.to_owned(),
+            metadata: pairs,
+        })?;
+        Ok(())
     }
 
     /// Writes `data` on `channel`, delivered at `log_time`, stamped `publish_time`.
@@ -365,12 +445,13 @@ mod tests {
     /// out of log-time order (all the telemetry first) so that the reader must sort.
     fn recording(seconds: u64) -> (Vec<u8>, Vec<Written>) {
         let mut writer = RecordingWriter::new(Cursor::new(Vec::new())).unwrap();
-        let telemetry = writer.channel("gcs/rx/telemetry", Encoding::Json).unwrap();
+        let json = Format::json::<crate::link::vehicle_to_gcs::Telemetry>();
+        let telemetry = writer.channel("gcs/rx/telemetry", &json).unwrap();
         let frames = writer
-            .channel("gcs/rx/camera/down", Encoding::CameraFrame)
+            .channel("gcs/rx/camera/down", &Format::camera_frame())
             .unwrap();
         assert_eq!(
-            writer.channel("gcs/rx/telemetry", Encoding::Json).unwrap(),
+            writer.channel("gcs/rx/telemetry", &json).unwrap(),
             telemetry
         );
         let mut expected = Vec::new();
@@ -410,19 +491,42 @@ mod tests {
         assert!(bytes.len() < raw / 10, "{} of {raw} bytes", bytes.len());
         // The MCAP channels: the key and the encoding.
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-        let mut channels: Vec<(String, String)> = summary
+        let mut channels: Vec<(String, String, String, String)> = summary
             .channels
             .values()
-            .map(|c| (c.topic.clone(), c.message_encoding.clone()))
+            .map(|c| {
+                let schema = c.schema.as_ref().unwrap();
+                (
+                    c.topic.clone(),
+                    c.message_encoding.clone(),
+                    schema.name.clone(),
+                    schema.encoding.clone(),
+                )
+            })
             .collect();
         channels.sort();
+        let strings = |a: &str, b: &str, c: &str, d: &str| (a.into(), b.into(), c.into(), d.into());
         assert_eq!(
             channels,
             [
-                ("gcs/rx/camera/down".into(), "tauflow.camera_frame".into()),
-                ("gcs/rx/telemetry".into(), "json".into())
+                strings(
+                    "gcs/rx/camera/down",
+                    "tauflow.camera_frame",
+                    "tauflow.CameraFrame",
+                    "tauflow.camera_frame"
+                ),
+                strings("gcs/rx/telemetry", "json", "Telemetry", "jsonschema"),
             ]
         );
+        // The JSON Schema parses and describes the telemetry's fields.
+        let telemetry = summary
+            .channels
+            .values()
+            .find(|c| c.message_encoding == "json")
+            .unwrap();
+        let schema: serde_json::Value =
+            serde_json::from_slice(&telemetry.schema.as_ref().unwrap().data).unwrap();
+        assert!(schema["properties"]["t_us"].is_object(), "{schema}");
     }
 
     #[test]
@@ -430,7 +534,12 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.mcap");
         let mut writer = RecordingWriter::create(&path).unwrap();
-        let truth = writer.channel("bench/truth/frame", Encoding::Json).unwrap();
+        let truth = writer
+            .channel(
+                "bench/truth/frame",
+                &Format::json::<crate::link::bench::FrameTruth>(),
+            )
+            .unwrap();
         writer.write(truth, us(5), us(4), b"{}").unwrap();
         writer.finish().unwrap();
         let samples: Vec<Sample> = RecordingReader::open(&path)
@@ -473,14 +582,15 @@ mod tests {
             .collect();
         assert!(results.iter().any(Result::is_err));
         assert!(results.last().unwrap().is_err(), "nothing after an error");
-        // A key reused with another encoding.
+        // A key reused with another format.
         let mut writer = RecordingWriter::new(Cursor::new(Vec::new())).unwrap();
-        writer.channel("gcs/rx/telemetry", Encoding::Json).unwrap();
+        let json = Format::json::<crate::link::vehicle_to_gcs::Telemetry>();
+        writer.channel("gcs/rx/telemetry", &json).unwrap();
         let err = writer
-            .channel("gcs/rx/telemetry", Encoding::CameraFrame)
+            .channel("gcs/rx/telemetry", &Format::camera_frame())
             .unwrap_err();
         assert!(err.to_string().contains("gcs/rx/telemetry"), "{err}");
-        let channel = writer.channel("x", Encoding::Json).unwrap();
+        let channel = writer.channel("x", &json).unwrap();
         assert!(matches!(
             writer.write(channel, us(u64::MAX), us(0), b"{}"),
             Err(RecordingError::TimeOverflow(_))

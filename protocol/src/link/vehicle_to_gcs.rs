@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use crate::time::SimTime;
 
 /// The vehicle's flight mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum FlightMode {
     /// Motors off, commands other than arm refused.
@@ -23,7 +23,7 @@ pub enum FlightMode {
 }
 
 /// The failsafe in force, if any.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Failsafe {
     /// None.
@@ -39,7 +39,7 @@ pub enum Failsafe {
 }
 
 /// The vehicle's answer to the last operator command it received.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct CommandAck {
     /// The command's sequence number.
     pub seq: u64,
@@ -50,7 +50,9 @@ pub struct CommandAck {
 }
 
 /// Counters of the vehicle's loops.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct LoopStats {
     /// Control steps run (one per IMU sample).
     pub control_steps: u64,
@@ -65,7 +67,7 @@ pub struct LoopStats {
 }
 
 /// The vehicle's state, published at a fixed rate (default 50 Hz) on `vehicle/tx/telemetry`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Telemetry {
     /// Simulation time of the control step this describes.
     pub t_us: SimTime,
@@ -92,7 +94,7 @@ pub struct Telemetry {
 }
 
 /// How much an event matters.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Severity {
     /// Normal operation.
@@ -104,7 +106,7 @@ pub enum Severity {
 }
 
 /// A state change worth a line in the log, on `vehicle/tx/event`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Event {
     /// When it happened.
     pub t_us: SimTime,

@@ -7,7 +7,9 @@ use super::{DataType, EncodeError};
 use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 
 /// `uavcan.CoarseOrientation` (nested type, 16 bits).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct CoarseOrientation {
     /// Roll, pitch, yaw as multiples of π/12 rad, each `int5` (−16 to 15).
     pub fixed_axis_roll_pitch_yaw: [i8; 3],

@@ -9,7 +9,7 @@ use super::{
 use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 
 /// `uavcan.equipment.esc.RawCommand`: one `int14` per ESC, up to 20.
-#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EscRawCommand {
     /// Setpoints; 0 stops the motor, 8191 is full forward. Values saturate to `int14`.
     pub cmd: Vec<i16>,

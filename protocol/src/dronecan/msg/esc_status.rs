@@ -7,18 +7,21 @@ use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 use crate::json_float;
 
 /// `uavcan.equipment.esc.Status` (110 bits in 14 bytes, a three-frame transfer).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EscStatus {
     /// Errors since the motor started.
     pub error_count: u32,
     /// Volts; NaN when unknown.
     #[serde(with = "json_float::scalar")]
+    #[schemars(schema_with = "json_float::scalar::schema")]
     pub voltage: f32,
     /// Amperes; NaN when unknown.
     #[serde(with = "json_float::scalar")]
+    #[schemars(schema_with = "json_float::scalar::schema")]
     pub current: f32,
     /// Kelvin; NaN when unknown.
     #[serde(with = "json_float::scalar")]
+    #[schemars(schema_with = "json_float::scalar::schema")]
     pub temperature: f32,
     /// Revolutions per minute (`int18`).
     pub rpm: i32,

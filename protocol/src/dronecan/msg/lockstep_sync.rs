@@ -15,7 +15,9 @@ use super::{DataType, EncodeError, Message};
 use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 
 /// `tauflow.sim.LockstepSync` (4 bytes, single frame).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct LockstepSync {
     /// Samples published on the vehicle's `tx` keys so far (wraps at 2^32).
     pub link_sent: u32,

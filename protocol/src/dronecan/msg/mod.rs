@@ -125,7 +125,7 @@ fn decode_prefixed_array<T>(
 }
 
 /// A decoded message of one of the types this project uses.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "type", content = "fields")]
 pub enum AnyMessage {
     /// `uavcan.protocol.NodeStatus` (341).

@@ -6,7 +6,9 @@ use super::{DataType, EncodeError, Message};
 use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 
 /// `uavcan.protocol.NodeStatus` (7 bytes, single frame).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct NodeStatus {
     /// Seconds since the node started.
     pub uptime_sec: u32,

@@ -8,7 +8,7 @@ use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 use crate::json_float;
 
 /// `uavcan.equipment.range_sensor.Measurement` (15 bytes, a three-frame transfer).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RangeMeasurement {
     /// When the reading was taken, in the bus time base.
     pub timestamp: Timestamp,
@@ -18,6 +18,7 @@ pub struct RangeMeasurement {
     pub beam_orientation_in_body_frame: CoarseOrientation,
     /// Beam width, rad.
     #[serde(with = "json_float::scalar")]
+    #[schemars(schema_with = "json_float::scalar::schema")]
     pub field_of_view: f32,
     /// One of the `SENSOR_TYPE_*` values (`uint5`).
     pub sensor_type: u8,
@@ -25,6 +26,7 @@ pub struct RangeMeasurement {
     pub reading_type: u8,
     /// Metres; see `reading_type` for what it means.
     #[serde(with = "json_float::scalar")]
+    #[schemars(schema_with = "json_float::scalar::schema")]
     pub range: f32,
 }
 

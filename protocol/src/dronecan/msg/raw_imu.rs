@@ -11,27 +11,33 @@ use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 use crate::json_float;
 
 /// `uavcan.equipment.ahrs.RawIMU` (47 bytes without covariance: a seven-frame transfer).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RawImu {
     /// When the sample was taken, in the bus time base.
     pub timestamp: Timestamp,
     /// Seconds covered by the integrals; ≤ 0 when they are not available.
     #[serde(with = "json_float::scalar")]
+    #[schemars(schema_with = "json_float::scalar::schema")]
     pub integration_interval: f32,
     /// Latest angular rate about X, Y, Z, rad/s (float16).
     #[serde(with = "json_float::seq")]
+    #[schemars(schema_with = "json_float::seq::schema")]
     pub rate_gyro_latest: [f32; 3],
     /// Angle integrated over the interval, rad.
     #[serde(with = "json_float::seq")]
+    #[schemars(schema_with = "json_float::seq::schema")]
     pub rate_gyro_integral: [f32; 3],
     /// Latest specific force along X, Y, Z, m/s² (float16).
     #[serde(with = "json_float::seq")]
+    #[schemars(schema_with = "json_float::seq::schema")]
     pub accelerometer_latest: [f32; 3],
     /// Velocity change integrated over the interval, m/s.
     #[serde(with = "json_float::seq")]
+    #[schemars(schema_with = "json_float::seq::schema")]
     pub accelerometer_integral: [f32; 3],
     /// Covariance diagonal or matrix, up to 36 float16 values.
     #[serde(with = "json_float::seq")]
+    #[schemars(schema_with = "json_float::seq::schema")]
     pub covariance: Vec<f32>,
 }
 

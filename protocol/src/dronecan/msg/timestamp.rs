@@ -7,7 +7,9 @@ use super::{DataType, EncodeError};
 use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 
 /// `uavcan.Timestamp` (nested type, 7 bytes).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct Timestamp {
     /// Microseconds; `truncated uint56`, so values wrap at 2^56. 0 means unknown.
     pub usec: u64,

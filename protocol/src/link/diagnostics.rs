@@ -1,0 +1,132 @@
+//! The ground station's diagnostics: what it measured beyond the guidance it sends up, for
+//! the live view and the run's recording. They stay on the ground (the bench records them;
+//! they never cross the radio link), on `tauflow/<vehicle>/gcs/diag/<topic>`, JSON.
+
+use serde::{Deserialize, Serialize};
+
+use super::camera_frame::CameraId;
+use super::gcs_to_vehicle::NavState;
+use crate::time::SimTime;
+
+/// A diagnostics topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DiagTopic {
+    /// The flow field and measurements of one camera's frames ([`FrameDiagnostics`]).
+    Frame(CameraId),
+    /// A change of the navigation state ([`NavTransition`]).
+    Transition,
+}
+
+impl DiagTopic {
+    /// Every topic.
+    pub const ALL: [DiagTopic; 3] = [
+        DiagTopic::Frame(CameraId::Front),
+        DiagTopic::Frame(CameraId::Down),
+        DiagTopic::Transition,
+    ];
+
+    /// The key segments after `gcs/diag/`: `frame/front`, `frame/down`, `transition`.
+    pub fn suffix(self) -> String {
+        match self {
+            DiagTopic::Frame(id) => format!("frame/{}", id.name()),
+            DiagTopic::Transition => "transition".into(),
+        }
+    }
+
+    /// The topic whose suffix is `suffix`.
+    pub fn from_suffix(suffix: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|t| t.suffix() == suffix)
+    }
+}
+
+/// One frame as the ground station's vision saw it, on `gcs/diag/frame/<camera>`:
+/// `{"t_us": 1050000, "camera": "front", "frame_seq": 30, "capture_us": 1000000,
+/// "width": 160, "height": 120, "points_px": [[12.0, 30.5], ...],
+/// "flow_px_s": [[-3.1, 0.4], ...], "eta_per_s": 0.12, "eta_threshold_per_s": 0.25,
+/// "foe_px": [80.2, 61.0]}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct FrameDiagnostics {
+    /// When the frame's guidance applies (as in [`super::gcs_to_vehicle::Guidance`]).
+    pub t_us: SimTime,
+    /// The camera.
+    pub camera: CameraId,
+    /// The frame's sequence number.
+    pub frame_seq: u32,
+    /// The frame's capture time.
+    pub capture_us: SimTime,
+    /// The image's width, px.
+    pub width: u32,
+    /// The image's height, px.
+    pub height: u32,
+    /// The tracked points, in this frame, px from the top-left corner (x right, y down).
+    pub points_px: Vec<[f64; 2]>,
+    /// Their flows since the tracker's baseline frame, px/s (empty when nothing was
+    /// measured: the first frame, a lost track).
+    pub flow_px_s: Vec<[f64; 2]>,
+    /// Inverse time-to-contact η (eq. 19), 1/s (`cam_f` only).
+    pub eta_per_s: Option<f64>,
+    /// The threshold ε_obs of the obstacle alarm S_o (eq. 20), 1/s.
+    pub eta_threshold_per_s: f64,
+    /// The focus of expansion, px (`cam_f` only, when fitted).
+    pub foe_px: Option<[f64; 2]>,
+}
+
+/// A change of the navigation state (Fig. 3), on `gcs/diag/transition`:
+/// `{"t_us": 12000000, "from": "frontal", "to": "lateral", "cause": "ObstacleAhead"}`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct NavTransition {
+    /// When it happened: the time of the guidance that first carries the new state.
+    pub t_us: SimTime,
+    /// The state left.
+    pub from: NavState,
+    /// The state entered.
+    pub to: NavState,
+    /// Why, in a word (the navigation's cause, e.g. `ObstacleAhead`, `CrossedLaterally`).
+    pub cause: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::codec::{decode_json, encode_json};
+
+    #[test]
+    fn topics_round_trip_through_their_suffix() {
+        for topic in DiagTopic::ALL {
+            assert_eq!(DiagTopic::from_suffix(&topic.suffix()), Some(topic));
+        }
+        assert_eq!(DiagTopic::from_suffix("frame/side"), None);
+    }
+
+    #[test]
+    fn messages_round_trip() {
+        let frame = FrameDiagnostics {
+            t_us: SimTime::from_micros(1_050_000),
+            camera: CameraId::Front,
+            frame_seq: 30,
+            capture_us: SimTime::from_micros(1_000_000),
+            width: 160,
+            height: 120,
+            points_px: vec![[12.0, 30.5]],
+            flow_px_s: vec![[-3.1, 0.4]],
+            eta_per_s: Some(0.12),
+            eta_threshold_per_s: 0.25,
+            foe_px: None,
+        };
+        assert_eq!(
+            decode_json::<FrameDiagnostics>(&encode_json(&frame).unwrap()).unwrap(),
+            frame
+        );
+        let transition: NavTransition = decode_json(
+            br#"{"t_us": 12000000, "from": "frontal", "to": "lateral", "cause": "ObstacleAhead"}"#,
+        )
+        .unwrap();
+        assert_eq!(transition.to, NavState::Lateral);
+        assert!(
+            decode_json::<NavTransition>(
+                br#"{"t_us": 1, "from": "up", "to": "hover", "cause": ""}"#
+            )
+            .is_err()
+        );
+    }
+}
