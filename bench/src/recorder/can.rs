@@ -101,7 +101,7 @@ mod tests {
     fn frames_make_decoded_transfers() {
         let mut tx = Transmitter::new(NodeId::new(100).unwrap());
         let imu = RawImu {
-            rate_gyro_latest: [0.1, -0.2, 0.3],
+            rate_gyro_latest: [0.125, -0.25, 0.5],
             ..Default::default()
         };
         let frames = tx.message(Priority::HIGH, &imu).unwrap();
