@@ -8,7 +8,7 @@
 //! time goes on. A `LinkConfig` as JSON on `bench/link/config` replaces the impairments
 //! during a run; the counters go out on `bench/link/stats` every second.
 //!
-//! With [`LinkIo::with_recording`] it also keeps what it saw for the run's recording
+//! With [`LinkIo::record`] it also keeps what it saw for the run's recording
 //! ([`LinkIo::take_records`]): each message as sent with its fate, each delivery, the
 //! counters, and the ground station's diagnostics (`gcs/diag/**`).
 
@@ -164,7 +164,7 @@ pub struct LinkIo {
     seen: [bool; 2],
     schedule: LinkSchedule,
     records: Option<Vec<LinkRecord>>,
-    diag: Subscriber,
+    diag: Option<Subscriber>,
 }
 
 impl LinkIo {
@@ -184,7 +184,6 @@ impl LinkIo {
         ];
         let processed = sub(format!("{}/*/processed", keys.bench_prefix())).await?;
         let config = sub(keys.bench(BenchTopic::LinkConfig)).await?;
-        let diag = sub(keys.diag_all()).await?;
         let alive_sub = session
             .liveliness()
             .declare_subscriber(keys.alive_all())
@@ -246,20 +245,28 @@ impl LinkIo {
             seen: [false; 2],
             schedule: LinkSchedule::default(),
             records: None,
-            diag,
+            diag: None,
         })
     }
 
-    /// Keeps what the link sees for [`LinkIo::take_records`].
-    pub fn with_recording(mut self) -> Self {
+    /// Keeps what the link sees for [`LinkIo::take_records`], and subscribes to the ground
+    /// station's diagnostics (only then: a subscriber nobody drains would fill up and hold
+    /// the ground station's publisher).
+    pub async fn record(&mut self) -> Result<(), LinkIoError> {
+        let diag = self
+            .session
+            .declare_subscriber(self.keys.diag_all())
+            .await
+            .map_err(zenoh_error)?;
+        self.diag = Some(diag);
         self.records = Some(Vec::new());
-        self
+        Ok(())
     }
 
     /// What the link saw since the last call, in order; the ground station's diagnostics
     /// that have arrived are taken in first.
     pub fn take_records(&mut self) -> Vec<LinkRecord> {
-        while let Ok(Some(sample)) = self.diag.try_recv() {
+        while let Some(Ok(Some(sample))) = self.diag.as_ref().map(|d| d.try_recv()) {
             let topic = self.keys.parse_diag(sample.key_expr().as_str());
             if let (Some(topic), Some(records)) = (topic, self.records.as_mut()) {
                 records.push(LinkRecord::Diag {

@@ -296,7 +296,9 @@ pub async fn run(
     let mut node = CanNode::new(bus, options.node_id);
     if recorder.is_some() {
         node = node.tap_frames();
-        link = link.map(LinkIo::with_recording);
+        if let Some(link) = link.as_mut() {
+            link.record().await?;
+        }
     }
     let vehicle = options.vehicle_node_id;
     tokio::pin!(shutdown);
