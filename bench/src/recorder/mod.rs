@@ -14,9 +14,11 @@
 //! | `camera/<camera>/image`, `…/calibration`, `…/flow` | what the ground station received, with its flow vectors | `foxglove.RawImage`, `foxglove.CameraCalibration`, `foxglove.ImageAnnotations` |
 //! | `tf`, `scene`, `log` | the true pose (50 Hz) and the mounts; the boxes; events, commands, transitions | `foxglove.FrameTransform`, `foxglove.SceneUpdate`, `foxglove.Log` |
 //!
-//! A camera frame's pixels are recorded once, as the ground station received them (twice
-//! more, sent and as an image, would triple the file, and the frames' noisy textures hardly
-//! compress); the fate of every frame sent is on `bench/link/fate`. The configurations the
+//! A camera frame's pixels are recorded as the ground station received them, and as a
+//! `foxglove.RawImage` next to it in the same chunk, where zstd finds the second copy (a
+//! JPEG view instead measured larger: the noisy textures defeat it); not as sent (a third
+//! copy, apart by the link's delay, that zstd would not find), the fate of every frame sent
+//! being on `bench/link/fate`. The configurations the
 //! run used are attachments; the run's name, variant and seed a
 //! metadata record `tauflow.run`. The writer finishes the file when it is dropped too (a
 //! panic, an error on the way), so a recording is never left without its summary.

@@ -681,15 +681,33 @@ pub enum Fit {
     Across(Range<f64>),
 }
 
+/// From the side, how far across (y) from the path a box may be and still be drawn, m.
+const SIDE_VIEW_BAND_M: f64 = 1.0;
+
+/// The world points of `pieces`.
+fn pieces_m(pieces: &[TrackPiece]) -> impl Iterator<Item = [f64; 3]> + '_ {
+    pieces.iter().flat_map(|p| p.points_m.iter().copied())
+}
+
 /// The view of `pieces` and the boxes of `world` in `projection`: the trajectory and the
-/// boxes, no more than 3 m beyond the trajectory (and the floor, from the side), fitted by
-/// `fit`. `None` without a trajectory.
+/// boxes, no more than 3 m beyond the trajectory (and the floor, from the side, where boxes
+/// beside the path are left out), fitted by `fit`. `None` without a trajectory.
 pub fn map_view(
     pieces: &[TrackPiece],
     world: Option<&World>,
     projection: Projection,
     fit: Fit,
 ) -> Option<MapView> {
+    // From the side, a box beside the path (a hall's side wall) would hide the path: only
+    // the boxes within SIDE_VIEW_BAND_M of the path's extent across are shown.
+    let across = pieces_m(pieces).fold(f64::INFINITY..f64::NEG_INFINITY, |r, p| {
+        r.start.min(p[1])..r.end.max(p[1])
+    });
+    let in_view = |b: &&crate::camera::AxisBox| {
+        projection == Projection::Top
+            || (b.min_m[1] <= across.end + SIDE_VIEW_BAND_M
+                && b.max_m[1] >= across.start - SIDE_VIEW_BAND_M)
+    };
     let pieces: Vec<(Option<NavState>, Curve)> = pieces
         .iter()
         .map(|p| {
@@ -717,6 +735,7 @@ pub fn map_view(
         .map(|w| {
             w.boxes
                 .iter()
+                .filter(in_view)
                 .map(|b| projection.rect(b.min_m, b.max_m))
                 .collect()
         })
@@ -1030,8 +1049,9 @@ mod tests {
                 y: 0.0..1.5
             }
         );
-        // The floor, and the wall's top (2 m).
-        assert!(side.bounds.y.start <= 0.0 && side.bounds.y.end >= 2.0);
+        // The wall beside the path is left out from the side.
+        assert_eq!(side.boxes.len(), 1, "{:?}", side.boxes);
+        assert!(side.bounds.y.start <= 0.0);
         assert_eq!(map_view(&[], None, Projection::Top, Fit::Aspect(1.0)), None);
     }
 
