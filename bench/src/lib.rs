@@ -20,6 +20,8 @@
 //! - [`recorder`]: the run's MCAP recording: every message on both sides of the link, the
 //!   CAN traffic raw and decoded, the truth, and Foxglove's views of them.
 //! - [`report`]: a run's report from its recording: Markdown, SVG plots and JSON.
+//! - [`sweep`]: `bench sweep`, scenarios over a grid of link settings and seeds, run in
+//!   parallel, summed up in a CSV, a table, plots and the safe envelope.
 
 #![warn(missing_docs)]
 
@@ -35,3 +37,4 @@ pub mod scenario;
 pub mod sensors;
 pub mod sequence;
 pub mod simulation;
+pub mod sweep;

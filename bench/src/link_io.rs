@@ -507,6 +507,11 @@ impl LinkIo {
         }
     }
 
+    /// Whether `side` said in its last answer that it leaves after that batch.
+    pub fn is_leaving(&self, side: Side) -> bool {
+        self.answers[index(side)].is_some_and(|a| a.leaving)
+    }
+
     /// Whether `side` was on the link and has left it (its liveliness token is gone).
     pub fn has_left(&mut self, side: Side) -> bool {
         while let Ok(Some(sample)) = self.alive_sub.try_recv() {
@@ -532,6 +537,10 @@ impl LinkIo {
         let (name, hint) = describe(side);
         loop {
             if !self.alive[index(side)] {
+                // Its last answers may have come before it left.
+                while let Ok(Some(sample)) = self.processed.try_recv() {
+                    self.take_answer(&sample);
+                }
                 return Ok(());
             }
             let marked = self.marked[index(side)];

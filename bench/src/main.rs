@@ -16,6 +16,10 @@ use bench::scenario::Scenario;
 use bench::scenario::runner::{RECORDING, RunnerOptions, run_dir, run_scenario};
 use bench::sequence::{SceneConfig, Sequence, record};
 use bench::simulation::Simulation;
+use bench::sweep::grid::duration_text;
+use bench::sweep::output::envelope_text;
+use bench::sweep::runner::{SweepOptions, run_sweep};
+use bench::sweep::{SweepConfig, SweepError};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use protocol::airframe::Airframe;
@@ -48,6 +52,26 @@ enum Command {
     /// flow as in Fig. 5, eta as in Fig. 6, the navigation states, the link) and report.json;
     /// prints the paths written
     Report(ReportArgs),
+    /// Run a sweep of scenarios over a grid of link latency, jitter, loss and burst loss,
+    /// each seed a lockstep run, several at once, resumable; write runs.csv, results.md,
+    /// envelope.json and the plots into its directory and print the safe envelope
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct SweepArgs {
+    /// The sweep (sweeps/*.toml): its scenarios, seeds and link grid
+    #[arg(value_name = "SWEEP.toml")]
+    sweep: PathBuf,
+    /// The sweep's directory (its runs and results); default runs/sweeps/<name>
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Runs at once; default the sweep's [run] jobs, else the machine's cores
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
+    /// The mcast bus numbers the jobs take, FIRST-LAST; default the sweep's [run] buses
+    #[arg(long, value_name = "FIRST-LAST", value_parser = bench::sweep::parse_buses)]
+    buses: Option<[u8; 2]>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -125,6 +149,9 @@ struct RunArgs {
     /// record, to run.mcap in each run's directory
     #[arg(long, value_name = "FILE.mcap", conflicts_with = "scenario")]
     record: Option<PathBuf>,
+    /// With a scenario: no recording and no report (the scores only)
+    #[arg(long, requires = "scenario")]
+    no_record: bool,
     /// The bench's DroneCAN node ID
     #[arg(long, default_value = "100", value_parser = parse_node_id)]
     node_id: NodeId,
@@ -255,6 +282,7 @@ async fn scenario_command(args: &RunArgs, path: &std::path::Path) -> Result<()> 
         seeds: args.seeds.clone(),
         progress: std::io::stderr().is_terminal(),
         answer_timeout: Duration::from_secs_f64(args.answer_timeout),
+        record: !args.no_record,
     };
     tracing::info!(scenario = %scenario.name, description = %scenario.description, "scenario starting");
     let summary = run_scenario(&scenario, &options, protocol::process::shutdown_signal()).await?;
@@ -287,8 +315,10 @@ async fn scenario_command(args: &RunArgs, path: &std::path::Path) -> Result<()> 
             println!("    {failure}");
         }
         let dir = run_dir(&args.out, &scenario.name, &run.variant, run.seed);
-        println!("    recording: {}", dir.join(RECORDING).display());
-        println!("    report: {}", dir.join("report.md").display());
+        if !args.no_record {
+            println!("    recording: {}", dir.join(RECORDING).display());
+            println!("    report: {}", dir.join("report.md").display());
+        }
     }
     for failure in &summary.failures {
         println!("{}: {failure}", scenario.name);
@@ -461,6 +491,40 @@ fn render_command(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
+async fn sweep_command(args: SweepArgs) -> Result<()> {
+    let config = SweepConfig::load(&args.sweep)?;
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("runs/sweeps").join(&config.name));
+    let progress = std::io::stderr().is_terminal();
+    let options = SweepOptions::new(&config, out, args.jobs, args.buses, progress)?;
+    let shutdown = protocol::process::shutdown_signal();
+    let report = run_sweep(&config, &options, shutdown).await?;
+    print!("{}", envelope_text(&report.envelope));
+    let paths = &report.paths;
+    for path in [&paths.csv, &paths.markdown, &paths.envelope]
+        .into_iter()
+        .chain(&paths.plots)
+    {
+        println!("{}", path.display());
+    }
+    println!(
+        "{} runs ({} skipped as done), {} rows, in {}",
+        report.runs,
+        report.skipped,
+        report.rows,
+        duration_text(report.wall_time)
+    );
+    if !report.broken.is_empty() {
+        return Err(SweepError::Broken {
+            broken: report.broken,
+            total: report.runs,
+        }
+        .into());
+    }
+    Ok(())
+}
+
 fn report_command(args: ReportArgs) -> Result<()> {
     let out = args
         .out
@@ -482,5 +546,6 @@ async fn main() -> Result<()> {
         Command::Run(args) => run_command(*args).await,
         Command::Render(args) => render_command(args),
         Command::Report(args) => report_command(args),
+        Command::Sweep(args) => sweep_command(args).await,
     }
 }

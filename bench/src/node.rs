@@ -356,7 +356,9 @@ pub async fn run(
     while !interrupted && sim.now() < end {
         let t = sim.now();
         if let Some(link) = link.as_mut() {
-            if options.end_when_gcs_leaves && link.has_left(Side::Gcs) {
+            if options.end_when_gcs_leaves
+                && (link.is_leaving(Side::Gcs) || link.has_left(Side::Gcs))
+            {
                 tracing::info!(%t, "the ground station has left: the run ends");
                 gcs_left_at_s = Some(t.as_secs_f64());
                 break;

@@ -351,11 +351,13 @@ pub async fn run(
         });
         send(&endpoints, &outputs, &guidance, &mut summary).await?;
         publish_diagnostics(&endpoints, &diagnostics).await?;
+        let leaving = options.exit_after_script && (summary.script_done || failure.is_some());
         if let Some(b) = answered {
             let answer = Processed {
                 t_us: b.t_us,
                 delivered: b.delivered,
                 sent: summary.sent,
+                leaving,
             };
             endpoints
                 .processed
@@ -378,7 +380,7 @@ pub async fn run(
             }
             next_status = station.now() + options.status_period;
         }
-        if options.exit_after_script && (summary.script_done || failure.is_some()) {
+        if leaving {
             break;
         }
     }

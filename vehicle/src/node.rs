@@ -179,6 +179,7 @@ impl Link {
                 t_us: batch.t_us,
                 delivered: batch.delivered,
                 sent: self.sent,
+                leaving: false,
             };
             self.processed
                 .put(encode_json(&answer).map_err(zenoh_error)?)

@@ -4,9 +4,10 @@
 //! ground station's script is done (or the scenario's duration), and scores what was
 //! recorded. Every run leaves in its directory: `vehicle.toml`, `groundstation.toml`, the
 //! three processes' logs, `truth.jsonl`, `frames.jsonl`, `guidance.jsonl`,
-//! `telemetry.jsonl`, `summary.json` (the bench's), `score.json`, the recording `run.mcap`
-//! (for Foxglove; [`crate::recorder`]) and its report (`report.md`, `report.json`, the SVG
-//! plots; [`crate::report`]).
+//! `telemetry.jsonl`, `summary.json` (the bench's), `score.json`, and unless
+//! [`RunnerOptions::record`] is off the recording `run.mcap` (for Foxglove;
+//! [`crate::recorder`]) and its report (`report.md`, `report.json`, the SVG plots;
+//! [`crate::report`]).
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -121,6 +122,8 @@ pub struct RunnerOptions {
     pub progress: bool,
     /// Lockstep: how long to wait for a side's answer to a link batch.
     pub answer_timeout: Duration,
+    /// Record each run (`run.mcap`) and write its report.
+    pub record: bool,
 }
 
 /// The summary of all runs of a scenario.
@@ -290,8 +293,13 @@ async fn run_one(
     };
     let mut truth_file = std::io::BufWriter::new(create(&file("truth.jsonl"))?);
     let mut frames_file = std::io::BufWriter::new(create(&file("frames.jsonl"))?);
-    let mut recorder = RunRecorder::create(&file(RECORDING)).map_err(run_error)?;
-    start_recording(&mut recorder, scenario, variant, seed, dir).map_err(run_error)?;
+    let mut recorder = if options.record {
+        let mut recorder = RunRecorder::create(&file(RECORDING)).map_err(run_error)?;
+        start_recording(&mut recorder, scenario, variant, seed, dir).map_err(run_error)?;
+        Some(recorder)
+    } else {
+        None
+    };
     tracing::info!(scenario = %scenario.name, variant, seed, dir = %dir.display(), "run starting");
     let outcome = run(
         sim,
@@ -302,16 +310,19 @@ async fn run_one(
         Records {
             truth: &mut truth_file,
             frame_truth: &mut frames_file,
-            recorder: Some(&mut recorder),
+            recorder: recorder.as_mut(),
         },
         &mut *shutdown,
     )
     .await;
     drop((truth_file, frames_file));
     // Finished whatever the outcome: a failed run's recording is the one worth reading.
-    let recording = recorder.finish().map_err(run_error)?;
+    let recording = recorder
+        .map(RunRecorder::finish)
+        .transpose()
+        .map_err(run_error)?;
     let mut summary = outcome.map_err(run_error)?;
-    summary.recording = Some(recording);
+    summary.recording = recording;
     let gcs_status = tokio::time::timeout(GCS_EXIT_TIMEOUT, gcs_child.wait()).await;
     let script_done = matches!(&gcs_status, Ok(Ok(status)) if status.success());
     if gcs_status.is_err() {
@@ -344,8 +355,10 @@ async fn run_one(
         &file("score.json"),
         &serde_json::to_string_pretty(&scored).map_err(run_error)?,
     )?;
-    let report = write_report(&file(RECORDING), dir).map_err(run_error)?;
-    tracing::info!(report = %report.markdown.display(), "run reported");
+    if options.record {
+        let report = write_report(&file(RECORDING), dir).map_err(run_error)?;
+        tracing::info!(report = %report.markdown.display(), "run reported");
+    }
     Ok((scored, summary.interrupted))
 }
 

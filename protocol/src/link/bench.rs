@@ -30,6 +30,11 @@ pub struct Processed {
     pub delivered: u64,
     /// Samples published on this side's `tx` keys since the start of the run.
     pub sent: u64,
+    /// This side leaves after this batch (the ground station's script is done): a lockstep
+    /// bench ends the run here, at a simulation time that does not depend on when the
+    /// process's exit is noticed. Absent means false.
+    #[serde(default)]
+    pub leaving: bool,
 }
 
 /// What the link emulator did with one message, in the run's recording (`bench/link/fate`,
