@@ -192,8 +192,8 @@ fn with_zero<'a>(curves: &'a [&'a Curve]) -> impl Iterator<Item = f64> + 'a {
     values(curves).chain([0.0])
 }
 
-/// Axis ticks with at most three decimals and no `-0`.
-fn tick(v: &f64) -> String {
+/// Axis ticks with at most three decimals and no `-0` (the sweeps' plots use it too).
+pub(crate) fn tick(v: &f64) -> String {
     let text = format!("{v:.3}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
     if text == "-0" {

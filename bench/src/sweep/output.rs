@@ -19,6 +19,7 @@ use super::SweepError;
 use super::aggregate::{Cell, Row, SafeLatency, Series, cells, distinct, envelope, series};
 use super::grid::number;
 use crate::report::plots::PlotError;
+use crate::report::plots::tick;
 
 /// Every run, one line each.
 pub const CSV: &str = "runs.csv";
@@ -319,17 +320,6 @@ fn panels_svg(
         root.present()?;
     }
     Ok(text)
-}
-
-/// Axis ticks with at most three decimals and no `-0`.
-fn tick(v: &f64) -> String {
-    let text = format!("{v:.3}");
-    let text = text.trim_end_matches('0').trim_end_matches('.');
-    if text == "-0" {
-        "0".into()
-    } else {
-        text.into()
-    }
 }
 
 /// The x range of `latencies`, with a margin.
