@@ -100,6 +100,20 @@ pub fn load_airframe(path: &Path) -> Result<Airframe, ConfigError> {
     config_file::load(path, |f: &VehicleFileAirframe| f.airframe.validate()).map(|f| f.airframe)
 }
 
+/// The TOML example in the module documentation `source` (a file's text, by
+/// `include_str!`): the `//!` lines from the first that starts with `first` to the closing
+/// fence. For the tests that check each documented example parses.
+#[cfg(test)]
+pub(crate) fn doc_example(source: &str, first: &str) -> String {
+    source
+        .lines()
+        .filter_map(|l| l.strip_prefix("//! ").or(l.strip_prefix("//!")))
+        .skip_while(|l| !l.starts_with(first))
+        .take_while(|l| !l.starts_with("```"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

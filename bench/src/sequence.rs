@@ -535,13 +535,7 @@ mod tests {
 
     #[test]
     fn the_documented_scene_parses() {
-        let doc = include_str!("sequence.rs")
-            .lines()
-            .filter_map(|l| l.strip_prefix("//! "))
-            .skip_while(|l| !l.starts_with("[motion]"))
-            .take_while(|l| !l.starts_with("```"))
-            .collect::<Vec<_>>()
-            .join("\n");
+        let doc = crate::config::doc_example(include_str!("sequence.rs"), "[motion]");
         let scene: SceneConfig = toml::from_str(&doc).unwrap();
         scene.validate().unwrap();
         assert_eq!(scene.motion.velocity_m_s, [0.5, 0.0, 0.0]);

@@ -247,13 +247,7 @@ mod tests {
         struct Scenario {
             world: World,
         }
-        let doc = include_str!("world.rs")
-            .lines()
-            .filter_map(|l| l.strip_prefix("//! "))
-            .skip_while(|l| !l.starts_with("[world]"))
-            .take_while(|l| !l.starts_with("```"))
-            .collect::<Vec<_>>()
-            .join("\n");
+        let doc = crate::config::doc_example(include_str!("world.rs"), "[world]");
         let world = toml::from_str::<Scenario>(&doc).unwrap().world;
         assert_eq!(world.seed, 7);
         assert_eq!(world.ceiling_height_m, Some(3.0));

@@ -128,13 +128,7 @@ mod tests {
     }
 
     fn documented() -> Vec<LinkChange> {
-        let doc = include_str!("schedule.rs")
-            .lines()
-            .filter_map(|l| l.strip_prefix("//! "))
-            .skip_while(|l| !l.starts_with("[[link_schedule]]"))
-            .take_while(|l| !l.starts_with("```"))
-            .collect::<Vec<_>>()
-            .join("\n");
+        let doc = crate::config::doc_example(include_str!("schedule.rs"), "[[link_schedule]]");
         toml::from_str::<File>(&doc).unwrap().link_schedule
     }
 

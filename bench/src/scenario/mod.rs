@@ -272,13 +272,7 @@ mod tests {
     use super::*;
 
     fn documented() -> String {
-        include_str!("mod.rs")
-            .lines()
-            .filter_map(|l| l.strip_prefix("//! ").or(l.strip_prefix("//!")))
-            .skip_while(|l| !l.starts_with("name = "))
-            .take_while(|l| !l.starts_with("```"))
-            .collect::<Vec<_>>()
-            .join("\n")
+        crate::config::doc_example(include_str!("mod.rs"), "name = ")
     }
 
     #[test]
