@@ -145,8 +145,8 @@ struct RunArgs {
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
     /// Record the run as MCAP (for Foxglove; protocol/README.md, section 8) and write its
-    /// report (report.md, report.json, SVG plots) next to it. A scenario's runs always
-    /// record, to run.mcap in each run's directory
+    /// report (report.md, report.json, SVG plots) next to it. A scenario's runs record to
+    /// run.mcap in each run's directory, unless --no-record
     #[arg(long, value_name = "FILE.mcap", conflicts_with = "scenario")]
     record: Option<PathBuf>,
     /// With a scenario: no recording and no report (the scores only)
