@@ -5,7 +5,7 @@ VENV ?= .venv
 export TAUFLOW_PYTHON ?= $(abspath $(VENV))/bin/python
 export CARGO_TARGET_DIR ?= $(CURDIR)/target
 
-.PHONY: setup demo test lint doc
+.PHONY: setup demo test lint doc fuzz
 
 ## Install missing Debian packages and the Python test virtualenv.
 setup:
@@ -27,3 +27,8 @@ test: setup lint
 lint:
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+
+## Fuzz every decoder and parser (cargo-fuzz, nightly), FUZZ_SECONDS each: fuzz/README.md.
+FUZZ_SECONDS ?= 30
+fuzz:
+	FUZZ_SECONDS=$(FUZZ_SECONDS) scripts/fuzz.sh

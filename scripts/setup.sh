@@ -8,6 +8,8 @@ venv="${1:-.venv}"
 here="$(cd "$(dirname "$0")/.." && pwd)"
 
 packages=(build-essential pkg-config clang libclang-dev libopencv-dev python3 python3-venv python3-pip tmux)
+# The SocketCAN test's VM (scripts/vm/): qemu, a kernel with CAN modules, its initramfs, candump.
+packages+=(qemu-system-x86 linux-image-amd64 busybox-static xz-utils can-utils)
 
 sudo_cmd=()
 if [ "$(id -u)" -ne 0 ]; then

@@ -152,6 +152,8 @@ pub struct LinkIo {
     stats_pub: zenoh::pubsub::Publisher<'static>,
     frame_truth_pub: zenoh::pubsub::Publisher<'static>,
     received: [u64; 2],
+    /// What the side's earlier processes sent: a side started again counts from zero.
+    sent_before: [u64; 2],
     delivered: [u64; 2],
     next_marker: [SimTime; 2],
     next_stats: SimTime,
@@ -238,6 +240,7 @@ impl LinkIo {
             next_stats: SimTime::ZERO,
             unstamped: 0,
             answers: [None, None],
+            sent_before: [0, 0],
             marked: [0; 2],
             incoming: Vec::new(),
             alive_sub,
@@ -388,7 +391,8 @@ impl LinkIo {
         }
     }
 
-    /// Waits until `count` samples in all have arrived from `sender`.
+    /// Waits until `count` samples in all have arrived from `sender`'s process (counted
+    /// from its start: what the processes before it sent comes on top).
     pub async fn wait_received(
         &mut self,
         sender: Side,
@@ -397,6 +401,7 @@ impl LinkIo {
         timeout: Duration,
     ) -> Result<(), LinkIoError> {
         let deadline = Instant::now() + timeout;
+        let count = self.sent_before[index(sender)] + count;
         while self.received[index(sender)] < count {
             let sample = tokio::time::timeout_at(deadline, self.tx[index(sender)].recv_async())
                 .await
@@ -499,6 +504,10 @@ impl LinkIo {
                         tracing::info!("the {name} is on the link");
                     } else {
                         tracing::warn!("the {name} left the link; going on without it");
+                        // A process started in its place counts what it sends from zero
+                        // (what the old one sent may still be queued: counted, not awaited).
+                        self.sent_before[index(side)] = self.received[index(side)];
+                        self.answers[index(side)] = None;
                     }
                 }
                 self.alive[index(side)] = alive;
@@ -523,7 +532,8 @@ impl LinkIo {
     /// Lockstep: waits for `side`'s answer to the batch at `t` (the last one marked: an
     /// answer that echoes its time and count), then for the samples that answer says it
     /// sent. A side that has left the link (its liveliness token is gone: the
-    /// ground station killed in flight) is not waited for; it is again once it is back.
+    /// ground station killed in flight) is not waited for; it is again once it is back (a
+    /// new process, counting what it sends from zero).
     pub async fn wait_answer(
         &mut self,
         side: Side,

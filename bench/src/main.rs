@@ -402,7 +402,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
         .as_deref()
         .map(|path| {
             let mut recorder = RunRecorder::create(path)?;
-            recorder.world(&config.world, protocol::SimTime::ZERO)?;
+            recorder.record(|r| r.world(&config.world, protocol::SimTime::ZERO));
             Ok::<_, protocol::link::recording::RecordingError>(recorder)
         })
         .transpose()?;
@@ -420,22 +420,31 @@ async fn run_command(args: RunArgs) -> Result<()> {
         shutdown,
     )
     .await;
-    // Finished whatever the outcome (an error, Ctrl-C): nothing recorded is lost.
-    let recording = recorder.map(RunRecorder::finish).transpose()?;
+    // Finished whatever the outcome (an error, Ctrl-C): nothing recorded is lost. A failed
+    // recording (a full disk) did not stop the flight: it is reported once the run is over.
+    let recording = recorder.map(RunRecorder::finish).transpose();
     let mut summary = outcome?;
-    if let Some(recording) = recording {
-        let dir = recording
-            .path
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(std::path::Path::new("."))
-            .to_owned();
-        let report = bench::report::write_report(&recording.path, &dir)
-            .with_context(|| format!("reporting {}", recording.path.display()))?;
-        println!("recording: {}", recording.path.display());
-        println!("report: {}", report.markdown.display());
-        summary.recording = Some(recording);
-    }
+    let recording_failed = match recording {
+        Ok(Some(recording)) => {
+            let dir = recording
+                .path
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(std::path::Path::new("."))
+                .to_owned();
+            let report = bench::report::write_report(&recording.path, &dir)
+                .with_context(|| format!("reporting {}", recording.path.display()))?;
+            println!("recording: {}", recording.path.display());
+            println!("report: {}", report.markdown.display());
+            summary.recording = Some(recording);
+            None
+        }
+        Ok(None) => None,
+        Err(e) => {
+            summary.recording_error = Some(e.to_string());
+            Some(e)
+        }
+    };
     tracing::info!(
         sim_time_s = summary.sim_time_s,
         wall_time_s = format!("{:.2}", summary.wall_time_s),
@@ -457,6 +466,12 @@ async fn run_command(args: RunArgs) -> Result<()> {
     }
     if summary.crashed {
         anyhow::bail!("the vehicle crashed: {:?}", summary.events);
+    }
+    if let (Some(e), Some(path)) = (recording_failed, &args.record) {
+        anyhow::bail!(
+            "the recording {} failed during the run, which went on without it: {e}",
+            path.display()
+        );
     }
     Ok(())
 }

@@ -19,7 +19,6 @@ use protocol::can::AnyBus;
 use protocol::dronecan::msg::NodeStatus;
 use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority, Received};
 use protocol::link::bench::VehicleTruth;
-use protocol::link::recording::RecordingError;
 use protocol::link::{LinkTopic, Side};
 use serde::Serialize;
 use thiserror::Error;
@@ -115,9 +114,6 @@ pub enum RunError {
     /// A camera could not render.
     #[error("camera: {0}")]
     Camera(#[from] CameraError),
-    /// The recording could not be written.
-    #[error("recording: {0}")]
-    Recording(#[from] RecordingError),
 }
 
 /// A floor event with its time.
@@ -160,6 +156,9 @@ pub struct RunSummary {
     pub gcs_left_at_s: Option<f64>,
     /// The recording, when one was made (filled in by its owner once finished).
     pub recording: Option<RecordingSummary>,
+    /// Why the recording failed, when it did (the run went on without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording_error: Option<String>,
 }
 
 fn timed(t: SimTime, event: GroundEvent) -> TimedEvent {
@@ -244,7 +243,7 @@ async fn capture(
     serde_json::to_writer(&mut *frame_truth, &capture.truth).map_err(std::io::Error::from)?;
     frame_truth.write_all(b"\n")?;
     if let Some(recorder) = recorder {
-        recorder.frame_truth(&capture.truth)?;
+        recorder.record(|r| r.frame_truth(&capture.truth));
     }
     Ok(true)
 }
@@ -255,14 +254,13 @@ fn record_step(
     t: SimTime,
     node: &mut CanNode<AnyBus>,
     link: Option<&mut LinkIo>,
-) -> Result<(), RunError> {
-    recorder.can(t, &node.take_tapped())?;
-    if let Some(link) = link {
-        for record in link.take_records() {
-            recorder.link(record)?;
-        }
-    }
-    Ok(())
+) {
+    let frames = node.take_tapped();
+    let records = link.map(LinkIo::take_records).unwrap_or_default();
+    recorder.record(|r| {
+        r.can(t, &frames)?;
+        records.into_iter().try_for_each(|record| r.link(record))
+    });
 }
 
 /// Where a run writes its records: JSON lines, and the recording.
@@ -497,14 +495,14 @@ pub async fn run(
         serde_json::to_writer(&mut *truth, &now_truth).map_err(std::io::Error::from)?;
         truth.write_all(b"\n")?;
         if let Some(recorder) = recorder.as_deref_mut() {
-            recorder.truth(&now_truth)?;
-            record_step(recorder, t, &mut node, link.as_mut())?;
+            recorder.record(|r| r.truth(&now_truth));
+            record_step(recorder, t, &mut node, link.as_mut());
         }
         for event in sim.advance(commands)? {
             let event = timed(sim.now(), event);
             tracing::info!(t = %event.t_us, kind = event.kind, speed_m_s = ?event.speed_m_s, "floor");
             if let Some(recorder) = recorder.as_deref_mut() {
-                recorder.event(&event)?;
+                recorder.record(|r| r.event(&event));
             }
             events.push(event);
         }
@@ -520,7 +518,7 @@ pub async fn run(
             tokio::time::sleep(DIAG_GRACE).await;
             link.drain(sim.now());
         }
-        record_step(recorder, sim.now(), &mut node, link.as_mut())?;
+        record_step(recorder, sim.now(), &mut node, link.as_mut());
     }
     let link_stats = link.as_ref().map(LinkIo::stats);
     if let Some(link) = link {
@@ -553,5 +551,6 @@ pub async fn run(
         link: link_stats,
         gcs_left_at_s,
         recording: None,
+        recording_error: None,
     })
 }

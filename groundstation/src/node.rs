@@ -5,7 +5,9 @@
 //! stamp, then topic, then bytes) when the bench's `bench/gcs/delivered` batch says they are
 //! all here; the batch's time is the station's clock. Then come resends, the script and the
 //! heartbeat, and a `processed` answer that counts what the station has sent, so that a
-//! lockstep bench sees every effect of a delivery before time moves on. Without an emulator
+//! lockstep bench sees every effect of a delivery before time moves on (a station started
+//! mid-run, in place of one that died, takes what its first batch counts as its start).
+//! Without an emulator
 //! (direct mode) samples are handled as they arrive and telemetry is the clock.
 //!
 //! Camera frames go through the [`Perception`] as they are handled; each gives one guidance
@@ -214,6 +216,9 @@ pub async fn run(
     let mut summary = NodeSummary::default();
     let mut pending: Vec<(LinkTopic, Vec<u8>)> = Vec::new();
     let mut batch: Option<Delivered> = None;
+    // Deliveries counted in the first batch that this process cannot have received: none at
+    // the start of a run, those to its predecessor when it is started again mid-run.
+    let mut delivered_before: Option<u64> = None;
     let mut next_status = SimTime::ZERO;
     let mut last_link: Option<serde_json::Value> = None;
     let mut failure: Option<GcsNodeError> = None;
@@ -259,7 +264,10 @@ pub async fn run(
             sample = delivered.recv_async() => {
                 let Ok(sample) = sample else { break };
                 match decode_json::<Delivered>(&sample.payload().to_bytes()) {
-                    Ok(b) => batch = Some(b),
+                    Ok(b) => {
+                        delivered_before.get_or_insert(b.delivered.saturating_sub(summary.received));
+                        batch = Some(b);
+                    }
                     Err(e) => tracing::warn!(error = %e, "malformed delivery batch"),
                 }
             }
@@ -280,7 +288,8 @@ pub async fn run(
         }
         // A complete batch: handle it in order, advance the clock to its time, answer it
         // last. Direct: handle each sample as it comes; telemetry is the clock.
-        let answered = batch.filter(|b| summary.received >= b.delivered);
+        let answered =
+            batch.filter(|b| summary.received + delivered_before.unwrap_or(0) >= b.delivered);
         if answered.is_some() {
             batch = None;
         }

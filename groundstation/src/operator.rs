@@ -19,6 +19,11 @@
 //! `max_resends` times; `ack_timeout_ms` after the last resend it has failed. One command
 //! is outstanding at a time: a new one supersedes it (the old one is forgotten, a late ack
 //! for it is ignored), except that a non-kill command never supersedes a `kill`.
+//!
+//! Numbering: each command gets the next number after the last one this operator issued
+//! or the vehicle reports having acknowledged, so a ground station restarted in flight goes
+//! on after its predecessor's numbers instead of being refused as a replay (a `kill` sent
+//! before the first telemetry is heard may still reuse a number).
 
 use std::num::NonZeroU64;
 use std::time::Duration;
@@ -165,7 +170,7 @@ impl Operator {
             }
             check(command, last_telemetry.ok_or(Refusal::NoTelemetry)?)?;
         }
-        self.last_seq += 1;
+        self.last_seq = self.last_seq.saturating_add(1);
         let sent = OperatorCommand {
             seq: self.last_seq,
             t_us: now,
@@ -180,8 +185,11 @@ impl Operator {
     }
 
     /// Completes the outstanding command when `t` acknowledges its `seq`; acks of other
-    /// (older) commands are ignored.
+    /// (older) commands are ignored. Numbers go on after the acknowledged one.
     pub fn on_telemetry(&mut self, t: &Telemetry) -> Vec<OperatorEvent> {
+        if let Some(ack) = &t.last_command {
+            self.last_seq = self.last_seq.max(ack.seq);
+        }
         let (Some(o), Some(ack)) = (self.outstanding, &t.last_command) else {
             return Vec::new();
         };
@@ -417,6 +425,28 @@ mod tests {
         assert_eq!(
             op.issue(Command::Arm, ms(60), Some(&disarmed)).unwrap().seq,
             4
+        );
+    }
+
+    #[test]
+    fn a_restarted_operator_numbers_after_the_vehicles_last_ack() {
+        let mut op = operator();
+        let hovering = with_ack(telemetry(50_000, FlightMode::Hovering), 7, true, "");
+        assert!(op.on_telemetry(&hovering).is_empty());
+        let start = op.issue(Command::Start, ms(60), Some(&hovering)).unwrap();
+        assert_eq!(start.seq, 8);
+        // An older ack heard late does not lower the numbers.
+        op.on_telemetry(&with_ack(
+            telemetry(70_000, FlightMode::Hovering),
+            2,
+            true,
+            "",
+        ));
+        assert_eq!(
+            op.issue(Command::Stop, ms(80), Some(&hovering))
+                .unwrap()
+                .seq,
+            9
         );
     }
 

@@ -141,10 +141,9 @@ proptest! {
     }
 
     #[test]
-    fn commands_round_trip(seq in any::<u64>(), t_us in any::<u64>(), which in 0u8..5, altitude_cm in 10u32..1000) {
-        // As an operator types them (to the centimetre): serde_json's default float parser
-        // can be 1 ulp off on full-precision values.
-        let altitude_m = f64::from(altitude_cm) / 100.0;
+    fn commands_round_trip(seq in any::<u64>(), t_us in any::<u64>(), which in 0u8..5, altitude_m in 0.1f64..10.0) {
+        // Full precision: serde_json reads floats back exactly (its `float_roundtrip`
+        // feature; the default parser can be 1 ulp off).
         let command = match which {
             0 => Command::Arm,
             1 => Command::TakeOff { altitude_m },

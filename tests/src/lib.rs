@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+pub mod flight;
+
 /// The path of workspace binary `name`, built by `cargo build --workspace --bins` (as
 /// `make test` does) into the target directory of this test.
 pub fn binary(name: &str) -> PathBuf {

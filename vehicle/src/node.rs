@@ -11,7 +11,8 @@
 //! at the next control step in a fixed order, so their effect does not depend on arrival
 //! order. Telemetry goes out at its rate in simulation time, events as they happen. A lockstep
 //! bench is answered: each `bench/vehicle/delivered` batch gets a `processed` once all its
-//! samples are here, and a control step that published anything on the link tells the bench
+//! samples are here (a vehicle started mid-run takes what its first batch counts as its
+//! start), and a control step that published anything on the link tells the bench
 //! how much with a LockstepSync frame sent before its esc.RawCommand.
 
 use std::time::Duration;
@@ -107,6 +108,9 @@ struct Link {
     pending: Vec<(LinkTopic, Vec<u8>)>,
     batch: Option<Delivered>,
     received: u64,
+    /// Deliveries counted in the first batch that this process cannot have received: none
+    /// at the start of a run, those to its predecessor when it is started again mid-run.
+    delivered_before: Option<u64>,
     sent: u64,
     telemetry_seq: u64,
     next_telemetry: SimTime,
@@ -148,6 +152,7 @@ impl Link {
             pending: Vec::new(),
             batch: None,
             received: 0,
+            delivered_before: None,
             sent: 0,
             telemetry_seq: 0,
             next_telemetry: SimTime::ZERO,
@@ -173,7 +178,8 @@ impl Link {
 
     /// Answers the bench's batch once all of it is here.
     async fn answer_batch(&mut self) -> Result<(), VehicleNodeError> {
-        if let Some(batch) = self.batch.filter(|b| self.received >= b.delivered) {
+        let before = self.delivered_before.unwrap_or(0);
+        if let Some(batch) = self.batch.filter(|b| self.received + before >= b.delivered) {
             self.batch = None;
             let answer = Processed {
                 t_us: batch.t_us,
@@ -387,6 +393,8 @@ pub async fn run(
                 if let Some(l) = link.as_mut() {
                     match decode_json::<Delivered>(&sample.payload().to_bytes()) {
                         Ok(batch) => {
+                            l.delivered_before
+                                .get_or_insert(batch.delivered.saturating_sub(l.received));
                             l.batch = Some(batch);
                             l.answer_batch().await?;
                         }
@@ -477,6 +485,7 @@ pub async fn run(
         imu_rejected = status.stats.imu_rejected,
         link_rejected = status.stats.link_rejected,
         dropped_frames = stats.rx.dropped_total(),
+        bad_datagrams = stats.bus.dropped(),
         undecodable = stats.decode_errors,
         "vehicle stopped"
     );

@@ -22,6 +22,10 @@
 //! run used are attachments; the run's name, variant and seed a
 //! metadata record `tauflow.run`. The writer finishes the file when it is dropped too (a
 //! panic, an error on the way), so a recording is never left without its summary.
+//!
+//! A write that fails during a run (a full disk) is logged once and ends the recording,
+//! not the run: [`RunRecorder::record`] writes nothing more, and [`RunRecorder::finish`]
+//! returns that first error for the run's owner to report once the flight is over.
 
 mod can;
 mod scene;
@@ -100,6 +104,7 @@ pub struct RunRecorder {
     next_pose: SimTime,
     next_static: SimTime,
     scene: Option<SceneUpdate>,
+    failed: Option<RecordingError>,
 }
 
 impl std::fmt::Debug for RunRecorder {
@@ -124,7 +129,24 @@ impl RunRecorder {
             next_pose: SimTime::ZERO,
             next_static: SimTime::ZERO,
             scene: None,
+            failed: None,
         })
+    }
+
+    /// Runs `write` on the recording, unless an earlier write failed; a failure is logged
+    /// and kept for [`RunRecorder::finish`], and the run goes on unrecorded.
+    pub fn record(&mut self, write: impl FnOnce(&mut Self) -> Result<(), RecordingError>) {
+        if self.failed.is_some() {
+            return;
+        }
+        if let Err(e) = write(self) {
+            tracing::error!(
+                path = %self.path.display(),
+                error = %e,
+                "the recording failed: the run goes on unrecorded"
+            );
+            self.failed = Some(e);
+        }
     }
 
     /// Writes `data` on channel `key`, added in `format` on first use.
@@ -380,7 +402,8 @@ impl RunRecorder {
         }
     }
 
-    /// Finishes the file: the last chunk, the summary, the footer.
+    /// Finishes the file: the last chunk, the summary, the footer; or returns the error
+    /// that ended the recording during the run.
     pub fn finish(self) -> Result<RecordingSummary, RecordingError> {
         let Self {
             path,
@@ -388,13 +411,37 @@ impl RunRecorder {
             messages,
             can,
             undecoded,
+            failed,
             ..
         } = self;
+        if let Some(e) = failed {
+            return Err(e);
+        }
         writer.finish()?;
         Ok(RecordingSummary {
             path,
             messages,
             undecoded: undecoded + can.undecoded,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_full_disk_ends_the_recording_with_the_os_reason_and_nothing_more_is_written() {
+        let mut recorder = RunRecorder::create(Path::new("/dev/full")).unwrap();
+        let mut attempts = 0;
+        for i in 0..2000u64 {
+            recorder.record(|r| {
+                attempts += 1;
+                r.attach(&format!("config-{i}.toml"), &"x = 1\n".repeat(100))
+            });
+        }
+        assert!(attempts < 2000, "no write failed on /dev/full");
+        let error = recorder.finish().unwrap_err().to_string();
+        assert!(error.contains("No space left on device"), "{error}");
     }
 }

@@ -37,7 +37,7 @@ use crate::simulation::Simulation;
 pub const RECORDING: &str = "run.mcap";
 
 /// Starts a run's recording: its configurations attached, its name, variant and seed as
-/// metadata, and the world.
+/// metadata, and the world (a failed write ends the recording, not the run).
 fn start_recording(
     recorder: &mut RunRecorder,
     scenario: &Scenario,
@@ -48,10 +48,10 @@ fn start_recording(
     for name in ["vehicle.toml", "groundstation.toml"] {
         let path = dir.join(name);
         let text = std::fs::read_to_string(&path).map_err(|e| file_error(&path, e))?;
-        recorder.attach(name, &text).map_err(run_error)?;
+        recorder.record(|r| r.attach(name, &text));
     }
     let bench = toml::to_string(&scenario.bench).map_err(run_error)?;
-    recorder.attach("bench.toml", &bench).map_err(run_error)?;
+    recorder.record(|r| r.attach("bench.toml", &bench));
     let pairs = [
         ("scenario", scenario.name.clone()),
         ("description", scenario.description.clone()),
@@ -59,12 +59,10 @@ fn start_recording(
         ("seed", seed.to_string()),
         ("script", scenario.mission.script.clone()),
     ];
-    recorder
-        .metadata(pairs.into_iter().map(|(k, v)| (k.to_owned(), v)).collect())
-        .map_err(run_error)?;
-    recorder
-        .world(&scenario.bench.world, protocol::SimTime::ZERO)
-        .map_err(run_error)
+    let pairs = pairs.into_iter().map(|(k, v)| (k.to_owned(), v)).collect();
+    recorder.record(|r| r.metadata(pairs));
+    recorder.record(|r| r.world(&scenario.bench.world, protocol::SimTime::ZERO));
+    Ok(())
 }
 
 /// How long the ground station gets to exit once the run is over.
@@ -316,13 +314,20 @@ async fn run_one(
     )
     .await;
     drop((truth_file, frames_file));
-    // Finished whatever the outcome: a failed run's recording is the one worth reading.
-    let recording = recorder
-        .map(RunRecorder::finish)
-        .transpose()
-        .map_err(run_error)?;
+    // Finished whatever the outcome: a failed run's recording is the one worth reading. A
+    // recording that failed (a full disk) did not stop the flight: the run is scored first.
+    let recording = recorder.map(RunRecorder::finish).transpose();
     let mut summary = outcome.map_err(run_error)?;
-    summary.recording = recording;
+    let recording_failed = match recording {
+        Ok(recording) => {
+            summary.recording = recording;
+            None
+        }
+        Err(e) => {
+            summary.recording_error = Some(e.to_string());
+            Some(e)
+        }
+    };
     let gcs_status = tokio::time::timeout(GCS_EXIT_TIMEOUT, gcs_child.wait()).await;
     let script_done = matches!(&gcs_status, Ok(Ok(status)) if status.success());
     if gcs_status.is_err() {
@@ -355,6 +360,12 @@ async fn run_one(
         &file("score.json"),
         &serde_json::to_string_pretty(&scored).map_err(run_error)?,
     )?;
+    if let Some(e) = recording_failed {
+        return Err(RunnerError::Run(format!(
+            "{}: the recording failed during the run, which went on and was scored (score.json): {e}",
+            file(RECORDING).display()
+        )));
+    }
     if options.record {
         let report = write_report(&file(RECORDING), dir).map_err(run_error)?;
         tracing::info!(report = %report.markdown.display(), "run reported");

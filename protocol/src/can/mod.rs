@@ -13,6 +13,9 @@ mod uri;
 
 pub use bus::{AnyBus, BusError, BusStats, CanBus};
 pub use frame::{CanFrame, FrameError};
-pub use mcast::{McastBus, McastDatagramError, decode_datagram, encode_datagram};
+pub use mcast::{
+    McastBus, McastDatagramError, PORT as MCAST_PORT, decode_datagram, encode_datagram,
+    group as mcast_group,
+};
 pub use socketcan::SocketCanBus;
 pub use uri::{BusUri, UriError};

@@ -19,12 +19,24 @@ use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
 use mcap::records::MessageHeader;
-use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader};
+use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
 use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 use thiserror::Error;
 
 use super::keys::ROOT;
 use crate::time::SimTime;
+
+/// `: <cause>` for each error under `error` (an I/O error under an MCAP one), so that the
+/// message says why, e.g. "No space left on device".
+fn caused_by(error: &dyn std::error::Error) -> String {
+    let mut text = String::new();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        text.push_str(&format!(": {cause}"));
+        source = cause.source();
+    }
+    text
+}
 
 /// A recording that cannot be written or read.
 #[derive(Debug, Error)]
@@ -43,8 +55,8 @@ pub enum RecordingError {
     /// The file's footer or summary cannot be read: not an MCAP file, or a truncated one.
     #[error("not a finished MCAP recording (truncated, or not MCAP at all): {0}")]
     Summary(#[source] mcap::McapError),
-    /// The MCAP layer failed (a corrupt chunk, a failed write).
-    #[error("MCAP: {0}")]
+    /// The MCAP layer failed (a corrupt chunk, a failed write: with the OS's reason).
+    #[error("MCAP: {}{}", .0, caused_by(.0))]
     Mcap(#[from] mcap::McapError),
     /// Seeking or reading the recording failed.
     #[error("reading the recording: {0}")]
@@ -330,6 +342,11 @@ fn read_summary<R: Read + Seek>(source: &mut R) -> Result<Option<mcap::Summary>,
     Ok(reader.finish())
 }
 
+/// The largest chunk the reader takes, compressed or not: far above what the writer makes
+/// (768 KiB chunks), and a bound on what a hostile file's sizes can make it allocate (found
+/// by the `recording` fuzz target).
+const MAX_CHUNK_BYTES: usize = 256 << 20;
+
 /// Reads a recording's samples in log-time order (file order among equal log times), one
 /// chunk in memory at a time.
 pub struct RecordingReader<R: Read + Seek> {
@@ -372,7 +389,10 @@ impl<R: Read + Seek> RecordingReader<R> {
             .map(|(id, channel)| (*id, channel.topic.clone()))
             .collect();
         Ok(Self {
-            reader: IndexedReader::new(&summary)?,
+            reader: IndexedReader::new_with_options(
+                &summary,
+                IndexedReaderOptions::new().with_record_length_limit(MAX_CHUNK_BYTES),
+            )?,
             source,
             channels,
             buffer: Vec::new(),
