@@ -110,8 +110,14 @@ for target in "${targets[@]}"; do
     before="$(ls "$artifacts" | wc -l)"
     echo "fuzz: $target for ${seconds}s"
     status=0
+    # mcap's summary reader (upstream, via binrw) reserves the length a string claims before
+    # reading it: a hostile file's 4 GB reserve that is never written. The memory used stays
+    # bounded by -rss_limit_mb; only single reservations are allowed past it (fuzz/README.md).
+    malloc_mb="$rss_mb"
+    [ "$target" = recording ] && malloc_mb=$((rss_mb * 4))
     TAUFLOW_FUZZ_SEEDS="$corpus" "$target_dir/$triple/release/$target" \
         -max_total_time="$seconds" -timeout="$timeout_s" -rss_limit_mb="$rss_mb" \
+        -malloc_limit_mb="$malloc_mb" \
         -print_final_stats=1 -artifact_prefix="$artifacts/" "$corpus" >"$log" 2>&1 || status=$?
     execs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -n 1)"
     if [ -z "$execs" ]; then

@@ -2,6 +2,11 @@
 //! error, and reading one gives samples until its end or its first error. The samples read
 //! (those whose times are whole microseconds, as the writer takes them) written to a new
 //! recording read back the same.
+//!
+//! The reader catches the `mcap` crate's own panics on malformed records and returns an
+//! error (`RecordingError::ReaderPanicked`); libFuzzer's panic hook would abort on them
+//! before they are caught, so this target puts the default hook back: a panic that escapes
+//! the reader still unwinds to libfuzzer-sys, which aborts on it, and is a crash.
 
 #![no_main]
 
@@ -57,6 +62,7 @@ fn seeds() -> Vec<Vec<u8>> {
 fuzz_target!(
     init: {
         tauflow_fuzz::write_seeds(seeds);
+        let _ = std::panic::take_hook();
     },
     |data: &[u8]| {
         let Ok(reader) = RecordingReader::new(Cursor::new(data)) else {

@@ -157,3 +157,15 @@ proptest! {
         prop_assert_eq!(message_time(LinkTopic::Command, &bytes).unwrap(), message.t_us);
     }
 }
+
+/// Found by the `recording` fuzz target: an attachment record too short for its own header
+/// makes mcap 0.26's summary reader slice past its end; the reader says so instead.
+#[test]
+fn a_malformed_attachment_is_an_error_not_a_panic() {
+    let bytes = include_bytes!("data/mcap-bad-attachment.bin");
+    let error = RecordingReader::new(Cursor::new(&bytes[..])).unwrap_err();
+    assert!(
+        error.to_string().contains("malformed MCAP record"),
+        "{error}"
+    );
+}

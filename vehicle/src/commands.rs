@@ -1,6 +1,8 @@
 //! The gate operator commands pass before they act: a command is applied once, however often
-//! it is resent; a resend is acknowledged again; an older sequence number (a replay) or a
-//! command stamped too long ago (out of date) is refused.
+//! it is resent; a resend is acknowledged again; an older sequence number (a replay), a
+//! command stamped too long ago (out of date) or as far ahead of the vehicle's clock (a
+//! stamp no ground station on this clock makes, which would never go out of date) is
+//! refused.
 
 use protocol::SimTime;
 use protocol::link::gcs_to_vehicle::OperatorCommand;
@@ -36,6 +38,13 @@ impl CommandGate {
                     command.seq, last.seq
                 ));
             }
+        }
+        let ahead_s = command.t_us.saturating_since(now).as_secs_f64();
+        if ahead_s > max_age_s {
+            return Verdict::Refused(format!(
+                "command {} is stamped {ahead_s:.2} s ahead of the vehicle's clock",
+                command.seq
+            ));
         }
         let age_s = now.saturating_since(command.t_us).as_secs_f64();
         if age_s > max_age_s {
@@ -93,5 +102,10 @@ mod tests {
             matches!(gate.judge(&cmd(2, 5_000_000), now, 2.0), Verdict::Refused(r) if r.contains("out of date"))
         );
         assert_eq!(gate.judge(&cmd(2, 9_000_000), now, 2.0), Verdict::Apply);
+        // A little ahead (clocks read at different steps) is fine; far ahead is not.
+        assert_eq!(gate.judge(&cmd(2, 10_500_000), now, 2.0), Verdict::Apply);
+        assert!(
+            matches!(gate.judge(&cmd(2, 12_500_000), now, 2.0), Verdict::Refused(r) if r.contains("ahead"))
+        );
     }
 }

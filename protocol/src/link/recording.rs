@@ -64,6 +64,10 @@ pub enum RecordingError {
     /// The file ends without its summary section (it was not finished).
     #[error("the recording has no summary section: it was not finished (truncated?)")]
     NoSummary,
+    /// The `mcap` crate's reader panicked on a malformed record (an upstream bug, found by
+    /// the `recording` fuzz target); caught and reported as this error.
+    #[error("a malformed MCAP record made the mcap reader fail: {0}")]
+    ReaderPanicked(String),
     /// A key that is not `tauflow/<vehicle>/<rest>`.
     #[error("`{0}` is not a tauflow key (tauflow/<vehicle>/<topic>)")]
     NotAKey(String),
@@ -342,6 +346,19 @@ fn read_summary<R: Read + Seek>(source: &mut R) -> Result<Option<mcap::Summary>,
     Ok(reader.finish())
 }
 
+/// Runs `read` (a call into the `mcap` crate on bytes from outside) and turns a panic of the
+/// crate's into an error: mcap 0.26 slices past the end of a malformed attachment record.
+fn guarded<T>(read: impl FnOnce() -> T) -> Result<T, RecordingError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(read)).map_err(|panic| {
+        let message = panic
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+            .unwrap_or_default();
+        RecordingError::ReaderPanicked(message)
+    })
+}
+
 /// The largest chunk the reader takes, compressed or not: far above what the writer makes
 /// (768 KiB chunks), and a bound on what a hostile file's sizes can make it allocate (found
 /// by the `recording` fuzz target).
@@ -380,7 +397,7 @@ impl RecordingReader<BufReader<File>> {
 impl<R: Read + Seek> RecordingReader<R> {
     /// Reads the summary of the recording in `source`.
     pub fn new(mut source: R) -> Result<Self, RecordingError> {
-        let summary = read_summary(&mut source)
+        let summary = guarded(|| read_summary(&mut source))?
             .map_err(RecordingError::Summary)?
             .ok_or(RecordingError::NoSummary)?;
         let channels = summary
@@ -442,7 +459,7 @@ impl<R: Read + Seek> Iterator for RecordingReader<R> {
         if self.failed {
             return None;
         }
-        let next = self.next_sample().transpose();
+        let next = guarded(|| self.next_sample()).and_then(|r| r).transpose();
         self.failed = matches!(next, Some(Err(_)));
         next
     }

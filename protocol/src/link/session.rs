@@ -3,9 +3,12 @@
 //!
 //! By default the bench is the hub: it listens on [`DEFAULT_ENDPOINT`] and the vehicle and
 //! the ground station connect to it (peers then reach each other through gossip). Flags
-//! override the defaults; a `--zenoh-config` file is the base the flags are applied to.
+//! override the defaults; a `--zenoh-config` file is the base the flags are applied to. A
+//! relative path inside the file (the user/password dictionary, keys and certificates) is
+//! taken from the file's directory, not from the working directory. `config/zenoh/` has the
+//! files for a real network, with authentication and access control.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use thiserror::Error;
@@ -16,6 +19,20 @@ pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 /// How long closing a session may take before it is abandoned (zenoh issue #2675: a close
 /// can block for about 10 s under bursty loss).
 pub const CLOSE_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// The settings that name a file, each resolved against the config file's directory when
+/// relative.
+const PATH_SETTINGS: [&str; 9] = [
+    "transport/auth/usrpwd/dictionary_file",
+    "transport/auth/pubkey/public_key_file",
+    "transport/auth/pubkey/private_key_file",
+    "transport/auth/pubkey/known_keys_file",
+    "transport/link/tls/root_ca_certificate",
+    "transport/link/tls/listen_private_key",
+    "transport/link/tls/listen_certificate",
+    "transport/link/tls/connect_private_key",
+    "transport/link/tls/connect_certificate",
+];
 
 /// A session that cannot be configured or opened.
 #[derive(Debug, Error)]
@@ -74,14 +91,56 @@ fn json_list(items: &[String]) -> String {
     serde_json::to_string(items).unwrap_or_else(|_| "[]".into())
 }
 
+/// The string value of `key`, if it is set to one.
+fn string_setting(config: &zenoh::Config, key: &str) -> Option<String> {
+    let json = config.get_json(key).ok()?;
+    serde_json::from_str::<Option<String>>(&json).ok().flatten()
+}
+
+/// Loads config file `path`: its relative file settings are made relative to its directory,
+/// and each file they name must exist (zenoh's own error does not say which file).
+fn load_file(path: &Path) -> Result<zenoh::Config, SessionError> {
+    let error = |message: String| SessionError::ConfigFile {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut config = zenoh::Config::from_file(path).map_err(|e| error(e.to_string()))?;
+    let dir = path.parent().unwrap_or(Path::new(""));
+    for key in PATH_SETTINGS {
+        let Some(value) = string_setting(&config, key) else {
+            continue;
+        };
+        let file = dir.join(&value);
+        if !file.is_file() {
+            return Err(error(format!("{key}: no file {}", file.display())));
+        }
+        if Path::new(&value).is_relative() {
+            let json = serde_json::to_string(&file.to_string_lossy()).unwrap_or_default();
+            config
+                .insert_json5(key, &json)
+                .map_err(|e| error(format!("{key}: {e}")))?;
+        }
+    }
+    Ok(config)
+}
+
+/// zenoh's reason for not opening, with what to check when the session authenticates: a hub
+/// that refuses the credentials looks, to the client, like a hub that never answers.
+fn open_failure(user: Option<String>, reason: String) -> SessionError {
+    match user {
+        Some(user) => SessionError::Open(format!(
+            "{reason} (this session authenticates as user `{user}`: is the hub running at its \
+             connect endpoints, and does its dictionary have this user with this password?)"
+        )),
+        None => SessionError::Open(reason),
+    }
+}
+
 impl SessionArgs {
     /// The zenoh configuration these options describe, for a process of `role`.
     pub fn to_config(&self, role: DefaultRole) -> Result<zenoh::Config, SessionError> {
         let mut config = match &self.config_file {
-            Some(path) => zenoh::Config::from_file(path).map_err(|e| SessionError::ConfigFile {
-                path: path.clone(),
-                message: e.to_string(),
-            })?,
+            Some(path) => load_file(path)?,
             None => zenoh::Config::default(),
         };
         let mut set = |key: &str, value: String| {
@@ -129,9 +188,10 @@ impl SessionArgs {
     /// Opens a session for a process of `role`.
     pub async fn open(&self, role: DefaultRole) -> Result<zenoh::Session, SessionError> {
         let config = self.to_config(role)?;
+        let user = string_setting(&config, "transport/auth/usrpwd/user");
         zenoh::open(config)
             .await
-            .map_err(|e| SessionError::Open(e.to_string()))
+            .map_err(|e| open_failure(user, e.to_string()))
     }
 }
 
@@ -232,5 +292,58 @@ mod tests {
             bad.to_config(DefaultRole::Hub),
             Err(SessionError::Setting { .. })
         ));
+    }
+
+    #[test]
+    fn a_relative_dictionary_is_found_next_to_its_config_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("hub.json5");
+        std::fs::write(
+            &path,
+            r#"{ transport: { auth: { usrpwd: { dictionary_file: "users.txt" } } } }"#,
+        )
+        .unwrap();
+        let args = SessionArgs {
+            config_file: Some(path),
+            ..Default::default()
+        };
+        // Missing: the error names the setting and the file it looked for.
+        let err = args.to_config(DefaultRole::Hub).unwrap_err().to_string();
+        assert!(err.contains("dictionary_file"), "{err}");
+        assert!(
+            err.contains(&dir.path().join("users.txt").display().to_string()),
+            "{err}"
+        );
+        std::fs::write(dir.path().join("users.txt"), "gcs:secret\n").unwrap();
+        let config = args.to_config(DefaultRole::Hub).unwrap();
+        assert_eq!(
+            get(&config, "transport/auth/usrpwd/dictionary_file"),
+            dir.path().join("users.txt").to_string_lossy().as_ref()
+        );
+    }
+
+    #[test]
+    fn the_shipped_real_network_configs_load() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/zenoh");
+        let load = |name: &str| {
+            SessionArgs {
+                config_file: Some(dir.join(name)),
+                ..Default::default()
+            }
+            .to_config(DefaultRole::Spoke)
+            .unwrap_or_else(|e| panic!("{e}"))
+        };
+        let bench = load("bench.json5");
+        assert_eq!(get(&bench, "mode"), "router");
+        assert_eq!(get(&bench, "access_control/enabled"), true);
+        for (name, user) in [
+            ("vehicle.json5", "vehicle"),
+            ("groundstation.json5", "gcs"),
+            ("viewer.json5", "viewer"),
+        ] {
+            let client = load(name);
+            assert_eq!(get(&client, "mode"), "client", "{name}");
+            assert_eq!(get(&client, "transport/auth/usrpwd/user"), user, "{name}");
+        }
     }
 }
