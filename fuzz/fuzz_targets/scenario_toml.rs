@@ -30,6 +30,7 @@ fuzz_target!(|data: &[u8]| {
         .unwrap_or_else(|e| panic!("the scenario with one variant does not parse: {e}\n{kept}"));
     let mut expected = scenario.clone();
     expected.variants.retain(|v| v.name == first.name);
+    // A scenario holding a NaN (a config value) is not equal to itself: compare the others.
     #[allow(clippy::eq_op)]
     if expected == expected {
         assert_eq!(again, expected);

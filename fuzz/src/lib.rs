@@ -80,6 +80,8 @@ pub fn json_round_trip<T: Serialize + DeserializeOwned + PartialEq + Debug>(valu
         String::from_utf8_lossy(&first),
         String::from_utf8_lossy(&second)
     );
+    // A value holding a NaN is not equal to itself: compare only those that are (the JSON
+    // above was already compared byte for byte).
     #[allow(clippy::eq_op)]
     if value == value {
         assert_eq!(&again, value);
@@ -103,6 +105,8 @@ pub fn toml_config<T: Serialize + DeserializeOwned + PartialEq + Debug>(
     }
     let second = toml::to_string(&again).expect("a valid configuration can be written");
     assert_eq!(first, second);
+    // A configuration holding a NaN is not equal to itself: compare only those that are
+    // (the TOML texts were compared above).
     #[allow(clippy::eq_op)]
     if value == value {
         assert_eq!(again, value);
