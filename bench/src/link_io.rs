@@ -516,6 +516,21 @@ impl LinkIo {
         }
     }
 
+    /// Real time: takes in the answers and the liveliness changes that have arrived. Nobody
+    /// waits for them there, but they must be read all the same: a zenoh subscriber's queue
+    /// is bounded (256 samples), and a full one blocks the session's reception, so that after
+    /// about 2 s of batches answered and never read the bench would receive nothing more from
+    /// either side (their commands, guidance and telemetry included). Lockstep reads them in
+    /// [`LinkIo::wait_answer`] instead, answer by answer.
+    pub fn take_answers(&mut self) {
+        while let Ok(Some(sample)) = self.processed.try_recv() {
+            self.take_answer(&sample);
+        }
+        while let Ok(Some(sample)) = self.alive_sub.try_recv() {
+            self.take_liveliness(&sample);
+        }
+    }
+
     /// Whether `side` said in its last answer that it leaves after that batch.
     pub fn is_leaving(&self, side: Side) -> bool {
         self.answers[index(side)].is_some_and(|a| a.leaving)

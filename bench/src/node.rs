@@ -387,6 +387,8 @@ pub async fn run(
                             link.wait_answer(side, t, options.answer_timeout).await?;
                         }
                         link.drain(t);
+                    } else {
+                        link.take_answers();
                     }
                     if !(lockstep && link.due(t)) {
                         return Ok::<(), LinkIoError>(());

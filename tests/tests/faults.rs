@@ -114,22 +114,24 @@ fn a_bench_paused_past_the_imu_bound_makes_the_vehicle_cut_its_motors() {
 
 #[test]
 fn a_vehicle_restarted_on_the_ground_is_taken_in_by_the_running_bench() {
-    // Real time, CAN only: the bench goes on while the vehicle is away, as a HIL bench
-    // does. (Through the emulated link in real time the ground station stalls: issue 9's
-    // note.)
+    // Real time through the emulated link: the bench goes on while the vehicle is away, as a
+    // HIL bench does, and the same ground station flies the new vehicle.
     let mut f = Flight::new("fault_vehicle_restart");
-    f.start_bench(12, &["--mode", "real-time", "--link", "off"]);
-    f.start_vehicle(&["--link", "off"]);
+    f.start_bench(16, &["--mode", "real-time"]);
+    f.start_vehicle(&[]);
+    f.start_gcs("wait 4s; arm; take_off 1.0; wait hover", false, &[]);
     std::thread::sleep(Duration::from_secs(2));
     f.vehicle(1).0.kill().unwrap();
     std::thread::sleep(Duration::from_millis(500));
-    f.start_vehicle(&["--link", "off", "--autostart", "--takeoff-altitude", "1.0"]);
+    f.start_vehicle(&[]);
     assert!(f.finish(MINUTE).success(), "{}", f.logs());
     let second = f.read("vehicle-2.log");
     for mode in ["to=Armed", "to=TakingOff", "to=Hovering"] {
-        assert!(second.contains(mode), "no {mode} in\n{second}");
+        assert!(second.contains(mode), "no {mode} in\n{}", f.logs());
     }
+    assert!(!second.contains("failsafe=LinkLost"), "{}", f.logs());
     assert!(!f.read("vehicle-1.log").contains("to=Armed"));
+    assert!(f.read("gcs-1.log").contains("script: done"), "{}", f.logs());
     let truth = f.truth();
     let last = truth.last().unwrap();
     assert!(
@@ -212,7 +214,12 @@ fn corrupt_the_link(f: &Flight) {
             for key in [keys.rx(topic), keys.tx(topic)] {
                 for i in 0..BAD_MESSAGES {
                     let payload = garbage[i as usize % garbage.len()];
-                    session.put(&key, payload.to_vec()).await.unwrap();
+                    // Block, not zenoh's default Drop: every one must arrive to be counted.
+                    session
+                        .put(&key, payload.to_vec())
+                        .congestion_control(zenoh::qos::CongestionControl::Block)
+                        .await
+                        .unwrap();
                 }
             }
         }

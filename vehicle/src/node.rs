@@ -12,7 +12,8 @@
 //! order. Telemetry goes out at its rate in simulation time, events as they happen. A lockstep
 //! bench is answered: each `bench/vehicle/delivered` batch gets a `processed` once all its
 //! samples are here (a vehicle started mid-run takes what its first batch counts as its
-//! start), and a control step that published anything on the link tells the bench
+//! start; a real-time bench, which does not wait, may send the next batch first: deliveries
+//! still missing 200 ms of batch time later are written off), and a control step that published anything on the link tells the bench
 //! how much with a LockstepSync frame sent before its esc.RawCommand.
 
 use std::time::Duration;
@@ -95,6 +96,10 @@ pub struct NodeSummary {
 type Subscriber =
     zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
+/// How long (batch time) batches may keep replacing one another unanswered before what is
+/// missing of them is written off (see [`Link::take_batch`]).
+const LATE_BATCH: Duration = Duration::from_millis(200);
+
 /// The open link: publishers, subscribers, and what is queued for the next control step.
 struct Link {
     options: LinkOptions,
@@ -111,6 +116,8 @@ struct Link {
     /// Deliveries counted in the first batch that this process cannot have received: none
     /// at the start of a run, those to its predecessor when it is started again mid-run.
     delivered_before: Option<u64>,
+    /// The time of the oldest batch still unanswered (see [`Link::take_batch`]).
+    waiting_since: Option<SimTime>,
     sent: u64,
     telemetry_seq: u64,
     next_telemetry: SimTime,
@@ -153,6 +160,7 @@ impl Link {
             batch: None,
             received: 0,
             delivered_before: None,
+            waiting_since: None,
             sent: 0,
             telemetry_seq: 0,
             next_telemetry: SimTime::ZERO,
@@ -176,11 +184,29 @@ impl Link {
         }
     }
 
+    /// Takes the bench's next batch. One that replaces a batch still unanswered
+    /// [`LATE_BATCH`] after the oldest such: what is missing of the replaced one is counted
+    /// as delivered before. Only a real-time bench sends a batch before the last is answered
+    /// (lockstep waits for each answer): there the marker may overtake the data on its
+    /// priority lane, or the data may never come, and with a cumulative count one sample
+    /// missed would hold every later answer for good.
+    fn take_batch(&mut self, batch: Delivered) {
+        if let Some(earlier) = self.batch.replace(batch) {
+            let since = *self.waiting_since.get_or_insert(earlier.t_us);
+            if batch.t_us >= since + LATE_BATCH {
+                let before = self.delivered_before.get_or_insert(0);
+                *before = (*before).max(earlier.delivered.saturating_sub(self.received));
+                self.waiting_since = None;
+            }
+        }
+    }
+
     /// Answers the bench's batch once all of it is here.
     async fn answer_batch(&mut self) -> Result<(), VehicleNodeError> {
         let before = self.delivered_before.unwrap_or(0);
         if let Some(batch) = self.batch.filter(|b| self.received + before >= b.delivered) {
             self.batch = None;
+            self.waiting_since = None;
             let answer = Processed {
                 t_us: batch.t_us,
                 delivered: batch.delivered,
@@ -395,7 +421,7 @@ pub async fn run(
                         Ok(batch) => {
                             l.delivered_before
                                 .get_or_insert(batch.delivered.saturating_sub(l.received));
-                            l.batch = Some(batch);
+                            l.take_batch(batch);
                             l.answer_batch().await?;
                         }
                         Err(e) => tracing::warn!(error = %e, "malformed delivery batch"),
