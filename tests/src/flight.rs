@@ -173,10 +173,7 @@ impl Flight {
             if child.0.try_wait().expect("wait").is_none() {
                 signal(child, "TERM");
             }
-            let start = Instant::now();
-            while child.0.try_wait().expect("wait").is_none() && start.elapsed().as_secs() < 10 {
-                std::thread::sleep(Duration::from_millis(50));
-            }
+            child.wait_or_kill(Duration::from_secs(10));
         }
         status
     }

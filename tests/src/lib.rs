@@ -78,6 +78,23 @@ impl ChildGuard {
     }
 }
 
+impl ChildGuard {
+    /// Waits up to `limit` for the process to end, then kills it; its exit status either way.
+    pub fn wait_or_kill(&mut self, limit: Duration) -> std::process::ExitStatus {
+        let start = Instant::now();
+        loop {
+            if let Some(status) = self.0.try_wait().expect("wait") {
+                return status;
+            }
+            if start.elapsed() > limit {
+                let _ = self.0.kill();
+                return self.0.wait().expect("wait");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
 impl Drop for ChildGuard {
     fn drop(&mut self) {
         let _ = self.0.kill();

@@ -121,17 +121,7 @@ fn fly_and(
         }
         std::thread::sleep(Duration::from_millis(20));
     };
-    let start = Instant::now();
-    let gcs_status = loop {
-        if let Some(status) = gcs.0.try_wait().unwrap() {
-            break status;
-        }
-        if start.elapsed() > Duration::from_secs(10) {
-            gcs.0.kill().unwrap();
-            break gcs.0.wait().unwrap();
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let gcs_status = gcs.wait_or_kill(Duration::from_secs(10));
     vehicle.0.kill().unwrap();
     vehicle.0.wait().unwrap();
     let read = |n: &str| std::fs::read_to_string(file(dir.path(), n)).unwrap_or_default();

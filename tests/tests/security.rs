@@ -29,7 +29,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use protocol::SimTime;
 use protocol::link::codec::{decode_json, encode_json};
@@ -139,17 +139,7 @@ impl Run {
     fn finish(mut self) -> Outcome {
         let bench_ok = self.bench.wait_bounded(Duration::from_secs(150)).success();
         let gcs = self.gcs.as_mut().expect("flying");
-        let start = Instant::now();
-        let gcs_status = loop {
-            if let Some(status) = gcs.0.try_wait().unwrap() {
-                break status;
-            }
-            if start.elapsed() > Duration::from_secs(10) {
-                gcs.0.kill().unwrap();
-                break gcs.0.wait().unwrap();
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        };
+        let gcs_status = gcs.wait_or_kill(Duration::from_secs(10));
         drop(self.vehicle.take());
         let summary = serde_json::from_str(&self.read("summary.json"))
             .unwrap_or_else(|_| panic!("no summary; the bench said:\n{}", self.read("bench.log")));
