@@ -1,9 +1,10 @@
-//! Real SocketCAN: the bench and the vehicle take off over `socketcan:vcan0` in a VM, with
-//! `candump` recording the bus, and the capture, reassembled and decoded here, carries the
-//! same transfers as the mcast bus does for the same seed. The VM (`scripts/vm/boot.sh`) is
-//! qemu under TCG booting Debian's kernel with its CAN modules; it shares the host's root, so
-//! it runs the binaries of this build. The test is skipped, with the reason, only where no VM
-//! can run: no qemu, no kernel image with its modules, or qemu does not start.
+//! Real SocketCAN: the bench and the vehicle take off and hover over `socketcan:vcan0` in a
+//! VM, with `candump` recording the bus, and the capture, reassembled and decoded here,
+//! carries the same transfers as the mcast bus does for the same seed. The VM
+//! (`scripts/vm/boot.sh`) is qemu under TCG booting Debian's kernel with its CAN modules; it
+//! shares the host's root, so it runs the binaries of this build. The test is skipped, with
+//! the reason, only where no VM can run: no qemu, no kernel image with its modules, or qemu
+//! does not start.
 //!
 //! In lockstep each node's traffic is a function of the seed, so the comparison is node by
 //! node, transfer by transfer (data type, priority, payload), in order. Left out: the
@@ -25,11 +26,12 @@ use protocol::link::recording::RecordingReader;
 use tests::{ChildGuard, binary, package_dir, run_bounded, test_bus};
 
 const SEED: &str = "42";
-/// Simulation time: the take-off and the start of the climb. Under TCG a lockstep second takes
-/// some 2 s of wall time on an idle 2-core machine, and several times that on a loaded one.
-const DURATION_S: &str = "2";
+/// Simulation time: the take-off, the climb to 1 m and the start of the hover. Under TCG a
+/// lockstep second takes some 2 s of wall time on an idle 2-core machine, and several times
+/// that on a loaded one.
+const DURATION_S: &str = "7";
 /// IMU samples in [`DURATION_S`] (500 Hz).
-const IMU_SAMPLES: usize = 1000;
+const IMU_SAMPLES: usize = 3500;
 const BENCH_NODE: u8 = 100;
 const VEHICLE_NODE: u8 = 10;
 /// `uavcan.equipment.ahrs.RawIMU` and `uavcan.equipment.esc.RawCommand`.
@@ -124,6 +126,11 @@ fn mcast_frames(dir: &Path, vehicle_config: &Path) -> Vec<(u64, CanFrame)> {
             .iter()
             .any(|e| e["kind"] == "lift_off"),
         "the vehicle did not take off: {summary}"
+    );
+    let altitude_m = -summary["final_truth"]["position_m"][2].as_f64().unwrap();
+    assert!(
+        (altitude_m - 1.0).abs() < 0.1,
+        "not hovering at 1 m at the end: {summary}"
     );
 
     let mut frames = Vec::new();
