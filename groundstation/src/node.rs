@@ -5,11 +5,9 @@
 //! stamp, then topic, then bytes) when the bench's `bench/gcs/delivered` batch says they are
 //! all here; the batch's time is the station's clock. Then come resends, the script and the
 //! heartbeat, and a `processed` answer that counts what the station has sent, so that a
-//! lockstep bench sees every effect of a delivery before time moves on (a station started
-//! mid-run, in place of one that died, takes what its first batch counts as its start).
-//! A real-time bench does not wait for the answers and sends the next batch regardless:
-//! deliveries still missing 200 ms (batch time) later are written off (`catch_up`) rather
-//! than holding every later batch. Without an emulator
+//! lockstep bench sees every effect of a delivery before time moves on (when a batch is
+//! complete, for a station started mid-run or under a real-time bench: [`BatchGate`]).
+//! Without an emulator
 //! (direct mode) samples are handled as they arrive and telemetry is the clock.
 //!
 //! Camera frames go through the [`Perception`] as they are handled; each gives one guidance
@@ -22,6 +20,7 @@ use std::io::Write;
 use std::time::Duration;
 
 use protocol::SimTime;
+use protocol::link::batch_gate::BatchGate;
 use protocol::link::bench::{Delivered, Processed};
 use protocol::link::codec::{decode_json, encode_json, message_time};
 use protocol::link::diagnostics::{DiagTopic, FrameDiagnostics, NavTransition};
@@ -217,12 +216,7 @@ pub async fn run(
     let mut console_open = options.console && !views.has_console();
     let mut summary = NodeSummary::default();
     let mut pending: Vec<(LinkTopic, Vec<u8>)> = Vec::new();
-    let mut batch: Option<Delivered> = None;
-    // Deliveries counted in the first batch that this process cannot have received: none at
-    // the start of a run, those to its predecessor when it is started again mid-run.
-    let mut delivered_before: Option<u64> = None;
-    // The time of the oldest batch still waiting for its deliveries (see `catch_up`).
-    let mut waiting_since: Option<SimTime> = None;
+    let mut batch = BatchGate::default();
     let mut next_status = SimTime::ZERO;
     let mut last_link: Option<serde_json::Value> = None;
     let mut failure: Option<GcsNodeError> = None;
@@ -268,16 +262,7 @@ pub async fn run(
             sample = delivered.recv_async() => {
                 let Ok(sample) = sample else { break };
                 match decode_json::<Delivered>(&sample.payload().to_bytes()) {
-                    Ok(b) => {
-                        delivered_before.get_or_insert(b.delivered.saturating_sub(summary.received));
-                        if let Some(earlier) = batch.replace(b) {
-                            let since = *waiting_since.get_or_insert(earlier.t_us);
-                            if b.t_us >= since + LATE_BATCH {
-                                catch_up(&mut delivered_before, summary.received, earlier.delivered);
-                                waiting_since = None;
-                            }
-                        }
-                    }
+                    Ok(b) => batch.on_batch(b, summary.received),
                     Err(e) => tracing::warn!(error = %e, "malformed delivery batch"),
                 }
             }
@@ -298,12 +283,7 @@ pub async fn run(
         }
         // A complete batch: handle it in order, advance the clock to its time, answer it
         // last. Direct: handle each sample as it comes; telemetry is the clock.
-        let answered =
-            batch.filter(|b| summary.received + delivered_before.unwrap_or(0) >= b.delivered);
-        if answered.is_some() {
-            batch = None;
-            waiting_since = None;
-        }
+        let answered = batch.complete(summary.received);
         if answered.is_some() || direct_sample {
             let arrival = answered.map(|b| b.t_us);
             let mut handler = Handler {
@@ -433,25 +413,6 @@ pub async fn run(
         Some(e) => Err(e),
         None => Ok(summary),
     }
-}
-
-/// How long (batch time) batches may keep replacing one another unanswered before what is
-/// missing of them is counted as delivered before (see [`catch_up`]).
-const LATE_BATCH: Duration = Duration::from_millis(200);
-
-/// A batch replaced by the next one, [`LATE_BATCH`] after the oldest still unanswered,
-/// before all of it was here: counts what is missing of it as delivered before, so that the
-/// next batches are not waited for on its account.
-///
-/// Only a real-time bench sends a batch before the last one is answered (lockstep waits for
-/// each answer, so this never happens there and its batches stay complete), and there the
-/// marker, on the first priority lane, may overtake the data, or the data may never come
-/// (published before this process's subscriber was in place): with a cumulative count, one
-/// sample missed would hold every later batch for good. What arrives late is handled with
-/// a later batch.
-fn catch_up(delivered_before: &mut Option<u64>, received: u64, delivered: u64) {
-    let before = delivered_before.get_or_insert(0);
-    *before = (*before).max(delivered.saturating_sub(received));
 }
 
 /// A JSON-lines log at `path`, if one is asked for.
@@ -625,22 +586,4 @@ async fn send(
         summary.sent += 1;
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::catch_up;
-
-    #[test]
-    fn a_replaced_batch_writes_off_only_what_is_missing_of_it() {
-        // A station started at the run's start: 10 delivered, 7 here.
-        let mut before = None;
-        catch_up(&mut before, 7, 10);
-        assert_eq!(before, Some(3));
-        // Late samples never lower what was written off; a later deficit raises it.
-        catch_up(&mut before, 12, 14);
-        assert_eq!(before, Some(3));
-        catch_up(&mut before, 12, 20);
-        assert_eq!(before, Some(8));
-    }
 }

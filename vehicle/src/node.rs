@@ -11,9 +11,8 @@
 //! at the next control step in a fixed order, so their effect does not depend on arrival
 //! order. Telemetry goes out at its rate in simulation time, events as they happen. A lockstep
 //! bench is answered: each `bench/vehicle/delivered` batch gets a `processed` once all its
-//! samples are here (a vehicle started mid-run takes what its first batch counts as its
-//! start; a real-time bench, which does not wait, may send the next batch first: deliveries
-//! still missing 200 ms of batch time later are written off), and a control step that published anything on the link tells the bench
+//! samples are here (for a vehicle started mid-run or under a real-time bench:
+//! [`BatchGate`]), and a control step that published anything on the link tells the bench
 //! how much with a LockstepSync frame sent before its esc.RawCommand.
 
 use std::time::Duration;
@@ -22,6 +21,7 @@ use protocol::SimTime;
 use protocol::can::AnyBus;
 use protocol::dronecan::msg::{EscRawCommand, LockstepSync, NodeStatus};
 use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority};
+use protocol::link::batch_gate::BatchGate;
 use protocol::link::bench::{Delivered, Processed};
 use protocol::link::codec::{decode_json, encode_json, message_time};
 use protocol::link::gcs_to_vehicle::{Guidance, Heartbeat, OperatorCommand};
@@ -96,10 +96,6 @@ pub struct NodeSummary {
 type Subscriber =
     zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
-/// How long (batch time) batches may keep replacing one another unanswered before what is
-/// missing of them is written off (see [`Link::take_batch`]).
-const LATE_BATCH: Duration = Duration::from_millis(200);
-
 /// The open link: publishers, subscribers, and what is queued for the next control step.
 struct Link {
     options: LinkOptions,
@@ -111,13 +107,8 @@ struct Link {
     processed: zenoh::pubsub::Publisher<'static>,
     _alive: zenoh::liveliness::LivelinessToken,
     pending: Vec<(LinkTopic, Vec<u8>)>,
-    batch: Option<Delivered>,
+    batch: BatchGate,
     received: u64,
-    /// Deliveries counted in the first batch that this process cannot have received: none
-    /// at the start of a run, those to its predecessor when it is started again mid-run.
-    delivered_before: Option<u64>,
-    /// The time of the oldest batch still unanswered (see [`Link::take_batch`]).
-    waiting_since: Option<SimTime>,
     sent: u64,
     telemetry_seq: u64,
     next_telemetry: SimTime,
@@ -157,10 +148,8 @@ impl Link {
             event,
             processed,
             pending: Vec::new(),
-            batch: None,
+            batch: BatchGate::default(),
             received: 0,
-            delivered_before: None,
-            waiting_since: None,
             sent: 0,
             telemetry_seq: 0,
             next_telemetry: SimTime::ZERO,
@@ -184,29 +173,9 @@ impl Link {
         }
     }
 
-    /// Takes the bench's next batch. One that replaces a batch still unanswered
-    /// [`LATE_BATCH`] after the oldest such: what is missing of the replaced one is counted
-    /// as delivered before. Only a real-time bench sends a batch before the last is answered
-    /// (lockstep waits for each answer): there the marker may overtake the data on its
-    /// priority lane, or the data may never come, and with a cumulative count one sample
-    /// missed would hold every later answer for good.
-    fn take_batch(&mut self, batch: Delivered) {
-        if let Some(earlier) = self.batch.replace(batch) {
-            let since = *self.waiting_since.get_or_insert(earlier.t_us);
-            if batch.t_us >= since + LATE_BATCH {
-                let before = self.delivered_before.get_or_insert(0);
-                *before = (*before).max(earlier.delivered.saturating_sub(self.received));
-                self.waiting_since = None;
-            }
-        }
-    }
-
     /// Answers the bench's batch once all of it is here.
     async fn answer_batch(&mut self) -> Result<(), VehicleNodeError> {
-        let before = self.delivered_before.unwrap_or(0);
-        if let Some(batch) = self.batch.filter(|b| self.received + before >= b.delivered) {
-            self.batch = None;
-            self.waiting_since = None;
+        if let Some(batch) = self.batch.complete(self.received) {
             let answer = Processed {
                 t_us: batch.t_us,
                 delivered: batch.delivered,
@@ -419,9 +388,7 @@ pub async fn run(
                 if let Some(l) = link.as_mut() {
                     match decode_json::<Delivered>(&sample.payload().to_bytes()) {
                         Ok(batch) => {
-                            l.delivered_before
-                                .get_or_insert(batch.delivered.saturating_sub(l.received));
-                            l.take_batch(batch);
+                            l.batch.on_batch(batch, l.received);
                             l.answer_batch().await?;
                         }
                         Err(e) => tracing::warn!(error = %e, "malformed delivery batch"),

@@ -2,6 +2,7 @@
 //! layout, the messages grouped by who sends them, their encodings, their QoS, and session
 //! configuration. `protocol/README.md` is the reference for clients in other languages.
 
+pub mod batch_gate;
 pub mod bench;
 pub mod camera_frame;
 pub mod codec;
