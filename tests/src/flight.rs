@@ -205,6 +205,15 @@ impl Flight {
             .collect()
     }
 
+    /// On the floor with the motors off at the end, never crashed.
+    pub fn assert_landed(&self) {
+        let summary = self.summary();
+        assert_eq!(summary["crashed"], false, "{summary}\n{}", self.logs());
+        let last = *self.truth().last().expect("a truth sample");
+        assert!(-last.position_m[2] < 0.02, "not on the floor: {last:?}");
+        assert_eq!(last.esc_commands, [0; 4], "motors still on");
+    }
+
     /// The bench's summary (panics with the logs when there is none).
     pub fn summary(&self) -> serde_json::Value {
         serde_json::from_str(&self.read("summary.json"))

@@ -38,15 +38,6 @@ fn logged_count(log: &str, message: &str, field: &str) -> u64 {
     value.parse().unwrap_or_else(|_| panic!("{field}={value}"))
 }
 
-/// On the floor, motors off, never crashed.
-fn assert_landed(f: &Flight) {
-    let summary = f.summary();
-    assert_eq!(summary["crashed"], false, "{summary}\n{}", f.logs());
-    let last = *f.truth().last().unwrap();
-    assert!(-last.position_m[2] < 0.02, "not on the floor: {last:?}");
-    assert_eq!(last.esc_commands, [0; 4], "motors still on");
-}
-
 #[test]
 fn a_ground_station_restarted_in_flight_gets_the_vehicle_back() {
     let mut f = Flight::new("fault_gcs_restart");
@@ -79,7 +70,7 @@ fn a_ground_station_restarted_in_flight_gets_the_vehicle_back() {
     );
     // The new station numbered its commands after the old one's: none was a replay.
     assert!(!vehicle.contains("replays"), "{vehicle}");
-    assert_landed(&f);
+    f.assert_landed();
 }
 
 #[test]
@@ -261,7 +252,7 @@ fn corrupted_can_datagrams_and_malformed_link_messages_are_counted_and_ignored()
             .contains("link samples without a readable time")
     );
     assert!(vehicle.contains("to=Landing") && vehicle.contains("to=Disarmed"));
-    assert_landed(&f);
+    f.assert_landed();
 }
 
 /// A bench configuration whose link goes dark in both directions from `from_s` for
@@ -343,7 +334,7 @@ fn a_3_s_link_blackout_makes_the_vehicle_hover_then_fly_on() {
             "not level: {s:?}"
         );
     }
-    assert_landed(&f);
+    f.assert_landed();
 }
 
 #[test]
@@ -365,7 +356,7 @@ fn a_10_s_link_blackout_makes_the_vehicle_land() {
         .find(|s| s.t_us.as_secs_f64() >= BLACKOUT_AT_S + 10.0)
         .unwrap();
     assert!(-back.position_m[2] < 0.02, "still in the air: {back:?}");
-    assert_landed(&f);
+    f.assert_landed();
 }
 
 #[test]
@@ -398,5 +389,5 @@ fn disk_full_under_the_recording_is_a_clear_error_and_the_flight_goes_on() {
             .unwrap()
             .contains("No space")
     );
-    assert_landed(&f);
+    f.assert_landed();
 }

@@ -26,7 +26,6 @@ fn assert_flown_and_landed(f: &Flight, gcs: &str) {
     }
     assert!(!vehicle.contains("failsafe=LinkLost"), "{}", f.logs());
     let summary = f.summary();
-    assert_eq!(summary["crashed"], false, "{}", f.logs());
     let uplink = &summary["link"]["uplink"]["topics"];
     // arm, take_off, stop (and any resends).
     assert!(
@@ -40,11 +39,7 @@ fn assert_flown_and_landed(f: &Flight, gcs: &str) {
         guidance * 2 >= frames,
         "{guidance} guidance for {frames} captures"
     );
-    let last = f.truth().last().cloned().unwrap();
-    assert!(
-        last.position_m[2].abs() < 0.05,
-        "not on the ground: {last:?}"
-    );
+    f.assert_landed();
 }
 
 #[test]
