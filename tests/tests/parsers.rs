@@ -82,16 +82,19 @@ fn offset(text: &str, at: f64) -> usize {
     i
 }
 
+/// The `n` bytes or fewer from `at` (a fraction) in `text`, on character boundaries.
+fn span(text: &str, at: f64, n: usize) -> std::ops::Range<usize> {
+    let start = offset(text, at);
+    let mut end = (start + n).min(text.len());
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    start..end.max(start)
+}
+
 fn apply(mut text: String, edit: &Edit) -> String {
     match edit {
-        Edit::Cut(at, n) => {
-            let start = offset(&text, *at);
-            let end = offset(
-                &text,
-                ((start + n).min(text.len()) as f64) / text.len().max(1) as f64,
-            );
-            text.replace_range(start..end.max(start), "");
-        }
+        Edit::Cut(at, n) => text.replace_range(span(&text, *at, *n), ""),
         Edit::Insert(at, s) => text.insert_str(offset(&text, *at), s),
         Edit::OddValue(at, i) => {
             // The value after the next `=` from here.
@@ -103,13 +106,9 @@ fn apply(mut text: String, edit: &Edit) -> String {
             }
         }
         Edit::Duplicate(at, n) => {
-            let start = offset(&text, *at);
-            let end = offset(
-                &text,
-                ((start + n).min(text.len()) as f64) / text.len().max(1) as f64,
-            );
-            let copy = text[start..end.max(start)].to_owned();
-            text.insert_str(end.max(start), &copy);
+            let range = span(&text, *at, *n);
+            let copy = text[range.clone()].to_owned();
+            text.insert_str(range.end, &copy);
         }
     }
     text
