@@ -222,16 +222,22 @@ fn corrupt_the_link(f: &Flight) {
 #[test]
 fn corrupted_can_datagrams_and_malformed_link_messages_are_counted_and_ignored() {
     let mut f = Flight::new("fault_garbage");
-    f.start_bench(25, &[]);
+    // Real time: the flight gives the burst 8 s of wall time to arrive in. A lockstep bench
+    // on a fast machine can finish the flight before the last message is sent.
+    f.start_bench(25, &["--mode", "real-time"]);
     f.start_vehicle(&[]);
     f.start_gcs(
-        "arm; take_off 1.0; wait hover; start; wait 4s; stop; wait disarmed",
+        "arm; take_off 1.0; wait hover; start; wait 8s; stop; wait disarmed",
         true,
         &[],
     );
     f.wait_for("vehicle-1.log", "to=Displacement", 3 * MINUTE);
     corrupt_the_bus(&f);
     corrupt_the_link(&f);
+    assert!(
+        !f.read("vehicle-1.log").contains("to=Landing"),
+        "the flight landed before the burst was sent: the machine is too loaded for this test"
+    );
     f.wait_for("gcs-1.log", "script: done", 3 * MINUTE);
     f.finish(3 * MINUTE);
     let vehicle = f.read("vehicle-1.log");
@@ -241,7 +247,11 @@ fn corrupted_can_datagrams_and_malformed_link_messages_are_counted_and_ignored()
         "{vehicle}"
     );
     // Commands, guidance and heartbeats: not JSON, the wrong shape, or empty.
-    assert!(logged_count(&vehicle, "vehicle stopped", "link_rejected") >= 3 * BAD_MESSAGES);
+    let rejected = logged_count(&vehicle, "vehicle stopped", "link_rejected");
+    assert!(
+        rejected >= 3 * BAD_MESSAGES,
+        "link_rejected={rejected}\n{vehicle}"
+    );
     let gcs = f.read("gcs-1.log");
     assert!(
         logged_count(&gcs, "malformed=", "malformed") >= 2 * BAD_MESSAGES,
