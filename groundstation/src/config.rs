@@ -42,6 +42,7 @@ impl GcsConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vision::flow::FlowConfig;
 
     fn load(text: &str) -> Result<GcsConfig, ConfigError> {
         let file = tempfile::NamedTempFile::new().unwrap();
@@ -68,5 +69,35 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("eta_threshold_per_s"), "{err}");
+        let err = load("[vision.down]\nwindow_px = 20\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("vision.down.window_px must be odd"), "{err}");
+        let err = load("[vision.front]\nmax_features = 0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("vision.front.max_features"), "{err}");
+        let err = load("[vision.front]\nwindows = 21\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("windows"), "{err}");
+    }
+
+    #[test]
+    fn a_tracker_section_changes_only_the_fields_it_gives() {
+        let config =
+            load("[vision.down]\nmax_features = 400\n[vision.front]\nwindow_px = 21\n").unwrap();
+        let (down, front) = (config.vision.down, config.vision.front);
+        assert_eq!(down.max_features, 400);
+        assert_eq!(down.points, crate::vision::flow::PointSource::Features);
+        // The mesh keeps its own defaults, not the corners'.
+        assert_eq!(front.window_px, 21);
+        assert_eq!(
+            FlowConfig {
+                window_px: 15,
+                ..front
+            },
+            FlowConfig::front()
+        );
     }
 }

@@ -25,6 +25,8 @@ use protocol::link::CameraFrame;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::{ConfigError, positive, within};
+
 /// How the tracked points are chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -104,6 +106,73 @@ impl FlowConfig {
             max_baseline_frames: 8,
             ..Self::default()
         }
+    }
+}
+
+impl FlowConfig {
+    /// Checks every field; the error names it within `section` (`vision.down`, ...).
+    pub fn validate(&self, section: &'static str) -> Result<(), ConfigError> {
+        let counts = [
+            ("max_features", f64::from(self.max_features), 1.0, 10_000.0),
+            ("min_tracked", self.min_tracked as f64, 0.0, 10_000.0),
+            ("mesh_cols", self.mesh_cols as f64, 1.0, 200.0),
+            ("mesh_rows", self.mesh_rows as f64, 1.0, 200.0),
+            ("window_px", f64::from(self.window_px), 3.0, 101.0),
+            ("levels", f64::from(self.levels), 0.0, 8.0),
+            ("iterations", f64::from(self.iterations), 1.0, 1000.0),
+            (
+                "max_baseline_frames",
+                self.max_baseline_frames as f64,
+                1.0,
+                64.0,
+            ),
+            ("quality_level", self.quality_level, f64::MIN_POSITIVE, 1.0),
+            ("min_distance_px", self.min_distance_px, 0.0, 1000.0),
+            (
+                "mesh_extent[0]",
+                self.mesh_extent[0],
+                f64::MIN_POSITIVE,
+                1.0,
+            ),
+            (
+                "mesh_extent[1]",
+                self.mesh_extent[1],
+                f64::MIN_POSITIVE,
+                1.0,
+            ),
+        ];
+        for (field, value, min, max) in counts {
+            within(section, field, value, min, max)?;
+        }
+        if self.window_px % 2 == 0 {
+            return Err(ConfigError::NotOdd {
+                section,
+                field: "window_px",
+                value: i64::from(self.window_px),
+            });
+        }
+        positive(section, "max_error", f64::from(self.max_error))?;
+        positive(
+            section,
+            "target_displacement_px",
+            self.target_displacement_px,
+        )
+    }
+
+    /// Reads `[vision.front]`: the fields given over [`FlowConfig::front`]'s.
+    pub(super) fn deserialize_front<'de, D>(deserializer: D) -> Result<Self, D::Error>
+    where
+        D: serde::Deserializer<'de>,
+    {
+        use serde::de::Error;
+        let given = serde_json::Map::<String, serde_json::Value>::deserialize(deserializer)?;
+        let serde_json::Value::Object(mut fields) =
+            serde_json::to_value(Self::front()).map_err(D::Error::custom)?
+        else {
+            return Err(D::Error::custom("the mesh's defaults are not a table"));
+        };
+        fields.extend(given);
+        serde_json::from_value(serde_json::Value::Object(fields)).map_err(D::Error::custom)
     }
 }
 

@@ -152,6 +152,16 @@ pub enum ConfigError {
         /// What it was set to.
         value: f64,
     },
+    /// A window side that must be odd is even.
+    #[error("{section}.{field} must be odd, not {value}")]
+    NotOdd {
+        /// The TOML section.
+        section: &'static str,
+        /// The field.
+        field: &'static str,
+        /// What it was set to.
+        value: i64,
+    },
     /// A value outside the range the math assumes.
     #[error("{section}.{field} must be between {min} and {max}, not {value}")]
     OutOfRange {
@@ -211,9 +221,16 @@ fn at_least(
 }
 
 /// The `[vision]` section: every stage's parameters.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VisionConfig {
+    /// `[vision.down]`, `cam_d`'s tracker (section II-A): its fields replace those of
+    /// [`flow::FlowConfig::default`].
+    pub down: flow::FlowConfig,
+    /// `[vision.front]`, `cam_f`'s tracker: its fields replace those of
+    /// [`flow::FlowConfig::front`] (a field left out keeps the mesh's value, not the corners').
+    #[serde(deserialize_with = "flow::FlowConfig::deserialize_front")]
+    pub front: flow::FlowConfig,
     /// `[vision.outliers]`, eq. 12–14.
     pub outliers: outliers::OutlierConfig,
     /// `[vision.kalman]`, eq. 8–11.
@@ -228,9 +245,26 @@ pub struct VisionConfig {
     pub avoidance: alarms::AvoidanceConfig,
 }
 
+impl Default for VisionConfig {
+    fn default() -> Self {
+        Self {
+            down: flow::FlowConfig::default(),
+            front: flow::FlowConfig::front(),
+            outliers: Default::default(),
+            kalman: Default::default(),
+            ttc: Default::default(),
+            obstacle: Default::default(),
+            wma: Default::default(),
+            avoidance: Default::default(),
+        }
+    }
+}
+
 impl VisionConfig {
     /// Checks every section; the error names the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.down.validate("vision.down")?;
+        self.front.validate("vision.front")?;
         self.outliers.validate()?;
         self.kalman.validate()?;
         self.ttc.validate()?;

@@ -24,7 +24,7 @@ use protocol::link::{CameraFrame, CameraId};
 
 use super::alarms::{AvoidanceAlarm, AvoidanceSignal, deviation_px_s};
 use super::egomotion::fit_similarity;
-use super::flow::{FlowConfig, FlowError, FlowField, FlowTracker};
+use super::flow::{FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
 use super::rotation::derotate;
@@ -183,8 +183,8 @@ impl Pipeline {
     pub fn new(config: VisionConfig, compensate: bool) -> Result<Self, PipelineError> {
         config.validate()?;
         Ok(Self {
-            down: FlowTracker::new(FlowConfig::default()),
-            front: FlowTracker::new(FlowConfig::front()),
+            down: FlowTracker::new(config.down),
+            front: FlowTracker::new(config.front),
             kalman: FlowKalman::new(config.kalman)?,
             obstacle: ObstacleAlarm::new(config.obstacle)?,
             wma: [
