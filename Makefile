@@ -5,7 +5,7 @@ VENV ?= .venv
 export TAUFLOW_PYTHON ?= $(abspath $(VENV))/bin/python
 export CARGO_TARGET_DIR ?= $(CURDIR)/target
 
-.PHONY: setup demo test lint doc fuzz
+.PHONY: setup demo test lint doc fuzz bench
 
 ## Install missing Debian packages and the Python test virtualenv.
 setup:
@@ -32,3 +32,12 @@ lint:
 FUZZ_SECONDS ?= 30
 fuzz:
 	FUZZ_SECONDS=$(FUZZ_SECONDS) scripts/fuzz.sh
+
+## Benchmarks: criterion (vision, renderer, DroneCAN, mcast, zenoh), then the end-to-end
+## measurements of the release binaries, and one table of every figure beside its baseline
+## and target (benchmarks/README.md). BENCH_ARGS=--quick for a short check.
+BENCH_ARGS ?=
+bench: setup
+	$(CARGO) build --release --workspace --bins
+	$(CARGO) bench -p benchmarks
+	$(CARGO_TARGET_DIR)/release/benchmarks $(BENCH_ARGS)

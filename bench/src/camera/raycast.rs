@@ -188,23 +188,59 @@ pub fn render(
     let world_from_camera =
         (attitude.to_rotation_matrix() * camera.body_from_camera()).into_inner();
     let visible = visible_boxes(world, camera, &position_m, &world_from_camera);
-    let mut sampler = Sampler::default();
-    for (j, row) in pixels.chunks_exact_mut(width).enumerate() {
-        let y = (j as f64 - cy) * per_focal_px;
-        for (i, pixel) in row.iter_mut().enumerate() {
-            let x = (i as f64 - cx) * per_focal_px;
-            let direction = world_from_camera * Vector3::new(x, y, 1.0);
-            *pixel = shade(
-                world,
-                &visible,
-                &position_m,
-                &direction,
-                per_focal_px,
-                &mut sampler,
-            );
-        }
+    // Rows in interleaved bands, one band a thread (the rows that see boxes and those that
+    // see the floor are shared out alike); each pixel depends on nothing but its ray, so the
+    // image is the same however many threads render it.
+    let threads = render_threads();
+    let band_rows = BAND_ROWS.min(height.div_ceil(threads)).max(1);
+    let bands: Vec<(usize, &mut [u8])> = pixels.chunks_mut(band_rows * width).enumerate().collect();
+    let mut shares: Vec<Vec<(usize, &mut [u8])>> = (0..threads).map(|_| Vec::new()).collect();
+    for (k, band) in bands {
+        shares[k % threads].push((k, band));
     }
+    let render_share = |share: Vec<(usize, &mut [u8])>| {
+        let mut sampler = Sampler::default();
+        for (k, band) in share {
+            for (r, row) in band.chunks_exact_mut(width).enumerate() {
+                let y = ((k * band_rows + r) as f64 - cy) * per_focal_px;
+                for (i, pixel) in row.iter_mut().enumerate() {
+                    let x = (i as f64 - cx) * per_focal_px;
+                    let direction = world_from_camera * Vector3::new(x, y, 1.0);
+                    *pixel = shade(
+                        world,
+                        &visible,
+                        &position_m,
+                        &direction,
+                        per_focal_px,
+                        &mut sampler,
+                    );
+                }
+            }
+        }
+    };
+    std::thread::scope(|scope| {
+        let mut shares = shares.into_iter();
+        let mine = shares.next();
+        let others: Vec<_> = shares.map(|s| scope.spawn(|| render_share(s))).collect();
+        if let Some(share) = mine {
+            render_share(share);
+        }
+        for other in others {
+            other
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        }
+    });
     Ok(())
+}
+
+/// Rows of a band: a thread renders every n-th band.
+const BAND_ROWS: usize = 8;
+
+/// The threads a frame is rendered on: the machine's cores, at most 8.
+fn render_threads() -> usize {
+    static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(8)))
 }
 
 /// The indices of the boxes that may appear in the image: all but those wholly behind the

@@ -161,14 +161,46 @@ fn write(path: &Path, text: &str) -> Result<(), RunnerError> {
     std::fs::write(path, text).map_err(|e| file_error(path, e))
 }
 
+/// How long a child stopped with SIGTERM has to exit before it is killed.
+const STOP_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Stops `child` with SIGTERM (it finishes its logs), then SIGKILL after [`STOP_TIMEOUT`].
+async fn stop(child: &mut tokio::process::Child) {
+    if let Some(pid) = child.id() {
+        let pid = nix::unistd::Pid::from_raw(pid as i32);
+        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+        if tokio::time::timeout(STOP_TIMEOUT, child.wait())
+            .await
+            .is_ok()
+        {
+            return;
+        }
+        tracing::warn!(%pid, "a child did not stop within {STOP_TIMEOUT:?} of SIGTERM: killed");
+    }
+    let _ = child.kill().await;
+}
+
+/// The JSON lines of `path` (none when it is absent). A last line cut short (a process
+/// killed mid-write) is left out with a warning; any other bad line is an error.
 fn read_lines<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, RunnerError> {
     let text = match std::fs::read_to_string(path) {
         Ok(text) => text,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(file_error(path, e)),
     };
-    text.lines()
-        .filter(|l| !l.trim().is_empty())
+    let cut_short = text
+        .rsplit('\n')
+        .next()
+        .filter(|last| !last.trim().is_empty());
+    let mut lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    if let Some(last) = cut_short
+        && serde_json::from_str::<serde_json::Value>(last).is_err()
+    {
+        tracing::warn!(path = %path.display(), "the last line is cut short: left out");
+        lines.pop();
+    }
+    lines
+        .into_iter()
         .map(|l| serde_json::from_str(l).map_err(|e| file_error(path, e)))
         .collect()
 }
@@ -328,12 +360,20 @@ async fn run_one(
             Some(e)
         }
     };
-    let gcs_status = tokio::time::timeout(GCS_EXIT_TIMEOUT, gcs_child.wait()).await;
+    // A station whose script is done leaves, which ends the run, and exits by itself; one
+    // still in its script when the duration ran out is stopped as an operator would, with
+    // SIGTERM, so that its logs are complete.
+    let grace = if summary.gcs_left_at_s.is_some() {
+        GCS_EXIT_TIMEOUT
+    } else {
+        Duration::from_millis(500)
+    };
+    let gcs_status = tokio::time::timeout(grace, gcs_child.wait()).await;
     let script_done = matches!(&gcs_status, Ok(Ok(status)) if status.success());
     if gcs_status.is_err() {
-        let _ = gcs_child.kill().await;
+        stop(&mut gcs_child).await;
     }
-    let _ = vehicle_child.kill().await;
+    stop(&mut vehicle_child).await;
     write(
         &file("summary.json"),
         &serde_json::to_string_pretty(&summary).map_err(run_error)?,
@@ -432,6 +472,24 @@ pub async fn run_scenario(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_last_line_cut_short_is_left_out_and_any_other_bad_line_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("lines.jsonl");
+        std::fs::write(&path, "{\"a\": 1}\n{\"a\": 2}\n{\"a\": 3, \"b\"").unwrap();
+        let values: Vec<serde_json::Value> = read_lines(&path).unwrap();
+        assert_eq!(values.len(), 2);
+        std::fs::write(&path, "{\"a\": 1}\n{\"a\": 2}\n").unwrap();
+        assert_eq!(read_lines::<serde_json::Value>(&path).unwrap().len(), 2);
+        std::fs::write(&path, "{\"a\": 1\n{\"a\": 2}\n").unwrap();
+        assert!(read_lines::<serde_json::Value>(&path).is_err());
+        assert!(
+            read_lines::<serde_json::Value>(&dir.path().join("none"))
+                .unwrap()
+                .is_empty()
+        );
+    }
 
     #[test]
     fn run_directories_are_named_by_variant_and_seed() {

@@ -449,3 +449,47 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
     }
     assert!(culled >= 8, "{culled}");
 }
+
+#[test]
+fn the_threaded_render_is_pixel_for_pixel_the_ray_by_ray_one() {
+    // A box half across the view, so that bands see different things; odd sizes, so that
+    // the last band is short.
+    let world = World {
+        boxes: vec![AxisBox::new([3.0, -0.5, -2.0], [3.5, 4.0, 0.0])],
+        ..World::default()
+    };
+    let camera = CameraModel {
+        width: 97,
+        height: 61,
+        mount: CameraId::Front,
+        ..CameraModel::default()
+    };
+    let position = Vector3::new(0.0, 0.0, -1.0);
+    let attitude = UnitQuaternion::from_euler_angles(0.05, -0.1, 0.2);
+    let mut pixels = vec![0; 97 * 61];
+    render(&world, &camera, position, attitude, &mut pixels).unwrap();
+    let world_from_camera =
+        (attitude.to_rotation_matrix() * camera.body_from_camera()).into_inner();
+    let all: Vec<usize> = (0..world.boxes.len()).collect();
+    let (cx, cy) = camera.principal_point_px();
+    let per_focal_px = 1.0 / camera.focal_px();
+    for j in 0..61 {
+        for i in 0..97 {
+            let direction = world_from_camera
+                * Vector3::new(
+                    (i as f64 - cx) * per_focal_px,
+                    (j as f64 - cy) * per_focal_px,
+                    1.0,
+                );
+            let expected = shade(
+                &world,
+                &all,
+                &position,
+                &direction,
+                per_focal_px,
+                &mut Sampler::default(),
+            );
+            assert_eq!(pixels[j * 97 + i], expected, "pixel ({i}, {j})");
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! The link path through the real binaries in real time (`scenarios/hover.toml`, the bench
+//! the zenoh hub and link emulator), watched by a zenoh client of the bench's:
+//!
+//! - the path's own latency, with no emulated delay: from a camera frame's delivery to the
+//!   ground station (`gcs/rx/camera/*`) to the delivery to the vehicle of the guidance the
+//!   ground station made from that frame (`vehicle/rx/guidance`, by camera and frame
+//!   number): zenoh twice each way, the vision, the emulator's scheduling;
+//! - the emulator's accuracy, with a configured delay: each telemetry message's time from
+//!   the vehicle's publication (`vehicle/tx/telemetry`) to its delivery
+//!   (`gcs/rx/telemetry`), against the delay configured.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use protocol::link::codec::decode_json;
+use protocol::link::gcs_to_vehicle::Guidance;
+use protocol::link::session::{DefaultRole, SessionArgs};
+use protocol::link::vehicle_to_gcs::Telemetry;
+use protocol::link::{CameraFrame, CameraId, Keys, LinkTopic};
+use serde::{Deserialize, Serialize};
+
+/// Quantiles of one measured delay, ms.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct Quantiles {
+    /// Values.
+    pub count: u64,
+    /// Median, ms.
+    pub p50_ms: f64,
+    /// 99th percentile, ms.
+    pub p99_ms: f64,
+    /// Largest, ms.
+    pub max_ms: f64,
+}
+
+fn quantiles(mut values_ms: Vec<f64>) -> Option<Quantiles> {
+    let s = bench::report::series::latency_summary(&mut values_ms)?;
+    Some(Quantiles {
+        count: s.count,
+        p50_ms: s.p50_ms,
+        p99_ms: s.p99_ms,
+        max_ms: s.max_ms,
+    })
+}
+
+/// What the watcher saw of one run.
+#[derive(Debug, Clone, Default)]
+pub struct Watched {
+    /// Frame delivered → its guidance delivered, ms.
+    pub frame_to_guidance_ms: Vec<f64>,
+    /// Telemetry published → delivered, ms.
+    pub telemetry_delay_ms: Vec<f64>,
+}
+
+/// Follows the keys of one run by arrival, in one place so that the arithmetic is tested.
+#[derive(Debug, Default)]
+pub struct Watcher {
+    frames: HashMap<(CameraId, u32), Instant>,
+    guided: std::collections::HashSet<(CameraId, u32)>,
+    telemetry_sent: HashMap<u64, Instant>,
+    watched: Watched,
+}
+
+impl Watcher {
+    /// A sample on `key` at `at`; unreadable ones are left out.
+    pub fn on_sample(&mut self, keys: &Keys, key: &str, payload: &[u8], at: Instant) {
+        let delivered = |topic| keys.rx(topic) == key;
+        if key == keys.tx(LinkTopic::Telemetry) {
+            if let Ok(t) = decode_json::<Telemetry>(payload) {
+                self.telemetry_sent.insert(t.seq, at);
+            }
+        } else if delivered(LinkTopic::Telemetry) {
+            if let Ok(t) = decode_json::<Telemetry>(payload)
+                && let Some(sent) = self.telemetry_sent.remove(&t.seq)
+            {
+                self.watched
+                    .telemetry_delay_ms
+                    .push(at.duration_since(sent).as_secs_f64() * 1e3);
+            }
+        } else if delivered(LinkTopic::Camera(CameraId::Front))
+            || delivered(LinkTopic::Camera(CameraId::Down))
+        {
+            if let Ok(frame) = CameraFrame::decode(payload) {
+                self.frames.insert((frame.camera, frame.seq), at);
+            }
+        } else if delivered(LinkTopic::Guidance)
+            && let Ok(g) = decode_json::<Guidance>(payload)
+            && let Some(delivered) = self.frames.get(&(g.camera, g.frame_seq))
+            && self.guided.insert((g.camera, g.frame_seq))
+        {
+            self.watched
+                .frame_to_guidance_ms
+                .push(at.duration_since(*delivered).as_secs_f64() * 1e3);
+        }
+    }
+}
+
+/// The link path's figures.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LinkPath {
+    /// Frame delivered → guidance delivered, no emulated delay.
+    pub frame_to_guidance: Option<Quantiles>,
+    /// The delay configured for the accuracy run, ms.
+    pub configured_delay_ms: f64,
+    /// |applied − configured|, ms, over the telemetry of the accuracy run.
+    pub delay_error: Option<Quantiles>,
+}
+
+/// Runs `scenarios/hover.toml` in real time with `latency_ms` on both directions in `dir`,
+/// watching the link.
+fn watch_run(dir: &Path, latency_ms: f64, bus: u8) -> anyhow::Result<Watched> {
+    let endpoint = super::free_endpoint()?;
+    let mut bench = super::command("bench", dir, "bench.log")?
+        .arg("run")
+        .arg(crate::workspace_dir().join("scenarios/hover.toml"))
+        .args(["--mode", "real-time", "--no-record"])
+        .args(["--can", &format!("mcast:{bus}")])
+        .args(["--zenoh-listen", &endpoint])
+        .args(["--latency-ms", &format!("{latency_ms}")])
+        .arg("--out")
+        .arg(dir.join("runs"))
+        .spawn()
+        .context("starting the bench")?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    let watched = runtime.block_on(async {
+        let config = SessionArgs {
+            connect: vec![endpoint.clone()],
+            ..SessionArgs::default()
+        }
+        .to_config(DefaultRole::Spoke)?;
+        let give_up = Instant::now() + Duration::from_secs(30);
+        let session = loop {
+            match zenoh::open(config.clone()).await {
+                Ok(s) => break s,
+                Err(_) if Instant::now() < give_up => {
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+                Err(e) => anyhow::bail!("cannot reach the bench at {endpoint}: {e}"),
+            }
+        };
+        let keys = Keys::new(Keys::DEFAULT_VEHICLE)?;
+        let all = session
+            .declare_subscriber(format!("{}/**", protocol::link::keys::ROOT))
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut watcher = Watcher::default();
+        loop {
+            match tokio::time::timeout(Duration::from_millis(200), all.recv_async()).await {
+                Ok(Ok(sample)) => watcher.on_sample(
+                    &keys,
+                    sample.key_expr().as_str(),
+                    &sample.payload().to_bytes(),
+                    Instant::now(),
+                ),
+                Ok(Err(_)) => break,
+                Err(_) => {
+                    if bench.try_wait()?.is_some() {
+                        break;
+                    }
+                }
+            }
+        }
+        let _ = session.close().await;
+        Ok(watcher.watched)
+    });
+    let _ = bench.kill();
+    let _ = bench.wait();
+    watched
+}
+
+/// Both runs in `dir`: the path with no delay, then the emulator with `delay_ms`.
+pub fn run(dir: &Path, delay_ms: f64, bus: u8) -> anyhow::Result<LinkPath> {
+    let bare = dir.join("no-delay");
+    let delayed = dir.join("delayed");
+    std::fs::create_dir_all(&bare)?;
+    std::fs::create_dir_all(&delayed)?;
+    let path = watch_run(&bare, 0.0, bus)?;
+    let accuracy = watch_run(&delayed, delay_ms, bus)?;
+    Ok(LinkPath {
+        frame_to_guidance: quantiles(path.frame_to_guidance_ms),
+        configured_delay_ms: delay_ms,
+        delay_error: quantiles(
+            accuracy
+                .telemetry_delay_ms
+                .iter()
+                .map(|d| (d - delay_ms).abs())
+                .collect(),
+        ),
+    })
+}

@@ -1,0 +1,296 @@
+//! The one table of `make bench`: each figure beside its baseline and its target, from
+//! criterion's estimates (`target/criterion/<group>/<function>/new/estimates.json`), the
+//! per-iteration quantiles ([`crate::iterations`]) and the end-to-end measurements
+//! ([`crate::measure`]).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::iterations;
+use crate::measure::imu_jitter::ImuJitter;
+use crate::measure::link_path::LinkPath;
+use crate::measure::lockstep::LockstepRun;
+
+/// The end-to-end figures of one `benchmarks` run.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct Measurements {
+    /// The course in lockstep, cameras at 30 Hz.
+    pub course: Option<LockstepRun>,
+    /// The course cut short, against the camera rate.
+    pub camera_rates: Vec<LockstepRun>,
+    /// The IMU at 1 kHz in real time.
+    pub imu_jitter: Option<ImuJitter>,
+    /// The link path.
+    pub link_path: Option<LinkPath>,
+}
+
+/// criterion's median of benchmark `id` (`group/function`), ms per iteration.
+pub fn criterion_median_ms(criterion_dir: &Path, id: &str) -> Option<f64> {
+    let path = criterion_dir.join(id).join("new/estimates.json");
+    let text = std::fs::read_to_string(path).ok()?;
+    let value: serde_json::Value = serde_json::from_str(&text).ok()?;
+    Some(value["median"]["point_estimate"].as_f64()? / 1e6)
+}
+
+/// The machine the figures come from: CPU, cores, kernel, compiler.
+pub fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("model name"))
+                .map(|v| v.trim_start_matches([' ', '\t', ':']).to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_default();
+    let os = std::fs::read_to_string("/etc/os-release")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("PRETTY_NAME="))
+                .map(|v| v.trim_matches('"').to_owned())
+        })
+        .unwrap_or_default();
+    let rustc = std::process::Command::new("rustc")
+        .arg("--version")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+        .unwrap_or_default();
+    format!("{cpu}, {cores} cores, {os} (Linux {kernel}), {rustc}, release build")
+}
+
+fn ms(v: Option<f64>) -> String {
+    v.map_or("–".into(), |v| {
+        if v < 0.1 {
+            format!("{:.1} µs", v * 1e3)
+        } else {
+            format!("{v:.2} ms")
+        }
+    })
+}
+
+/// The elements an iteration of benchmark `id` handles (its criterion throughput).
+pub fn criterion_elements(criterion_dir: &Path, id: &str) -> Option<f64> {
+    let path = criterion_dir.join(id).join("new/benchmark.json");
+    let text = std::fs::read_to_string(path).ok()?;
+    let value: serde_json::Value = serde_json::from_str(&text).ok()?;
+    value["throughput"]["Elements"].as_f64()
+}
+
+fn per_s(ms_per_iteration: Option<f64>, elements: Option<f64>) -> String {
+    ms_per_iteration
+        .zip(elements)
+        .map_or("–".into(), |(ms, elements)| {
+            let rate = elements / (ms / 1e3);
+            if rate >= 1e6 {
+                format!("{:.2} M/s", rate / 1e6)
+            } else {
+                format!("{:.0} k/s", rate / 1e3)
+            }
+        })
+}
+
+fn verdict(ok: Option<bool>) -> &'static str {
+    match ok {
+        Some(true) => "met",
+        Some(false) => "**missed**",
+        None => "–",
+    }
+}
+
+/// The table in Markdown.
+pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
+    let median = |id: &str| criterion_median_ms(criterion_dir, id);
+    let p99 = |id: &str| iterations::read(id).map(|s| s.p99_ms);
+    let mut t = String::new();
+    let _ = writeln!(t, "Machine: {machine}.\n");
+    let _ = writeln!(t, "| figure | measured | baseline | target | |");
+    let _ = writeln!(t, "|---|---|---|---|---|");
+    let mut row =
+        |figure: &str, measured: String, baseline: String, target: &str, ok: Option<bool>| {
+            let _ = writeln!(
+                t,
+                "| {figure} | {measured} | {baseline} | {target} | {} |",
+                verdict(ok)
+            );
+        };
+    let vision = median("vision/pipeline_320x240");
+    row(
+        "vision per frame pair, 320×240, both cameras, one core (median / p99; share of 33 ms)",
+        format!(
+            "{} / {}; {}",
+            ms(vision),
+            ms(p99("vision/pipeline_320x240")),
+            vision.map_or("–".into(), |v| format!(
+                "{:.1} %",
+                v / (1e3 / 30.0) * 100.0
+            ))
+        ),
+        format!(
+            "plain `calcOpticalFlowPyrLK`, 100 corners, 21×21, 3 levels: {} / {}",
+            ms(median("vision/plain_lk_320x240")),
+            ms(p99("vision/plain_lk_320x240"))
+        ),
+        "< 2 ms median",
+        vision.map(|v| v < 2.0),
+    );
+    let render = median("render/pair_320x240");
+    row(
+        "renderer, both cameras, 320×240 (median)",
+        ms(render),
+        format!(
+            "160×120: {}; 640×480: {}",
+            ms(median("render/pair_160x120")),
+            ms(median("render/pair_640x480"))
+        ),
+        "< 2 ms",
+        render.map(|v| v < 2.0),
+    );
+    for (figure, id) in [
+        (
+            "DroneCAN RawIMU encode (frames/s)",
+            "dronecan/encode_raw_imu",
+        ),
+        (
+            "DroneCAN RawIMU reassemble + decode (frames/s)",
+            "dronecan/decode_raw_imu",
+        ),
+        (
+            "DroneCAN esc.RawCommand encode (frames/s)",
+            "dronecan/encode_esc_raw_command",
+        ),
+        (
+            "mcast bus send + receive on loopback (frames/s)",
+            "mcast/send_receive_loopback",
+        ),
+    ] {
+        let rate = per_s(median(id), criterion_elements(criterion_dir, id));
+        row(figure, rate, "–".into(), "–", None);
+    }
+    let zenoh = |id: &str| format!("{} / {}", ms(median(id)), ms(p99(id)));
+    let path = m.link_path.as_ref();
+    row(
+        "link path, frame delivered → its guidance delivered, no delay (p50 / p99)",
+        path.and_then(|p| p.frame_to_guidance)
+            .map_or("–".into(), |q| {
+                format!("{} / {}", ms(Some(q.p50_ms)), ms(Some(q.p99_ms)))
+            }),
+        format!(
+            "bare zenoh round trip, 64 B: {}; 76.8 kB: {}",
+            zenoh("zenoh/round_trip_64B"),
+            zenoh("zenoh/round_trip_76800B")
+        ),
+        "–",
+        None,
+    );
+    row(
+        "emulator delay error, |applied − configured| (p50 / p99)",
+        path.and_then(|p| p.delay_error.map(|q| (p.configured_delay_ms, q)))
+            .map_or("–".into(), |(d, q)| {
+                format!(
+                    "{} / {} at {d:.0} ms",
+                    ms(Some(q.p50_ms)),
+                    ms(Some(q.p99_ms))
+                )
+            }),
+        "–".into(),
+        "–",
+        None,
+    );
+    let course = m.course.as_ref();
+    row(
+        "lockstep real-time factor, `course`, 2 cameras at 30 Hz, IMU 500 Hz",
+        course.map_or("–".into(), |c| {
+            format!(
+                "{:.1}× ({:.0} s in {:.0} s{})",
+                c.real_time_factor,
+                c.sim_time_s,
+                c.wall_time_s,
+                if c.passed {
+                    ""
+                } else {
+                    ", expectations missed"
+                }
+            )
+        }),
+        "PX4 lockstep SITL: 6–10× on desktops".into(),
+        "≥ 20×",
+        course.map(|c| c.real_time_factor >= 20.0),
+    );
+    let jitter = m.imu_jitter.as_ref();
+    row(
+        "real time: IMU period jitter at 1 kHz over mcast, p99 (lost samples)",
+        jitter.map_or("–".into(), |j| {
+            format!(
+                "{:.0} µs (median {:.0} µs, max {:.0} µs; {} lost of {} in {:.0} s)",
+                j.p99_us, j.p50_us, j.max_us, j.lost, j.samples, j.duration_s
+            )
+        }),
+        "–".into(),
+        "< 200 µs, none lost",
+        jitter.map(|j| j.p99_us < 200.0 && j.lost == 0),
+    );
+    if let Some(c) = course {
+        let memory: Vec<String> = c
+            .peak_memory_kib
+            .iter()
+            .map(|(name, kib)| format!("{name} {:.0} MiB", *kib as f64 / 1024.0))
+            .collect();
+        row(
+            "peak memory during `course` (VmHWM)",
+            memory.join(", "),
+            "–".into(),
+            "–",
+            None,
+        );
+    }
+    let points: Vec<String> = [50, 100, 200, 400]
+        .iter()
+        .map(|n| format!("{n}: {}", ms(median(&format!("vision_points/{n}")))))
+        .collect();
+    row(
+        "vision per pair against the points per camera (median)",
+        points.join(", "),
+        "–".into(),
+        "–",
+        None,
+    );
+    let sizes: Vec<String> = ["160x120", "320x240", "640x480"]
+        .iter()
+        .map(|s| {
+            format!(
+                "{}: {}",
+                s.replace('x', "×"),
+                ms(median(&format!("vision_resolution/{s}")))
+            )
+        })
+        .collect();
+    row(
+        "vision per pair against the resolution (median)",
+        sizes.join(", "),
+        "–".into(),
+        "–",
+        None,
+    );
+    if !m.camera_rates.is_empty() {
+        let rates: Vec<String> = m
+            .camera_rates
+            .iter()
+            .map(|r| format!("{:.0} Hz: {:.1}×", r.camera_rate_hz, r.real_time_factor))
+            .collect();
+        row(
+            "lockstep factor against the camera rate (`course`, first 30 s)",
+            rates.join(", "),
+            "–".into(),
+            "–",
+            None,
+        );
+    }
+    t
+}
