@@ -20,6 +20,7 @@
 //! - [`recorder`]: the run's MCAP recording: every message on both sides of the link, the
 //!   CAN traffic raw and decoded, the truth, and Foxglove's views of them.
 //! - [`report`]: a run's report from its recording: Markdown, SVG plots and JSON.
+//! - [`wall_timer`]: the real-time pacing's deadline timer (µs, not tokio's 1 ms wheel).
 //! - [`sweep`]: `bench sweep`, scenarios over a grid of link settings and seeds, run in
 //!   parallel, summed up in a CSV, a table, plots and the safe envelope.
 
@@ -38,3 +39,4 @@ pub mod sensors;
 pub mod sequence;
 pub mod simulation;
 pub mod sweep;
+pub mod wall_timer;

@@ -30,6 +30,7 @@ use crate::link::LinkStats;
 use crate::link_io::{LinkIo, LinkIoError};
 use crate::recorder::{RecordingSummary, RunRecorder};
 use crate::simulation::{Simulation, SimulationError};
+use crate::wall_timer::WallTimer;
 
 /// Lockstep: while the bench waits for the link, a NodeStatus this often (wall clock).
 const LOCKSTEP_KEEPALIVE: Duration = Duration::from_millis(100);
@@ -114,6 +115,9 @@ pub enum RunError {
     /// A camera could not render.
     #[error("camera: {0}")]
     Camera(#[from] CameraError),
+    /// Real time: the pacing's timer failed.
+    #[error("the real-time pacing's timer: {0}")]
+    Timer(std::io::Error),
 }
 
 /// A floor event with its time.
@@ -339,6 +343,7 @@ pub async fn run(
         ProgressBar::hidden()
     };
     let wall_start = Instant::now();
+    let wall_timer = WallTimer::new().map_err(RunError::Timer)?;
     let mut commands = [0i16; 4];
     let mut events = Vec::new();
     let mut imu_samples = 0u64;
@@ -459,7 +464,10 @@ pub async fn run(
                     let mut latest = None;
                     loop {
                         tokio::select! {
-                            _ = tokio::time::sleep_until(deadline) => return Ok(latest),
+                            r = wall_timer.sleep_until(deadline) => {
+                                r.map_err(RunError::Timer)?;
+                                return Ok(latest);
+                            }
                             received = node.receive() => {
                                 if let Some(c) = command_from(&received?, vehicle) {
                                     latest = Some(c);

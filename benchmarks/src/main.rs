@@ -2,7 +2,7 @@
 //! lockstep and in real time), then the one table of every figure beside its baseline and
 //! target, with criterion's results of `cargo bench -p benchmarks`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
@@ -23,6 +23,9 @@ struct Args {
     /// Only print the table, from the last measurements and criterion's last results.
     #[arg(long)]
     table_only: bool,
+    /// Only these measurements (the others are kept from the last run's).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    only: Vec<Measurement>,
     /// Camera rates the lockstep factor is measured against, Hz.
     #[arg(long, value_delimiter = ',', default_value = "15,30,60")]
     camera_rates: Vec<f64>,
@@ -31,51 +34,65 @@ struct Args {
     work_dir: Option<PathBuf>,
 }
 
+/// One end-to-end measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Measurement {
+    /// The course in lockstep (real-time factor, peak memory).
+    Course,
+    /// The lockstep factor against the camera rate.
+    CameraRates,
+    /// The IMU at 1 kHz in real time.
+    ImuJitter,
+    /// The link path and the emulator's delay.
+    LinkPath,
+}
+
 fn spinner(message: &str) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new_spinner().with_message(message.to_owned());
     bar.enable_steady_tick(Duration::from_millis(200));
     bar
 }
 
-fn measure(args: &Args, dir: &std::path::Path) -> anyhow::Result<Measurements> {
-    let mut m = Measurements::default();
-    let step = |name: &str| -> anyhow::Result<PathBuf> {
-        let d = dir.join(name);
-        std::fs::create_dir_all(&d)?;
-        Ok(d)
-    };
-    let bar = spinner("lockstep: the course scenario, cameras at 30 Hz");
-    let course_s = args.quick.then_some(30.0);
-    m.course = Some(lockstep::run(
-        &step("course")?,
-        30.0,
-        course_s,
-        bus_number(0),
-    )?);
-    bar.finish_with_message("lockstep course: done");
-    for &rate in &args.camera_rates {
-        let bar = spinner(&format!(
-            "lockstep: the course's first 30 s, cameras at {rate} Hz"
-        ));
-        m.camera_rates.push(lockstep::run(
-            &step(&format!("cameras-{rate}hz"))?,
-            rate,
-            Some(30.0),
-            bus_number(1),
-        )?);
-        bar.finish_with_message(format!("lockstep at {rate} Hz: done"));
+fn step(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
+    let d = dir.join(name);
+    std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+    Ok(d)
+}
+
+fn measure(args: &Args, dir: &Path, mut m: Measurements) -> anyhow::Result<Measurements> {
+    let wanted = |which| args.only.is_empty() || args.only.contains(&which);
+    if wanted(Measurement::Course) {
+        let bar = spinner("lockstep: the course scenario, cameras at 30 Hz");
+        let course_s = args.quick.then_some(30.0);
+        let run = lockstep::run(&step(dir, "course")?, 30.0, course_s, bus_number(0))?;
+        m.course = Some(run);
+        bar.finish_with_message("lockstep course: done");
     }
-    let span_s = if args.quick { 10.0 } else { 60.0 };
-    let bar = spinner(&format!("real time: the IMU at 1 kHz for {span_s:.0} s"));
-    m.imu_jitter = Some(imu_jitter::run(
-        &step("imu-jitter")?,
-        span_s,
-        bus_number(2),
-    )?);
-    bar.finish_with_message("IMU jitter: done");
-    let bar = spinner("real time: the link path (hover, twice)");
-    m.link_path = Some(link_path::run(&step("link-path")?, 50.0, bus_number(3))?);
-    bar.finish_with_message("link path: done");
+    if wanted(Measurement::CameraRates) {
+        m.camera_rates.clear();
+        for &rate in &args.camera_rates {
+            let bar = spinner(&format!(
+                "lockstep: the course's first 30 s, cameras at {rate} Hz"
+            ));
+            let d = step(dir, &format!("cameras-{rate}hz"))?;
+            m.camera_rates
+                .push(lockstep::run(&d, rate, Some(30.0), bus_number(1))?);
+            bar.finish_with_message(format!("lockstep at {rate} Hz: done"));
+        }
+    }
+    if wanted(Measurement::ImuJitter) {
+        let span_s = if args.quick { 10.0 } else { 60.0 };
+        let bar = spinner(&format!("real time: the IMU at 1 kHz for {span_s:.0} s"));
+        let d = step(dir, "imu-jitter")?;
+        m.imu_jitter = Some(imu_jitter::run(&d, span_s, bus_number(2))?);
+        bar.finish_with_message("IMU jitter: done");
+    }
+    if wanted(Measurement::LinkPath) {
+        let bar = spinner("real time: the link path (hover, twice)");
+        let d = step(dir, "link-path")?;
+        m.link_path = Some(link_path::run(&d, 50.0, bus_number(3))?);
+        bar.finish_with_message("link path: done");
+    }
     Ok(m)
 }
 
@@ -84,22 +101,25 @@ fn main() -> anyhow::Result<()> {
     let out = benchmarks::output_dir();
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let measurements_path = out.join("measurements.json");
+    let last: Measurements = match std::fs::read_to_string(&measurements_path) {
+        Ok(text) => serde_json::from_str(&text)
+            .with_context(|| format!("reading {}", measurements_path.display()))?,
+        Err(_) => Measurements::default(),
+    };
     let measurements = if args.table_only {
-        match std::fs::read_to_string(&measurements_path) {
-            Ok(text) => serde_json::from_str(&text)
-                .with_context(|| format!("reading {}", measurements_path.display()))?,
-            Err(_) => Measurements::default(),
-        }
+        last
     } else {
-        let temporary;
-        let dir = match &args.work_dir {
-            Some(d) => d.clone(),
-            None => {
-                temporary = tempfile::tempdir()?;
-                temporary.path().to_path_buf()
-            }
+        let temporary = tempfile::tempdir()?;
+        let dir = args
+            .work_dir
+            .clone()
+            .unwrap_or_else(|| temporary.path().to_path_buf());
+        let kept = if args.only.is_empty() {
+            Measurements::default()
+        } else {
+            last
         };
-        let m = measure(&args, &dir)?;
+        let m = measure(&args, &dir, kept)?;
         std::fs::write(&measurements_path, serde_json::to_string_pretty(&m)?)?;
         m
     };

@@ -1,7 +1,8 @@
 //! The IMU's timing in real time: a bench publishing RawIMU at 1 kHz on an mcast bus for a
 //! minute, with the vehicle on the bus answering each sample, heard by a third node. The
 //! period between arrivals against the nominal 1 ms (the jitter a receiver sees), and the
-//! samples lost (gaps in the messages' own timestamps).
+//! samples lost (gaps in the messages' own timestamps). Every arrival is kept in
+//! `imu-arrivals.csv` of the run's directory.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -117,6 +118,15 @@ pub fn run(dir: &Path, span_s: f64, bus: u8) -> anyhow::Result<ImuJitter> {
     let _ = bench.wait();
     let _ = vehicle.wait();
     let (arrivals, stamps) = heard?;
+    let samples: Vec<String> = arrivals
+        .iter()
+        .zip(&stamps)
+        .map(|(a, s)| format!("{a},{s}"))
+        .collect();
+    std::fs::write(
+        dir.join("imu-arrivals.csv"),
+        format!("arrival_us,stamp_us\n{}\n", samples.join("\n")),
+    )?;
     summarise(&arrivals, &stamps).context("no IMU sample heard")
 }
 
