@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use nix::sys::time::TimeSpec;
 use nix::sys::timerfd::{ClockId, Expiration, TimerFd, TimerFlags, TimerSetTimeFlags};
+use tokio::io::Interest;
 use tokio::io::unix::AsyncFd;
 use tokio::time::Instant;
 
@@ -40,7 +41,9 @@ impl WallTimer {
             TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
         )?;
         Ok(Self {
-            fd: AsyncFd::new(Timer(timer))?,
+            // SAFETY: the timerfd is owned by `Timer`, open until the `AsyncFd` drops it,
+            // and `as_raw_fd` always returns that same descriptor.
+            fd: unsafe { AsyncFd::register_with_interest(Timer(timer), Interest::READABLE)? },
         })
     }
 
