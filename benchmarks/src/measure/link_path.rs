@@ -192,3 +192,74 @@ pub fn run(dir: &Path, delay_ms: f64, bus: u8) -> anyhow::Result<LinkPath> {
         ),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::link::Intrinsics;
+
+    const GUIDANCE: &str = r#"{"t_us":2000,"camera":"front","frame_seq":7,"capture_us":0,"staleness_us":0,"state":"hover","flow_x_px_s":null,"flow_y_px_s":null,"flow_ref_x_px_s":0.0,"flow_ref_y_px_s":0.0,"climb_rate_ref_m_s":0.0,"down_focal_px":null,"divergence_per_s":null,"eta_per_s":null,"front_flow_px_s":null,"front_wma_px_s":null,"alarms":{"s_o":false,"s1":false,"s2":false,"s3":false,"s4":false}}"#;
+
+    fn telemetry(seq: u64) -> Vec<u8> {
+        format!(
+            r#"{{"t_us":0,"seq":{seq},"attitude_rad":[0.0,0.0,0.0],"body_rates_rad_s":[0.0,0.0,0.0],"altitude_m":0.05,"vertical_speed_m_s":0.0,"mode":"disarmed","armed":false,"failsafe":"none","last_command":null,"loop_stats":{{"control_steps":1,"imu_rejected":0,"range_rejected":0,"link_rejected":0,"max_step_gap_us":0}}}}"#
+        )
+        .into_bytes()
+    }
+
+    #[test]
+    fn a_frame_is_matched_to_its_first_guidance_and_telemetry_to_its_delivery() {
+        let keys = Keys::new(Keys::DEFAULT_VEHICLE).unwrap();
+        let mut w = Watcher::default();
+        let t0 = Instant::now();
+        let at = |ms: u64| t0 + Duration::from_millis(ms);
+        let frame = CameraFrame {
+            camera: CameraId::Front,
+            seq: 7,
+            capture: protocol::SimTime::ZERO,
+            width: 4,
+            height: 2,
+            intrinsics: Intrinsics {
+                fx_px: 2.0,
+                fy_px: 2.0,
+                cx_px: 1.5,
+                cy_px: 0.5,
+            },
+            pixels: vec![0; 8],
+        };
+        w.on_sample(
+            &keys,
+            &keys.rx(LinkTopic::Camera(CameraId::Front)),
+            &frame.encode(),
+            at(10),
+        );
+        w.on_sample(
+            &keys,
+            &keys.rx(LinkTopic::Guidance),
+            GUIDANCE.as_bytes(),
+            at(14),
+        );
+        // The same guidance again (a resend), and one of an unseen frame: not counted.
+        w.on_sample(
+            &keys,
+            &keys.rx(LinkTopic::Guidance),
+            GUIDANCE.as_bytes(),
+            at(20),
+        );
+        let other = GUIDANCE.replace("\"frame_seq\":7", "\"frame_seq\":8");
+        w.on_sample(
+            &keys,
+            &keys.rx(LinkTopic::Guidance),
+            other.as_bytes(),
+            at(21),
+        );
+        w.on_sample(&keys, &keys.tx(LinkTopic::Telemetry), &telemetry(3), at(30));
+        w.on_sample(&keys, &keys.rx(LinkTopic::Telemetry), &telemetry(3), at(81));
+        // Garbage and a delivery never seen sent: left out.
+        w.on_sample(&keys, &keys.rx(LinkTopic::Telemetry), b"not json", at(90));
+        w.on_sample(&keys, &keys.rx(LinkTopic::Telemetry), &telemetry(4), at(91));
+        let round = |v: &[f64]| v.iter().map(|x| x.round()).collect::<Vec<_>>();
+        assert_eq!(round(&w.watched.frame_to_guidance_ms), [4.0]);
+        assert_eq!(round(&w.watched.telemetry_delay_ms), [51.0]);
+    }
+}
