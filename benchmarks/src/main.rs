@@ -119,7 +119,11 @@ fn main() -> anyhow::Result<()> {
         } else {
             last
         };
-        let m = measure(&args, &dir, kept)?;
+        let before = table::cpu_times();
+        let mut m = measure(&args, &dir, kept)?;
+        if let (Some(before), Some(after)) = (before, table::cpu_times()) {
+            m.steal_percent = Some(table::steal_percent(before, after));
+        }
         std::fs::write(&measurements_path, serde_json::to_string_pretty(&m)?)?;
         m
     };

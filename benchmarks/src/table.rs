@@ -13,9 +13,34 @@ use crate::measure::imu_jitter::ImuJitter;
 use crate::measure::link_path::LinkPath;
 use crate::measure::lockstep::LockstepRun;
 
+/// The CPU time counters of `/proc/stat`'s `cpu` line: (stolen by the hypervisor, total).
+pub fn cpu_times() -> Option<(u64, u64)> {
+    let text = std::fs::read_to_string("/proc/stat").ok()?;
+    let fields: Vec<u64> = text
+        .lines()
+        .next()?
+        .strip_prefix("cpu ")?
+        .split_whitespace()
+        .filter_map(|v| v.parse().ok())
+        .collect();
+    // user nice system idle iowait irq softirq steal (guest time is inside user).
+    let total = fields.iter().take(8).sum();
+    Some((*fields.get(7)?, total))
+}
+
+/// The share of CPU time the hypervisor took between two [`cpu_times`] readings, %.
+pub fn steal_percent(before: (u64, u64), after: (u64, u64)) -> f64 {
+    let total = after.1.saturating_sub(before.1).max(1);
+    100.0 * after.0.saturating_sub(before.0) as f64 / total as f64
+}
+
 /// The end-to-end figures of one `benchmarks` run.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Measurements {
+    /// CPU time stolen by the hypervisor during the measurements, % (a virtual machine's
+    /// neighbours; figures taken under a high share are not comparable).
+    #[serde(default)]
+    pub steal_percent: Option<f64>,
     /// The course in lockstep, cameras at 30 Hz.
     pub course: Option<LockstepRun>,
     /// The course cut short, against the camera rate.
@@ -109,7 +134,10 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
     let median = |id: &str| criterion_median_ms(criterion_dir, id);
     let p99 = |id: &str| iterations::read(id).map(|s| s.p99_ms);
     let mut t = String::new();
-    let _ = writeln!(t, "Machine: {machine}.\n");
+    let steal = m.steal_percent.map_or(String::new(), |p| {
+        format!(" CPU time stolen by the hypervisor during the end-to-end runs: {p:.1} %.")
+    });
+    let _ = writeln!(t, "Machine: {machine}.{steal}\n");
     let _ = writeln!(t, "| figure | measured | baseline | target | |");
     let _ = writeln!(t, "|---|---|---|---|---|");
     let mut row =
@@ -293,4 +321,56 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
         );
     }
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_reads_criterion_and_says_what_is_missing() {
+        let dir = tempfile::tempdir().unwrap();
+        let bench = dir.path().join("vision/pipeline_320x240/new");
+        std::fs::create_dir_all(&bench).unwrap();
+        std::fs::write(
+            bench.join("estimates.json"),
+            r#"{"median": {"point_estimate": 1500000.0}}"#,
+        )
+        .unwrap();
+        let mcast = dir.path().join("mcast/send_receive_loopback/new");
+        std::fs::create_dir_all(&mcast).unwrap();
+        std::fs::write(
+            mcast.join("estimates.json"),
+            r#"{"median": {"point_estimate": 128000.0}}"#,
+        )
+        .unwrap();
+        std::fs::write(
+            mcast.join("benchmark.json"),
+            r#"{"throughput": {"Elements": 64}}"#,
+        )
+        .unwrap();
+        let m = Measurements {
+            steal_percent: Some(2.5),
+            ..Measurements::default()
+        };
+        let text = render(dir.path(), &m, "a test machine");
+        assert!(text.starts_with("Machine: a test machine. CPU time stolen by the hypervisor during the end-to-end runs: 2.5 %."), "{text}");
+        let vision = text
+            .lines()
+            .find(|l| l.starts_with("| vision per frame pair"))
+            .unwrap();
+        assert!(
+            vision.contains("1.50 ms") && vision.ends_with("| met |"),
+            "{vision}"
+        );
+        let mcast = text.lines().find(|l| l.starts_with("| mcast")).unwrap();
+        assert!(mcast.contains("500 k/s"), "{mcast}");
+        let course = text
+            .lines()
+            .find(|l| l.contains("lockstep real-time factor"))
+            .unwrap();
+        assert!(course.contains("| – |"), "{course}");
+        assert!((steal_percent((10, 1000), (20, 2000)) - 1.0).abs() < 1e-9);
+        assert!(cpu_times().is_some());
+    }
 }
