@@ -218,7 +218,7 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
         None,
     );
     row(
-        "emulator delay error, |applied − configured| (p50 / p99)",
+        "emulator delay error, applied against configured (p50 / p99 of the difference)",
         path.and_then(|p| p.delay_error.map(|q| (p.configured_delay_ms, q)))
             .map_or("–".into(), |(d, q)| {
                 format!(
@@ -370,6 +370,10 @@ mod tests {
             .find(|l| l.contains("lockstep real-time factor"))
             .unwrap();
         assert!(course.contains("| – |"), "{course}");
+        // Five columns on every row: no figure carries a `|` of its own.
+        for line in text.lines().filter(|l| l.starts_with('|')) {
+            assert_eq!(line.matches('|').count(), 6, "{line}");
+        }
         assert!((steal_percent((10, 1000), (20, 2000)) - 1.0).abs() < 1e-9);
         assert!(cpu_times().is_some());
     }

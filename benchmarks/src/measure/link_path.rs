@@ -103,7 +103,8 @@ pub struct LinkPath {
     pub frame_to_guidance: Option<Quantiles>,
     /// The delay configured for the accuracy run, ms.
     pub configured_delay_ms: f64,
-    /// |applied − configured|, ms, over the telemetry of the accuracy run.
+    /// The applied delay minus the configured one, absolute, ms, over the telemetry of the
+    /// accuracy run.
     pub delay_error: Option<Quantiles>,
 }
 
