@@ -19,11 +19,23 @@ fn run(name: &str, args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn every_binary_has_help() {
-    for name in ["bench", "vehicle", "groundstation", "tauflow-can"] {
+    for name in [
+        "bench",
+        "vehicle",
+        "groundstation",
+        "tauflow-can",
+        "benchmarks",
+    ] {
         let (ok, stdout, _) = run(name, &["--help"]);
         assert!(ok, "{name} --help failed");
         assert!(stdout.contains("Usage:"), "{name} --help:\n{stdout}");
     }
+    let (ok, _, stderr) = run("benchmarks", &["--only", "everything"]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("course") && stderr.contains("imu-jitter"),
+        "{stderr}"
+    );
     let (_, help, _) = run("tauflow-can", &["publish", "--help"]);
     for option in [
         "--node-id",
@@ -161,6 +173,13 @@ fn bad_config_files_name_the_field() {
     );
     assert!(!ok);
     assert!(stderr.contains("cannot lift"), "{stderr}");
+    let tracker = write("groundstation.toml", "[vision.down]\nwindow_px = 20\n");
+    let (ok, _, stderr) = run("groundstation", &["--config", &tracker, "--no-console"]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("vision.down.window_px must be odd"),
+        "{stderr}"
+    );
     for (_, _, stderr) in [
         run("vehicle", &["--config", &vehicle]),
         run("bench", &["run", "--config", &bench]),
