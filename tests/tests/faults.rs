@@ -246,11 +246,15 @@ fn corrupted_can_datagrams_and_malformed_link_messages_are_counted_and_ignored()
         BAD_DATAGRAMS,
         "{vehicle}"
     );
-    // Commands, guidance and heartbeats: not JSON, the wrong shape, or empty.
+    // Commands, guidance and heartbeats: not JSON, the wrong shape, or empty. One payload in
+    // five, `{"t_us": 1000, "command": "self_destruct", "seq": 1}`, is a well-formed heartbeat
+    // with a field it does not know, which a receiver ignores (forward compatibility): the
+    // vehicle takes those 10 in; as a command or guidance it is refused.
     let rejected = logged_count(&vehicle, "vehicle stopped", "link_rejected");
+    let expected = 3 * BAD_MESSAGES - BAD_MESSAGES / 5;
     assert!(
-        rejected >= 3 * BAD_MESSAGES,
-        "link_rejected={rejected}\n{vehicle}"
+        rejected >= expected,
+        "link_rejected={rejected}, expected at least {expected}\n{vehicle}"
     );
     let gcs = f.read("gcs-1.log");
     assert!(
