@@ -9,18 +9,13 @@ use benchmarks::iterations::Iterations;
 use criterion::{Criterion, criterion_group, criterion_main};
 use protocol::link::session::{DefaultRole, SessionArgs};
 
-fn endpoint() -> String {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("an ephemeral port");
-    format!("tcp/127.0.0.1:{}", listener.local_addr().unwrap().port())
-}
-
 fn round_trip(c: &mut Criterion) {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
         .unwrap();
-    let endpoint = endpoint();
+    let endpoint = benchmarks::measure::free_endpoint().expect("an ephemeral port");
     let (pinger, _ponger) = runtime.block_on(async {
         let hub = SessionArgs {
             listen: vec![endpoint.clone()],

@@ -6,20 +6,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use serde::{Deserialize, Serialize};
-
-/// The quantiles of one benchmark's iterations.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct IterationSummary {
-    /// Iterations timed (criterion's warm-up included).
-    pub count: u64,
-    /// Median, ms.
-    pub p50_ms: f64,
-    /// 99th percentile, ms.
-    pub p99_ms: f64,
-    /// Slowest, ms.
-    pub max_ms: f64,
-}
+use crate::quantiles::Quantiles;
 
 /// The iterations of the benchmark `id` (criterion's `group/function`).
 #[derive(Debug, Clone)]
@@ -50,16 +37,10 @@ impl Iterations {
         time
     }
 
-    /// The quantiles so far; `None` before the first iteration.
-    pub fn summary(&self) -> Option<IterationSummary> {
-        let mut sorted = self.times_ms.clone();
-        let s = bench::report::series::latency_summary(&mut sorted)?;
-        Some(IterationSummary {
-            count: s.count,
-            p50_ms: s.p50_ms,
-            p99_ms: s.p99_ms,
-            max_ms: s.max_ms,
-        })
+    /// The quantiles so far (criterion's warm-up included); `None` before the first
+    /// iteration.
+    pub fn summary(&self) -> Option<Quantiles> {
+        Quantiles::of_ms(self.times_ms.clone())
     }
 
     /// Writes the summary to [`path`] (nothing when no iteration ran: criterion was told to
@@ -76,7 +57,7 @@ impl Iterations {
 }
 
 /// The summary a benchmark wrote, if it ran.
-pub fn read(id: &str) -> Option<IterationSummary> {
+pub fn read(id: &str) -> Option<Quantiles> {
     let text = std::fs::read_to_string(path(id)).ok()?;
     serde_json::from_str(&text).ok()
 }

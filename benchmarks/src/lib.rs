@@ -5,6 +5,7 @@
 //! - [`flight`]: a rendered flight both cameras see, replayed for as many frame pairs as a
 //!   benchmark asks.
 //! - [`plain_lk`]: the baseline of the vision: one plain OpenCV `calcOpticalFlowPyrLK` call.
+//! - [`quantiles`]: count, median, p99 and largest, as every figure is reported.
 //! - [`iterations`]: every iteration's time of a criterion benchmark, for its p99.
 //! - [`measure`]: the end-to-end measurements of the real binaries.
 //! - [`table`]: the one table, from criterion's estimates and the measurements.
@@ -15,6 +16,7 @@ pub mod flight;
 pub mod iterations;
 pub mod measure;
 pub mod plain_lk;
+pub mod quantiles;
 pub mod table;
 
 use std::path::PathBuf;

@@ -51,12 +51,16 @@ pub struct Measurements {
     pub link_path: Option<LinkPath>,
 }
 
-/// criterion's median of benchmark `id` (`group/function`), ms per iteration.
+/// One of the files criterion writes for benchmark `id` (`group/function`) in its last run.
+fn criterion_file(criterion_dir: &Path, id: &str, name: &str) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(criterion_dir.join(id).join("new").join(name)).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// criterion's median of benchmark `id`, ms per iteration.
 pub fn criterion_median_ms(criterion_dir: &Path, id: &str) -> Option<f64> {
-    let path = criterion_dir.join(id).join("new/estimates.json");
-    let text = std::fs::read_to_string(path).ok()?;
-    let value: serde_json::Value = serde_json::from_str(&text).ok()?;
-    Some(value["median"]["point_estimate"].as_f64()? / 1e6)
+    let estimates = criterion_file(criterion_dir, id, "estimates.json")?;
+    Some(estimates["median"]["point_estimate"].as_f64()? / 1e6)
 }
 
 /// The machine the figures come from: CPU, cores, kernel, compiler.
@@ -102,10 +106,7 @@ fn ms(v: Option<f64>) -> String {
 
 /// The elements an iteration of benchmark `id` handles (its criterion throughput).
 pub fn criterion_elements(criterion_dir: &Path, id: &str) -> Option<f64> {
-    let path = criterion_dir.join(id).join("new/benchmark.json");
-    let text = std::fs::read_to_string(path).ok()?;
-    let value: serde_json::Value = serde_json::from_str(&text).ok()?;
-    value["throughput"]["Elements"].as_f64()
+    criterion_file(criterion_dir, id, "benchmark.json")?["throughput"]["Elements"].as_f64()
 }
 
 fn per_s(ms_per_iteration: Option<f64>, elements: Option<f64>) -> String {

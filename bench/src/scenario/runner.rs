@@ -188,21 +188,20 @@ fn read_lines<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, Run
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(file_error(path, e)),
     };
-    let cut_short = text
-        .rsplit('\n')
-        .next()
-        .filter(|last| !last.trim().is_empty());
-    let mut lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
-    if let Some(last) = cut_short
-        && serde_json::from_str::<serde_json::Value>(last).is_err()
-    {
-        tracing::warn!(path = %path.display(), "the last line is cut short: left out");
-        lines.pop();
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let unterminated = !text.ends_with('\n');
+    let mut values = Vec::with_capacity(lines.len());
+    for (i, line) in lines.iter().enumerate() {
+        match serde_json::from_str(line) {
+            Ok(value) => values.push(value),
+            // The input ended inside the last, unterminated line: cut short.
+            Err(e) if e.is_eof() && unterminated && i + 1 == lines.len() => {
+                tracing::warn!(path = %path.display(), "the last line is cut short: left out");
+            }
+            Err(e) => return Err(file_error(path, e)),
+        }
     }
-    lines
-        .into_iter()
-        .map(|l| serde_json::from_str(l).map_err(|e| file_error(path, e)))
-        .collect()
+    Ok(values)
 }
 
 fn create(path: &Path) -> Result<std::fs::File, RunnerError> {
@@ -483,6 +482,9 @@ mod tests {
         std::fs::write(&path, "{\"a\": 1}\n{\"a\": 2}\n").unwrap();
         assert_eq!(read_lines::<serde_json::Value>(&path).unwrap().len(), 2);
         std::fs::write(&path, "{\"a\": 1\n{\"a\": 2}\n").unwrap();
+        assert!(read_lines::<serde_json::Value>(&path).is_err());
+        // A last line that is wrong, not short, is an error too.
+        std::fs::write(&path, "{\"a\": 1}\n{\"a\": 2}}").unwrap();
         assert!(read_lines::<serde_json::Value>(&path).is_err());
         assert!(
             read_lines::<serde_json::Value>(&dir.path().join("none"))

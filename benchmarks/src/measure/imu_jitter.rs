@@ -13,6 +13,8 @@ use protocol::dronecan::rx::{Reassembler, RxOutcome};
 use protocol::dronecan::{AnyMessage, CanId};
 use serde::{Deserialize, Serialize};
 
+use crate::quantiles::Quantiles;
+
 /// The IMU rate measured, Hz.
 pub const RATE_HZ: f64 = 1000.0;
 
@@ -36,7 +38,7 @@ pub struct ImuJitter {
 /// The summary of arrivals (µs, receiver's clock) and sample timestamps (µs, simulation).
 pub fn summarise(arrivals_us: &[u64], stamps_us: &[u64]) -> Option<ImuJitter> {
     let period_us = 1e6 / RATE_HZ;
-    let mut errors_ms: Vec<f64> = arrivals_us
+    let errors_ms: Vec<f64> = arrivals_us
         .windows(2)
         .map(|w| ((w[1] - w[0]) as f64 - period_us).abs() / 1e3)
         .collect();
@@ -44,7 +46,7 @@ pub fn summarise(arrivals_us: &[u64], stamps_us: &[u64]) -> Option<ImuJitter> {
         .windows(2)
         .map(|w| ((w[1].saturating_sub(w[0]) as f64 / period_us).round() as u64).saturating_sub(1))
         .sum();
-    let s = bench::report::series::latency_summary(&mut errors_ms)?;
+    let s = Quantiles::of_ms(errors_ms)?;
     Some(ImuJitter {
         samples: arrivals_us.len() as u64,
         lost,

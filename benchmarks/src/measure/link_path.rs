@@ -21,28 +21,7 @@ use protocol::link::vehicle_to_gcs::Telemetry;
 use protocol::link::{CameraFrame, CameraId, Keys, LinkTopic};
 use serde::{Deserialize, Serialize};
 
-/// Quantiles of one measured delay, ms.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-pub struct Quantiles {
-    /// Values.
-    pub count: u64,
-    /// Median, ms.
-    pub p50_ms: f64,
-    /// 99th percentile, ms.
-    pub p99_ms: f64,
-    /// Largest, ms.
-    pub max_ms: f64,
-}
-
-fn quantiles(mut values_ms: Vec<f64>) -> Option<Quantiles> {
-    let s = bench::report::series::latency_summary(&mut values_ms)?;
-    Some(Quantiles {
-        count: s.count,
-        p50_ms: s.p50_ms,
-        p99_ms: s.p99_ms,
-        max_ms: s.max_ms,
-    })
-}
+use crate::quantiles::Quantiles;
 
 /// What the watcher saw of one run.
 #[derive(Debug, Clone, Default)]
@@ -182,9 +161,9 @@ pub fn run(dir: &Path, delay_ms: f64, bus: u8) -> anyhow::Result<LinkPath> {
     let path = watch_run(&bare, 0.0, bus)?;
     let accuracy = watch_run(&delayed, delay_ms, bus)?;
     Ok(LinkPath {
-        frame_to_guidance: quantiles(path.frame_to_guidance_ms),
+        frame_to_guidance: Quantiles::of_ms(path.frame_to_guidance_ms),
         configured_delay_ms: delay_ms,
-        delay_error: quantiles(
+        delay_error: Quantiles::of_ms(
             accuracy
                 .telemetry_delay_ms
                 .iter()
