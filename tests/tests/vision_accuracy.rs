@@ -3,7 +3,7 @@
 //! the truth, with and without compensation; cam_f's η and S_o flying at a wall, and the
 //! avoidance alarms S1–S4 sliding or climbing past obstacles whose edges are known.
 
-use bench::camera::{AxisBox, CameraModel, World, depth_along_axis, render};
+use bench::camera::{AxisBox, CameraModel, Renderer, World, depth_along_axis};
 use groundstation::vision::VisionConfig;
 use groundstation::vision::alarms::AvoidanceSignal;
 use groundstation::vision::pipeline::{DownMeasurement, FrontMeasurement, Pipeline};
@@ -60,6 +60,7 @@ fn run(compensate: bool) -> (f64, f64) {
         ..CameraModel::default()
     };
     let mut pipeline = Pipeline::new(VisionConfig::default(), compensate).unwrap();
+    let mut renderer = Renderer::default();
     let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
     let mut errors = Vec::new();
     let mut speed = Vec::new();
@@ -73,7 +74,9 @@ fn run(compensate: bool) -> (f64, f64) {
             gyro_t += 0.02;
         }
         let (position, q) = pose(t);
-        render(&world, &camera, position, q, &mut pixels).unwrap();
+        renderer
+            .render(&world, &camera, position, q, &mut pixels)
+            .unwrap();
         let frame = CameraFrame {
             camera: CameraId::Down,
             seq: k as u32,
@@ -133,19 +136,21 @@ fn fly_front(
         ..CameraModel::default()
     };
     let mut pipeline = Pipeline::new(config, true).unwrap();
+    let mut renderer = Renderer::default();
     let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
     let mut out = Vec::new();
     for k in 0..(duration_s * FRAME_HZ) as u64 {
         let t = k as f64 / FRAME_HZ;
         pipeline.on_rates(SimTime::from_secs_f64(t), [0.0; 3]);
-        render(
-            world,
-            &camera,
-            position(t),
-            UnitQuaternion::identity(),
-            &mut pixels,
-        )
-        .unwrap();
+        renderer
+            .render(
+                world,
+                &camera,
+                position(t),
+                UnitQuaternion::identity(),
+                &mut pixels,
+            )
+            .unwrap();
         let frame = CameraFrame {
             camera: CameraId::Front,
             seq: k as u32,

@@ -4,22 +4,24 @@
 //! - [`world`]: the scene (textured floor, optional ceiling, axis-aligned boxes) from a
 //!   scenario's TOML, and its ground-truth distances.
 //! - [`texture`]: the seeded procedural texture every surface wears.
+//! - [`texels`]: the textures sampled on mip-mapped grids, kept between frames.
 //! - [`pinhole`]: the camera model, its intrinsics and the two mounts of the paper's Fig. 1.
-//! - [`raycast`]: rays against the world, the image, the optical axis's depth, and the
-//!   sensor's gain and noise.
+//! - [`raycast`]: rays against the world, the image (a [`Renderer`] per camera), the optical
+//!   axis's depth, and the sensor's gain and noise.
 //! - [`rig`]: both cameras on the simulation's schedule, with the truth of each capture.
 //!
 //! Nothing here reads a clock or allocates per pixel; the same inputs give the same image
-//! byte for byte.
+//! byte for byte, whatever a renderer has kept from earlier frames.
 
 pub mod pinhole;
 pub mod raycast;
 pub mod rig;
+pub mod texels;
 pub mod texture;
 pub mod world;
 
 pub use pinhole::CameraModel;
-pub use raycast::{Hit, RenderConfig, Surface, cast_ray, depth_along_axis, render};
+pub use raycast::{Hit, RenderConfig, Renderer, Surface, cast_ray, depth_along_axis, render};
 pub use rig::{CameraRig, CamerasConfig, Capture};
 pub use texture::Texture;
 pub use world::{AxisBox, World};

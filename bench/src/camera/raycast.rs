@@ -6,7 +6,9 @@
 //! in the face's plane (x, y on the floor, the ceiling and box tops; y, z or x, z on box
 //! sides). A ray from inside a box sees the box's inner faces. A ray that meets nothing sees
 //! mid-grey sky, which distant textures fade into, so every pixel is defined. Boxes wholly
-//! outside the view are set aside once per frame.
+//! outside the view are set aside once per frame, and those wholly outside a tile of 16×16
+//! pixels once per tile, so that most rays test one box or none. The textures are read from
+//! the renderer's texels ([`super::texels`]).
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -15,7 +17,8 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::pinhole::CameraModel;
-use super::texture::{Sampler, Texture};
+use super::texels::TexelCache;
+use super::texture::Texture;
 use super::world::{World, slab_inverse};
 use super::{CameraError, non_negative, positive};
 
@@ -52,58 +55,67 @@ struct RayHit {
     axis: usize,
     /// For a box, the face at `max_m` along `axis`.
     at_max: bool,
+    /// 1 / |direction along `axis`|, at least 1: how much a pixel's footprint stretches on a
+    /// slanted face, for a unit-depth direction.
+    slant: f64,
 }
 
 /// The nearest surface along the ray `origin_m + t · direction`, t > 0, among the floor,
-/// the ceiling and the boxes of `world.boxes` at `candidates`; and the slab inverse of the
-/// direction.
+/// the ceiling and the boxes of `world.boxes` at `candidates`.
 fn first_hit(
     world: &World,
     candidates: &[usize],
     origin_m: &Vector3<f64>,
     direction: &Vector3<f64>,
-) -> Option<(RayHit, Vector3<f64>)> {
+) -> Option<RayHit> {
     if !origin_m.iter().all(|c| c.is_finite()) {
         return None;
     }
-    let reciprocal = direction.map(|c| 1.0 / c);
+    let reciprocal_z = 1.0 / direction.z;
     let mut best = RayHit {
         t: f64::INFINITY,
         surface: Surface::Floor,
         axis: 2,
         at_max: false,
+        slant: 1.0,
     };
     // Infinite for a level ray, NaN for one along the plane: neither is below best.t.
-    let floor_t = -origin_m.z * reciprocal.z;
+    let floor_t = -origin_m.z * reciprocal_z;
     if floor_t > 0.0 && floor_t < best.t {
         best.t = floor_t;
     }
     if let Some(height_m) = world.ceiling_height_m {
-        let t = (-height_m - origin_m.z) * reciprocal.z;
+        let t = (-height_m - origin_m.z) * reciprocal_z;
         if t > 0.0 && t < best.t {
             (best.t, best.surface) = (t, Surface::Ceiling);
         }
     }
-    let inverse = reciprocal.map(slab_inverse);
-    let mut inside_best = false;
-    for &i in candidates {
-        if let Some((t, inside)) = world
-            .boxes
-            .get(i)
-            .and_then(|b| b.ray_hit(origin_m, &inverse))
-            && t < best.t
+    if !candidates.is_empty() {
+        let inverse = direction.map(|c| slab_inverse(1.0 / c));
+        let mut inside_best = false;
+        for &i in candidates {
+            if let Some((t, inside)) = world
+                .boxes
+                .get(i)
+                .and_then(|b| b.ray_hit(origin_m, &inverse))
+                && t < best.t
+            {
+                (best.t, best.surface, inside_best) = (t, Surface::Box(i), inside);
+            }
+        }
+        if let Surface::Box(i) = best.surface
+            && let Some(b) = world.boxes.get(i)
         {
-            (best.t, best.surface, inside_best) = (t, Surface::Box(i), inside);
+            best.axis = b.hit_axis(origin_m, &inverse, inside_best);
+            // Entering, the face hit is at min_m when moving towards +axis; leaving, at max_m.
+            best.at_max = (direction[best.axis] > 0.0) == inside_best;
         }
     }
-    if let Surface::Box(i) = best.surface
-        && let Some(b) = world.boxes.get(i)
-    {
-        best.axis = b.hit_axis(origin_m, &inverse, inside_best);
-        // Entering, the face hit is at min_m when moving towards +axis; leaving, at max_m.
-        best.at_max = (direction[best.axis] > 0.0) == inside_best;
+    if best.t == f64::INFINITY {
+        return None;
     }
-    (best.t < f64::INFINITY).then_some((best, inverse))
+    best.slant = slab_inverse(1.0 / direction[best.axis]).abs().max(1.0);
+    Some(best)
 }
 
 /// The first surface along a ray from `origin_m` in `direction` (any length); `None` if the
@@ -111,7 +123,7 @@ fn first_hit(
 pub fn cast_ray(world: &World, origin_m: Vector3<f64>, direction: Vector3<f64>) -> Option<Hit> {
     let unit = direction.try_normalize(0.0)?;
     let all: Vec<usize> = (0..world.boxes.len()).collect();
-    first_hit(world, &all, &origin_m, &unit).map(|(hit, _)| Hit {
+    first_hit(world, &all, &origin_m, &unit).map(|hit| Hit {
         distance_m: hit.t,
         point_m: origin_m + unit * hit.t,
         surface: hit.surface,
@@ -128,20 +140,50 @@ pub fn depth_along_axis(
 ) -> Option<f64> {
     let axis = attitude * (camera.body_from_camera() * Vector3::z());
     let all: Vec<usize> = (0..world.boxes.len()).collect();
-    first_hit(world, &all, &position_m, &axis).map(|(hit, _)| hit.t)
+    first_hit(world, &all, &position_m, &axis).map(|hit| hit.t)
+}
+
+/// The texture seed of every surface of a world: floor, ceiling, and each box's six faces.
+struct Seeds {
+    floor: u64,
+    ceiling: u64,
+    /// Per box, per face (2 · axis + at max).
+    faces: Vec<[u64; 6]>,
+}
+
+impl Seeds {
+    fn of(world: &World) -> Self {
+        Self {
+            floor: world.floor_seed(),
+            ceiling: world.ceiling_seed(),
+            faces: (0..world.boxes.len())
+                .map(|i| std::array::from_fn(|face| world.face_seed(i, face / 2, face % 2 == 1)))
+                .collect(),
+        }
+    }
+
+    fn of_hit(&self, hit: &RayHit) -> u64 {
+        match hit.surface {
+            Surface::Floor => self.floor,
+            Surface::Ceiling => self.ceiling,
+            Surface::Box(i) => self.faces[i][2 * hit.axis + usize::from(hit.at_max)],
+        }
+    }
 }
 
 /// The grey level seen along `direction`, a ray whose camera-frame z component is 1 (so the
-/// hit's t is its depth), from a camera whose focal length is 1 / `per_focal_px`.
+/// hit's t is its depth), from a camera whose focal length is 1 / `per_focal_px`, among the
+/// boxes at `candidates`.
 fn shade(
     world: &World,
-    visible: &[usize],
+    seeds: &Seeds,
+    candidates: &[usize],
     origin_m: &Vector3<f64>,
     direction: &Vector3<f64>,
     per_focal_px: f64,
-    sampler: &mut Sampler,
+    texels: &mut TexelCache,
 ) -> u8 {
-    let Some((hit, inverse)) = first_hit(world, visible, origin_m, direction) else {
+    let Some(hit) = first_hit(world, candidates, origin_m, direction) else {
         return SKY_LEVEL;
     };
     let point = origin_m + direction * hit.t;
@@ -150,22 +192,93 @@ fn shade(
         1 => (point.x, point.z),
         _ => (point.x, point.y),
     };
-    let seed = match hit.surface {
-        Surface::Floor => world.floor_seed(),
-        Surface::Ceiling => world.ceiling_seed(),
-        Surface::Box(i) => world.face_seed(i, hit.axis, hit.at_max),
-    };
     // A pixel spans depth / f on a fronto-parallel surface, stretched by 1 / cos(incidence)
     // on a slanted one (the face's normal is the axis, and |direction| · cos = |direction_axis|).
-    let slant = inverse[hit.axis].abs().max(1.0);
-    let footprint_m = hit.t * per_focal_px * slant;
-    let brightness = sampler.brightness(Texture::new(seed), s_m, t_m, footprint_m);
+    let footprint_m = hit.t * per_focal_px * hit.slant;
+    let brightness = texels.brightness(Texture::new(seeds.of_hit(&hit)), s_m, t_m, footprint_m);
     // Rounded to nearest (`round` is a libm call on baseline x86-64).
     (brightness * 255.0 + 0.5) as u8
 }
 
-/// Renders the ideal image of `camera` on the vehicle at `position_m` (world, m) with body→world
-/// `attitude` into `pixels`, row-major, width × height bytes.
+/// Pixels along a side of the square tiles whose boxes are sorted out together.
+const TILE_PX: usize = 16;
+
+/// Renders camera images, keeping the textures' texels from one frame to the next (a
+/// renderer per camera: each sees mostly what it saw a frame before).
+#[derive(Debug, Clone, Default)]
+pub struct Renderer {
+    texels: TexelCache,
+}
+
+impl Renderer {
+    /// Renders the ideal image of `camera` on the vehicle at `position_m` (world, m) with
+    /// body→world `attitude` into `pixels`, row-major, width × height bytes. The image
+    /// depends on nothing but the arguments.
+    pub fn render(
+        &mut self,
+        world: &World,
+        camera: &CameraModel,
+        position_m: Vector3<f64>,
+        attitude: UnitQuaternion<f64>,
+        pixels: &mut [u8],
+    ) -> Result<(), CameraError> {
+        camera.validate()?;
+        let (width, height) = (usize::from(camera.width), usize::from(camera.height));
+        if pixels.len() != width * height {
+            return Err(CameraError::BufferSize {
+                width: camera.width,
+                height: camera.height,
+                expected: width * height,
+                found: pixels.len(),
+            });
+        }
+        let per_focal_px = 1.0 / camera.focal_px();
+        let (cx, cy) = camera.principal_point_px();
+        let world_from_camera =
+            (attitude.to_rotation_matrix() * camera.body_from_camera()).into_inner();
+        let visible = visible_boxes(world, camera, &position_m, &world_from_camera);
+        let corners = camera_corners(world, &visible, &position_m, &world_from_camera);
+        let seeds = Seeds::of(world);
+        let normalised = |px: usize, centre: f64| (px as f64 - centre) * per_focal_px;
+        let mut candidates = Vec::with_capacity(visible.len());
+        for (band, rows) in pixels.chunks_mut(TILE_PX * width).enumerate() {
+            let (row_0, rows_here) = (band * TILE_PX, rows.len() / width);
+            let y_range = (normalised(row_0, cy), normalised(row_0 + rows_here - 1, cy));
+            for column_0 in (0..width).step_by(TILE_PX) {
+                let column_end = (column_0 + TILE_PX).min(width);
+                let x_range = (normalised(column_0, cx), normalised(column_end - 1, cx));
+                candidates.clear();
+                candidates.extend(
+                    corners
+                        .iter()
+                        .filter(|(_, c)| in_tile(c, x_range, y_range))
+                        .map(|(i, _)| *i),
+                );
+                for (r, row) in rows.chunks_exact_mut(width).enumerate() {
+                    let y = normalised(row_0 + r, cy);
+                    for (i, pixel) in row[column_0..column_end].iter_mut().enumerate() {
+                        let x = normalised(column_0 + i, cx);
+                        let direction = world_from_camera * Vector3::new(x, y, 1.0);
+                        *pixel = shade(
+                            world,
+                            &seeds,
+                            &candidates,
+                            &position_m,
+                            &direction,
+                            per_focal_px,
+                            &mut self.texels,
+                        );
+                    }
+                }
+            }
+        }
+        self.texels.end_frame();
+        Ok(())
+    }
+}
+
+/// Renders one image with a renderer of its own (see [`Renderer::render`]); a renderer kept
+/// from frame to frame is several times faster.
 pub fn render(
     world: &World,
     camera: &CameraModel,
@@ -173,74 +286,49 @@ pub fn render(
     attitude: UnitQuaternion<f64>,
     pixels: &mut [u8],
 ) -> Result<(), CameraError> {
-    camera.validate()?;
-    let (width, height) = (usize::from(camera.width), usize::from(camera.height));
-    if pixels.len() != width * height {
-        return Err(CameraError::BufferSize {
-            width: camera.width,
-            height: camera.height,
-            expected: width * height,
-            found: pixels.len(),
-        });
-    }
-    let per_focal_px = 1.0 / camera.focal_px();
-    let (cx, cy) = camera.principal_point_px();
-    let world_from_camera =
-        (attitude.to_rotation_matrix() * camera.body_from_camera()).into_inner();
-    let visible = visible_boxes(world, camera, &position_m, &world_from_camera);
-    // Rows in interleaved bands, one band a thread (the rows that see boxes and those that
-    // see the floor are shared out alike); each pixel depends on nothing but its ray, so the
-    // image is the same however many threads render it.
-    let threads = render_threads();
-    let band_rows = BAND_ROWS.min(height.div_ceil(threads)).max(1);
-    let bands: Vec<(usize, &mut [u8])> = pixels.chunks_mut(band_rows * width).enumerate().collect();
-    let mut shares: Vec<Vec<(usize, &mut [u8])>> = (0..threads).map(|_| Vec::new()).collect();
-    for (k, band) in bands {
-        shares[k % threads].push((k, band));
-    }
-    let render_share = |share: Vec<(usize, &mut [u8])>| {
-        let mut sampler = Sampler::default();
-        for (k, band) in share {
-            for (r, row) in band.chunks_exact_mut(width).enumerate() {
-                let y = ((k * band_rows + r) as f64 - cy) * per_focal_px;
-                for (i, pixel) in row.iter_mut().enumerate() {
-                    let x = (i as f64 - cx) * per_focal_px;
-                    let direction = world_from_camera * Vector3::new(x, y, 1.0);
-                    *pixel = shade(
-                        world,
-                        &visible,
-                        &position_m,
-                        &direction,
-                        per_focal_px,
-                        &mut sampler,
-                    );
-                }
-            }
-        }
-    };
-    std::thread::scope(|scope| {
-        let mut shares = shares.into_iter();
-        let mine = shares.next();
-        let others: Vec<_> = shares.map(|s| scope.spawn(|| render_share(s))).collect();
-        if let Some(share) = mine {
-            render_share(share);
-        }
-        for other in others {
-            other
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-        }
-    });
-    Ok(())
+    Renderer::default().render(world, camera, position_m, attitude, pixels)
 }
 
-/// Rows of a band: a thread renders every n-th band.
-const BAND_ROWS: usize = 8;
+/// The corners of the boxes at `visible`, camera frame, relative to the camera.
+fn camera_corners(
+    world: &World,
+    visible: &[usize],
+    position_m: &Vector3<f64>,
+    world_from_camera: &Matrix3<f64>,
+) -> Vec<(usize, [Vector3<f64>; 8])> {
+    let camera_from_world = world_from_camera.transpose();
+    visible
+        .iter()
+        .map(|&i| {
+            let b = &world.boxes[i];
+            let corners = std::array::from_fn(|k| {
+                let pick = |axis: usize| {
+                    if k >> axis & 1 == 0 {
+                        b.min_m[axis]
+                    } else {
+                        b.max_m[axis]
+                    }
+                };
+                camera_from_world * (Vector3::new(pick(0), pick(1), pick(2)) - position_m)
+            });
+            (i, corners)
+        })
+        .collect()
+}
 
-/// The threads a frame is rendered on: the machine's cores, at most 8.
-fn render_threads() -> usize {
-    static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(8)))
+/// Slack on a tile's edges, in x / z and y / z: far above the rounding of a ray.
+const TILE_SLACK: f64 = 1e-6;
+
+/// Whether a box with `corners` (camera frame) may meet a ray through a pixel centre
+/// (x, y, 1) with x, y in the ranges: not wholly beyond one of the four planes through the
+/// camera centre and the ranges' edges (a box is the hull of its corners).
+fn in_tile(corners: &[Vector3<f64>; 8], x_range: (f64, f64), y_range: (f64, f64)) -> bool {
+    let (x0, x1) = (x_range.0 - TILE_SLACK, x_range.1 + TILE_SLACK);
+    let (y0, y1) = (y_range.0 - TILE_SLACK, y_range.1 + TILE_SLACK);
+    !(corners.iter().all(|c| c.x < x0 * c.z)
+        || corners.iter().all(|c| c.x > x1 * c.z)
+        || corners.iter().all(|c| c.y < y0 * c.z)
+        || corners.iter().all(|c| c.y > y1 * c.z))
 }
 
 /// The indices of the boxes that may appear in the image: all but those wholly behind the

@@ -19,7 +19,7 @@ use protocol::link::bench::{FrameTruth, VehicleTruth};
 use protocol::link::{CameraFrame, CameraId};
 use serde::{Deserialize, Serialize};
 
-use super::{CameraError, CameraModel, RenderConfig, World, depth_along_axis, positive, render};
+use super::{CameraError, CameraModel, RenderConfig, Renderer, World, depth_along_axis, positive};
 
 /// One camera's image: size and field of view (the mount is fixed by the camera).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -129,6 +129,8 @@ pub struct CameraRig {
     world: World,
     front: CameraModel,
     down: CameraModel,
+    /// `cam_f`'s and `cam_d`'s renderers.
+    renderers: [Renderer; 2],
     sensor: RenderConfig,
     period_us: u64,
     next: SimTime,
@@ -151,6 +153,7 @@ impl CameraRig {
             world,
             front: config.front.model(CameraId::Front),
             down: config.down.model(CameraId::Down),
+            renderers: Default::default(),
             sensor: config.sensor,
             period_us: (1e6 / config.rate_hz).round().max(1.0) as u64,
             next: SimTime::ZERO,
@@ -181,40 +184,23 @@ impl CameraRig {
         }
         let seq = self.seq;
         self.seq = self.seq.wrapping_add(1);
-        let front = self.frame(&self.front, truth, seq)?;
-        let down = self.frame(&self.down, truth, seq)?;
+        // The two cameras render at once, each on a thread.
+        let [front_renderer, down_renderer] = &mut self.renderers;
+        let (world, sensor, seed) = (&self.world, &self.sensor, self.seed);
+        let (front, down) = std::thread::scope(|scope| {
+            let front =
+                scope.spawn(|| frame(front_renderer, world, &self.front, sensor, seed, truth, seq));
+            let down = frame(down_renderer, world, &self.down, sensor, seed, truth, seq);
+            let front = front
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (front, down)
+        });
         Ok(Some(Capture {
-            front,
-            down,
+            front: front?,
+            down: down?,
             truth: self.truth(truth, seq),
         }))
-    }
-
-    fn frame(
-        &self,
-        camera: &CameraModel,
-        truth: &VehicleTruth,
-        seq: u32,
-    ) -> Result<CameraFrame, CameraError> {
-        let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
-        render(
-            &self.world,
-            camera,
-            Vector3::from(truth.position_m),
-            attitude(truth),
-            &mut pixels,
-        )?;
-        let stream = u64::from(seq) << 1 | u64::from(camera.mount == CameraId::Down);
-        self.sensor.apply(&mut pixels, self.seed, stream)?;
-        Ok(CameraFrame {
-            camera: camera.mount,
-            seq,
-            capture: truth.t_us,
-            width: camera.width,
-            height: camera.height,
-            intrinsics: camera.intrinsics(),
-            pixels,
-        })
     }
 
     /// The truth of the capture at `truth`: the flows of eq. 10 and 15 at `cam_d`'s image
@@ -241,6 +227,37 @@ impl CameraRig {
             eta_per_s: depth_front_m.map(|d| v_body.x / d),
         }
     }
+}
+
+/// `camera`'s frame `seq` of `world` at `truth`, through `sensor` with noise from `seed`.
+fn frame(
+    renderer: &mut Renderer,
+    world: &World,
+    camera: &CameraModel,
+    sensor: &RenderConfig,
+    seed: u64,
+    truth: &VehicleTruth,
+    seq: u32,
+) -> Result<CameraFrame, CameraError> {
+    let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
+    renderer.render(
+        world,
+        camera,
+        Vector3::from(truth.position_m),
+        attitude(truth),
+        &mut pixels,
+    )?;
+    let stream = u64::from(seq) << 1 | u64::from(camera.mount == CameraId::Down);
+    sensor.apply(&mut pixels, seed, stream)?;
+    Ok(CameraFrame {
+        camera: camera.mount,
+        seq,
+        capture: truth.t_us,
+        width: camera.width,
+        height: camera.height,
+        intrinsics: camera.intrinsics(),
+        pixels,
+    })
 }
 
 #[cfg(test)]

@@ -100,6 +100,11 @@ impl Texture {
         Self { seed }
     }
 
+    /// Its seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
     /// Brightness in [0, 1] at surface point (`s_m`, `t_m`) seen through a pixel whose
     /// footprint on the surface is `footprint_m` across. Meaningful for |s|, |t| below
     /// about 10⁹ m.
@@ -171,7 +176,7 @@ fn detail(footprints: f64) -> f64 {
 
 /// `x` rounded down, as an integer and as a float, for |x| < 2⁵¹ (beyond, meaningless but
 /// harmless): adding 1.5 · 2⁵² rounds to the nearest integer and leaves it in the low bits.
-fn floor(x: f64) -> (i64, f64) {
+pub(super) fn floor(x: f64) -> (i64, f64) {
     const ROUNDER: f64 = 6_755_399_441_055_744.0;
     let shifted = x + ROUNDER;
     let nearest = shifted - ROUNDER;

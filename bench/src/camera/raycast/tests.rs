@@ -437,12 +437,20 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
             let m = (attitude.to_rotation_matrix() * c.body_from_camera()).into_inner();
             culled += all.len() - visible_boxes(&world, &c, &position, &m).len();
             let per_focal_px = 1.0 / c.focal_px();
-            let mut sampler = Sampler::default();
+            let (seeds, mut texels) = (Seeds::of(&world), TexelCache::default());
             for (k, &p) in pixels.iter().enumerate() {
                 let (i, j) = ((k % WIDTH) as f64, (k / WIDTH) as f64);
                 let d =
                     m * Vector3::new((i - 159.5) * per_focal_px, (j - 119.5) * per_focal_px, 1.0);
-                let expected = shade(&world, &all, &position, &d, per_focal_px, &mut sampler);
+                let expected = shade(
+                    &world,
+                    &seeds,
+                    &all,
+                    &position,
+                    &d,
+                    per_focal_px,
+                    &mut texels,
+                );
                 assert_eq!(p, expected, "{mount:?} at {position:?}, pixel {k}");
             }
         }
@@ -451,9 +459,9 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
 }
 
 #[test]
-fn the_threaded_render_is_pixel_for_pixel_the_ray_by_ray_one() {
-    // A box half across the view, so that bands see different things; odd sizes, so that
-    // the last band is short.
+fn a_renderer_kept_between_frames_draws_pixel_for_pixel_the_ray_by_ray_image() {
+    // A box half across the view, so that tiles see different things; odd sizes, so that
+    // the last tiles are short.
     let world = World {
         boxes: vec![AxisBox::new([3.0, -0.5, -2.0], [3.5, 4.0, 0.0])],
         ..World::default()
@@ -464,15 +472,25 @@ fn the_threaded_render_is_pixel_for_pixel_the_ray_by_ray_one() {
         mount: CameraId::Front,
         ..CameraModel::default()
     };
-    let position = Vector3::new(0.0, 0.0, -1.0);
-    let attitude = UnitQuaternion::from_euler_angles(0.05, -0.1, 0.2);
+    let mut renderer = Renderer::default();
     let mut pixels = vec![0; 97 * 61];
-    render(&world, &camera, position, attitude, &mut pixels).unwrap();
+    // A frame from elsewhere first: the renderer holds texels when it draws the one tested.
+    for position in [Vector3::new(0.4, 0.3, -1.2), Vector3::new(0.0, 0.0, -1.0)] {
+        let attitude = UnitQuaternion::from_euler_angles(0.05, -0.1, 0.2);
+        renderer
+            .render(&world, &camera, position, attitude, &mut pixels)
+            .unwrap();
+    }
+    let (position, attitude) = (
+        Vector3::new(0.0, 0.0, -1.0),
+        UnitQuaternion::from_euler_angles(0.05, -0.1, 0.2),
+    );
     let world_from_camera =
         (attitude.to_rotation_matrix() * camera.body_from_camera()).into_inner();
     let all: Vec<usize> = (0..world.boxes.len()).collect();
     let (cx, cy) = camera.principal_point_px();
     let per_focal_px = 1.0 / camera.focal_px();
+    let (seeds, mut reference) = (Seeds::of(&world), TexelCache::default());
     for j in 0..61 {
         for i in 0..97 {
             let direction = world_from_camera
@@ -483,11 +501,12 @@ fn the_threaded_render_is_pixel_for_pixel_the_ray_by_ray_one() {
                 );
             let expected = shade(
                 &world,
+                &seeds,
                 &all,
                 &position,
                 &direction,
                 per_focal_px,
-                &mut Sampler::default(),
+                &mut reference,
             );
             assert_eq!(pixels[j * 97 + i], expected, "pixel ({i}, {j})");
         }

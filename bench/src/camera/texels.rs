@@ -1,0 +1,345 @@
+//! Texels: the procedural [`Texture`]s sampled on mip-mapped square grids, computed a tile at
+//! a time when first seen and kept between frames, read back with trilinear filtering.
+//!
+//! Level L has a texel every `BASE_SPACING_M · 2^L` along both surface axes, each the
+//! texture's brightness at that point, prefiltered for that spacing
+//! ([`Texture::brightness`] with the spacing as footprint). A pixel of footprint f reads the
+//! two levels whose spacings bracket f, bilinearly within each, blended by where f falls
+//! between them (the blend weight is the mantissa of f / `BASE_SPACING_M`, a piecewise-linear
+//! log₂): the brightness is continuous in the surface point and in f, so that a surface
+//! neither jumps nor swims as the camera moves. The texture has faded to mid-grey at
+//! footprints of 0.6 m (the coarsest octave's cell); footprints past the last stored level,
+//! 1.024 m, see mid-grey without reading a texel.
+//!
+//! Evaluating the texture costs about 50 ns a point; reading a texel back, a few. From one
+//! frame to the next a camera sees mostly what it saw, so after the first frame almost every
+//! pixel is a read. A texel depends on nothing but its texture, level and place: the image
+//! is the same whatever the cache holds.
+
+use std::collections::HashMap;
+
+use foldhash::fast::FixedState;
+
+use super::texture::{Sampler, Texture};
+
+/// Texel spacing of level 0, m.
+const BASE_SPACING_M: f64 = 0.25e-3;
+
+/// Stored levels: spacings from 0.25 mm to 0.512 m. Level `LEVELS` (1.024 m) and beyond is
+/// mid-grey and not stored.
+const LEVELS: usize = 12;
+
+/// Texels along a tile's side; a tile stores one more row and column (its neighbours'
+/// first), so that a bilinear read never crosses tiles.
+const TILE: i64 = 32;
+
+/// 1 / the texel spacing of each level, 1/m.
+const PER_SPACING: [f64; LEVELS] = {
+    let mut per_spacing = [0.0; LEVELS];
+    let mut level = 0;
+    while level < LEVELS {
+        per_spacing[level] = 1.0 / (BASE_SPACING_M * (1u32 << level) as f64);
+        level += 1;
+    }
+    per_spacing
+};
+
+/// Texels along a stored tile's side.
+const STRIDE: usize = TILE as usize + 1;
+
+/// The brightness of a texel, 0..=1 as 0..=65535.
+const TEXEL_SCALE: f64 = 65535.0;
+
+/// Tiles kept between frames before the least recently read are dropped (about 2 KiB each).
+const CAPACITY_TILES: usize = 6144;
+
+/// The place of a tile: texture, level, and its first texel along s and t, in tiles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+struct TileKey {
+    seed: u64,
+    level: u8,
+    tile: (i64, i64),
+}
+
+impl TileKey {
+    /// A key no tile has (there is no level 255).
+    const NONE: TileKey = TileKey {
+        seed: 0,
+        level: u8::MAX,
+        tile: (0, 0),
+    };
+}
+
+#[derive(Debug, Clone)]
+struct Tile {
+    key: TileKey,
+    texels: Box<[u16; STRIDE * STRIDE]>,
+    /// The frame that last read it.
+    last_read: u64,
+}
+
+/// The tiles seen so far, and the last tile read at each level (a row of pixels reads
+/// neighbouring texels, so most reads hit it).
+#[derive(Debug, Clone)]
+pub struct TexelCache {
+    tiles: Vec<Tile>,
+    /// Where each tile is in `tiles` (the hasher is fixed: nothing here is adversarial).
+    index: HashMap<TileKey, usize, FixedState>,
+    /// The tile last read at each level, and where it is in `tiles`.
+    last: [(TileKey, usize); LEVELS],
+    frame: u64,
+    sampler: Sampler,
+}
+
+impl Default for TexelCache {
+    fn default() -> Self {
+        Self {
+            tiles: Vec::new(),
+            index: HashMap::default(),
+            last: [(TileKey::NONE, 0); LEVELS],
+            frame: 0,
+            sampler: Sampler::default(),
+        }
+    }
+}
+
+impl TexelCache {
+    /// Brightness in [0, 1] of `texture` at surface point (`s_m`, `t_m`) through a pixel of
+    /// footprint `footprint_m` (positive), trilinearly from the texels.
+    pub fn brightness(&mut self, texture: Texture, s_m: f64, t_m: f64, footprint_m: f64) -> f64 {
+        let (level, blend) = level_of(footprint_m);
+        if level >= LEVELS {
+            return 0.5;
+        }
+        let fine = self.bilinear(texture, level, s_m, t_m);
+        if blend == 0.0 {
+            return fine;
+        }
+        let coarse = if level + 1 < LEVELS {
+            self.bilinear(texture, level + 1, s_m, t_m)
+        } else {
+            0.5
+        };
+        fine + blend * (coarse - fine)
+    }
+
+    /// Ends a frame: drops the tiles read least recently when there are too many.
+    pub fn end_frame(&mut self) {
+        self.frame += 1;
+        self.last = [(TileKey::NONE, 0); LEVELS];
+        if self.tiles.len() <= CAPACITY_TILES {
+            return;
+        }
+        // Keep the most recently read three quarters; ties keep their order (deterministic,
+        // though the image does not depend on it).
+        self.tiles
+            .sort_by_key(|tile| std::cmp::Reverse(tile.last_read));
+        self.tiles.truncate(CAPACITY_TILES * 3 / 4);
+        self.index = self
+            .tiles
+            .iter()
+            .enumerate()
+            .map(|(i, tile)| (tile.key, i))
+            .collect();
+    }
+
+    /// Tiles held.
+    pub fn tiles(&self) -> usize {
+        self.tiles.len()
+    }
+
+    /// The texture at level `level` between the four texels around (`s_m`, `t_m`).
+    fn bilinear(&mut self, texture: Texture, level: usize, s_m: f64, t_m: f64) -> f64 {
+        let per_spacing = PER_SPACING[level];
+        let (u, v) = (s_m * per_spacing, t_m * per_spacing);
+        let (iu, fu) = floor(u);
+        let (iv, fv) = floor(v);
+        let key = TileKey {
+            seed: texture.seed(),
+            level: level as u8,
+            tile: (iu.div_euclid(TILE), iv.div_euclid(TILE)),
+        };
+        let tile = self.tile(key);
+        let texels = &self.tiles[tile].texels;
+        let (a, b) = (
+            iu.rem_euclid(TILE) as usize,
+            iv.rem_euclid(TILE) as usize * STRIDE,
+        );
+        let at = |k: usize| f64::from(texels[k]);
+        let top = lerp(at(b + a), at(b + a + 1), fu);
+        let bottom = lerp(at(b + STRIDE + a), at(b + STRIDE + a + 1), fu);
+        lerp(top, bottom, fv) * (1.0 / TEXEL_SCALE)
+    }
+
+    /// The index of the tile at `key`, computed if it is new.
+    fn tile(&mut self, key: TileKey) -> usize {
+        let level = usize::from(key.level);
+        if self.last[level].0 == key {
+            return self.last[level].1;
+        }
+        self.tile_from_index(key)
+    }
+
+    /// The index of the tile at `key`, from the index or computed: away from the last tile
+    /// read.
+    #[cold]
+    #[inline(never)]
+    fn tile_from_index(&mut self, key: TileKey) -> usize {
+        let i = match self.index.get(&key) {
+            Some(&i) => i,
+            None => {
+                let texels = self.compute(key);
+                self.tiles.push(Tile {
+                    key,
+                    texels,
+                    last_read: self.frame,
+                });
+                self.index.insert(key, self.tiles.len() - 1);
+                self.tiles.len() - 1
+            }
+        };
+        self.tiles[i].last_read = self.frame;
+        self.last[usize::from(key.level)] = (key, i);
+        i
+    }
+
+    /// The texels of the tile at `key`.
+    #[inline(never)]
+    fn compute(&mut self, key: TileKey) -> Box<[u16; STRIDE * STRIDE]> {
+        let spacing_m = spacing_m(usize::from(key.level));
+        let texture = Texture::new(key.seed);
+        let mut texels = Box::new([0u16; STRIDE * STRIDE]);
+        for (b, row) in texels.chunks_exact_mut(STRIDE).enumerate() {
+            let t_m = (key.tile.1 * TILE + b as i64) as f64 * spacing_m;
+            for (a, texel) in row.iter_mut().enumerate() {
+                let s_m = (key.tile.0 * TILE + a as i64) as f64 * spacing_m;
+                let brightness = self.sampler.brightness(texture, s_m, t_m, spacing_m);
+                *texel = (brightness * TEXEL_SCALE + 0.5) as u16;
+            }
+        }
+        texels
+    }
+}
+
+/// Texel spacing of `level`, m.
+fn spacing_m(level: usize) -> f64 {
+    BASE_SPACING_M * f64::from(1u32 << level)
+}
+
+/// The level whose spacing is the largest not above `footprint_m` (0 below the finest), and
+/// how far the footprint is towards the next, in [0, 1): the exponent and mantissa of
+/// footprint / spacing of level 0.
+fn level_of(footprint_m: f64) -> (usize, f64) {
+    let ratio = footprint_m * (1.0 / BASE_SPACING_M);
+    if ratio.is_nan() || ratio < 1.0 {
+        return (0, 0.0);
+    }
+    if ratio >= f64::from(1u32 << LEVELS) {
+        return (LEVELS, 0.0);
+    }
+    let bits = ratio.to_bits();
+    let exponent = ((bits >> 52) & 0x7FF) as usize - 1023;
+    let mantissa = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
+    (exponent, mantissa - 1.0)
+}
+
+/// `x` rounded down, as an integer, and the fraction above it.
+fn floor(x: f64) -> (i64, f64) {
+    let (integer, down) = super::texture::floor(x);
+    (integer, x - down)
+}
+
+fn lerp(a: f64, b: f64, t: f64) -> f64 {
+    a + t * (b - a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn levels_bracket_the_footprint() {
+        assert_eq!(level_of(0.1e-3), (0, 0.0));
+        assert_eq!(level_of(0.25e-3), (0, 0.0));
+        assert_eq!(level_of(0.375e-3), (0, 0.5));
+        assert_eq!(level_of(1.0e-3), (2, 0.0));
+        let (level, blend) = level_of(6.0e-3);
+        assert_eq!(level, 4);
+        assert!((blend - 0.5).abs() < 1e-12);
+        assert_eq!(level_of(2.0).0, LEVELS);
+        assert_eq!(level_of(f64::NAN), (0, 0.0));
+        for k in 0..LEVELS {
+            let (level, blend) = level_of(spacing_m(k));
+            assert_eq!((level, blend), (k, 0.0));
+            assert!(spacing_m(k) <= 0.6);
+        }
+    }
+
+    #[test]
+    fn texels_are_the_texture_at_their_points() {
+        let texture = Texture::new(11);
+        let mut cache = TexelCache::default();
+        for level in [0, 3, 6, 9] {
+            let h = spacing_m(level);
+            for (i, j) in [(0, 0), (5, -7), (-33, 31), (64, 32), (-1, -1)] {
+                let (s, t) = (f64::from(i) * h, f64::from(j) * h);
+                let got = cache.bilinear(texture, level, s, t);
+                let expected = texture.brightness(s, t, h);
+                assert!(
+                    (got - expected).abs() <= 0.5 / TEXEL_SCALE + 1e-12,
+                    "{got} {expected}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_brightness_is_continuous_in_place_and_footprint() {
+        let texture = Texture::new(3);
+        let mut cache = TexelCache::default();
+        let footprint_m = 4.0e-3;
+        // Across tiles and texels, 0.1 mm steps change the brightness a little.
+        for i in -2000..2000 {
+            let s = f64::from(i) * 1.0e-4;
+            let step = (cache.brightness(texture, s + 1.0e-4, 0.3, footprint_m)
+                - cache.brightness(texture, s, 0.3, footprint_m))
+            .abs();
+            assert!(step < 0.03, "jump of {step} at s = {s}");
+        }
+        // Across levels, 1 % steps in footprint too.
+        let mut footprint_m = 0.3e-3;
+        while footprint_m < 1.0 {
+            let next = footprint_m * 1.01;
+            let step = (cache.brightness(texture, 0.123, -0.456, next)
+                - cache.brightness(texture, 0.123, -0.456, footprint_m))
+            .abs();
+            assert!(step < 0.03, "jump of {step} at footprint {footprint_m}");
+            footprint_m = next;
+        }
+        assert_eq!(cache.brightness(texture, 0.123, -0.456, 1.1), 0.5);
+    }
+
+    #[test]
+    fn a_full_cache_drops_the_least_recently_read_and_reads_the_same() {
+        let texture = Texture::new(5);
+        let mut cache = TexelCache::default();
+        let first = cache.brightness(texture, 0.01, 0.02, 1.0e-3);
+        cache.end_frame();
+        // Fill the cache past its capacity with other tiles, a frame at a time.
+        let h = spacing_m(0) * TILE as f64;
+        for frame in 0..4 {
+            for k in 0..CAPACITY_TILES / 2 {
+                let s = (frame * CAPACITY_TILES + k) as f64 * h + 100.0;
+                cache.brightness(texture, s, 0.0, spacing_m(0));
+            }
+            cache.end_frame();
+            assert!(cache.tiles() <= CAPACITY_TILES);
+        }
+        assert!(!cache.index.contains_key(&TileKey {
+            seed: texture.seed(),
+            level: 2,
+            tile: (0, 0),
+        }));
+        assert_eq!(cache.brightness(texture, 0.01, 0.02, 1.0e-3), first);
+    }
+}
