@@ -200,6 +200,38 @@ fn shade(
     (brightness * 255.0 + 0.5) as u8
 }
 
+/// The rays through a camera's pixel centres, world frame, each with camera-frame z
+/// component 1 (so that a hit's t is its depth): the ray of pixel (i, j) is row(j) + i · the
+/// step from one column to the next, three multiply-adds a pixel.
+struct Rays {
+    /// Pixel (0, 0)'s.
+    first: Vector3<f64>,
+    per_column: Vector3<f64>,
+    per_row: Vector3<f64>,
+}
+
+impl Rays {
+    fn new(camera: &CameraModel, world_from_camera: &Matrix3<f64>) -> Self {
+        let per_focal_px = 1.0 / camera.focal_px();
+        let (cx, cy) = camera.principal_point_px();
+        Self {
+            first: world_from_camera * Vector3::new(-cx * per_focal_px, -cy * per_focal_px, 1.0),
+            per_column: world_from_camera.column(0) * per_focal_px,
+            per_row: world_from_camera.column(1) * per_focal_px,
+        }
+    }
+
+    /// The ray of row `j`'s first pixel.
+    fn row(&self, j: usize) -> Vector3<f64> {
+        self.first + self.per_row * j as f64
+    }
+
+    /// The ray of pixel `i` of the row whose first pixel's is `row`.
+    fn at(&self, row: &Vector3<f64>, i: usize) -> Vector3<f64> {
+        row + self.per_column * i as f64
+    }
+}
+
 /// Pixels along a side of the square tiles whose boxes are sorted out together.
 const TILE_PX: usize = 16;
 
@@ -239,6 +271,7 @@ impl Renderer {
         let visible = visible_boxes(world, camera, &position_m, &world_from_camera);
         let corners = camera_corners(world, &visible, &position_m, &world_from_camera);
         let seeds = Seeds::of(world);
+        let rays = Rays::new(camera, &world_from_camera);
         let normalised = |px: usize, centre: f64| (px as f64 - centre) * per_focal_px;
         let mut candidates = Vec::with_capacity(visible.len());
         for (band, rows) in pixels.chunks_mut(TILE_PX * width).enumerate() {
@@ -255,16 +288,14 @@ impl Renderer {
                         .map(|(i, _)| *i),
                 );
                 for (r, row) in rows.chunks_exact_mut(width).enumerate() {
-                    let y = normalised(row_0 + r, cy);
-                    for (i, pixel) in row[column_0..column_end].iter_mut().enumerate() {
-                        let x = normalised(column_0 + i, cx);
-                        let direction = world_from_camera * Vector3::new(x, y, 1.0);
+                    let row_ray = rays.row(row_0 + r);
+                    for (i, pixel) in (column_0..).zip(&mut row[column_0..column_end]) {
                         *pixel = shade(
                             world,
                             &seeds,
                             &candidates,
                             &position_m,
-                            &direction,
+                            &rays.at(&row_ray, i),
                             per_focal_px,
                             &mut self.texels,
                         );
@@ -300,18 +331,8 @@ fn camera_corners(
     visible
         .iter()
         .map(|&i| {
-            let b = &world.boxes[i];
-            let corners = std::array::from_fn(|k| {
-                let pick = |axis: usize| {
-                    if k >> axis & 1 == 0 {
-                        b.min_m[axis]
-                    } else {
-                        b.max_m[axis]
-                    }
-                };
-                camera_from_world * (Vector3::new(pick(0), pick(1), pick(2)) - position_m)
-            });
-            (i, corners)
+            let corners = world.boxes[i].corners();
+            (i, corners.map(|c| camera_from_world * (c - position_m)))
         })
         .collect()
 }
@@ -364,16 +385,7 @@ fn visible_boxes(
         .iter()
         .enumerate()
         .filter(|(_, b)| {
-            let corners: [Vector3<f64>; 8] = std::array::from_fn(|k| {
-                let pick = |axis: usize| {
-                    if k >> axis & 1 == 0 {
-                        b.min_m[axis]
-                    } else {
-                        b.max_m[axis]
-                    }
-                };
-                Vector3::new(pick(0), pick(1), pick(2)) - position_m
-            });
+            let corners = b.corners().map(|c| c - position_m);
             !planes
                 .iter()
                 .any(|n| corners.iter().all(|c| n.dot(c) < 0.0))

@@ -1,15 +1,16 @@
 //! Texels: the procedural [`Texture`]s sampled on mip-mapped square grids, computed a tile at
 //! a time when first seen and kept between frames, read back with trilinear filtering.
 //!
-//! Level L has a texel every `BASE_SPACING_M · 2^L` along both surface axes, each the
-//! texture's brightness at that point, prefiltered for that spacing
-//! ([`Texture::brightness`] with the spacing as footprint). A pixel of footprint f reads the
-//! two levels whose spacings bracket f, bilinearly within each, blended by where f falls
-//! between them (the blend weight is the mantissa of f / `BASE_SPACING_M`, a piecewise-linear
-//! log₂): the brightness is continuous in the surface point and in f, so that a surface
-//! neither jumps nor swims as the camera moves. The texture has faded to mid-grey at
-//! footprints of 0.6 m (the coarsest octave's cell); footprints past the last stored level,
-//! 1.024 m, see mid-grey without reading a texel.
+//! Level L has a texel every h = `BASE_SPACING_M · 2^L` along both surface axes, each the
+//! texture's brightness at that point prefiltered for a footprint of 2 h
+//! ([`Texture::brightness`]): sampled twice per footprint, so that the texels hold the
+//! texture as a pixel of footprint 2 h sees it, without aliasing. A pixel of footprint f
+//! reads the level whose texels are prefiltered for the largest footprint not above f,
+//! bilinearly; from f = 3 h it blends linearly into level L + 1, which it reaches at
+//! f = 4 h (so that half the pixels read one level, not two): the brightness is continuous
+//! in the surface point and in f, and a surface neither jumps nor swims as the camera moves.
+//! The texture has faded to mid-grey at footprints of 0.6 m (the coarsest octave's cell);
+//! footprints past the last stored level's, 1.024 m, see mid-grey without reading a texel.
 //!
 //! Evaluating the texture costs about 50 ns a point; reading a texel back, a few. From one
 //! frame to the next a camera sees mostly what it saw, so after the first frame almost every
@@ -25,9 +26,12 @@ use super::texture::{Sampler, Texture};
 /// Texel spacing of level 0, m.
 const BASE_SPACING_M: f64 = 0.25e-3;
 
-/// Stored levels: spacings from 0.25 mm to 0.512 m. Level `LEVELS` (1.024 m) and beyond is
-/// mid-grey and not stored.
-const LEVELS: usize = 12;
+/// Stored levels: spacings from 0.25 mm to 0.256 m. Level `LEVELS` (0.512 m, prefiltered for
+/// 1.024 m) and beyond is mid-grey and not stored.
+const LEVELS: usize = 11;
+
+/// A level's texels are prefiltered for this many spacings of footprint.
+const SPACINGS_PER_FOOTPRINT: f64 = 2.0;
 
 /// Texels along a tile's side; a tile stores one more row and column (its neighbours'
 /// first), so that a bilinear read never crosses tiles.
@@ -213,7 +217,9 @@ impl TexelCache {
             let t_m = (key.tile.1 * TILE + b as i64) as f64 * spacing_m;
             for (a, texel) in row.iter_mut().enumerate() {
                 let s_m = (key.tile.0 * TILE + a as i64) as f64 * spacing_m;
-                let brightness = self.sampler.brightness(texture, s_m, t_m, spacing_m);
+                let brightness =
+                    self.sampler
+                        .brightness(texture, s_m, t_m, SPACINGS_PER_FOOTPRINT * spacing_m);
                 *texel = (brightness * TEXEL_SCALE + 0.5) as u16;
             }
         }
@@ -226,11 +232,12 @@ fn spacing_m(level: usize) -> f64 {
     BASE_SPACING_M * f64::from(1u32 << level)
 }
 
-/// The level whose spacing is the largest not above `footprint_m` (0 below the finest), and
-/// how far the footprint is towards the next, in [0, 1): the exponent and mantissa of
-/// footprint / spacing of level 0.
+/// The level whose texels' footprint, 2 h, is the largest not above `footprint_m` (0 below
+/// the finest), and the weight of the next level, in [0, 1): 0 up to a footprint of 3 h, then
+/// rising linearly to 1 at 4 h (from the exponent and mantissa of footprint / level 0's
+/// texels' footprint).
 fn level_of(footprint_m: f64) -> (usize, f64) {
-    let ratio = footprint_m * (1.0 / BASE_SPACING_M);
+    let ratio = footprint_m * (1.0 / (SPACINGS_PER_FOOTPRINT * BASE_SPACING_M));
     if ratio.is_nan() || ratio < 1.0 {
         return (0, 0.0);
     }
@@ -240,7 +247,7 @@ fn level_of(footprint_m: f64) -> (usize, f64) {
     let bits = ratio.to_bits();
     let exponent = ((bits >> 52) & 0x7FF) as usize - 1023;
     let mantissa = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
-    (exponent, mantissa - 1.0)
+    (exponent, ((mantissa - 1.5) * 2.0).max(0.0))
 }
 
 /// `x` rounded down, as an integer, and the fraction above it.
@@ -259,19 +266,21 @@ mod tests {
 
     #[test]
     fn levels_bracket_the_footprint() {
-        assert_eq!(level_of(0.1e-3), (0, 0.0));
-        assert_eq!(level_of(0.25e-3), (0, 0.0));
-        assert_eq!(level_of(0.375e-3), (0, 0.5));
-        assert_eq!(level_of(1.0e-3), (2, 0.0));
-        let (level, blend) = level_of(6.0e-3);
+        assert_eq!(level_of(0.2e-3), (0, 0.0));
+        assert_eq!(level_of(0.5e-3), (0, 0.0));
+        assert_eq!(level_of(0.75e-3), (0, 0.0));
+        assert_eq!(level_of(0.875e-3), (0, 0.5));
+        assert_eq!(level_of(2.0e-3), (2, 0.0));
+        assert_eq!(level_of(10.0e-3), (4, 0.0));
+        let (level, blend) = level_of(15.0e-3);
         assert_eq!(level, 4);
-        assert!((blend - 0.5).abs() < 1e-12);
+        assert!((blend - 0.75).abs() < 1e-12);
         assert_eq!(level_of(2.0).0, LEVELS);
         assert_eq!(level_of(f64::NAN), (0, 0.0));
         for k in 0..LEVELS {
-            let (level, blend) = level_of(spacing_m(k));
+            let (level, blend) = level_of(SPACINGS_PER_FOOTPRINT * spacing_m(k));
             assert_eq!((level, blend), (k, 0.0));
-            assert!(spacing_m(k) <= 0.6);
+            assert!(SPACINGS_PER_FOOTPRINT * spacing_m(k) <= 0.6);
         }
     }
 
@@ -284,7 +293,7 @@ mod tests {
             for (i, j) in [(0, 0), (5, -7), (-33, 31), (64, 32), (-1, -1)] {
                 let (s, t) = (f64::from(i) * h, f64::from(j) * h);
                 let got = cache.bilinear(texture, level, s, t);
-                let expected = texture.brightness(s, t, h);
+                let expected = texture.brightness(s, t, SPACINGS_PER_FOOTPRINT * h);
                 assert!(
                     (got - expected).abs() <= 0.5 / TEXEL_SCALE + 1e-12,
                     "{got} {expected}"

@@ -43,6 +43,19 @@ impl AxisBox {
         }
     }
 
+    /// Its eight corners, m: corner k takes `max_m` along the axes whose bit is set in k.
+    pub fn corners(&self) -> [Vector3<f64>; 8] {
+        std::array::from_fn(|k| {
+            Vector3::from_fn(|axis, _| {
+                if k >> axis & 1 == 0 {
+                    self.min_m[axis]
+                } else {
+                    self.max_m[axis]
+                }
+            })
+        })
+    }
+
     /// Distance from `point_m` to the box, m; 0 inside.
     pub fn distance_m(&self, point_m: Vector3<f64>) -> f64 {
         (0..3)

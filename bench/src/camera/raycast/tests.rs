@@ -438,10 +438,9 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
             culled += all.len() - visible_boxes(&world, &c, &position, &m).len();
             let per_focal_px = 1.0 / c.focal_px();
             let (seeds, mut texels) = (Seeds::of(&world), TexelCache::default());
+            let rays = Rays::new(&c, &m);
             for (k, &p) in pixels.iter().enumerate() {
-                let (i, j) = ((k % WIDTH) as f64, (k / WIDTH) as f64);
-                let d =
-                    m * Vector3::new((i - 159.5) * per_focal_px, (j - 119.5) * per_focal_px, 1.0);
+                let d = rays.at(&rays.row(k / WIDTH), k % WIDTH);
                 let expected = shade(
                     &world,
                     &seeds,
@@ -488,17 +487,20 @@ fn a_renderer_kept_between_frames_draws_pixel_for_pixel_the_ray_by_ray_image() {
     let world_from_camera =
         (attitude.to_rotation_matrix() * camera.body_from_camera()).into_inner();
     let all: Vec<usize> = (0..world.boxes.len()).collect();
-    let (cx, cy) = camera.principal_point_px();
     let per_focal_px = 1.0 / camera.focal_px();
     let (seeds, mut reference) = (Seeds::of(&world), TexelCache::default());
+    let rays = Rays::new(&camera, &world_from_camera);
     for j in 0..61 {
         for i in 0..97 {
-            let direction = world_from_camera
+            let (cx, cy) = camera.principal_point_px();
+            let exact = world_from_camera
                 * Vector3::new(
                     (i as f64 - cx) * per_focal_px,
                     (j as f64 - cy) * per_focal_px,
                     1.0,
                 );
+            let direction = rays.at(&rays.row(j), i);
+            assert!((direction - exact).norm() < 1e-12, "ray ({i}, {j})");
             let expected = shade(
                 &world,
                 &seeds,
