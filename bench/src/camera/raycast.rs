@@ -186,6 +186,19 @@ fn shade(
     let Some(hit) = first_hit(world, candidates, origin_m, direction) else {
         return SKY_LEVEL;
     };
+    let (s_m, t_m, footprint_m) = on_surface(&hit, origin_m, direction, per_focal_px);
+    let brightness = texels.brightness(Texture::new(seeds.of_hit(&hit)), s_m, t_m, footprint_m);
+    grey_level(brightness)
+}
+
+/// Where `hit` is on its face, (s, t) m, the two world coordinates in the face's plane, and
+/// the footprint there of the pixel whose ray it is, m.
+fn on_surface(
+    hit: &RayHit,
+    origin_m: &Vector3<f64>,
+    direction: &Vector3<f64>,
+    per_focal_px: f64,
+) -> (f64, f64, f64) {
     let point = origin_m + direction * hit.t;
     let (s_m, t_m) = match hit.axis {
         0 => (point.y, point.z),
@@ -194,9 +207,12 @@ fn shade(
     };
     // A pixel spans depth / f on a fronto-parallel surface, stretched by 1 / cos(incidence)
     // on a slanted one (the face's normal is the axis, and |direction| · cos = |direction_axis|).
-    let footprint_m = hit.t * per_focal_px * hit.slant;
-    let brightness = texels.brightness(Texture::new(seeds.of_hit(&hit)), s_m, t_m, footprint_m);
-    // Rounded to nearest (`round` is a libm call on baseline x86-64).
+    (s_m, t_m, hit.t * per_focal_px * hit.slant)
+}
+
+/// A brightness in [0, 1] as a grey level, rounded to nearest (`round` is a libm call on
+/// baseline x86-64).
+fn grey_level(brightness: f64) -> u8 {
     (brightness * 255.0 + 0.5) as u8
 }
 

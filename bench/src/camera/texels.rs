@@ -51,10 +51,12 @@ const PER_SPACING: [f64; LEVELS] = {
 /// Texels along a stored tile's side.
 const STRIDE: usize = TILE as usize + 1;
 
-/// The brightness of a texel, 0..=1 as 0..=65535.
-const TEXEL_SCALE: f64 = 65535.0;
+/// The brightness of a texel, 0..=1 as 0..=255 (the frames' own quantum).
+const TEXEL_SCALE: f64 = 255.0;
 
-/// Tiles kept between frames before the least recently read are dropped (about 2 KiB each).
+/// Tiles kept between frames before the least recently read are dropped (about 2 KiB each),
+/// at the least: a cache keeps twice the tiles its last frame read, so that a large image
+/// does not drop what its next frame reads.
 const CAPACITY_TILES: usize = 6144;
 
 /// The place of a tile: texture, level, and its first texel along s and t, in tiles.
@@ -77,21 +79,24 @@ impl TileKey {
 #[derive(Debug, Clone)]
 struct Tile {
     key: TileKey,
-    texels: Box<[u16; STRIDE * STRIDE]>,
+    texels: Box<[u8; STRIDE * STRIDE]>,
     /// The frame that last read it.
     last_read: u64,
 }
 
-/// The tiles seen so far, and the last tile read at each level (a row of pixels reads
-/// neighbouring texels, so most reads hit it).
+/// The tiles seen so far, and a direct-mapped memo of the tiles read in this frame (a row of
+/// pixels reads neighbouring texels, and the next row mostly the same tiles again, so most
+/// reads hit it).
 #[derive(Debug, Clone)]
 pub struct TexelCache {
     tiles: Vec<Tile>,
     /// Where each tile is in `tiles` (the hasher is fixed: nothing here is adversarial).
     index: HashMap<TileKey, usize, FixedState>,
-    /// The tile last read at each level, and where it is in `tiles`.
-    last: [(TileKey, usize); LEVELS],
+    /// Tiles read in this frame and where they are in `tiles`, at [`memo_slot`].
+    memo: Box<[(TileKey, usize); MEMO_SLOTS]>,
     frame: u64,
+    /// Tiles read in this frame.
+    read_in_frame: usize,
     sampler: Sampler,
 }
 
@@ -100,8 +105,9 @@ impl Default for TexelCache {
         Self {
             tiles: Vec::new(),
             index: HashMap::default(),
-            last: [(TileKey::NONE, 0); LEVELS],
+            memo: Box::new([(TileKey::NONE, 0); MEMO_SLOTS]),
             frame: 0,
+            read_in_frame: 0,
             sampler: Sampler::default(),
         }
     }
@@ -129,16 +135,18 @@ impl TexelCache {
 
     /// Ends a frame: drops the tiles read least recently when there are too many.
     pub fn end_frame(&mut self) {
+        let capacity = CAPACITY_TILES.max(2 * self.read_in_frame);
         self.frame += 1;
-        self.last = [(TileKey::NONE, 0); LEVELS];
-        if self.tiles.len() <= CAPACITY_TILES {
+        self.read_in_frame = 0;
+        self.memo.fill((TileKey::NONE, 0));
+        if self.tiles.len() <= capacity {
             return;
         }
-        // Keep the most recently read three quarters; ties keep their order (deterministic,
-        // though the image does not depend on it).
+        // Keep the most recently read three quarters (this frame's among them); ties keep
+        // their order (deterministic, though the image does not depend on it).
         self.tiles
             .sort_by_key(|tile| std::cmp::Reverse(tile.last_read));
-        self.tiles.truncate(CAPACITY_TILES * 3 / 4);
+        self.tiles.truncate(capacity * 3 / 4);
         self.index = self
             .tiles
             .iter()
@@ -177,15 +185,17 @@ impl TexelCache {
 
     /// The index of the tile at `key`, computed if it is new.
     fn tile(&mut self, key: TileKey) -> usize {
-        let level = usize::from(key.level);
-        if self.last[level].0 == key {
-            return self.last[level].1;
+        let slot = memo_slot(&key);
+        let (memo_key, i) = self.memo[slot];
+        if memo_key == key {
+            return i;
         }
-        self.tile_from_index(key)
+        let i = self.tile_from_index(key);
+        self.memo[slot] = (key, i);
+        i
     }
 
-    /// The index of the tile at `key`, from the index or computed: away from the last tile
-    /// read.
+    /// The index of the tile at `key`, from the index or computed: a tile not in the memo.
     #[cold]
     #[inline(never)]
     fn tile_from_index(&mut self, key: TileKey) -> usize {
@@ -196,23 +206,26 @@ impl TexelCache {
                 self.tiles.push(Tile {
                     key,
                     texels,
-                    last_read: self.frame,
+                    // Not yet read in any frame: counted below.
+                    last_read: self.frame.wrapping_sub(1),
                 });
                 self.index.insert(key, self.tiles.len() - 1);
                 self.tiles.len() - 1
             }
         };
+        if self.tiles[i].last_read != self.frame {
+            self.read_in_frame += 1;
+        }
         self.tiles[i].last_read = self.frame;
-        self.last[usize::from(key.level)] = (key, i);
         i
     }
 
     /// The texels of the tile at `key`.
     #[inline(never)]
-    fn compute(&mut self, key: TileKey) -> Box<[u16; STRIDE * STRIDE]> {
+    fn compute(&mut self, key: TileKey) -> Box<[u8; STRIDE * STRIDE]> {
         let spacing_m = spacing_m(usize::from(key.level));
         let texture = Texture::new(key.seed);
-        let mut texels = Box::new([0u16; STRIDE * STRIDE]);
+        let mut texels = Box::new([0u8; STRIDE * STRIDE]);
         for (b, row) in texels.chunks_exact_mut(STRIDE).enumerate() {
             let t_m = (key.tile.1 * TILE + b as i64) as f64 * spacing_m;
             for (a, texel) in row.iter_mut().enumerate() {
@@ -220,11 +233,20 @@ impl TexelCache {
                 let brightness =
                     self.sampler
                         .brightness(texture, s_m, t_m, SPACINGS_PER_FOOTPRINT * spacing_m);
-                *texel = (brightness * TEXEL_SCALE + 0.5) as u16;
+                *texel = (brightness * TEXEL_SCALE + 0.5) as u8;
             }
         }
         texels
     }
+}
+
+/// Slots of the memo of tiles read in a frame.
+const MEMO_SLOTS: usize = 256;
+
+/// The memo's slot for `key`: 16 × 16 neighbouring tiles of a level take different slots.
+fn memo_slot(key: &TileKey) -> usize {
+    let (u, v) = key.tile;
+    (((u & 15) | (v & 15) << 4) as usize ^ usize::from(key.level) << 3) % MEMO_SLOTS
 }
 
 /// Texel spacing of `level`, m.
@@ -350,5 +372,28 @@ mod tests {
             tile: (0, 0),
         }));
         assert_eq!(cache.brightness(texture, 0.01, 0.02, 1.0e-3), first);
+    }
+
+    #[test]
+    fn a_frame_that_reads_more_than_the_capacity_keeps_its_tiles() {
+        let texture = Texture::new(6);
+        let mut cache = TexelCache::default();
+        let h = spacing_m(0) * TILE as f64;
+        let frame = |cache: &mut TexelCache| {
+            for k in 0..CAPACITY_TILES + 1000 {
+                cache.brightness(
+                    texture,
+                    (k as f64 + 0.5) * h,
+                    0.0,
+                    SPACINGS_PER_FOOTPRINT * spacing_m(0),
+                );
+            }
+            cache.end_frame();
+        };
+        frame(&mut cache);
+        assert_eq!(cache.tiles(), CAPACITY_TILES + 1000);
+        // The same frame again computes nothing: every tile is still there.
+        frame(&mut cache);
+        assert_eq!(cache.tiles(), CAPACITY_TILES + 1000);
     }
 }

@@ -514,3 +514,73 @@ fn a_renderer_kept_between_frames_draws_pixel_for_pixel_the_ray_by_ray_image() {
         }
     }
 }
+
+/// The image of `world` as the texture itself gives it at each pixel (no texels): the
+/// reference the texels approximate.
+fn texture_image(
+    world: &World,
+    c: &CameraModel,
+    position: Vector3<f64>,
+    q: UnitQuaternion<f64>,
+) -> Vec<u8> {
+    let m = (q.to_rotation_matrix() * c.body_from_camera()).into_inner();
+    let (rays, seeds) = (Rays::new(c, &m), Seeds::of(world));
+    let all: Vec<usize> = (0..world.boxes.len()).collect();
+    let per_focal_px = 1.0 / c.focal_px();
+    let width = usize::from(c.width);
+    (0..width * usize::from(c.height))
+        .map(|k| {
+            let d = rays.at(&rays.row(k / width), k % width);
+            let Some(hit) = first_hit(world, &all, &position, &d) else {
+                return SKY_LEVEL;
+            };
+            let (s, t, footprint_m) = on_surface(&hit, &position, &d, per_focal_px);
+            grey_level(Texture::new(seeds.of_hit(&hit)).brightness(s, t, footprint_m))
+        })
+        .collect()
+}
+
+#[test]
+fn the_texels_give_the_texture_s_image() {
+    let mut world = wall_ahead(3.0);
+    world
+        .boxes
+        .push(AxisBox::new([2.0, 0.5, -1.0], [2.4, 0.9, 0.0]));
+    let tilted = UnitQuaternion::from_euler_angles(0.1, -0.15, 0.3);
+    for (mount, position, attitude) in [
+        (CameraId::Down, Vector3::new(0.0, 0.0, -1.0), level()),
+        (CameraId::Down, Vector3::new(0.3, -0.2, -0.4), tilted),
+        (CameraId::Front, Vector3::new(0.0, 0.0, -1.0), level()),
+        (CameraId::Front, Vector3::new(1.0, 0.3, -0.7), tilted),
+    ] {
+        let got = frame(&world, mount, position, attitude);
+        let expected = texture_image(&world, &camera(mount), position, attitude);
+        let n = got.len() as f64;
+        let mean = |v: &[u8]| v.iter().map(|&p| f64::from(p)).sum::<f64>() / n;
+        let (mg, me) = (mean(&got), mean(&expected));
+        let covariance = got
+            .iter()
+            .zip(&expected)
+            .map(|(&g, &e)| (f64::from(g) - mg) * (f64::from(e) - me))
+            .sum::<f64>()
+            / n;
+        let correlation = covariance / (std_dev(&got) * std_dev(&expected));
+        let mean_abs = got
+            .iter()
+            .zip(&expected)
+            .map(|(&g, &e)| (f64::from(g) - f64::from(e)).abs())
+            .sum::<f64>()
+            / n;
+        eprintln!(
+            "{mount:?} at {position:?}: correlation {correlation:.3}, mean |difference| {mean_abs:.2}, σ {:.1} vs {:.1}",
+            std_dev(&got),
+            std_dev(&expected)
+        );
+        assert!(correlation > 0.9, "{mount:?}: correlation {correlation}");
+        assert!(mean_abs < 8.0, "{mount:?}: mean |difference| {mean_abs}");
+        assert!(
+            std_dev(&got) > 0.8 * std_dev(&expected),
+            "{mount:?}: contrast lost"
+        );
+    }
+}
