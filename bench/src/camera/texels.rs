@@ -51,8 +51,8 @@ const PER_SPACING: [f64; LEVELS] = {
 /// Texels along a stored tile's side.
 const STRIDE: usize = TILE as usize + 1;
 
-/// The brightness of a texel, 0..=1 as 0..=255 (the frames' own quantum).
-const TEXEL_SCALE: f64 = 255.0;
+/// The brightness of a texel, 0..=1 as 0..=65535.
+const TEXEL_SCALE: f64 = 65535.0;
 
 /// Tiles kept between frames before the least recently read are dropped (about 2 KiB each),
 /// at the least: a cache keeps twice the tiles its last frame read, so that a large image
@@ -79,7 +79,7 @@ impl TileKey {
 #[derive(Debug, Clone)]
 struct Tile {
     key: TileKey,
-    texels: Box<[u8; STRIDE * STRIDE]>,
+    texels: Box<[u16; STRIDE * STRIDE]>,
     /// The frame that last read it.
     last_read: u64,
 }
@@ -222,10 +222,10 @@ impl TexelCache {
 
     /// The texels of the tile at `key`.
     #[inline(never)]
-    fn compute(&mut self, key: TileKey) -> Box<[u8; STRIDE * STRIDE]> {
+    fn compute(&mut self, key: TileKey) -> Box<[u16; STRIDE * STRIDE]> {
         let spacing_m = spacing_m(usize::from(key.level));
         let texture = Texture::new(key.seed);
-        let mut texels = Box::new([0u8; STRIDE * STRIDE]);
+        let mut texels = Box::new([0u16; STRIDE * STRIDE]);
         for (b, row) in texels.chunks_exact_mut(STRIDE).enumerate() {
             let t_m = (key.tile.1 * TILE + b as i64) as f64 * spacing_m;
             for (a, texel) in row.iter_mut().enumerate() {
@@ -233,7 +233,7 @@ impl TexelCache {
                 let brightness =
                     self.sampler
                         .brightness(texture, s_m, t_m, SPACINGS_PER_FOOTPRINT * spacing_m);
-                *texel = (brightness * TEXEL_SCALE + 0.5) as u8;
+                *texel = (brightness * TEXEL_SCALE + 0.5) as u16;
             }
         }
         texels
