@@ -324,8 +324,8 @@ impl Renderer {
     }
 }
 
-/// Renders one image with a renderer of its own (see [`Renderer::render`]); a renderer kept
-/// from frame to frame is several times faster.
+/// Renders one image with a renderer of its own (see [`Renderer::render`]): it computes
+/// every texel it reads, which a renderer kept from frame to frame mostly reads back.
 pub fn render(
     world: &World,
     camera: &CameraModel,
