@@ -4,6 +4,11 @@
 //! that the attitude law (eq. 33–35) feeds back. Yaw has no absolute reference (no
 //! magnetometer), so it starts at 0 and drifts with the residual gyro bias about Z.
 //!
+//! Gravity tells nothing of the bias about Z when level, and a heading that drifts turns
+//! the frontal displacement aside (0.5 °/s of bias is 5 % of the distance flown). So while
+//! the vehicle rests disarmed, as flight controllers calibrate their gyros before arming,
+//! the bias is the mean of the still samples since it came to rest, on all three axes.
+//!
 //! Time comes from the samples' timestamps: dt is the difference, clamped.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -36,6 +41,9 @@ pub struct EstimatorConfig {
     pub gyro_limit_rad_s: f64,
     /// Accelerometer full scale per axis; a sample beyond it is rejected, m/s².
     pub accel_limit_m_s2: f64,
+    /// At rest, a sample reading more than this about an axis is motion, not bias: the
+    /// rest's mean starts again, rad/s.
+    pub rest_max_rate_rad_s: f64,
     /// The shortest step, s: a smaller timestamp difference is raised to this.
     pub min_dt_s: f64,
     /// The longest step, s: a gap between samples integrates as this much.
@@ -52,6 +60,7 @@ impl Default for EstimatorConfig {
             accel_trust_band_m_s2: 2.5,
             gyro_limit_rad_s: 35.0,
             accel_limit_m_s2: 16.0 * Airframe::GRAVITY_M_S2,
+            rest_max_rate_rad_s: 0.05,
             min_dt_s: 1e-4,
             max_dt_s: 0.02,
         }
@@ -74,6 +83,7 @@ impl EstimatorConfig {
         positive(SECTION, "accel_trust_band_m_s2", self.accel_trust_band_m_s2)?;
         positive(SECTION, "gyro_limit_rad_s", self.gyro_limit_rad_s)?;
         positive(SECTION, "accel_limit_m_s2", self.accel_limit_m_s2)?;
+        positive(SECTION, "rest_max_rate_rad_s", self.rest_max_rate_rad_s)?;
         positive(SECTION, "min_dt_s", self.min_dt_s)?;
         crate::error::within(
             SECTION,
@@ -152,6 +162,8 @@ pub struct AttitudeEstimator {
     attitude: UnitQuaternion<f64>,
     /// The integral term, minus the learnt gyro bias, rad/s.
     bias_correction_rad_s: Vector3<f64>,
+    /// While at rest: the still samples' gyro readings since it came to rest.
+    rest: Option<RestMean>,
     last_t: Option<SimTime>,
     rejected: u64,
 }
@@ -166,9 +178,20 @@ impl AttitudeEstimator {
             config,
             attitude: UnitQuaternion::identity(),
             bias_correction_rad_s: Vector3::zeros(),
+            rest: None,
             last_t: None,
             rejected: 0,
         })
+    }
+
+    /// Whether the vehicle rests (disarmed, on the ground): from the next sample on, the
+    /// gyro bias is the mean of the still samples of this rest.
+    pub fn set_resting(&mut self, resting: bool) {
+        match (resting, &self.rest) {
+            (true, None) => self.rest = Some(RestMean::default()),
+            (false, Some(_)) => self.rest = None,
+            _ => {}
+        }
     }
 
     /// How many samples were rejected so far.
@@ -200,6 +223,17 @@ impl AttitudeEstimator {
             }
         };
         self.last_t = Some(sample.t);
+        if let Some(rest) = self.rest.as_mut() {
+            if gyro.amax() <= self.config.rest_max_rate_rad_s {
+                rest.sum_rad_s += gyro;
+                rest.samples += 1;
+                let max_bias = self.config.max_bias_rad_s;
+                self.bias_correction_rad_s = (-rest.sum_rad_s / f64::from(rest.samples))
+                    .map(|b| b.clamp(-max_bias, max_bias));
+            } else {
+                *rest = RestMean::default();
+            }
+        }
         let (roll_rad, pitch_rad, yaw_rad) = self.attitude.euler_angles();
         let rates = gyro + self.bias_correction_rad_s;
         Ok(AttitudeEstimate {
@@ -262,6 +296,13 @@ impl AttitudeEstimator {
         }
         self.attitude.renormalize();
     }
+}
+
+/// The sum of the still gyro readings of a rest.
+#[derive(Debug, Clone, Copy, Default)]
+struct RestMean {
+    sum_rad_s: Vector3<f64>,
+    samples: u32,
 }
 
 /// The zero-yaw attitude whose body-frame gravity direction is `gravity_dir` (unit).
@@ -375,6 +416,49 @@ mod tests {
             e.rates_rad_s[0].abs() < 1e-3 && e.rates_rad_s[1].abs() < 1e-3,
             "{e:?}"
         );
+    }
+
+    #[test]
+    fn at_rest_it_learns_the_bias_about_every_axis_and_keeps_it_in_flight() {
+        let bias = [0.004, -0.006, 0.008];
+        let level = resting_accel(0.0, 0.0);
+        let flown = |rest_samples: u64| {
+            let mut est = AttitudeEstimator::new(EstimatorConfig::default()).unwrap();
+            est.set_resting(true);
+            for k in 0..rest_samples {
+                // A nudge while resting is motion: the mean starts again after it.
+                let gyro = if k == 3 { [0.0, 0.3, 0.0] } else { bias };
+                est.update(&sample(k, gyro, level)).unwrap();
+            }
+            est.set_resting(false);
+            let mut e = AttitudeEstimate::default();
+            // 60 s of flight on the same biased gyro.
+            for k in rest_samples..rest_samples + 15_000 {
+                e = est.update(&sample(k, bias, level)).unwrap();
+            }
+            e
+        };
+        let rested = flown(50);
+        // (the rest's first samples turned it a little before the mean knew the bias)
+        assert!(
+            rested.rates_rad_s.iter().all(|r| r.abs() < 1e-5),
+            "{rested:?}"
+        );
+        assert!(rested.yaw_rad.abs() < 1e-4, "{rested:?}");
+        // Without a rest, gravity cannot tell the bias about Z: yaw drifts with it.
+        let unrested = flown(0);
+        assert!(
+            (unrested.yaw_rad - 0.008 * 60.0).abs() < 0.01,
+            "{unrested:?}"
+        );
+        let mut est = AttitudeEstimator::new(EstimatorConfig::default()).unwrap();
+        est.set_resting(true);
+        for k in 0..3 {
+            est.update(&sample(k, [0.0, 0.0, 0.3], level)).unwrap();
+        }
+        // Nothing still seen: no bias learnt.
+        let e = est.update(&sample(3, [0.0, 0.0, 0.3], level)).unwrap();
+        assert_eq!(e.rates_rad_s, [0.0, 0.0, 0.3]);
     }
 
     #[test]

@@ -317,6 +317,8 @@ impl FlightController {
             gyro_rad_s: m.rate_gyro_latest.map(f64::from),
             accel_m_s2: m.accelerometer_latest.map(f64::from),
         };
+        self.attitude_estimator
+            .set_resting(self.modes.mode() == FlightMode::Disarmed);
         let attitude = match self.attitude_estimator.update(&sample) {
             Ok(a) => a,
             Err(_) => {

@@ -8,8 +8,8 @@
 //! duration_s = 40.0
 //! seeds = [1]
 //!
-//! [mission]
-//! script = "arm; take_off 1.0; wait hover; start; wait 20s; stop; wait disarmed"
+//! [mission]                      # a second at rest first: the vehicle learns its gyro's bias
+//! script = "wait 1s; arm; take_off 1.0; wait hover; start; wait 20s; stop; wait disarmed"
 //!
 //! [vehicle]                      # merged over the vehicle's defaults (config/vehicle.toml)
 //! anti_collision = { k_prev_rad_s = 0.1 }
@@ -304,7 +304,7 @@ mod tests {
         let typo = Scenario::parse(&typo, "s.toml").unwrap_err().to_string();
         assert!(typo.contains("collisionz"), "{typo}");
         assert!(error("[cameras]\nrate_hz = 0").contains("cameras.rate_hz"));
-        let no_script = documented().replace("script = \"arm;", "scriptt = \"arm;");
+        let no_script = documented().replace("script = \"wait", "scriptt = \"wait");
         assert!(Scenario::parse(&no_script, "s.toml").is_err());
         let error = Scenario::parse(&documented().replace("40.0", "-1.0"), "s.toml")
             .unwrap_err()
