@@ -36,7 +36,11 @@
 //! as a rise at once (e ≥ g, up by more than g from the sample before: a nearer surface has
 //! taken the middle of the view), and S2/S4 are also decided once e, after a rise, has come
 //! back below g/2 on half the persistence's samples in a row, from within 2 T_e of the
-//! rise's end.
+//! rise's end. Likewise a step down (e ≤ −g, down by more than g from the sample before: a
+//! farther surface has taken the middle of the view) decides the fall once e has stayed at
+//! or below −g on half the persistence's samples in a row from it: past a box's edge the
+//! middle of the view may flicker between box and background for several frames, and the
+//! WMA then catches up within a second, so that no run of the slope test is long enough.
 //!
 //! The alarms, a latched outcome decided by the first confirmed fall:
 //!
@@ -168,6 +172,8 @@ pub struct AvoidanceAlarm {
     rise_end_t_s: Option<f64>,
     /// Since when, and on how many samples, e has been back below g/2 after a rise.
     back_down: Option<(f64, usize)>,
+    /// Since when, and on how many samples, e has stayed at or below −g from a step down.
+    stepped_below: Option<(f64, usize)>,
     signal: Option<AvoidanceSignal>,
 }
 
@@ -181,6 +187,7 @@ impl AvoidanceAlarm {
             run: None,
             rise_end_t_s: None,
             back_down: None,
+            stepped_below: None,
             signal: None,
         })
     }
@@ -244,6 +251,24 @@ impl AvoidanceAlarm {
         {
             self.signal = Some(AvoidanceSignal::Blocked);
         }
+        let stepped_down = previous_px_s.is_some_and(|p| p - deviation_px_s >= gate);
+        self.stepped_below = match self.stepped_below {
+            _ if stepped_down && deviation_px_s <= -gate => Some((t_s, 1)),
+            Some((since_s, n)) if deviation_px_s <= -gate => Some((since_s, n + 1)),
+            _ => None,
+        };
+        if let (None, Some((since_s, n))) = (self.signal, self.stepped_below)
+            && 2 * n >= self.config.persistence_samples
+        {
+            let rose_into_it = self
+                .rise_end_t_s
+                .is_some_and(|end_s| since_s - end_s <= turn_s);
+            self.signal = Some(if rose_into_it {
+                AvoidanceSignal::Blocked
+            } else {
+                AvoidanceSignal::Crossed
+            });
+        }
         if self.signal.is_none() && run.samples >= self.config.persistence_samples {
             match run.trend {
                 Trend::Rising if run.highest_px_s >= gate => self.rise_end_t_s = Some(t_s),
@@ -274,6 +299,7 @@ impl AvoidanceAlarm {
         self.run = None;
         self.rise_end_t_s = None;
         self.back_down = None;
+        self.stepped_below = None;
         self.signal = None;
     }
 
@@ -430,6 +456,28 @@ mod tests {
             0.4
         } else {
             12.0 - 17.0 * ((t - 1.5) / 1.2).min(1.0)
+        }
+    }
+
+    /// As recorded past a box's edge: the middle of the view flickers between box and
+    /// background for four frames in eight, then stays on the background while the WMA
+    /// catches up (e recovers with a time constant of 0.3 s).
+    fn edge_that_flickers(t: f64) -> f64 {
+        let k = ((t - 1.5) / DT).round() as i64;
+        match k {
+            ..0 => 0.0,
+            0..=7 if k % 2 == 1 => 0.3,
+            0..=7 => -15.5,
+            _ => -15.0 * (-(t - 1.5 - 8.0 * DT) / 0.3).exp(),
+        }
+    }
+
+    #[test]
+    fn an_edge_that_flickers_is_still_s1() {
+        for seed in 0..20 {
+            let (signal, t) = run(900 + seed, 4.0, edge_that_flickers).expect("decided");
+            assert_eq!(signal, AvoidanceSignal::Crossed, "seed {seed}");
+            assert!(t > 1.5 && t < 2.2, "seed {seed}: decided at {t}");
         }
     }
 
