@@ -284,12 +284,11 @@ impl Renderer {
         let (cx, cy) = camera.principal_point_px();
         let world_from_camera =
             (attitude.to_rotation_matrix() * camera.body_from_camera()).into_inner();
-        let visible = visible_boxes(world, camera, &position_m, &world_from_camera);
-        let corners = camera_corners(world, &visible, &position_m, &world_from_camera);
+        let normalised = |px: usize, centre: f64| (px as f64 - centre) * per_focal_px;
+        let corners = visible_corners(world, camera, &position_m, &world_from_camera);
         let seeds = Seeds::of(world);
         let rays = Rays::new(camera, &world_from_camera);
-        let normalised = |px: usize, centre: f64| (px as f64 - centre) * per_focal_px;
-        let mut candidates = Vec::with_capacity(visible.len());
+        let mut candidates = Vec::with_capacity(corners.len());
         for (band, rows) in pixels.chunks_mut(TILE_PX * width).enumerate() {
             let (row_0, rows_here) = (band * TILE_PX, rows.len() / width);
             let y_range = (normalised(row_0, cy), normalised(row_0 + rows_here - 1, cy));
@@ -336,19 +335,33 @@ pub fn render(
     Renderer::default().render(world, camera, position_m, attitude, pixels)
 }
 
-/// The corners of the boxes at `visible`, camera frame, relative to the camera.
-fn camera_corners(
+/// The boxes that may appear in the image, each with its corners in the camera frame
+/// relative to the camera: all but those wholly behind the camera or wholly beyond one edge
+/// of the pixel centres (the whole image as one tile, [`in_tile`]).
+fn visible_corners(
     world: &World,
-    visible: &[usize],
+    camera: &CameraModel,
     position_m: &Vector3<f64>,
     world_from_camera: &Matrix3<f64>,
 ) -> Vec<(usize, [Vector3<f64>; 8])> {
+    let per_focal_px = 1.0 / camera.focal_px();
+    let (cx, cy) = camera.principal_point_px();
+    let x_range = (
+        -cx * per_focal_px,
+        (f64::from(camera.width) - 1.0 - cx) * per_focal_px,
+    );
+    let y_range = (
+        -cy * per_focal_px,
+        (f64::from(camera.height) - 1.0 - cy) * per_focal_px,
+    );
     let camera_from_world = world_from_camera.transpose();
-    visible
+    world
+        .boxes
         .iter()
-        .map(|&i| {
-            let corners = world.boxes[i].corners();
-            (i, corners.map(|c| camera_from_world * (c - position_m)))
+        .map(|b| b.corners().map(|c| camera_from_world * (c - position_m)))
+        .enumerate()
+        .filter(|(_, corners)| {
+            corners.iter().any(|c| c.z > 0.0) && in_tile(corners, x_range, y_range)
         })
         .collect()
 }
@@ -366,48 +379,6 @@ fn in_tile(corners: &[Vector3<f64>; 8], x_range: (f64, f64), y_range: (f64, f64)
         || corners.iter().all(|c| c.x > x1 * c.z)
         || corners.iter().all(|c| c.y < y0 * c.z)
         || corners.iter().all(|c| c.y > y1 * c.z))
-}
-
-/// The indices of the boxes that may appear in the image: all but those wholly behind the
-/// camera or wholly beyond one edge of the image (outside one plane of the view frustum).
-fn visible_boxes(
-    world: &World,
-    camera: &CameraModel,
-    position_m: &Vector3<f64>,
-    world_from_camera: &Matrix3<f64>,
-) -> Vec<usize> {
-    let per_focal_px = 1.0 / camera.focal_px();
-    let (cx, cy) = camera.principal_point_px();
-    // The image's edges (not its outer pixel centres), as x / z and y / z.
-    let x_range = (
-        (-0.5 - cx) * per_focal_px,
-        (f64::from(camera.width) - 0.5 - cx) * per_focal_px,
-    );
-    let y_range = (
-        (-0.5 - cy) * per_focal_px,
-        (f64::from(camera.height) - 0.5 - cy) * per_focal_px,
-    );
-    // Inward normals of the frustum's planes through the camera centre, world frame.
-    let planes = [
-        Vector3::z(),
-        Vector3::new(1.0, 0.0, -x_range.0),
-        Vector3::new(-1.0, 0.0, x_range.1),
-        Vector3::new(0.0, 1.0, -y_range.0),
-        Vector3::new(0.0, -1.0, y_range.1),
-    ]
-    .map(|n| world_from_camera * n);
-    world
-        .boxes
-        .iter()
-        .enumerate()
-        .filter(|(_, b)| {
-            let corners = b.corners().map(|c| c - position_m);
-            !planes
-                .iter()
-                .any(|n| corners.iter().all(|c| n.dot(c) < 0.0))
-        })
-        .map(|(i, _)| i)
-        .collect()
 }
 
 /// The sensor between the ideal image and the frame: gain, then Gaussian noise.

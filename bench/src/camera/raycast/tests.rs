@@ -435,7 +435,7 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
             let c = camera(mount);
             let pixels = frame(&world, mount, position, attitude);
             let m = (attitude.to_rotation_matrix() * c.body_from_camera()).into_inner();
-            culled += all.len() - visible_boxes(&world, &c, &position, &m).len();
+            culled += all.len() - visible_corners(&world, &c, &position, &m).len();
             let per_focal_px = 1.0 / c.focal_px();
             let (seeds, mut texels) = (Seeds::of(&world), TexelCache::default());
             let rays = Rays::new(&c, &m);
