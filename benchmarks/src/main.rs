@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
-use benchmarks::measure::{bus_number, imu_jitter, link_path, lockstep};
+use benchmarks::measure::{bus_number, imu_jitter, link_path, lockstep, machine};
 use benchmarks::table::{self, Measurements};
 use clap::Parser;
 
@@ -45,6 +45,8 @@ enum Measurement {
     ImuJitter,
     /// The link path and the emulator's delay.
     LinkPath,
+    /// The machine's own floors: a bare thread's wake-ups at 1 kHz, a datagram's round trip.
+    Machine,
 }
 
 fn spinner(message: &str) -> indicatif::ProgressBar {
@@ -86,6 +88,14 @@ fn measure(args: &Args, dir: &Path, mut m: Measurements) -> anyhow::Result<Measu
         let d = step(dir, "imu-jitter")?;
         m.imu_jitter = Some(imu_jitter::run(&d, span_s, bus_number(2))?);
         bar.finish_with_message("IMU jitter: done");
+    }
+    if wanted(Measurement::Machine) {
+        let span_s = if args.quick { 10.0 } else { 60.0 };
+        let bar = spinner(&format!(
+            "the machine alone: a thread waking at 1 kHz for {span_s:.0} s, round trips"
+        ));
+        m.machine = Some(machine::run(span_s, 20_000)?);
+        bar.finish_with_message("the machine's floors: done");
     }
     if wanted(Measurement::LinkPath) {
         let bar = spinner("real time: the link path (hover, twice)");

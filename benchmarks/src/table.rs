@@ -12,6 +12,7 @@ use crate::iterations;
 use crate::measure::imu_jitter::ImuJitter;
 use crate::measure::link_path::LinkPath;
 use crate::measure::lockstep::LockstepRun;
+use crate::measure::machine::MachineFloor;
 
 /// The CPU time counters of `/proc/stat`'s `cpu` line: (stolen by the hypervisor, total).
 pub fn cpu_times() -> Option<(u64, u64)> {
@@ -49,6 +50,9 @@ pub struct Measurements {
     pub imu_jitter: Option<ImuJitter>,
     /// The link path.
     pub link_path: Option<LinkPath>,
+    /// The machine's own floors under the IMU jitter and the lockstep factor.
+    #[serde(default)]
+    pub machine: Option<MachineFloor>,
 }
 
 /// One of the files criterion writes for benchmark `id` (`group/function`) in its last run.
@@ -248,7 +252,16 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
                 }
             )
         }),
-        "PX4 lockstep SITL: 6–10× on desktops".into(),
+        format!(
+            "PX4 lockstep SITL: 6–10× on desktops{}",
+            m.machine.as_ref().map_or(String::new(), |f| format!(
+                "; this machine's bound at 500 Hz from a bare datagram round trip between \
+                 two threads ({:.0} µs mean, p99 {:.0} µs), nothing computed: {:.0}×",
+                f.round_trip_mean_us,
+                f.round_trip_p99_us,
+                f.lockstep_bound(500.0)
+            ))
+        ),
         "≥ 20×",
         course.map(|c| c.real_time_factor >= 20.0),
     );
@@ -261,7 +274,13 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
                 j.p99_us, j.p50_us, j.max_us, j.lost, j.samples, j.duration_s
             )
         }),
-        "–".into(),
+        m.machine.as_ref().map_or("–".into(), |f| {
+            format!(
+                "a bare thread sleeping to 1 kHz deadlines on this machine: p99 {:.0} µs \
+                 (median {:.0} µs, max {:.0} µs, {:.0} s)",
+                f.waking.p99_us, f.waking.p50_us, f.waking.max_us, f.waking.duration_s
+            )
+        }),
         "< 200 µs, none lost",
         jitter.map(|j| j.p99_us < 200.0 && j.lost == 0),
     );
@@ -377,5 +396,46 @@ mod tests {
         }
         assert!((steal_percent((10, 1000), (20, 2000)) - 1.0).abs() < 1e-9);
         assert!(cpu_times().is_some());
+    }
+
+    #[test]
+    fn the_machine_s_floors_are_the_baselines_of_lockstep_and_imu_timing() {
+        let waking = ImuJitter {
+            samples: 60_000,
+            lost: 0,
+            p50_us: 40.0,
+            p99_us: 750.0,
+            max_us: 9000.0,
+            duration_s: 60.0,
+        };
+        let m = Measurements {
+            machine: Some(MachineFloor {
+                waking,
+                round_trips: 20_000,
+                round_trip_p50_us: 60.0,
+                round_trip_p99_us: 130.0,
+                round_trip_mean_us: 80.0,
+            }),
+            ..Measurements::default()
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let text = render(dir.path(), &m, "a test machine");
+        let row = |start: &str| {
+            text.lines()
+                .find(|l| l.contains(start))
+                .unwrap_or_else(|| panic!("no row {start}:\n{text}"))
+                .to_owned()
+        };
+        // 1 / (500 Hz × 80 µs) = 25×.
+        let lockstep = row("lockstep real-time factor");
+        assert!(
+            lockstep.contains("(80 µs mean, p99 130 µs)") && lockstep.contains(": 25×"),
+            "{lockstep}"
+        );
+        let imu = row("IMU period jitter");
+        assert!(imu.contains("p99 750 µs (median 40 µs"), "{imu}");
+        for line in text.lines().filter(|l| l.starts_with('|')) {
+            assert_eq!(line.matches('|').count(), 6, "{line}");
+        }
     }
 }

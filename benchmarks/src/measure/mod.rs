@@ -8,10 +8,14 @@
 //! - [`link_path`]: the link path's own latency (a camera frame delivered to the ground
 //!   station → the guidance made from it delivered to the vehicle), and how closely the
 //!   emulator applies a configured delay.
+//! - [`machine`]: what the machine gives with none of our code: a bare thread's wake-ups at
+//!   1 kHz and a datagram's round trip between two threads, the floors under the IMU
+//!   jitter and the lockstep factor.
 
 pub mod imu_jitter;
 pub mod link_path;
 pub mod lockstep;
+pub mod machine;
 pub mod memory;
 
 use std::path::PathBuf;
