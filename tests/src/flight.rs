@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
+use std::sync::{RwLock, RwLockReadGuard, RwLockWriteGuard};
 use std::time::{Duration, Instant};
 
 use protocol::link::bench::VehicleTruth;
@@ -19,6 +20,26 @@ pub struct Flight {
     bench: Option<ChildGuard>,
     vehicles: Vec<ChildGuard>,
     stations: Vec<ChildGuard>,
+    /// Last, so that the processes are gone before the machine is given back.
+    machine: Option<MachineShare>,
+}
+
+/// A flight in real time has the test binary's machine to itself: a lockstep flight runs as
+/// fast as the cores let it, and beside lockstep flights a real-time flight's vehicle misses
+/// its deadlines (on CI's two cores, with five lockstep flights, two real-time ones had 44 %
+/// of their IMU samples answered in time, and their attitude loops went unstable).
+static MACHINE: RwLock<()> = RwLock::new(());
+
+/// A flight's share of the machine.
+enum MachineShare {
+    /// Lockstep: beside other lockstep flights.
+    Shared {
+        _guard: RwLockReadGuard<'static, ()>,
+    },
+    /// Real time: alone.
+    Alone {
+        _guard: RwLockWriteGuard<'static, ()>,
+    },
 }
 
 /// Sends `signal` (a name such as `TERM`, `INT`, `STOP`, `CONT`) to `child` (unless it has
@@ -45,6 +66,7 @@ impl Flight {
             bench: None,
             vehicles: Vec::new(),
             stations: Vec::new(),
+            machine: None,
         }
     }
 
@@ -56,6 +78,20 @@ impl Flight {
         } else {
             &["--mode", "lockstep"]
         };
+        if self.machine.is_none() {
+            // A test that panicked holding its share leaves the lock poisoned: the share is
+            // still good.
+            let real_time = bench_args.windows(2).any(|w| w == ["--mode", "real-time"]);
+            self.machine = Some(if real_time {
+                MachineShare::Alone {
+                    _guard: MACHINE.write().unwrap_or_else(|e| e.into_inner()),
+                }
+            } else {
+                MachineShare::Shared {
+                    _guard: MACHINE.read().unwrap_or_else(|e| e.into_inner()),
+                }
+            });
+        }
         self.bench = Some(ChildGuard::spawn(
             Command::new(binary("bench"))
                 .args(["run", "--can", &self.bus, "--seed", "7"])
