@@ -371,6 +371,21 @@ mod tests {
         decided
     }
 
+    /// `deviation` (plus noise of `seed`) decides `expected`, within `window_s`.
+    fn decides(
+        seed: u64,
+        deviation: impl Fn(f64) -> f64,
+        expected: AvoidanceSignal,
+        window_s: (f64, f64),
+    ) {
+        let (signal, t) = run(seed, 4.0, deviation).expect("decided");
+        assert_eq!(signal, expected, "seed {seed}");
+        assert!(
+            t > window_s.0 && t < window_s.1,
+            "seed {seed}: decided at {t}"
+        );
+    }
+
     /// Steady beside the box, then past its edge the deviation keeps falling.
     fn box_passed(t: f64) -> f64 {
         if t < 1.5 { 0.0 } else { -15.0 * (t - 1.5) }
@@ -388,18 +403,14 @@ mod tests {
     #[test]
     fn a_box_passed_sideways_raises_s1_not_s2() {
         for seed in 0..20 {
-            let (signal, t) = run(seed, 4.0, box_passed).expect("decided");
-            assert_eq!(signal, AvoidanceSignal::Crossed, "seed {seed}");
-            assert!(t > 1.5 && t < 2.5, "seed {seed}: decided at {t}");
+            decides(seed, box_passed, AvoidanceSignal::Crossed, (1.5, 2.5));
         }
     }
 
     #[test]
     fn a_wall_too_wide_raises_s2_not_s1() {
         for seed in 0..20 {
-            let (signal, t) = run(seed, 4.0, wall_too_wide).expect("decided");
-            assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
-            assert!(t > 1.5 && t < 2.5, "seed {seed}: decided at {t}");
+            decides(seed, wall_too_wide, AvoidanceSignal::Blocked, (1.5, 2.5));
         }
     }
 
@@ -426,12 +437,13 @@ mod tests {
     #[test]
     fn a_step_down_raises_s1_and_a_step_up_s2() {
         for seed in 0..20 {
-            let (signal, t) = run(400 + seed, 4.0, box_edge).expect("decided");
-            assert_eq!(signal, AvoidanceSignal::Crossed, "seed {seed}");
-            assert!(t > 1.5 && t < 1.9, "seed {seed}: decided at {t}");
-            let (signal, t) = run(500 + seed, 4.0, nearer_section).expect("decided");
-            assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
-            assert!(t > 1.5 && t < 2.5, "seed {seed}: decided at {t}");
+            decides(seed + 400, box_edge, AvoidanceSignal::Crossed, (1.5, 1.9));
+            decides(
+                seed + 500,
+                nearer_section,
+                AvoidanceSignal::Blocked,
+                (1.5, 2.5),
+            );
         }
     }
 
@@ -475,27 +487,36 @@ mod tests {
     #[test]
     fn an_edge_that_flickers_is_still_s1() {
         for seed in 0..20 {
-            let (signal, t) = run(900 + seed, 4.0, edge_that_flickers).expect("decided");
-            assert_eq!(signal, AvoidanceSignal::Crossed, "seed {seed}");
-            assert!(t > 1.5 && t < 2.2, "seed {seed}: decided at {t}");
+            decides(
+                seed + 900,
+                edge_that_flickers,
+                AvoidanceSignal::Crossed,
+                (1.5, 2.2),
+            );
         }
     }
 
     #[test]
     fn a_step_up_broken_at_once_by_the_flicker_is_still_s2() {
         for seed in 0..20 {
-            let (signal, t) = run(800 + seed, 4.0, step_with_a_long_flicker).expect("decided");
-            assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
-            assert!(t > 1.5 && t < 3.0, "seed {seed}: decided at {t}");
+            decides(
+                seed + 800,
+                step_with_a_long_flicker,
+                AvoidanceSignal::Blocked,
+                (1.5, 3.0),
+            );
         }
     }
 
     #[test]
     fn a_step_up_that_flickers_is_still_s2() {
         for seed in 0..20 {
-            let (signal, t) = run(700 + seed, 4.0, flickering_step).expect("decided");
-            assert_eq!(signal, AvoidanceSignal::Blocked, "seed {seed}");
-            assert!(t > 1.5 && t < 3.0, "seed {seed}: decided at {t}");
+            decides(
+                seed + 700,
+                flickering_step,
+                AvoidanceSignal::Blocked,
+                (1.5, 3.0),
+            );
         }
     }
 
