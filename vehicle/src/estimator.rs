@@ -5,7 +5,7 @@
 //! magnetometer), so it starts at 0 and drifts with the residual gyro bias about Z.
 //!
 //! Gravity tells nothing of the bias about Z when level, and a heading that drifts turns
-//! the frontal displacement aside (0.5 °/s of bias is 5 % of the distance flown). So while
+//! the frontal displacement aside (0.5 °/s of bias turns it 10° in 20 s). So while
 //! the vehicle rests disarmed, as flight controllers calibrate their gyros before arming,
 //! the bias is the mean of the still samples since it came to rest, on all three axes.
 //!
