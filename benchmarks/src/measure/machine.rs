@@ -26,7 +26,7 @@ pub struct MachineFloor {
     /// A bare thread's wake-ups at 1 kHz, summarised as the IMU's arrivals are (no sample
     /// can be lost: `lost` is 0).
     pub waking: ImuJitter,
-    /// Round trips of a datagram between two threads, µs.
+    /// Round trips of a datagram between two threads measured.
     pub round_trips: u64,
     /// Median round trip, µs.
     pub round_trip_p50_us: f64,

@@ -238,16 +238,14 @@ impl AvoidanceAlarm {
         if self.signal.is_none() && stepped_up && deviation_px_s >= gate {
             self.rise_end_t_s = Some(t_s);
         }
-        let turn_s = 2.0 * self.config.transition_half_width_s;
         self.back_down = match (self.rise_end_t_s, self.back_down) {
             (Some(_), Some((since, n))) if deviation_px_s <= gate / 2.0 => Some((since, n + 1)),
             (Some(_), None) if deviation_px_s <= gate / 2.0 => Some((t_s, 1)),
             _ => None,
         };
-        if let (None, Some(end_s), Some((since_s, n))) =
-            (self.signal, self.rise_end_t_s, self.back_down)
+        if let (None, Some((since_s, n))) = (self.signal, self.back_down)
             && 2 * n >= self.config.persistence_samples
-            && since_s - end_s <= turn_s
+            && self.rose_into(since_s)
         {
             self.signal = Some(AvoidanceSignal::Blocked);
         }
@@ -260,10 +258,7 @@ impl AvoidanceAlarm {
         if let (None, Some((since_s, n))) = (self.signal, self.stepped_below)
             && 2 * n >= self.config.persistence_samples
         {
-            let rose_into_it = self
-                .rise_end_t_s
-                .is_some_and(|end_s| since_s - end_s <= turn_s);
-            self.signal = Some(if rose_into_it {
+            self.signal = Some(if self.rose_into(since_s) {
                 AvoidanceSignal::Blocked
             } else {
                 AvoidanceSignal::Crossed
@@ -273,10 +268,7 @@ impl AvoidanceAlarm {
             match run.trend {
                 Trend::Rising if run.highest_px_s >= gate => self.rise_end_t_s = Some(t_s),
                 Trend::Falling => {
-                    let rose_into_it = self
-                        .rise_end_t_s
-                        .is_some_and(|end_s| run.first_t_s - end_s <= turn_s);
-                    if rose_into_it {
+                    if self.rose_into(run.first_t_s) {
                         self.signal = Some(AvoidanceSignal::Blocked);
                     } else if run.lowest_px_s <= -gate {
                         self.signal = Some(AvoidanceSignal::Crossed);
@@ -286,6 +278,14 @@ impl AvoidanceAlarm {
             }
         }
         Ok(self.signal)
+    }
+
+    /// Whether a rise ended at most 2 T_e before a fall that starts at `start_s`: the fall
+    /// turns out of it (S2/S4).
+    fn rose_into(&self, start_s: f64) -> bool {
+        let turn_s = 2.0 * self.config.transition_half_width_s;
+        self.rise_end_t_s
+            .is_some_and(|end_s| start_s - end_s <= turn_s)
     }
 
     /// The outcome, once decided.
