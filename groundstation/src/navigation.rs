@@ -42,9 +42,12 @@
 //!   k_av^z ‖V̄_OFz^f − WMA‖ (m/s per px/s), floored at zero.
 //!
 //! The side. Chosen when S_o stops the frontal displacement, from the frontal flow: η of
-//! the left and right halves of `cam_f`'s mesh as last measured while approaching; the
-//! half with the smaller η sees farther surfaces and is the way round. Ties, or no
-//! measurement, go to `preferred_side`.
+//! the left and right halves of `cam_f`'s mesh while approaching, each averaged over the
+//! last `side_average_s` (an exponential average); the half with the smaller η sees
+//! farther surfaces and is the way round. Ties, or no measurement, go to `preferred_side`.
+//! (Not the last measurement alone: as the obstacle fills the view both halves see mostly
+//! it, and at S_o their η are within noise of each other; seconds before, the half beside
+//! the nearer edge measured a third of the other's.)
 
 use protocol::SimTime;
 use protocol::link::gcs_to_vehicle::{Alarms, NavState};
@@ -93,6 +96,8 @@ pub struct NavigationConfig {
     pub altitude_settle_s: f64,
     /// The side to avoid by when the frontal flow does not tell.
     pub preferred_side: Side,
+    /// The time constant of the half-mesh η's average that chooses the side, s.
+    pub side_average_s: f64,
     /// The frontal and lateral references rise from zero to their flows over this long, s (a
     /// ramp for a smooth start without overshoot, as the paper's Fig. 5 shows; through a
     /// delayed link a step overshoots by half and is still ringing when the alarms start).
@@ -115,6 +120,7 @@ impl Default for NavigationConfig {
             lateral_settle_s: 3.0,
             altitude_settle_s: 2.0,
             preferred_side: Side::Left,
+            side_average_s: 2.0,
             ramp_s: 1.0,
             clearance_s: 2.0,
         }
@@ -139,6 +145,7 @@ impl NavigationConfig {
         positive("lateral_flow_px_s", self.lateral_flow_px_s)?;
         positive("climb_rate_m_s", self.climb_rate_m_s)?;
         positive("stopped_flow_px_s", self.stopped_flow_px_s)?;
+        positive("side_average_s", self.side_average_s)?;
         for (field, value) in [
             ("k_av_lateral", self.k_av_lateral),
             (
@@ -277,7 +284,8 @@ pub struct Navigator {
     config: NavigationConfig,
     phase: Phase,
     side: Side,
-    half_eta: Option<[f64; 2]>,
+    /// The half-mesh η's average, and the time of its last sample.
+    half_eta: Option<([f64; 2], SimTime)>,
     stopped_since: Option<SimTime>,
     deviation: [f64; 2],
     displacement_since: SimTime,
@@ -411,7 +419,14 @@ impl Navigator {
                     .half_eta_per_s
                     .filter(|h| h.iter().all(|v| v.is_finite()))
                 {
-                    self.half_eta = Some(h);
+                    self.half_eta = Some(match self.half_eta {
+                        Some((average, last)) => {
+                            let dt_s = t.as_micros().saturating_sub(last.as_micros()) as f64 * 1e-6;
+                            let weight = 1.0 - (-dt_s / self.config.side_average_s).exp();
+                            ([0, 1].map(|k| average[k] + weight * (h[k] - average[k])), t)
+                        }
+                        None => (h, t),
+                    });
                 }
                 if a.s_o {
                     self.side = self.choose_side();
@@ -507,8 +522,8 @@ impl Navigator {
 
     fn choose_side(&self) -> Side {
         match self.half_eta {
-            Some([left, right]) if left < right => Side::Left,
-            Some([left, right]) if right < left => Side::Right,
+            Some(([left, right], _)) if left < right => Side::Left,
+            Some(([left, right], _)) if right < left => Side::Right,
             _ => self.config.preferred_side,
         }
     }

@@ -188,6 +188,24 @@ fn the_side_is_the_half_of_cam_f_that_expands_less() {
 }
 
 #[test]
+fn the_side_comes_from_the_approach_not_from_its_last_frames() {
+    // Three seconds at 30 Hz: the left half expands a third as fast as the right, until
+    // the obstacle fills the view and the two come within noise of each other.
+    let (mut n, t) = into(NavState::Frontal);
+    for k in 0..90 {
+        let halves = if k < 85 { [0.05, 0.15] } else { [0.25, 0.24] };
+        let approach = NavInputs {
+            half_eta_per_s: Some(halves),
+            ..moving(Alarms::default())
+        };
+        n.update(at(t + 10 + k * 33), &approach);
+    }
+    n.update(at(t + 3010), &moving(s_o()));
+    run(&mut n, t + 3020, t + 5000, &stopped(Alarms::default()));
+    assert_eq!((n.state(), n.side()), (NavState::Lateral, Side::Left));
+}
+
+#[test]
 fn eq_42_decelerates_the_avoidance_with_the_frontal_flow_deviation() {
     let (mut n, t) = into(NavState::Lateral);
     let deviating = |d: [f64; 2]| NavInputs {

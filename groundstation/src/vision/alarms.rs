@@ -28,8 +28,13 @@
 //! wall a fall of 1 px/s over half a second passes the slope test. So a deviation counts
 //! only when it is large against the reference itself: the gate g = max(`min_deviation_px_s`,
 //! `min_deviation_ratio` × |WMA|). A rise counts once e has reached g during it; a fall
-//! decides S1/S3 once e has reached −g during it (past an edge the background's flow is a
-//! fraction of the obstacle's); the fall of S2/S4, from the top of a rise, needs no gate.
+//! decides S1/S3 once e has reached −g_c during it, with the deeper gate
+//! g_c = max(`min_deviation_px_s`, `min_fall_ratio` × |WMA|): past the obstacle's edge the
+//! far background's flow is a fraction of the obstacle's (e/|WMA| reached −0.8 to −0.97
+//! at every crossing of the scenarios, seeds 1-6), where the flow of a nearer or farther
+//! part of the same obstacle taking the middle of the view is not (−0.2 to −0.45: a recess's
+//! back beside its edge, a soffit's underside seen edge-on). The fall of S2/S4, from the
+//! top of a rise, needs no gate.
 //! (The extremes of the run, not its last sample: at an edge the dominant surface may
 //! flicker between the two for a few frames while the trend is being confirmed.) The same
 //! flicker widens the dead band and breaks the runs of the slope test, so a step up counts
@@ -38,7 +43,8 @@
 //! back below g/2 on half the persistence's samples in a row, from within 2 T_e of the
 //! rise's end. Likewise a step down (e ≤ −g, down by more than g from the sample before: a
 //! farther surface has taken the middle of the view) decides the fall once e has stayed at
-//! or below −g on half the persistence's samples in a row from it: past a box's edge the
+//! or below −g on half the persistence's samples in a row from it (S1/S3 once that run
+//! has also reached −g_c): past a box's edge the
 //! middle of the view may flicker between box and background for several frames, and the
 //! WMA then catches up within a second, so that no run of the slope test is long enough.
 //!
@@ -88,6 +94,8 @@ pub struct AvoidanceConfig {
     pub min_deviation_ratio: f64,
     /// The gate's floor, px/s.
     pub min_deviation_px_s: f64,
+    /// The share of |WMA| a fall must reach to decide S1/S3.
+    pub min_fall_ratio: f64,
 }
 
 impl Default for AvoidanceConfig {
@@ -100,6 +108,7 @@ impl Default for AvoidanceConfig {
             transition_half_width_s: 0.5,
             min_deviation_ratio: 0.2,
             min_deviation_px_s: 1.5,
+            min_fall_ratio: 0.6,
         }
     }
 }
@@ -122,7 +131,8 @@ impl AvoidanceConfig {
             self.transition_half_width_s,
         )?;
         positive(SECTION, "min_deviation_ratio", self.min_deviation_ratio)?;
-        positive(SECTION, "min_deviation_px_s", self.min_deviation_px_s)
+        positive(SECTION, "min_deviation_px_s", self.min_deviation_px_s)?;
+        positive(SECTION, "min_fall_ratio", self.min_fall_ratio)
     }
 }
 
@@ -172,8 +182,9 @@ pub struct AvoidanceAlarm {
     rise_end_t_s: Option<f64>,
     /// Since when, and on how many samples, e has been back below g/2 after a rise.
     back_down: Option<(f64, usize)>,
-    /// Since when, and on how many samples, e has stayed at or below −g from a step down.
-    stepped_below: Option<(f64, usize)>,
+    /// Since when, on how many samples, and how low e has stayed at or below −g from a step
+    /// down.
+    stepped_below: Option<(f64, usize, f64)>,
     signal: Option<AvoidanceSignal>,
 }
 
@@ -249,20 +260,26 @@ impl AvoidanceAlarm {
         {
             self.signal = Some(AvoidanceSignal::Blocked);
         }
+        let crossing_gate = self
+            .config
+            .min_deviation_px_s
+            .max(self.config.min_fall_ratio * reference_px_s.abs());
         let stepped_down = previous_px_s.is_some_and(|p| p - deviation_px_s >= gate);
         self.stepped_below = match self.stepped_below {
-            _ if stepped_down && deviation_px_s <= -gate => Some((t_s, 1)),
-            Some((since_s, n)) if deviation_px_s <= -gate => Some((since_s, n + 1)),
+            _ if stepped_down && deviation_px_s <= -gate => Some((t_s, 1, deviation_px_s)),
+            Some((since_s, n, lowest)) if deviation_px_s <= -gate => {
+                Some((since_s, n + 1, lowest.min(deviation_px_s)))
+            }
             _ => None,
         };
-        if let (None, Some((since_s, n))) = (self.signal, self.stepped_below)
+        if let (None, Some((since_s, n, lowest))) = (self.signal, self.stepped_below)
             && 2 * n >= self.config.persistence_samples
         {
-            self.signal = Some(if self.rose_into(since_s) {
-                AvoidanceSignal::Blocked
-            } else {
-                AvoidanceSignal::Crossed
-            });
+            if self.rose_into(since_s) {
+                self.signal = Some(AvoidanceSignal::Blocked);
+            } else if lowest <= -crossing_gate {
+                self.signal = Some(AvoidanceSignal::Crossed);
+            }
         }
         if self.signal.is_none() && run.samples >= self.config.persistence_samples {
             match run.trend {
@@ -270,7 +287,7 @@ impl AvoidanceAlarm {
                 Trend::Falling => {
                     if self.rose_into(run.first_t_s) {
                         self.signal = Some(AvoidanceSignal::Blocked);
-                    } else if run.lowest_px_s <= -gate {
+                    } else if run.lowest_px_s <= -crossing_gate {
                         self.signal = Some(AvoidanceSignal::Crossed);
                     }
                 }
@@ -517,6 +534,35 @@ mod tests {
                 AvoidanceSignal::Blocked,
                 (1.5, 3.0),
             );
+        }
+    }
+
+    /// As recorded climbing beside a recess's edge (and below a soffit): the middle of the
+    /// view goes to a farther part of the same obstacle, e steps down to 0.4 |WMA| below
+    /// it, and recovers as the WMA catches up; or dips to 0.25 |WMA| for a third of a
+    /// second.
+    fn farther_part_of_the_obstacle(t: f64) -> f64 {
+        if t < 1.5 {
+            0.0
+        } else {
+            -0.4 * REFERENCE_PX_S * (2.5 - t).clamp(0.0, 1.0)
+        }
+    }
+
+    fn shallow_dip(t: f64) -> f64 {
+        if (1.5..1.85).contains(&t) {
+            -0.25 * REFERENCE_PX_S
+        } else {
+            0.0
+        }
+    }
+
+    #[test]
+    fn a_shallow_fall_is_not_a_crossing() {
+        for seed in 0..20 {
+            let recess = run(seed + 1000, 4.0, farther_part_of_the_obstacle);
+            assert_eq!(recess, None, "seed {seed}");
+            assert_eq!(run(seed + 1100, 4.0, shallow_dip), None, "seed {seed}");
         }
     }
 

@@ -28,7 +28,7 @@ use super::flow::{FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
 use super::rotation::derotate;
-use super::ttc::{ObstacleAlarm, estimate_ttc, eta_ahead, half_etas};
+use super::ttc::{ObstacleAlarm, TtcEstimate, estimate_ttc, eta_ahead, half_etas};
 use super::wma::WeightedMovingAverage;
 use super::{ConfigError, FlowSample, VisionConfig};
 
@@ -152,6 +152,8 @@ pub struct Pipeline {
     compensate: bool,
     /// The last flow field of `cam_f` and `cam_d`, for the diagnostics.
     fields: [Option<FlowField>; 2],
+    /// The last fit of eq. 16, whose surface the next one holds ([`estimate_ttc`]).
+    front_fit: Option<TtcEstimate>,
 }
 
 impl std::fmt::Debug for Pipeline {
@@ -199,6 +201,7 @@ impl Pipeline {
             compensate,
             config,
             fields: [None, None],
+            front_fit: None,
         })
     }
 
@@ -299,7 +302,8 @@ impl Pipeline {
             })
             .collect();
         let t_s = field.t.as_secs_f64();
-        let fit = estimate_ttc(&derotated, &self.config.ttc).ok();
+        let fit = estimate_ttc(&derotated, &self.config.ttc, self.front_fit.as_ref()).ok();
+        self.front_fit.clone_from(&fit);
         let eta = fit
             .as_ref()
             .map_or(0.0, |f| eta_ahead(f.eta_per_s, field.dt_s / 2.0));

@@ -40,6 +40,16 @@
 //! axis, which is what the avoidance alarms need (eq. 23–26); and the fit does not bridge
 //! the two with a false expansion.
 //!
+//! Continuity. Where an edge stays in the middle of the mesh (climbing beside a vertical
+//! edge, a slide stopped at one), the two surfaces hold about half the points each, and the
+//! majority flips with the noise from frame to frame: V̄ then jumps between the two
+//! surfaces' flows, which the avoidance alarms read as rises and falls. So the start
+//! nearest the previous frame's fit keeps its surface while its points are at least
+//! 1 / (1 + `hold_margin`) of the most any other start has: a surface taking over must
+//! hold `hold_margin` more points than the one held (25 %: 56 % of the points, an edge
+//! moving across the mesh past its middle by 6 % of its width). A stale fit (after a gap)
+//! agrees with few points and loses.
+//!
 //! Latency. The flows are means over the tracker's baseline, so the fit gives η at the
 //! middle of it. At constant speed, the paper's premise for η (section V: "the
 //! time-to-contact has not the same signification when the forward velocity is not
@@ -89,6 +99,9 @@ pub struct TtcConfig {
     pub min_residual_bound_px_s: f64,
     /// Fewer points kept than this and the frame gives no fit.
     pub min_inliers: usize,
+    /// How many more points (a share) another surface must hold to take over from the one
+    /// the previous frame's fit was on.
+    pub hold_margin: f64,
 }
 
 impl Default for TtcConfig {
@@ -97,6 +110,7 @@ impl Default for TtcConfig {
             residual_sigmas: 3.5,
             min_residual_bound_px_s: 0.5,
             min_inliers: 10,
+            hold_margin: 0.25,
         }
     }
 }
@@ -116,7 +130,8 @@ impl TtcConfig {
             "min_residual_bound_px_s",
             self.min_residual_bound_px_s,
         )?;
-        at_least(FIT_SECTION, "min_inliers", self.min_inliers, 3)
+        at_least(FIT_SECTION, "min_inliers", self.min_inliers, 3)?;
+        within(FIT_SECTION, "hold_margin", self.hold_margin, 0.0, 10.0)
     }
 }
 
@@ -210,8 +225,14 @@ fn residuals(samples: &[FlowSample], eta: f64, translation: Vector2<f64>) -> Vec
         .collect()
 }
 
-/// Fits eq. 16 to the derotated flows on the mesh, on the points of the dominant surface.
-pub fn estimate_ttc(samples: &[FlowSample], config: &TtcConfig) -> Result<TtcEstimate, InputError> {
+/// Fits eq. 16 to the derotated flows on the mesh, on the points of the dominant surface;
+/// `previous`, the last frame's fit, keeps its surface unless another holds `hold_margin`
+/// more points.
+pub fn estimate_ttc(
+    samples: &[FlowSample],
+    config: &TtcConfig,
+    previous: Option<&TtcEstimate>,
+) -> Result<TtcEstimate, InputError> {
     check_samples(samples, config.min_inliers.max(3))?;
     let too_few = |got| InputError::TooFewPoints {
         got,
@@ -234,14 +255,29 @@ pub fn estimate_ttc(samples: &[FlowSample], config: &TtcConfig) -> Result<TtcEst
         return Err(InputError::CoincidentPoints);
     }
     let bound = (config.residual_sigmas * sigma).max(config.min_residual_bound_px_s);
-    // The start: the most points within the bound, then the least quarter residual.
+    // The start: the most points within the bound (the held surface's counted 1 + margin
+    // times), then the least quarter residual. The held surface is the start whose flow
+    // is nearest the previous fit's over the mesh (|ΔV̄| + K_η |Δη|): this frame's own
+    // fit of it, as its flow may have moved past the bound since.
+    let held = previous.and_then(|fit| {
+        let distance = |(eta, translation, ..): &(f64, Vector2<f64>, Vec<f64>, f64)| {
+            (translation - fit.translation_px_s).norm() + fit.k_eta_px * (eta - fit.eta_per_s).abs()
+        };
+        (0..starts.len()).min_by(|&a, &b| distance(&starts[a]).total_cmp(&distance(&starts[b])))
+    });
     let Some((_, _, mut eta, mut translation)) = starts
         .into_iter()
-        .map(|(eta, translation, r, quarter)| {
-            let consensus = r.iter().filter(|&&r| r <= bound).count();
+        .enumerate()
+        .map(|(k, (eta, translation, r, quarter))| {
+            let weight = if held == Some(k) {
+                1.0 + config.hold_margin
+            } else {
+                1.0
+            };
+            let consensus = r.iter().filter(|&&r| r <= bound).count() as f64 * weight;
             (consensus, quarter, eta, translation)
         })
-        .max_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)))
+        .max_by(|a, b| a.0.total_cmp(&b.0).then(b.1.total_cmp(&a.1)))
     else {
         return Err(InputError::CoincidentPoints);
     };
@@ -423,7 +459,7 @@ mod tests {
     }
 
     fn fit(samples: &[FlowSample]) -> TtcEstimate {
-        estimate_ttc(samples, &TtcConfig::default()).unwrap()
+        estimate_ttc(samples, &TtcConfig::default(), None).unwrap()
     }
 
     #[test]
@@ -467,7 +503,7 @@ mod tests {
         assert!((e.translation_px_s - Vector2::new(-100.0, 0.0)).norm() < 0.2);
         let still = vec![FlowSample::new([1.0, 1.0], [0.0, 0.0]); 12];
         assert_eq!(
-            estimate_ttc(&still, &TtcConfig::default()),
+            estimate_ttc(&still, &TtcConfig::default(), None),
             Err(InputError::CoincidentPoints)
         );
     }
@@ -531,10 +567,76 @@ mod tests {
     }
 
     #[test]
+    fn an_edge_held_in_the_middle_keeps_its_surface_until_another_takes_over() {
+        // A box (−40 px/s) left of the mesh's two middle columns, the background (−8 px/s)
+        // right of them; each of the middle columns' 18 points sees either (the edge is
+        // between them, under the trackers' windows), at random each frame. Both flows grow
+        // by 5 % a frame (the vehicle speeding up): more than the residual bound.
+        let frame = |edge_px: f64, seed: u64| -> Vec<FlowSample> {
+            let mut noise = Noise::new(seed);
+            grid(12, 9, 16.0, [0.0, 0.0])
+                .into_iter()
+                .map(|[x, y]| {
+                    let near = if x.abs() < edge_px {
+                        noise.gauss(1.0) < 0.0
+                    } else {
+                        x < 0.0
+                    };
+                    let flow = if near { -40.0 } else { -8.0 } * 1.05f64.powi(seed as i32);
+                    FlowSample::new([x, y], [flow + noise.gauss(0.3), noise.gauss(0.3)])
+                })
+                .collect()
+        };
+        let config = TtcConfig::default();
+        let surfaces = |held: bool| {
+            let mut previous: Option<TtcEstimate> = None;
+            (0..40)
+                .map(|seed| {
+                    let fit = estimate_ttc(&frame(10.0, seed), &config, previous.as_ref());
+                    let fit = fit.unwrap();
+                    let flow = fit.translation_px_s.x;
+                    if held {
+                        previous = Some(fit);
+                    }
+                    flow
+                })
+                .collect::<Vec<f64>>()
+        };
+        let changes = |flows: &[f64]| {
+            flows
+                .windows(2)
+                .filter(|w| !(2.0 / 3.0..1.5).contains(&(w[1] / w[0])))
+                .count()
+        };
+        // Frame by frame the majority flips; held, it stays on the first frame's surface.
+        assert!(changes(&surfaces(false)) >= 10, "{:?}", surfaces(false));
+        let held = surfaces(true);
+        assert_eq!(changes(&held), 0, "{held:?}");
+        // Once the other surface holds a clear majority (8 columns of 12, 9 of 12), it
+        // takes over.
+        let first = estimate_ttc(&frame(10.0, 0), &config, None).unwrap();
+        let (edge_px, other) = if first.translation_px_s.x < -24.0 {
+            (-40.0, -8.0)
+        } else {
+            (40.0, -40.0)
+        };
+        let mut noise = Noise::new(50);
+        let moved: Vec<FlowSample> = grid(12, 9, 16.0, [0.0, 0.0])
+            .into_iter()
+            .map(|[x, y]| {
+                let flow = if x < edge_px { -40.0 } else { -8.0 };
+                FlowSample::new([x, y], [flow + noise.gauss(0.3), noise.gauss(0.3)])
+            })
+            .collect();
+        let taken = estimate_ttc(&moved, &config, Some(&first)).unwrap();
+        assert!((taken.translation_px_s.x - other).abs() < 0.5, "{taken:?}");
+    }
+
+    #[test]
     fn bad_meshes_are_errors() {
         let config = TtcConfig::default();
         assert_eq!(
-            estimate_ttc(&wall([0.0, 0.0, 1.0], 2.0, 0.0, 6)[..9], &config),
+            estimate_ttc(&wall([0.0, 0.0, 1.0], 2.0, 0.0, 6)[..9], &config, None),
             Err(InputError::TooFewPoints {
                 got: 9,
                 needed: config.min_inliers
@@ -542,7 +644,10 @@ mod tests {
         );
         let mut nan = wall([0.0, 0.0, 1.0], 2.0, 0.0, 6);
         nan[0].flow_px_s.y = f64::NAN;
-        assert_eq!(estimate_ttc(&nan, &config), Err(InputError::NonFinite));
+        assert_eq!(
+            estimate_ttc(&nan, &config, None),
+            Err(InputError::NonFinite)
+        );
         let bad = TtcConfig {
             residual_sigmas: 0.5,
             ..config
