@@ -114,7 +114,13 @@ fn first_hit(
     if best.t == f64::INFINITY {
         return None;
     }
-    best.slant = slab_inverse(1.0 / direction[best.axis]).abs().max(1.0);
+    // Along z, 1 / direction.z is the reciprocal already taken.
+    let reciprocal = if best.axis == 2 {
+        reciprocal_z
+    } else {
+        1.0 / direction[best.axis]
+    };
+    best.slant = slab_inverse(reciprocal).abs().max(1.0);
     Some(best)
 }
 

@@ -12,11 +12,22 @@
 //! prediction lags); the bound is one disc of radius σ |Ṽ| rather than eq. 13–14's two
 //! per-axis bounds σ Ṽ_x, σ Ṽ_y (a component near zero would otherwise reject every point
 //! on that axis); and `min_bound_px_s` is the floor that keeps a near-zero mean flow (a
-//! hover) from rejecting everything. The floor must also cover the spread a divergence
-//! V̄_OFz adds across the image (eq. 2: (p_i − p̄) V̄_OFz), which the gate does not model.
+//! hover) from rejecting everything.
+//!
+//! Divergence. Climbing or descending adds D (p_i − p̃) to each flow (eq. 2, 9: D = V̄_OFz,
+//! the expansion about the principal point), a spread no constant bound covers: from 1 m
+//! at 0.3 m/s, 30 px/s at 100 px from the middle, six times the floor, and the gate kept
+//! too few points for two seconds of every climb's start. So the gate is about that model:
+//! D is the median over the points of their radial rates about the medians,
+//! (d_i − d̃) · (p_i − p̃) / |p_i − p̃|² (those at least a quarter of the median distance
+//! from p̃), Ṽ the componentwise median of d_i − D (p_i − p̃), and a point is kept when
+//! |d_i − Ṽ − D (p_i − p̃)| is within the bound. Level flight has D ≈ 0 and the gate of
+//! eq. 13–14.
 //!
 //! Covariance (eq. 12, the form of f). With n = N_d − n_d inliers whose derotated flows
-//! have the sample variance s² per axis, the mean flow's covariance is
+//! have the sample variance s² per axis about the gate's model (the divergence's spread
+//! is not noise: the ground station takes eq. 9's divergence term out of the mean), the
+//! mean flow's covariance is
 //!
 //!   f(σ, n_d, N_d) = diag(s_x², s_y²) / n · N_d / n,
 //!
@@ -104,8 +115,10 @@ pub struct InlierSet {
     pub total: usize,
     /// n_d: the points rejected.
     pub rejected: usize,
-    /// The gate's centre, the median derotated flow, px/s.
+    /// The gate's centre Ṽ, the median derotated flow less the divergence's part, px/s.
     pub centre_px_s: Vector2<f64>,
+    /// The gate's divergence D, 1/s.
+    pub divergence_per_s: f64,
     /// The gate's radius, px/s.
     pub bound_px_s: f64,
     /// The inliers' mean raw flow, the OF̄ of eq. 11, px/s.
@@ -135,13 +148,22 @@ pub fn select_inliers(
         .iter()
         .map(|s| derotate(s.position_px, s.flow_px_s, focal_px, rates_rad_s))
         .collect();
-    let centre = Vector2::new(
-        median(derotated.iter().map(|d| d.x).collect()),
-        median(derotated.iter().map(|d| d.y).collect()),
+    let medians = |v: &mut dyn Iterator<Item = Vector2<f64>>| {
+        let (x, y): (Vec<f64>, Vec<f64>) = v.map(|d| (d.x, d.y)).unzip();
+        Vector2::new(median(x), median(y))
+    };
+    let middle_px = medians(&mut samples.iter().map(|s| s.position_px));
+    let offsets: Vec<Vector2<f64>> = samples.iter().map(|s| s.position_px - middle_px).collect();
+    let divergence_per_s = divergence(
+        &derotated,
+        &offsets,
+        medians(&mut derotated.iter().copied()),
     );
+    let residual = |i: usize| derotated[i] - divergence_per_s * offsets[i];
+    let centre = medians(&mut (0..samples.len()).map(residual));
     let bound = (config.sigma * centre.norm()).max(config.min_bound_px_s);
     let indices: Vec<usize> = (0..samples.len())
-        .filter(|&i| (derotated[i] - centre).norm() <= bound)
+        .filter(|&i| (residual(i) - centre).norm() <= bound)
         .collect();
     let n = indices.len();
     if n < config.min_inliers {
@@ -162,9 +184,10 @@ pub fn select_inliers(
     let mean_of = |v: &mut dyn Iterator<Item = Vector2<f64>>| v.sum::<Vector2<f64>>() / count;
     let mean_flow = mean_of(&mut indices.iter().map(|&i| samples[i].flow_px_s));
     let mean_derotated = mean_of(&mut kept.iter().map(|s| s.flow_px_s));
-    let variance = kept
+    let mean_residual = mean_of(&mut indices.iter().map(|&i| residual(i)));
+    let variance = indices
         .iter()
-        .map(|s| (s.flow_px_s - mean_derotated).map(|e| e * e))
+        .map(|&i| (residual(i) - mean_residual).map(|e| e * e))
         .sum::<Vector2<f64>>()
         / (count - 1.0);
     let inflation = samples.len() as f64 / count;
@@ -179,11 +202,26 @@ pub fn select_inliers(
         total: samples.len(),
         rejected: samples.len() - n,
         centre_px_s: centre,
+        divergence_per_s,
         bound_px_s: bound,
         mean_flow_px_s: mean_flow,
         mean_derotated_px_s: mean_derotated,
         flow_covariance_px2_s2: covariance,
     })
+}
+
+/// D of the divergence model: the median radial rate (d_i − d̃) · o_i / |o_i|² of the points
+/// whose offset o_i from the median position is at least a quarter of the median offset (0
+/// with fewer than three).
+fn divergence(derotated: &[Vector2<f64>], offsets: &[Vector2<f64>], centre: Vector2<f64>) -> f64 {
+    let reach = median(offsets.iter().map(|o| o.norm()).collect()) / 4.0;
+    let rates: Vec<f64> = derotated
+        .iter()
+        .zip(offsets)
+        .filter(|(_, o)| o.norm() >= reach && o.norm() > 0.0)
+        .map(|(d, o)| (d - centre).dot(o) / o.norm_squared())
+        .collect();
+    if rates.len() < 3 { 0.0 } else { median(rates) }
 }
 
 #[cfg(test)]
@@ -229,6 +267,39 @@ mod tests {
     }
 
     #[test]
+    fn a_climb_keeps_its_points_and_still_loses_the_outliers() {
+        // Climbing at 0.4 m/s from 1 m: 0.4 /s of divergence, 30 px/s at the mesh's corners
+        // (six times the gate's floor), over a slow drift, rolling.
+        let omega = Vector3::new(0.1, -0.05, 0.0);
+        let mut samples = frame([2.0, -1.0], omega, &mut Noise::new(5));
+        for s in &mut samples {
+            s.flow_px_s += 0.4 * s.position_px;
+        }
+        let bad = [4, 20, 33];
+        for &i in &bad {
+            samples[i].flow_px_s += Vector2::new(-25.0, 25.0);
+        }
+        let set = select_inliers(&samples, F, omega, &OutlierConfig::default()).unwrap();
+        assert_eq!(set.rejected, bad.len(), "{set:?}");
+        assert!(bad.iter().all(|i| !set.indices.contains(i)));
+        assert!((set.divergence_per_s - 0.4).abs() < 0.02, "{set:?}");
+        assert!(
+            (set.centre_px_s - Vector2::new(2.0, -1.0)).norm() < 0.5,
+            "{set:?}"
+        );
+        // The divergence's spread is not counted as noise: 0.5 px/s over 32 points.
+        let r = set.flow_covariance_px2_s2;
+        assert!(r[(0, 0)] < 2.0 * 0.25 / 32.0 * 35.0 / 32.0, "{r}");
+        // A descent the same.
+        for s in &mut samples {
+            s.flow_px_s -= 0.8 * s.position_px;
+        }
+        let set = select_inliers(&samples, F, omega, &OutlierConfig::default()).unwrap();
+        assert_eq!(set.rejected, bad.len(), "{set:?}");
+        assert!((set.divergence_per_s + 0.4).abs() < 0.02, "{set:?}");
+    }
+
+    #[test]
     fn the_covariance_grows_with_the_rejected_points() {
         let omega = Vector3::zeros();
         let clean = frame([20.0, -10.0], omega, &mut Noise::new(2));
@@ -244,7 +315,13 @@ mod tests {
             let set = select_inliers(&samples, F, omega, &config).unwrap();
             assert_eq!(set.rejected, n_d);
             let inflation = (clean.len() + n_d) as f64 / clean.len() as f64;
-            assert!((set.flow_covariance_px2_s2 - r0 * inflation).norm() < 1e-12);
+            // (The outliers move the divergence's median a little, and the residuals.)
+            let expected = r0 * inflation;
+            assert!(
+                (set.flow_covariance_px2_s2 - expected).norm() < 0.05 * expected.norm(),
+                "{n_d}: {} {expected}",
+                set.flow_covariance_px2_s2
+            );
         }
         // Losing inliers to outliers costs twice: fewer points in the mean, and the N_d / n.
         let mut samples = clean.clone();
@@ -289,7 +366,7 @@ mod tests {
             }))
         );
         let scattered: Vec<FlowSample> = (0..9)
-            .map(|i| FlowSample::new([i as f64, 0.0], [10.0 * 2f64.powi(i), 0.0]))
+            .map(|i| FlowSample::new([i as f64, 0.0], [10.0 * (-2f64).powi(i), 0.0]))
             .collect();
         assert!(matches!(
             select_inliers(&scattered, F, Vector3::zeros(), &config),

@@ -46,9 +46,13 @@
 //! surfaces' flows, which the avoidance alarms read as rises and falls. So the start
 //! nearest the previous frame's fit keeps its surface while its points are at least
 //! 1 / (1 + `hold_margin`) of the most any other start has: a surface taking over must
-//! hold `hold_margin` more points than the one held (25 %: 56 % of the points, an edge
-//! moving across the mesh past its middle by 6 % of its width). A stale fit (after a gap)
-//! agrees with few points and loses.
+//! hold `hold_margin` more points than the one held (50 %: 60 % of the points, an edge
+//! moving across the mesh past its middle by a tenth of its width; 25 % still let a drift
+//! of a few centimetres beside a recess's edge switch surfaces, which read as S4 on the
+//! course's low wall, seed 3). The held start is the one whose V̄ and η are nearest the
+//! previous fit's, this frame's own fit of that surface (its flow may have moved past the
+//! residual bound since); a stale fit (after a gap) matches no start well and costs only
+//! the margin.
 //!
 //! Latency. The flows are means over the tracker's baseline, so the fit gives η at the
 //! middle of it. At constant speed, the paper's premise for η (section V: "the
@@ -110,7 +114,7 @@ impl Default for TtcConfig {
             residual_sigmas: 3.5,
             min_residual_bound_px_s: 0.5,
             min_inliers: 10,
-            hold_margin: 0.25,
+            hold_margin: 0.5,
         }
     }
 }
