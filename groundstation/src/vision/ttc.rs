@@ -547,20 +547,23 @@ mod tests {
         assert!(all / (v / d) > 1.15, "{all}");
     }
 
+    /// A 12 × 9 mesh sliding past a box's edge: the box (−40 px/s) on the columns left of
+    /// `edge_px`, the far background (−8 px/s) right of it, noise of `seed`.
+    fn beside_an_edge(edge_px: f64, seed: u64) -> Vec<FlowSample> {
+        let mut noise = Noise::new(seed);
+        grid(12, 9, 16.0, [0.0, 0.0])
+            .into_iter()
+            .map(|[x, y]| {
+                let flow = if x < edge_px { -40.0 } else { -8.0 };
+                FlowSample::new([x, y], [flow + noise.gauss(0.3), noise.gauss(0.3)])
+            })
+            .collect()
+    }
+
     #[test]
     fn beside_an_edge_the_larger_surface_gives_the_flow_with_no_false_expansion() {
-        // Sliding sideways past a box's edge: the box (−40 px/s) on the columns left of the
-        // edge, the far background (−8 px/s) right of it.
         for (edge_px, near) in [(24.0, true), (8.0, true), (-8.0, false), (-40.0, false)] {
-            let mut noise = Noise::new(7);
-            let samples: Vec<FlowSample> = grid(12, 9, 16.0, [0.0, 0.0])
-                .into_iter()
-                .map(|[x, y]| {
-                    let flow = if x < edge_px { -40.0 } else { -8.0 };
-                    FlowSample::new([x, y], [flow + noise.gauss(0.3), noise.gauss(0.3)])
-                })
-                .collect();
-            let e = fit(&samples);
+            let e = fit(&beside_an_edge(edge_px, 7));
             let want = if near { -40.0 } else { -8.0 };
             assert!(
                 (e.translation_px_s.x - want).abs() < 0.2,
@@ -624,15 +627,7 @@ mod tests {
         } else {
             (40.0, -40.0)
         };
-        let mut noise = Noise::new(50);
-        let moved: Vec<FlowSample> = grid(12, 9, 16.0, [0.0, 0.0])
-            .into_iter()
-            .map(|[x, y]| {
-                let flow = if x < edge_px { -40.0 } else { -8.0 };
-                FlowSample::new([x, y], [flow + noise.gauss(0.3), noise.gauss(0.3)])
-            })
-            .collect();
-        let taken = estimate_ttc(&moved, &config, Some(&first)).unwrap();
+        let taken = estimate_ttc(&beside_an_edge(edge_px, 50), &config, Some(&first)).unwrap();
         assert!((taken.translation_px_s.x - other).abs() < 0.5, "{taken:?}");
     }
 
