@@ -421,7 +421,7 @@ impl Navigator {
                 {
                     self.half_eta = Some(match self.half_eta {
                         Some((average, last)) => {
-                            let dt_s = t.as_micros().saturating_sub(last.as_micros()) as f64 * 1e-6;
+                            let dt_s = t.saturating_since(last).as_secs_f64();
                             let weight = 1.0 - (-dt_s / self.config.side_average_s).exp();
                             ([0, 1].map(|k| average[k] + weight * (h[k] - average[k])), t)
                         }

@@ -241,10 +241,14 @@ impl AvoidanceAlarm {
             },
         };
         self.run = Some(run);
-        let gate = self
-            .config
-            .min_deviation_px_s
-            .max(self.config.min_deviation_ratio * reference_px_s.abs());
+        // The gates g (rises) and g_c (S1/S3's falls).
+        let gate_at = |ratio: f64| {
+            self.config
+                .min_deviation_px_s
+                .max(ratio * reference_px_s.abs())
+        };
+        let gate = gate_at(self.config.min_deviation_ratio);
+        let crossing_gate = gate_at(self.config.min_fall_ratio);
         let stepped_up = previous_px_s.is_some_and(|p| deviation_px_s - p >= gate);
         if self.signal.is_none() && stepped_up && deviation_px_s >= gate {
             self.rise_end_t_s = Some(t_s);
@@ -260,10 +264,6 @@ impl AvoidanceAlarm {
         {
             self.signal = Some(AvoidanceSignal::Blocked);
         }
-        let crossing_gate = self
-            .config
-            .min_deviation_px_s
-            .max(self.config.min_fall_ratio * reference_px_s.abs());
         let stepped_down = previous_px_s.is_some_and(|p| p - deviation_px_s >= gate);
         self.stepped_below = match self.stepped_below {
             _ if stepped_down && deviation_px_s <= -gate => Some((t_s, 1, deviation_px_s)),

@@ -159,11 +159,16 @@ pub fn select_inliers(
         &offsets,
         medians(&mut derotated.iter().copied()),
     );
-    let residual = |i: usize| derotated[i] - divergence_per_s * offsets[i];
-    let centre = medians(&mut (0..samples.len()).map(residual));
+    // The flows less the divergence's part.
+    let residuals: Vec<Vector2<f64>> = derotated
+        .iter()
+        .zip(&offsets)
+        .map(|(d, o)| d - divergence_per_s * o)
+        .collect();
+    let centre = medians(&mut residuals.iter().copied());
     let bound = (config.sigma * centre.norm()).max(config.min_bound_px_s);
     let indices: Vec<usize> = (0..samples.len())
-        .filter(|&i| (residual(i) - centre).norm() <= bound)
+        .filter(|&i| (residuals[i] - centre).norm() <= bound)
         .collect();
     let n = indices.len();
     if n < config.min_inliers {
@@ -184,10 +189,10 @@ pub fn select_inliers(
     let mean_of = |v: &mut dyn Iterator<Item = Vector2<f64>>| v.sum::<Vector2<f64>>() / count;
     let mean_flow = mean_of(&mut indices.iter().map(|&i| samples[i].flow_px_s));
     let mean_derotated = mean_of(&mut kept.iter().map(|s| s.flow_px_s));
-    let mean_residual = mean_of(&mut indices.iter().map(|&i| residual(i)));
+    let mean_residual = mean_of(&mut indices.iter().map(|&i| residuals[i]));
     let variance = indices
         .iter()
-        .map(|&i| (residual(i) - mean_residual).map(|e| e * e))
+        .map(|&i| (residuals[i] - mean_residual).map(|e| e * e))
         .sum::<Vector2<f64>>()
         / (count - 1.0);
     let inflation = samples.len() as f64 / count;
@@ -218,7 +223,10 @@ fn divergence(derotated: &[Vector2<f64>], offsets: &[Vector2<f64>], centre: Vect
     let rates: Vec<f64> = derotated
         .iter()
         .zip(offsets)
-        .filter(|(_, o)| o.norm() >= reach && o.norm() > 0.0)
+        .filter(|(_, o)| {
+            let distance = o.norm();
+            distance >= reach && distance > 0.0
+        })
         .map(|(d, o)| (d - centre).dot(o) / o.norm_squared())
         .collect();
     if rates.len() < 3 { 0.0 } else { median(rates) }

@@ -303,7 +303,6 @@ impl Pipeline {
             .collect();
         let t_s = field.t.as_secs_f64();
         let fit = estimate_ttc(&derotated, &self.config.ttc, self.front_fit.as_ref()).ok();
-        self.front_fit.clone_from(&fit);
         let eta = fit
             .as_ref()
             .map_or(0.0, |f| eta_ahead(f.eta_per_s, field.dt_s / 2.0));
@@ -322,7 +321,7 @@ impl Pipeline {
                 .update(t_s, deviation_px_s(translation[axis], wma[axis]), wma[axis])
                 .unwrap_or(None);
         }
-        Ok(Some(FrontMeasurement {
+        let measurement = FrontMeasurement {
             t: field.t,
             eta_per_s: eta,
             foe_px: fit.as_ref().and_then(|f| f.focus_px).map(|p| [p.x, p.y]),
@@ -332,9 +331,14 @@ impl Pipeline {
             lateral: signals[0],
             vertical: signals[1],
             baseline_s: field.dt_s,
-            points: (derotated.len(), fit.map_or(0, |f| f.inlier_count())),
+            points: (
+                derotated.len(),
+                fit.as_ref().map_or(0, |f| f.inlier_count()),
+            ),
             half_eta_per_s: half_etas(&derotated),
-        }))
+        };
+        self.front_fit = fit;
+        Ok(Some(measurement))
     }
 
     /// A frame of either camera.

@@ -599,8 +599,7 @@ mod tests {
             let mut previous: Option<TtcEstimate> = None;
             (0..40)
                 .map(|seed| {
-                    let fit = estimate_ttc(&frame(10.0, seed), &config, previous.as_ref());
-                    let fit = fit.unwrap();
+                    let fit = estimate_ttc(&frame(10.0, seed), &config, previous.as_ref()).unwrap();
                     let flow = fit.translation_px_s.x;
                     if held {
                         previous = Some(fit);
