@@ -6,8 +6,9 @@
 //! - [`texture`]: the seeded procedural texture every surface wears.
 //! - [`texels`]: the textures sampled on mip-mapped grids, kept between frames.
 //! - [`pinhole`]: the camera model, its intrinsics and the two mounts of the paper's Fig. 1.
-//! - [`raycast`]: rays against the world, the image (a [`Renderer`] per camera), the optical
-//!   axis's depth, and the sensor's gain and noise.
+//! - [`raycast`]: rays against the world, the image (a [`Renderer`] per camera) and the
+//!   optical axis's depth.
+//! - [`sensor`]: the sensor's exposure gain and Gaussian noise on the rendered image.
 //! - [`rig`]: both cameras on the simulation's schedule, with the truth of each capture.
 //!
 //! Nothing here reads a clock or allocates per pixel; the same inputs give the same image
@@ -16,13 +17,15 @@
 pub mod pinhole;
 pub mod raycast;
 pub mod rig;
+pub mod sensor;
 pub mod texels;
 pub mod texture;
 pub mod world;
 
 pub use pinhole::CameraModel;
-pub use raycast::{Hit, RenderConfig, Renderer, Surface, cast_ray, depth_along_axis, render};
+pub use raycast::{Hit, Renderer, Surface, cast_ray, depth_along_axis, render};
 pub use rig::{CameraRig, CamerasConfig, Capture};
+pub use sensor::RenderConfig;
 pub use texture::Texture;
 pub use world::{AxisBox, World};
 

@@ -1,5 +1,5 @@
-//! Rays against the world: the image a camera sees, one ray per pixel centre, the depth of
-//! its optical axis, and the sensor's exposure gain and noise.
+//! Rays against the world: the image a camera sees, one ray per pixel centre, and the depth
+//! of its optical axis.
 //!
 //! A ray meets the floor (z = 0), the ceiling (z = −`ceiling_height_m`) and the boxes (slab
 //! test); the nearest hit is shaded with its surface's texture at the two world coordinates
@@ -11,16 +11,12 @@
 //! the renderer's texels ([`super::texels`]).
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
-use serde::{Deserialize, Serialize};
 
+use super::CameraError;
 use super::pinhole::CameraModel;
 use super::texels::TexelCache;
 use super::texture::Texture;
 use super::world::{World, slab_inverse};
-use super::{CameraError, non_negative, positive};
 
 /// The grey of the sky, what a ray that meets nothing sees.
 const SKY_LEVEL: u8 = 128;
@@ -61,16 +57,15 @@ struct RayHit {
 }
 
 /// The nearest surface along the ray `origin_m + t · direction`, t > 0, among the floor,
-/// the ceiling and the boxes of `world.boxes` at `candidates`.
+/// the ceiling and the boxes of `world.boxes` at `candidates`, for a finite `origin_m` (the
+/// callers check it once, not once a ray).
+#[inline(always)]
 fn first_hit(
     world: &World,
     candidates: &[usize],
     origin_m: &Vector3<f64>,
     direction: &Vector3<f64>,
 ) -> Option<RayHit> {
-    if !origin_m.iter().all(|c| c.is_finite()) {
-        return None;
-    }
     let reciprocal_z = 1.0 / direction.z;
     let mut best = RayHit {
         t: f64::INFINITY,
@@ -90,6 +85,8 @@ fn first_hit(
             (best.t, best.surface) = (t, Surface::Ceiling);
         }
     }
+    // The reciprocal along the axis of the face hit: 1 / direction.z unless a box's side.
+    let mut reciprocal = slab_inverse(reciprocal_z);
     if !candidates.is_empty() {
         let inverse = direction.map(|c| slab_inverse(1.0 / c));
         let mut inside_best = false;
@@ -109,18 +106,13 @@ fn first_hit(
             best.axis = b.hit_axis(origin_m, &inverse, inside_best);
             // Entering, the face hit is at min_m when moving towards +axis; leaving, at max_m.
             best.at_max = (direction[best.axis] > 0.0) == inside_best;
+            reciprocal = inverse[best.axis];
         }
     }
     if best.t == f64::INFINITY {
         return None;
     }
-    // Along z, 1 / direction.z is the reciprocal already taken.
-    let reciprocal = if best.axis == 2 {
-        reciprocal_z
-    } else {
-        1.0 / direction[best.axis]
-    };
-    best.slant = slab_inverse(reciprocal).abs().max(1.0);
+    best.slant = reciprocal.abs().max(1.0);
     Some(best)
 }
 
@@ -128,6 +120,9 @@ fn first_hit(
 /// ray meets nothing or the direction is zero or not finite.
 pub fn cast_ray(world: &World, origin_m: Vector3<f64>, direction: Vector3<f64>) -> Option<Hit> {
     let unit = direction.try_normalize(0.0)?;
+    if !finite(&origin_m) {
+        return None;
+    }
     let all: Vec<usize> = (0..world.boxes.len()).collect();
     first_hit(world, &all, &origin_m, &unit).map(|hit| Hit {
         distance_m: hit.t,
@@ -145,8 +140,16 @@ pub fn depth_along_axis(
     attitude: UnitQuaternion<f64>,
 ) -> Option<f64> {
     let axis = attitude * (camera.body_from_camera() * Vector3::z());
+    if !finite(&position_m) {
+        return None;
+    }
     let all: Vec<usize> = (0..world.boxes.len()).collect();
     first_hit(world, &all, &position_m, &axis).map(|hit| hit.t)
+}
+
+/// Whether every coordinate of `point_m` is finite (a ray from elsewhere meets nothing).
+fn finite(point_m: &Vector3<f64>) -> bool {
+    point_m.iter().all(|c| c.is_finite())
 }
 
 /// The texture seed of every surface of a world: floor, ceiling, and each box's six faces.
@@ -286,6 +289,11 @@ impl Renderer {
                 found: pixels.len(),
             });
         }
+        if !finite(&position_m) {
+            pixels.fill(SKY_LEVEL);
+            self.texels.end_frame();
+            return Ok(());
+        }
         let per_focal_px = 1.0 / camera.focal_px();
         let (cx, cy) = camera.principal_point_px();
         let world_from_camera =
@@ -385,49 +393,6 @@ fn in_tile(corners: &[Vector3<f64>; 8], x_range: (f64, f64), y_range: (f64, f64)
         || corners.iter().all(|c| c.x > x1 * c.z)
         || corners.iter().all(|c| c.y < y0 * c.z)
         || corners.iter().all(|c| c.y > y1 * c.z))
-}
-
-/// The sensor between the ideal image and the frame: gain, then Gaussian noise.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RenderConfig {
-    /// 1σ of the additive Gaussian noise, grey levels. Default 0.
-    pub noise_sigma: f64,
-    /// Factor on every grey level, before the noise. Default 1.
-    pub exposure_gain: f64,
-}
-
-impl Default for RenderConfig {
-    fn default() -> Self {
-        Self {
-            noise_sigma: 0.0,
-            exposure_gain: 1.0,
-        }
-    }
-}
-
-impl RenderConfig {
-    /// Checks every field; the error names the bad one.
-    pub fn validate(&self) -> Result<(), CameraError> {
-        non_negative("noise_sigma", self.noise_sigma)?;
-        positive("exposure_gain", self.exposure_gain)
-    }
-
-    /// Applies the gain and the noise to a rendered image, rounding and saturating at 0 and
-    /// 255. The noise is drawn from `seed` and `frame` alone: the same pair, the same noise.
-    pub fn apply(&self, pixels: &mut [u8], seed: u64, frame: u64) -> Result<(), CameraError> {
-        self.validate()?;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(frame);
-        for pixel in pixels.iter_mut() {
-            let mut level = f64::from(*pixel) * self.exposure_gain;
-            if self.noise_sigma > 0.0 {
-                level += self.noise_sigma * rng.sample::<f64, _>(StandardNormal);
-            }
-            *pixel = (level.clamp(0.0, 255.0) + 0.5) as u8;
-        }
-        Ok(())
-    }
 }
 
 #[cfg(test)]

@@ -161,6 +161,7 @@ impl TexelCache {
     }
 
     /// The texture at level `level` between the four texels around (`s_m`, `t_m`).
+    #[inline(always)]
     fn bilinear(&mut self, texture: Texture, level: usize, s_m: f64, t_m: f64) -> f64 {
         let per_spacing = PER_SPACING[level];
         let (u, v) = (s_m * per_spacing, t_m * per_spacing);
@@ -184,6 +185,7 @@ impl TexelCache {
     }
 
     /// The index of the tile at `key`, computed if it is new.
+    #[inline(always)]
     fn tile(&mut self, key: TileKey) -> usize {
         let slot = memo_slot(&key);
         let (memo_key, i) = self.memo[slot];

@@ -374,44 +374,6 @@ fn render_rejects_a_wrong_buffer_or_camera() {
 }
 
 #[test]
-fn gain_and_noise_are_deterministic_per_seed_and_frame() {
-    let flat = vec![100u8; WIDTH * HEIGHT];
-    let apply = |config: RenderConfig, seed, frame| {
-        let mut pixels = flat.clone();
-        config.apply(&mut pixels, seed, frame).unwrap();
-        pixels
-    };
-    assert_eq!(apply(RenderConfig::default(), 1, 2), flat);
-    let bright = RenderConfig {
-        exposure_gain: 3.0,
-        ..RenderConfig::default()
-    };
-    assert!(apply(bright, 1, 2).iter().all(|&p| p == 255));
-    let noisy = RenderConfig {
-        noise_sigma: 5.0,
-        exposure_gain: 1.2,
-    };
-    let a = apply(noisy, 1, 2);
-    assert_eq!(a, apply(noisy, 1, 2));
-    assert_ne!(a, apply(noisy, 1, 3));
-    assert_ne!(a, apply(noisy, 2, 2));
-    let mean = a.iter().map(|&p| f64::from(p)).sum::<f64>() / a.len() as f64;
-    assert!((mean - 120.0).abs() < 0.1, "{mean}");
-    assert!((std_dev(&a) - 5.0).abs() < 0.1, "{}", std_dev(&a));
-    let bad = RenderConfig {
-        noise_sigma: -1.0,
-        ..RenderConfig::default()
-    };
-    let mut pixels = flat.clone();
-    match bad.apply(&mut pixels, 0, 0) {
-        Err(CameraError::Parameter { field, .. }) => assert_eq!(field, "noise_sigma"),
-        other => panic!("{other:?}"),
-    }
-    assert!(toml::from_str::<RenderConfig>("noise_sigma = 2.0").is_ok());
-    assert!(toml::from_str::<RenderConfig>("gain = 2.0").is_err());
-}
-
-#[test]
 fn culling_boxes_out_of_view_changes_no_pixel() {
     let mut world = World::corridor(8.0, 2.0, 2.5).unwrap();
     world.ceiling_height_m = Some(3.0);

@@ -1,0 +1,222 @@
+//! The sensor between the ideal image and the frame: exposure gain, then additive Gaussian
+//! noise, rounded and saturated to grey levels.
+//!
+//! The noise is the standard normal quantised to 2¹⁶ equally likely values, the midpoints'
+//! quantiles Φ⁻¹((c + ½) / 2¹⁶), drawn with 16 bits of a ChaCha8 stream a pixel: the top bit
+//! the sign, the other 15 the index of a magnitude in a table of the upper half (built once,
+//! by Newton's method on `libm`'s erfc). Its variance is 1 − 2·10⁻⁵, its tails stop at
+//! 4.32 σ (a deviate beyond has a chance of 1.5·10⁻⁵). Why not `rand_distr`'s ziggurat: it
+//! cost 70 instructions a pixel, 15 % of a camera's frame; a table read costs about 10.
+
+use std::sync::OnceLock;
+
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::{CameraError, non_negative, positive};
+
+/// Magnitudes in the table: the upper half of the 2¹⁶ quantiles.
+const MAGNITUDES: usize = 1 << 15;
+
+/// Pixels whose noise is drawn at once (the random bytes stay in L1).
+const CHUNK_PX: usize = 2048;
+
+/// The sensor's gain and noise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderConfig {
+    /// 1σ of the additive Gaussian noise, grey levels. Default 0.
+    pub noise_sigma: f64,
+    /// Factor on every grey level, before the noise. Default 1.
+    pub exposure_gain: f64,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        Self {
+            noise_sigma: 0.0,
+            exposure_gain: 1.0,
+        }
+    }
+}
+
+impl RenderConfig {
+    /// Checks every field; the error names the bad one.
+    pub fn validate(&self) -> Result<(), CameraError> {
+        non_negative("noise_sigma", self.noise_sigma)?;
+        positive("exposure_gain", self.exposure_gain)
+    }
+
+    /// Applies the gain and the noise to a rendered image, rounding and saturating at 0 and
+    /// 255. The noise is drawn from `seed` and `frame` alone: the same pair, the same noise.
+    pub fn apply(&self, pixels: &mut [u8], seed: u64, frame: u64) -> Result<(), CameraError> {
+        self.validate()?;
+        let gain = self.exposure_gain;
+        if self.noise_sigma == 0.0 {
+            for pixel in pixels.iter_mut() {
+                *pixel = grey_level(f64::from(*pixel) * gain);
+            }
+            return Ok(());
+        }
+        let magnitudes = magnitudes();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(frame);
+        let mut codes = [0u8; 2 * CHUNK_PX];
+        for chunk in pixels.chunks_mut(CHUNK_PX) {
+            let codes = &mut codes[..2 * chunk.len()];
+            rng.fill_bytes(codes);
+            for (pixel, code) in chunk.iter_mut().zip(codes.chunks_exact(2)) {
+                let deviate = deviate(magnitudes, u16::from_le_bytes([code[0], code[1]]));
+                *pixel = grey_level(f64::from(*pixel) * gain + self.noise_sigma * deviate);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A level as a grey level: saturated at 0 and 255, rounded to nearest.
+fn grey_level(level: f64) -> u8 {
+    (level.clamp(0.0, 255.0) + 0.5) as u8
+}
+
+/// The standard normal deviate of `code`: the magnitude at its low 15 bits, the sign its top
+/// bit (set into the float's sign bit: a branch on a random bit would be mispredicted half
+/// the time).
+fn deviate(magnitudes: &[f32; MAGNITUDES], code: u16) -> f64 {
+    let magnitude = f64::from(magnitudes[usize::from(code) & (MAGNITUDES - 1)]);
+    f64::from_bits(magnitude.to_bits() | u64::from(code >> 15) << 63)
+}
+
+/// Φ⁻¹(½ + (k + ½) / 2¹⁶) for k below 2¹⁵, built on first use.
+fn magnitudes() -> &'static [f32; MAGNITUDES] {
+    static MAGNITUDES_TABLE: OnceLock<Box<[f32; MAGNITUDES]>> = OnceLock::new();
+    MAGNITUDES_TABLE.get_or_init(|| {
+        let mut table = Box::new([0.0f32; MAGNITUDES]);
+        let mut x = 0.0;
+        for (k, magnitude) in table.iter_mut().enumerate() {
+            // The upper tail Q(x) = erfc(x / √2) / 2 the quantile leaves above it.
+            let tail = (MAGNITUDES as f64 - 0.5 - k as f64) / (2 * MAGNITUDES) as f64;
+            x = upper_quantile(tail, x);
+            *magnitude = x as f32;
+        }
+        table
+    })
+}
+
+/// The x ≥ `below` whose upper tail Q(x) is `tail`, from `below` (at or below the root):
+/// Newton's steps on the convex, falling Q never overshoot, so they climb to the root.
+fn upper_quantile(tail: f64, below: f64) -> f64 {
+    let per_sqrt_2pi = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
+    let mut x = below;
+    for _ in 0..100 {
+        let excess = 0.5 * libm::erfc(x * std::f64::consts::FRAC_1_SQRT_2) - tail;
+        let step = excess / (per_sqrt_2pi * (-0.5 * x * x).exp());
+        x += step;
+        if step.abs() < 1e-14 * x.max(1.0) {
+            break;
+        }
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn std_dev(pixels: &[u8]) -> f64 {
+        let n = pixels.len() as f64;
+        let mean = pixels.iter().map(|&p| f64::from(p)).sum::<f64>() / n;
+        (pixels
+            .iter()
+            .map(|&p| (f64::from(p) - mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
+    }
+
+    #[test]
+    fn the_table_holds_the_normal_quantiles() {
+        // Python's statistics.NormalDist().inv_cdf(0.5 + (k + 0.5) / 65536).
+        let table = magnitudes();
+        for (k, expected) in [
+            (0, 1.912_405_605_151_208_3e-5),
+            (1, 5.737_216_818_251_318e-5),
+            (100, 0.003_843_944_732_396_251_5),
+            (16384, 0.674_513_759_065_716),
+            (31129, 1.959_937_877_293_150_4),
+            (32000, 2.266_476_225_066_334_4),
+            (32767, 4.324_919_040_826_044),
+        ] {
+            let got = f64::from(table[k]);
+            assert!(
+                (got - expected).abs() <= 1e-6 * expected,
+                "{k}: {got} {expected}"
+            );
+        }
+        assert!(table.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn the_deviates_are_a_symmetric_unit_normal() {
+        let table = magnitudes();
+        let deviates: Vec<f64> = (0..=u16::MAX).map(|code| deviate(table, code)).collect();
+        assert_eq!(deviates[5], -deviates[5 | 0x8000]);
+        let n = deviates.len() as f64;
+        let mean = deviates.iter().sum::<f64>() / n;
+        let variance = deviates.iter().map(|d| d * d).sum::<f64>() / n;
+        let fourth = deviates.iter().map(|d| d.powi(4)).sum::<f64>() / n;
+        assert!(mean.abs() < 1e-12, "{mean}");
+        // 0.99997972 by Python; the normal's kurtosis is 3.
+        assert!((variance - 0.999_979_7).abs() < 1e-6, "{variance}");
+        assert!((fourth - 3.0).abs() < 0.01, "{fourth}");
+        let within_1 = deviates.iter().filter(|d| d.abs() < 1.0).count() as f64 / n;
+        assert!((within_1 - 0.682_689).abs() < 1e-4, "{within_1}");
+    }
+
+    #[test]
+    fn gain_and_noise_are_deterministic_per_seed_and_frame() {
+        let flat = vec![100u8; 320 * 240];
+        let apply = |config: RenderConfig, seed, frame| {
+            let mut pixels = flat.clone();
+            config.apply(&mut pixels, seed, frame).unwrap();
+            pixels
+        };
+        assert_eq!(apply(RenderConfig::default(), 1, 2), flat);
+        let bright = RenderConfig {
+            exposure_gain: 3.0,
+            ..RenderConfig::default()
+        };
+        assert!(apply(bright, 1, 2).iter().all(|&p| p == 255));
+        let noisy = RenderConfig {
+            noise_sigma: 5.0,
+            exposure_gain: 1.2,
+        };
+        let a = apply(noisy, 1, 2);
+        assert_eq!(a, apply(noisy, 1, 2));
+        assert_ne!(a, apply(noisy, 1, 3));
+        assert_ne!(a, apply(noisy, 2, 2));
+        let mean = a.iter().map(|&p| f64::from(p)).sum::<f64>() / a.len() as f64;
+        assert!((mean - 120.0).abs() < 0.1, "{mean}");
+        assert!((std_dev(&a) - 5.0).abs() < 0.1, "{}", std_dev(&a));
+        // Neighbouring pixels' noise is independent.
+        let lag_1 = a
+            .windows(2)
+            .map(|w| (f64::from(w[0]) - mean) * (f64::from(w[1]) - mean))
+            .sum::<f64>()
+            / (a.len() - 1) as f64
+            / std_dev(&a).powi(2);
+        assert!(lag_1.abs() < 0.02, "{lag_1}");
+        let bad = RenderConfig {
+            noise_sigma: -1.0,
+            ..RenderConfig::default()
+        };
+        let mut pixels = flat.clone();
+        match bad.apply(&mut pixels, 0, 0) {
+            Err(CameraError::Parameter { field, .. }) => assert_eq!(field, "noise_sigma"),
+            other => panic!("{other:?}"),
+        }
+        assert!(toml::from_str::<RenderConfig>("noise_sigma = 2.0").is_ok());
+        assert!(toml::from_str::<RenderConfig>("gain = 2.0").is_err());
+    }
+}
