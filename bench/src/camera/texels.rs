@@ -2,20 +2,23 @@
 //! a time when first seen and kept between frames, read back with trilinear filtering.
 //!
 //! Level L has a texel every h = `BASE_SPACING_M · 2^L` along both surface axes, each the
-//! texture's brightness at that point prefiltered for a footprint of 2 h
-//! ([`Texture::brightness`]): sampled twice per footprint, so that the texels hold the
-//! texture as a pixel of footprint 2 h sees it, without aliasing. A pixel of footprint f
-//! reads the level whose texels are prefiltered for the largest footprint not above f,
-//! bilinearly; from f = 3 h it blends linearly into level L + 1, which it reaches at
-//! f = 4 h (so that half the pixels read one level, not two): the brightness is continuous
-//! in the surface point and in f, and a surface neither jumps nor swims as the camera moves.
-//! The texture has faded to mid-grey at footprints of 0.6 m (the coarsest octave's cell);
-//! footprints past the last stored level's, 1.024 m, see mid-grey without reading a texel.
+//! texture's brightness at that point prefiltered for a footprint of h
+//! ([`Texture::brightness`]), as 8 bits (the frames' own quantum): a mip-map's usual
+//! convention, one texel a footprint. A pixel of footprint f reads the level whose texels are
+//! prefiltered for the largest footprint not above f, bilinearly; from f = 1.5 h it blends
+//! linearly into level L + 1, which it reaches at f = 2 h (so that half the pixels read one
+//! level, not two): the brightness is continuous in the surface point and in f, and a
+//! surface neither jumps nor swims as the camera moves. The texture has faded to mid-grey at
+//! footprints of 0.6 m (the coarsest octave's cell); footprints past the last stored level's,
+//! 1.024 m, see mid-grey without reading a texel.
 //!
 //! Evaluating the texture costs about 50 ns a point; reading a texel back, a few. From one
 //! frame to the next a camera sees mostly what it saw, so after the first frame almost every
 //! pixel is a read. A texel depends on nothing but its texture, level and place: the image
-//! is the same whatever the cache holds.
+//! is the same whatever the cache holds. One texel a footprint and a byte a texel keep a
+//! frame's texels small (a camera over the floor at 1 m reads about 0.25 MB of them, where
+//! two texels a footprint at 16 bits read 1.9 MB): on a host whose caches other machines
+//! share, the reads are what slows down first.
 
 use std::collections::HashMap;
 
@@ -26,12 +29,12 @@ use super::texture::{Sampler, Texture};
 /// Texel spacing of level 0, m.
 const BASE_SPACING_M: f64 = 0.25e-3;
 
-/// Stored levels: spacings from 0.25 mm to 0.256 m. Level `LEVELS` (0.512 m, prefiltered for
-/// 1.024 m) and beyond is mid-grey and not stored.
-const LEVELS: usize = 11;
+/// Stored levels: spacings from 0.25 mm to 0.512 m. Level `LEVELS` (1.024 m, prefiltered for
+/// as much) and beyond is mid-grey and not stored.
+const LEVELS: usize = 12;
 
 /// A level's texels are prefiltered for this many spacings of footprint.
-const SPACINGS_PER_FOOTPRINT: f64 = 2.0;
+const SPACINGS_PER_FOOTPRINT: f64 = 1.0;
 
 /// Texels along a tile's side; a tile stores one more row and column (its neighbours'
 /// first), so that a bilinear read never crosses tiles.
@@ -51,10 +54,10 @@ const PER_SPACING: [f64; LEVELS] = {
 /// Texels along a stored tile's side.
 const STRIDE: usize = TILE as usize + 1;
 
-/// The brightness of a texel, 0..=1 as 0..=65535.
-const TEXEL_SCALE: f64 = 65535.0;
+/// The brightness of a texel, 0..=1 as 0..=255.
+const TEXEL_SCALE: f64 = 255.0;
 
-/// Tiles kept between frames before the least recently read are dropped (about 2 KiB each),
+/// Tiles kept between frames before the least recently read are dropped (about 1 KiB each),
 /// at the least: a cache keeps twice the tiles its last frame read, so that a large image
 /// does not drop what its next frame reads.
 const CAPACITY_TILES: usize = 6144;
@@ -79,7 +82,7 @@ impl TileKey {
 #[derive(Debug, Clone)]
 struct Tile {
     key: TileKey,
-    texels: Box<[u16; STRIDE * STRIDE]>,
+    texels: Box<[u8; STRIDE * STRIDE]>,
     /// The frame that last read it.
     last_read: u64,
 }
@@ -224,10 +227,10 @@ impl TexelCache {
 
     /// The texels of the tile at `key`.
     #[inline(never)]
-    fn compute(&mut self, key: TileKey) -> Box<[u16; STRIDE * STRIDE]> {
+    fn compute(&mut self, key: TileKey) -> Box<[u8; STRIDE * STRIDE]> {
         let spacing_m = spacing_m(usize::from(key.level));
         let texture = Texture::new(key.seed);
-        let mut texels = Box::new([0u16; STRIDE * STRIDE]);
+        let mut texels = Box::new([0u8; STRIDE * STRIDE]);
         for (b, row) in texels.chunks_exact_mut(STRIDE).enumerate() {
             let t_m = (key.tile.1 * TILE + b as i64) as f64 * spacing_m;
             for (a, texel) in row.iter_mut().enumerate() {
@@ -235,7 +238,7 @@ impl TexelCache {
                 let brightness =
                     self.sampler
                         .brightness(texture, s_m, t_m, SPACINGS_PER_FOOTPRINT * spacing_m);
-                *texel = (brightness * TEXEL_SCALE + 0.5) as u16;
+                *texel = (brightness * TEXEL_SCALE + 0.5) as u8;
             }
         }
         texels
@@ -256,9 +259,9 @@ fn spacing_m(level: usize) -> f64 {
     BASE_SPACING_M * f64::from(1u32 << level)
 }
 
-/// The level whose texels' footprint, 2 h, is the largest not above `footprint_m` (0 below
-/// the finest), and the weight of the next level, in [0, 1): 0 up to a footprint of 3 h, then
-/// rising linearly to 1 at 4 h (from the exponent and mantissa of footprint / level 0's
+/// The level whose texels' footprint, h, is the largest not above `footprint_m` (0 below
+/// the finest), and the weight of the next level, in [0, 1): 0 up to a footprint of 1.5 h,
+/// then rising linearly to 1 at 2 h (from the exponent and mantissa of footprint / level 0's
 /// texels' footprint).
 fn level_of(footprint_m: f64) -> (usize, f64) {
     let ratio = footprint_m * (1.0 / (SPACINGS_PER_FOOTPRINT * BASE_SPACING_M));
@@ -290,16 +293,17 @@ mod tests {
 
     #[test]
     fn levels_bracket_the_footprint() {
-        assert_eq!(level_of(0.2e-3), (0, 0.0));
-        assert_eq!(level_of(0.5e-3), (0, 0.0));
-        assert_eq!(level_of(0.75e-3), (0, 0.0));
-        assert_eq!(level_of(0.875e-3), (0, 0.5));
-        assert_eq!(level_of(2.0e-3), (2, 0.0));
-        assert_eq!(level_of(10.0e-3), (4, 0.0));
-        let (level, blend) = level_of(15.0e-3);
+        // Level L is prefiltered for its spacing, 0.25 mm · 2^L.
+        assert_eq!(level_of(0.1e-3), (0, 0.0));
+        assert_eq!(level_of(0.25e-3), (0, 0.0));
+        assert_eq!(level_of(0.375e-3), (0, 0.0));
+        assert_eq!(level_of(0.4375e-3), (0, 0.5));
+        assert_eq!(level_of(1.0e-3), (2, 0.0));
+        assert_eq!(level_of(5.0e-3), (4, 0.0));
+        let (level, blend) = level_of(7.5e-3);
         assert_eq!(level, 4);
         assert!((blend - 0.75).abs() < 1e-12);
-        assert_eq!(level_of(2.0).0, LEVELS);
+        assert_eq!(level_of(1.1).0, LEVELS);
         assert_eq!(level_of(f64::NAN), (0, 0.0));
         for k in 0..LEVELS {
             let (level, blend) = level_of(SPACINGS_PER_FOOTPRINT * spacing_m(k));
