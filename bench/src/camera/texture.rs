@@ -176,16 +176,15 @@ fn detail(footprints: f64) -> f64 {
 
 /// `x` rounded down, as an integer and as a float, for |x| < 2⁵¹ (beyond, meaningless but
 /// harmless): adding 1.5 · 2⁵² rounds to the nearest integer and leaves it in the low bits.
+/// Without a branch: whether the nearest is above `x` is as good as random from one texel to
+/// the next, a branch on it mispredicted about one time in four.
 pub(super) fn floor(x: f64) -> (i64, f64) {
     const ROUNDER: f64 = 6_755_399_441_055_744.0;
     let shifted = x + ROUNDER;
     let nearest = shifted - ROUNDER;
     let integer = (shifted.to_bits() as i64).wrapping_sub(ROUNDER.to_bits() as i64);
-    if nearest > x {
-        (integer.wrapping_sub(1), nearest - 1.0)
-    } else {
-        (integer, nearest)
-    }
+    let above = i64::from(nearest > x);
+    (integer.wrapping_sub(above), nearest - above as f64)
 }
 
 /// A well-mixed hash of a lattice corner, from its coordinates times `HASH_X` and `HASH_Y`.
