@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use bench::camera::{CameraModel, CameraRig, Renderer};
+use bench::camera::{CameraRig, Renderer};
 use benchmarks::flight::scene;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -39,12 +39,7 @@ fn render(c: &mut Criterion) {
         ("front", CameraId::Front, scene.cameras.front),
         ("down", CameraId::Down, scene.cameras.down),
     ] {
-        let camera = CameraModel {
-            width: image.width,
-            height: image.height,
-            fov_x_rad: image.fov_x_rad,
-            mount,
-        };
+        let camera = image.model(mount);
         let mut renderer = Renderer::default();
         let mut pixels = vec![0u8; usize::from(image.width) * usize::from(image.height)];
         let mut k = 0u64;

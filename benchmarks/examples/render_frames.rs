@@ -17,7 +17,7 @@ use std::hash::{DefaultHasher, Hasher};
 use std::time::Instant;
 
 use anyhow::Context;
-use bench::camera::{CameraModel, Renderer};
+use bench::camera::Renderer;
 use benchmarks::flight::scene;
 use nalgebra::{UnitQuaternion, Vector3};
 use protocol::SimTime;
@@ -39,12 +39,7 @@ fn main() -> anyhow::Result<()> {
         if only.as_deref().is_some_and(|camera| camera != name) {
             continue;
         }
-        let camera = CameraModel {
-            width: image.width,
-            height: image.height,
-            fov_x_rad: image.fov_x_rad,
-            mount,
-        };
+        let camera = image.model(mount);
         let mut renderer = Renderer::default();
         let mut pixels = vec![0u8; usize::from(image.width) * usize::from(image.height)];
         let (mut render_ms, mut noise_ms) = (Vec::new(), Vec::new());

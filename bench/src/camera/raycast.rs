@@ -396,4 +396,4 @@ fn in_tile(corners: &[Vector3<f64>; 8], x_range: (f64, f64), y_range: (f64, f64)
 }
 
 #[cfg(test)]
-mod tests;
+pub(super) mod tests;

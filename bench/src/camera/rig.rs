@@ -45,7 +45,8 @@ impl Default for ImageConfig {
 }
 
 impl ImageConfig {
-    fn model(&self, mount: CameraId) -> CameraModel {
+    /// The camera of this image on `mount`.
+    pub fn model(&self, mount: CameraId) -> CameraModel {
         CameraModel {
             width: self.width,
             height: self.height,

@@ -123,17 +123,7 @@ fn upper_quantile(tail: f64, below: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn std_dev(pixels: &[u8]) -> f64 {
-        let n = pixels.len() as f64;
-        let mean = pixels.iter().map(|&p| f64::from(p)).sum::<f64>() / n;
-        (pixels
-            .iter()
-            .map(|&p| (f64::from(p) - mean).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt()
-    }
+    use crate::camera::raycast::tests::std_dev;
 
     #[test]
     fn the_table_holds_the_normal_quantiles() {

@@ -38,7 +38,8 @@ fn wall_ahead(x_m: f64) -> World {
     }
 }
 
-fn std_dev(pixels: &[u8]) -> f64 {
+/// The standard deviation of the grey levels.
+pub(in crate::camera) fn std_dev(pixels: &[u8]) -> f64 {
     let n = pixels.len() as f64;
     let mean = pixels.iter().map(|&p| f64::from(p)).sum::<f64>() / n;
     (pixels
