@@ -5,8 +5,9 @@
 //! quantiles Φ⁻¹((c + ½) / 2¹⁶), drawn with 16 bits of a ChaCha8 stream a pixel: the top bit
 //! the sign, the other 15 the index of a magnitude in a table of the upper half (built once,
 //! by Newton's method on `libm`'s erfc). Its variance is 1 − 2·10⁻⁵, its tails stop at
-//! 4.32 σ (a deviate beyond has a chance of 1.5·10⁻⁵). Why not `rand_distr`'s ziggurat: it
-//! cost 70 instructions a pixel, 15 % of a camera's frame; a table read costs about 10.
+//! 4.32 σ (a deviate beyond has a chance of 1.5·10⁻⁵). Why not `rand_distr`'s ziggurat: with
+//! its random words and the loop it cost 81 instructions a pixel (callgrind), 15 % of a
+//! camera's frame; the table's loop costs 35. The table takes about 4 ms to build.
 
 use std::sync::OnceLock;
 
