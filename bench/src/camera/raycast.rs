@@ -120,11 +120,7 @@ fn first_hit(
 /// ray meets nothing or the direction is zero or not finite.
 pub fn cast_ray(world: &World, origin_m: Vector3<f64>, direction: Vector3<f64>) -> Option<Hit> {
     let unit = direction.try_normalize(0.0)?;
-    if !finite(&origin_m) {
-        return None;
-    }
-    let all: Vec<usize> = (0..world.boxes.len()).collect();
-    first_hit(world, &all, &origin_m, &unit).map(|hit| Hit {
+    first_hit_of_any(world, &origin_m, &unit).map(|hit| Hit {
         distance_m: hit.t,
         point_m: origin_m + unit * hit.t,
         surface: hit.surface,
@@ -140,11 +136,20 @@ pub fn depth_along_axis(
     attitude: UnitQuaternion<f64>,
 ) -> Option<f64> {
     let axis = attitude * (camera.body_from_camera() * Vector3::z());
-    if !finite(&position_m) {
+    first_hit_of_any(world, &position_m, &axis).map(|hit| hit.t)
+}
+
+/// [`first_hit`] among all the boxes, from any origin: a single ray, not a frame's.
+fn first_hit_of_any(
+    world: &World,
+    origin_m: &Vector3<f64>,
+    direction: &Vector3<f64>,
+) -> Option<RayHit> {
+    if !finite(origin_m) {
         return None;
     }
     let all: Vec<usize> = (0..world.boxes.len()).collect();
-    first_hit(world, &all, &position_m, &axis).map(|hit| hit.t)
+    first_hit(world, &all, origin_m, direction)
 }
 
 /// Whether every coordinate of `point_m` is finite (a ray from elsewhere meets nothing).
