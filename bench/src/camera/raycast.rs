@@ -8,15 +8,17 @@
 //! mid-grey sky, which distant textures fade into, so every pixel is defined. Boxes wholly
 //! outside the view are set aside once per frame, and those wholly outside a tile of 16×16
 //! pixels once per tile, so that most rays test one box or none. The textures are read from
-//! the renderer's texels ([`super::texels`]).
+//! the renderer's texels ([`super::texels`]). A tile's row of 16 pixels is shaded at once, a
+//! vector lane a pixel (`span.rs`); a single ray ([`cast_ray`], [`depth_along_axis`]) goes
+//! through `first_hit`.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use super::CameraError;
 use super::pinhole::CameraModel;
 use super::texels::TexelCache;
-use super::texture::Texture;
 use super::world::{World, slab_inverse};
+use span::{Span, VectorUnit};
 
 /// The grey of the sky, what a ray that meets nothing sees.
 const SKY_LEVEL: u8 = 128;
@@ -47,19 +49,11 @@ pub struct Hit {
 struct RayHit {
     t: f64,
     surface: Surface,
-    /// The world axis normal to the face hit.
-    axis: usize,
-    /// For a box, the face at `max_m` along `axis`.
-    at_max: bool,
-    /// 1 / |direction along `axis`|, at least 1: how much a pixel's footprint stretches on a
-    /// slanted face, for a unit-depth direction.
-    slant: f64,
 }
 
 /// The nearest surface along the ray `origin_m + t · direction`, t > 0, among the floor,
 /// the ceiling and the boxes of `world.boxes` at `candidates`, for a finite `origin_m` (the
-/// callers check it once, not once a ray).
-#[inline(always)]
+/// callers check it). One ray at a time; a frame's rays go through [`span`], lanes at a time.
 fn first_hit(
     world: &World,
     candidates: &[usize],
@@ -70,9 +64,6 @@ fn first_hit(
     let mut best = RayHit {
         t: f64::INFINITY,
         surface: Surface::Floor,
-        axis: 2,
-        at_max: false,
-        slant: 1.0,
     };
     // Infinite for a level ray, NaN for one along the plane: neither is below best.t.
     let floor_t = -origin_m.z * reciprocal_z;
@@ -85,35 +76,18 @@ fn first_hit(
             (best.t, best.surface) = (t, Surface::Ceiling);
         }
     }
-    // The reciprocal along the axis of the face hit: 1 / direction.z unless a box's side.
-    let mut reciprocal = slab_inverse(reciprocal_z);
     if !candidates.is_empty() {
         let inverse = direction.map(|c| slab_inverse(1.0 / c));
-        let mut inside_best = false;
         for &i in candidates {
-            if let Some((t, inside)) = world
-                .boxes
-                .get(i)
-                .and_then(|b| b.ray_hit(origin_m, &inverse))
-                && t < best.t
-            {
-                (best.t, best.surface, inside_best) = (t, Surface::Box(i), inside);
+            if let Some(b) = world.boxes.get(i) {
+                let (t, _) = b.ray_hit(origin_m, &inverse);
+                if t < best.t {
+                    (best.t, best.surface) = (t, Surface::Box(i));
+                }
             }
         }
-        if let Surface::Box(i) = best.surface
-            && let Some(b) = world.boxes.get(i)
-        {
-            best.axis = b.hit_axis(origin_m, &inverse, inside_best);
-            // Entering, the face hit is at min_m when moving towards +axis; leaving, at max_m.
-            best.at_max = (direction[best.axis] > 0.0) == inside_best;
-            reciprocal = inverse[best.axis];
-        }
     }
-    if best.t == f64::INFINITY {
-        return None;
-    }
-    best.slant = reciprocal.abs().max(1.0);
-    Some(best)
+    (best.t < f64::INFINITY).then_some(best)
 }
 
 /// The first surface along a ray from `origin_m` in `direction` (any length); `None` if the
@@ -175,53 +149,6 @@ impl Seeds {
                 .collect(),
         }
     }
-
-    fn of_hit(&self, hit: &RayHit) -> u64 {
-        match hit.surface {
-            Surface::Floor => self.floor,
-            Surface::Ceiling => self.ceiling,
-            Surface::Box(i) => self.faces[i][2 * hit.axis + usize::from(hit.at_max)],
-        }
-    }
-}
-
-/// The grey level seen along `direction`, a ray whose camera-frame z component is 1 (so the
-/// hit's t is its depth), from a camera whose focal length is 1 / `per_focal_px`, among the
-/// boxes at `candidates`.
-fn shade(
-    world: &World,
-    seeds: &Seeds,
-    candidates: &[usize],
-    origin_m: &Vector3<f64>,
-    direction: &Vector3<f64>,
-    per_focal_px: f64,
-    texels: &mut TexelCache,
-) -> u8 {
-    let Some(hit) = first_hit(world, candidates, origin_m, direction) else {
-        return SKY_LEVEL;
-    };
-    let (s_m, t_m, footprint_m) = on_surface(&hit, origin_m, direction, per_focal_px);
-    let brightness = texels.brightness(Texture::new(seeds.of_hit(&hit)), s_m, t_m, footprint_m);
-    grey_level(brightness)
-}
-
-/// Where `hit` is on its face, (s, t) m, the two world coordinates in the face's plane, and
-/// the footprint there of the pixel whose ray it is, m.
-fn on_surface(
-    hit: &RayHit,
-    origin_m: &Vector3<f64>,
-    direction: &Vector3<f64>,
-    per_focal_px: f64,
-) -> (f64, f64, f64) {
-    let point = origin_m + direction * hit.t;
-    let (s_m, t_m) = match hit.axis {
-        0 => (point.y, point.z),
-        1 => (point.x, point.z),
-        _ => (point.x, point.y),
-    };
-    // A pixel spans depth / f on a fronto-parallel surface, stretched by 1 / cos(incidence)
-    // on a slanted one (the face's normal is the axis, and |direction| · cos = |direction_axis|).
-    (s_m, t_m, hit.t * per_focal_px * hit.slant)
 }
 
 /// A brightness in [0, 1] as a grey level, rounded to nearest (`round` is a libm call on
@@ -255,11 +182,6 @@ impl Rays {
     fn row(&self, j: usize) -> Vector3<f64> {
         self.first + self.per_row * j as f64
     }
-
-    /// The ray of pixel `i` of the row whose first pixel's is `row`.
-    fn at(&self, row: &Vector3<f64>, i: usize) -> Vector3<f64> {
-        row + self.per_column * i as f64
-    }
 }
 
 /// Pixels along a side of the square tiles whose boxes are sorted out together.
@@ -278,6 +200,20 @@ impl Renderer {
     /// depends on nothing but the arguments.
     pub fn render(
         &mut self,
+        world: &World,
+        camera: &CameraModel,
+        position_m: Vector3<f64>,
+        attitude: UnitQuaternion<f64>,
+        pixels: &mut [u8],
+    ) -> Result<(), CameraError> {
+        let vector_unit = VectorUnit::detected();
+        self.render_on(vector_unit, world, camera, position_m, attitude, pixels)
+    }
+
+    /// [`Renderer::render`] with the lanes on `vector_unit` (the image is the same on each).
+    fn render_on(
+        &mut self,
+        vector_unit: VectorUnit,
         world: &World,
         camera: &CameraModel,
         position_m: Vector3<f64>,
@@ -307,6 +243,15 @@ impl Renderer {
         let corners = visible_corners(world, camera, &position_m, &world_from_camera);
         let seeds = Seeds::of(world);
         let rays = Rays::new(camera, &world_from_camera);
+        let frame = span::Frame {
+            world,
+            seeds: &seeds,
+            origin_m: position_m,
+            per_column: rays.per_column,
+            per_focal_px,
+            vector_unit,
+        };
+        let mut span = Span::default();
         let mut candidates = Vec::with_capacity(corners.len());
         for (band, rows) in pixels.chunks_mut(TILE_PX * width).enumerate() {
             let (row_0, rows_here) = (band * TILE_PX, rows.len() / width);
@@ -322,18 +267,14 @@ impl Renderer {
                         .map(|(i, _)| *i),
                 );
                 for (r, row) in rows.chunks_exact_mut(width).enumerate() {
-                    let row_ray = rays.row(row_0 + r);
-                    for (i, pixel) in (column_0..).zip(&mut row[column_0..column_end]) {
-                        *pixel = shade(
-                            world,
-                            &seeds,
-                            &candidates,
-                            &position_m,
-                            &rays.at(&row_ray, i),
-                            per_focal_px,
-                            &mut self.texels,
-                        );
-                    }
+                    span.shade(
+                        &frame,
+                        &candidates,
+                        &rays.row(row_0 + r),
+                        column_0,
+                        &mut self.texels,
+                        &mut row[column_0..column_end],
+                    );
                 }
             }
         }
@@ -399,6 +340,8 @@ fn in_tile(corners: &[Vector3<f64>; 8], x_range: (f64, f64), y_range: (f64, f64)
         || corners.iter().all(|c| c.y < y0 * c.z)
         || corners.iter().all(|c| c.y > y1 * c.z))
 }
+
+mod span;
 
 #[cfg(test)]
 pub(super) mod tests;

@@ -31,7 +31,7 @@ const BASE_SPACING_M: f64 = 0.25e-3;
 
 /// Stored levels: spacings from 0.25 mm to 0.512 m. Level `LEVELS` (1.024 m, prefiltered for
 /// as much) and beyond is mid-grey and not stored.
-const LEVELS: usize = 12;
+pub(super) const LEVELS: usize = 12;
 
 /// A level's texels are prefiltered for this many spacings of footprint.
 const SPACINGS_PER_FOOTPRINT: f64 = 1.0;
@@ -39,17 +39,6 @@ const SPACINGS_PER_FOOTPRINT: f64 = 1.0;
 /// Texels along a tile's side; a tile stores one more row and column (its neighbours'
 /// first), so that a bilinear read never crosses tiles.
 const TILE: i64 = 32;
-
-/// 1 / the texel spacing of each level, 1/m.
-const PER_SPACING: [f64; LEVELS] = {
-    let mut per_spacing = [0.0; LEVELS];
-    let mut level = 0;
-    while level < LEVELS {
-        per_spacing[level] = 1.0 / (BASE_SPACING_M * (1u32 << level) as f64);
-        level += 1;
-    }
-    per_spacing
-};
 
 /// Texels along a stored tile's side.
 const STRIDE: usize = TILE as usize + 1;
@@ -166,25 +155,28 @@ impl TexelCache {
     /// The texture at level `level` between the four texels around (`s_m`, `t_m`).
     #[inline(always)]
     fn bilinear(&mut self, texture: Texture, level: usize, s_m: f64, t_m: f64) -> f64 {
-        let per_spacing = PER_SPACING[level];
-        let (u, v) = (s_m * per_spacing, t_m * per_spacing);
-        let (iu, fu) = floor(u);
-        let (iv, fv) = floor(v);
+        let place = TexelPlace::of(level, s_m, t_m);
+        place.blend(self.corners(texture.seed(), level, place.u, place.v))
+    }
+
+    /// The four texels of the texture of `seed` at level `level` whose first is texel
+    /// (`u`, `v`): (u, v), (u + 1, v), (u, v + 1), (u + 1, v + 1).
+    #[inline(always)]
+    pub(super) fn corners(&mut self, seed: u64, level: usize, u: i64, v: i64) -> [u8; 4] {
         let key = TileKey {
-            seed: texture.seed(),
+            seed,
             level: level as u8,
-            tile: (iu.div_euclid(TILE), iv.div_euclid(TILE)),
+            tile: (u.div_euclid(TILE), v.div_euclid(TILE)),
         };
         let tile = self.tile(key);
         let texels = &self.tiles[tile].texels;
-        let (a, b) = (
-            iu.rem_euclid(TILE) as usize,
-            iv.rem_euclid(TILE) as usize * STRIDE,
-        );
-        let at = |k: usize| f64::from(texels[k]);
-        let top = lerp(at(b + a), at(b + a + 1), fu);
-        let bottom = lerp(at(b + STRIDE + a), at(b + STRIDE + a + 1), fu);
-        lerp(top, bottom, fv) * (1.0 / TEXEL_SCALE)
+        let k = v.rem_euclid(TILE) as usize * STRIDE + u.rem_euclid(TILE) as usize;
+        [
+            texels[k],
+            texels[k + 1],
+            texels[k + STRIDE],
+            texels[k + STRIDE + 1],
+        ]
     }
 
     /// The index of the tile at `key`, computed if it is new.
@@ -245,6 +237,42 @@ impl TexelCache {
     }
 }
 
+/// Where a point falls among a level's texels: the first of the four around it, and how far
+/// past it the point is along s and t, in [0, 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct TexelPlace {
+    pub(super) u: i64,
+    pub(super) v: i64,
+    pub(super) fraction_u: f64,
+    pub(super) fraction_v: f64,
+}
+
+impl TexelPlace {
+    /// The place of surface point (`s_m`, `t_m`) among the texels of `level` (below
+    /// [`LEVELS`]).
+    #[inline(always)]
+    pub(super) fn of(level: usize, s_m: f64, t_m: f64) -> Self {
+        let per_spacing = per_spacing(level);
+        let (u, fraction_u) = floor(s_m * per_spacing);
+        let (v, fraction_v) = floor(t_m * per_spacing);
+        Self {
+            u,
+            v,
+            fraction_u,
+            fraction_v,
+        }
+    }
+
+    /// The brightness in [0, 1] between the four texels of [`TexelCache::corners`].
+    #[inline(always)]
+    pub(super) fn blend(&self, corners: [u8; 4]) -> f64 {
+        let at = |k: usize| f64::from(corners[k]);
+        let top = lerp(at(0), at(1), self.fraction_u);
+        let bottom = lerp(at(2), at(3), self.fraction_u);
+        lerp(top, bottom, self.fraction_v) * (1.0 / TEXEL_SCALE)
+    }
+}
+
 /// Slots of the memo of tiles read in a frame.
 const MEMO_SLOTS: usize = 256;
 
@@ -259,30 +287,47 @@ fn spacing_m(level: usize) -> f64 {
     BASE_SPACING_M * f64::from(1u32 << level)
 }
 
+/// 1 / the texel spacing of `level`, 1/m: level 0's scaled by 2^−level, which is exact (a
+/// power of two), built from its bits so that pixels side by side compute it as one vector
+/// operation rather than a table read each.
+#[inline(always)]
+fn per_spacing(level: usize) -> f64 {
+    (1.0 / BASE_SPACING_M) * f64::from_bits((1023 - level as u64) << 52)
+}
+
 /// The level whose texels' footprint, h, is the largest not above `footprint_m` (0 below
 /// the finest), and the weight of the next level, in [0, 1): 0 up to a footprint of 1.5 h,
 /// then rising linearly to 1 at 2 h (from the exponent and mantissa of footprint / level 0's
 /// texels' footprint).
-fn level_of(footprint_m: f64) -> (usize, f64) {
+#[inline(always)]
+pub(super) fn level_of(footprint_m: f64) -> (usize, f64) {
     let ratio = footprint_m * (1.0 / (SPACINGS_PER_FOOTPRINT * BASE_SPACING_M));
-    if ratio.is_nan() || ratio < 1.0 {
-        return (0, 0.0);
-    }
-    if ratio >= f64::from(1u32 << LEVELS) {
-        return (LEVELS, 0.0);
-    }
     let bits = ratio.to_bits();
-    let exponent = ((bits >> 52) & 0x7FF) as usize - 1023;
+    let exponent = ((bits >> 52) & 0x7FF).wrapping_sub(1023) as usize;
     let mantissa = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
-    (exponent, ((mantissa - 1.5) * 2.0).max(0.0))
+    let blend = ((mantissa - 1.5) * 2.0).max(0.0);
+    // Selections rather than branches, so that pixels side by side take them as one vector
+    // operation: below the finest (or NaN), level 0 alone; past the last, none.
+    let finest = ratio.is_nan() || ratio < 1.0;
+    let beyond = ratio >= f64::from(1u32 << LEVELS);
+    let level = if finest {
+        0
+    } else if beyond {
+        LEVELS
+    } else {
+        exponent
+    };
+    (level, if finest || beyond { 0.0 } else { blend })
 }
 
 /// `x` rounded down, as an integer, and the fraction above it.
+#[inline(always)]
 fn floor(x: f64) -> (i64, f64) {
     let (integer, down) = super::texture::floor(x);
     (integer, x - down)
 }
 
+#[inline(always)]
 fn lerp(a: f64, b: f64, t: f64) -> f64 {
     a + t * (b - a)
 }
@@ -309,6 +354,13 @@ mod tests {
             let (level, blend) = level_of(SPACINGS_PER_FOOTPRINT * spacing_m(k));
             assert_eq!((level, blend), (k, 0.0));
             assert!(SPACINGS_PER_FOOTPRINT * spacing_m(k) <= 0.6);
+        }
+    }
+
+    #[test]
+    fn a_level_s_spacing_is_level_0_s_halved_level_times() {
+        for level in 0..=LEVELS {
+            assert_eq!(per_spacing(level), 1.0 / spacing_m(level), "level {level}");
         }
     }
 

@@ -178,13 +178,18 @@ fn detail(footprints: f64) -> f64 {
 /// harmless): adding 1.5 · 2⁵² rounds to the nearest integer and leaves it in the low bits.
 /// Without a branch: whether the nearest is above `x` is as good as random from one texel to
 /// the next, a branch on it mispredicted about one time in four.
+#[inline(always)]
 pub(super) fn floor(x: f64) -> (i64, f64) {
     const ROUNDER: f64 = 6_755_399_441_055_744.0;
     let shifted = x + ROUNDER;
     let nearest = shifted - ROUNDER;
     let integer = (shifted.to_bits() as i64).wrapping_sub(ROUNDER.to_bits() as i64);
-    let above = i64::from(nearest > x);
-    (integer.wrapping_sub(above), nearest - above as f64)
+    // Selections, not a conversion of `above` (which vector units lack for 64 bits).
+    let above = nearest > x;
+    (
+        integer.wrapping_sub(i64::from(above)),
+        nearest - if above { 1.0 } else { 0.0 },
+    )
 }
 
 /// A well-mixed hash of a lattice corner, from its coordinates times `HASH_X` and `HASH_Y`.

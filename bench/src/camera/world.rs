@@ -69,13 +69,11 @@ impl AxisBox {
 
     /// The slab test: where the ray `origin + t · direction`, t > 0, first meets the box's
     /// surface, given `inverse`, the direction's reciprocals through [`slab_inverse`];
-    /// `(t, inside)`, where `inside` says the ray starts inside the box and the hit is where
-    /// it leaves.
-    pub(super) fn ray_hit(
-        &self,
-        origin_m: &Vector3<f64>,
-        inverse: &Vector3<f64>,
-    ) -> Option<(f64, bool)> {
+    /// `(t, inside)`, t infinite if it never does, where `inside` says the ray starts inside
+    /// the box and the hit is where it leaves. Without a branch, so that rays side by side
+    /// take it as one vector operation.
+    #[inline(always)]
+    pub(super) fn ray_hit(&self, origin_m: &Vector3<f64>, inverse: &Vector3<f64>) -> (f64, bool) {
         let (mut near, mut far) = (f64::NEG_INFINITY, f64::INFINITY);
         for k in 0..3 {
             let (enter, leave) = self.slab(origin_m, inverse, k);
@@ -86,17 +84,24 @@ impl AxisBox {
                 far = leave;
             }
         }
-        if !(far >= near && far > 0.0 && far < f64::INFINITY) {
-            None
-        } else if near >= 0.0 {
-            Some((near, false))
-        } else {
-            Some((far, true))
-        }
+        // Neither bound is NaN: a NaN slab bound never replaces them.
+        let inside = near < 0.0;
+        let met = far >= near && far > 0.0 && far < f64::INFINITY;
+        (
+            if !met {
+                f64::INFINITY
+            } else if inside {
+                far
+            } else {
+                near
+            },
+            inside,
+        )
     }
 
     /// The axis of the face through which the ray of [`AxisBox::ray_hit`] enters the box
     /// (leaves it, when it starts `inside`).
+    #[inline(always)]
     pub(super) fn hit_axis(
         &self,
         origin_m: &Vector3<f64>,
@@ -118,6 +123,7 @@ impl AxisBox {
     }
 
     /// Where the ray enters and leaves the slab between the box's faces along axis `k`.
+    #[inline(always)]
     fn slab(&self, origin_m: &Vector3<f64>, inverse: &Vector3<f64>, k: usize) -> (f64, f64) {
         let t1 = (self.min_m[k] - origin_m[k]) * inverse[k];
         let t2 = (self.max_m[k] - origin_m[k]) * inverse[k];
@@ -244,7 +250,8 @@ impl World {
         let inverse = unit.map(|c| slab_inverse(1.0 / c));
         self.boxes
             .iter()
-            .filter_map(|b| b.ray_hit(&position_m, &inverse))
+            .map(|b| b.ray_hit(&position_m, &inverse))
+            .filter(|(t, _)| *t < f64::INFINITY)
             .map(|(t, inside)| if inside { 0.0 } else { t })
             .min_by(f64::total_cmp)
     }

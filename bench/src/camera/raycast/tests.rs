@@ -3,6 +3,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_6};
 use protocol::link::CameraId;
 
 use super::*;
+use crate::camera::texture::Texture;
 use crate::camera::world::AxisBox;
 
 const WIDTH: usize = 320;
@@ -28,6 +29,67 @@ fn frame(
     let mut pixels = vec![0; WIDTH * HEIGHT];
     render(world, &camera(mount), position_m, attitude, &mut pixels).unwrap();
     pixels
+}
+
+/// The ray of pixel (`i`, `j`): its row's first pixel's and `i` steps along the row.
+fn ray(rays: &Rays, i: usize, j: usize) -> Vector3<f64> {
+    rays.row(j) + rays.per_column * i as f64
+}
+
+/// What a ray through a pixel sees, ray by ray (the reference for the renderer's lanes): the
+/// texture seed of the face hit, the point hit as the face's two world coordinates (s, t) m,
+/// and the footprint there of the pixel, m; `direction`'s camera-frame z component is 1 (so
+/// the hit's t is its depth), the camera's focal length is 1 / `per_focal_px`.
+fn face_hit(
+    world: &World,
+    seeds: &Seeds,
+    candidates: &[usize],
+    origin_m: &Vector3<f64>,
+    direction: &Vector3<f64>,
+    per_focal_px: f64,
+) -> Option<(u64, f64, f64, f64)> {
+    let hit = first_hit(world, candidates, origin_m, direction)?;
+    let inverse = direction.map(|c| slab_inverse(1.0 / c));
+    let (seed, axis) = match hit.surface {
+        Surface::Floor => (seeds.floor, 2),
+        Surface::Ceiling => (seeds.ceiling, 2),
+        Surface::Box(i) => {
+            let b = &world.boxes[i];
+            let (_, inside) = b.ray_hit(origin_m, &inverse);
+            let axis = b.hit_axis(origin_m, &inverse, inside);
+            // Entering, the face hit is at min_m when moving towards +axis; leaving, at max_m.
+            let at_max = (direction[axis] > 0.0) == inside;
+            (seeds.faces[i][2 * axis + usize::from(at_max)], axis)
+        }
+    };
+    let point = origin_m + direction * hit.t;
+    let (s_m, t_m) = match axis {
+        0 => (point.y, point.z),
+        1 => (point.x, point.z),
+        _ => (point.x, point.y),
+    };
+    // A pixel spans depth / f on a fronto-parallel surface, stretched by 1 / cos(incidence)
+    // on a slanted one (the face's normal is the axis, and |direction| · cos = |direction_axis|).
+    let slant = inverse[axis].abs().max(1.0);
+    Some((seed, s_m, t_m, hit.t * per_focal_px * slant))
+}
+
+/// The grey level a pixel's ray sees through `texels`, ray by ray.
+fn shade(
+    world: &World,
+    seeds: &Seeds,
+    candidates: &[usize],
+    origin_m: &Vector3<f64>,
+    direction: &Vector3<f64>,
+    per_focal_px: f64,
+    texels: &mut TexelCache,
+) -> u8 {
+    match face_hit(world, seeds, candidates, origin_m, direction, per_focal_px) {
+        None => SKY_LEVEL,
+        Some((seed, s_m, t_m, footprint_m)) => {
+            grey_level(texels.brightness(Texture::new(seed), s_m, t_m, footprint_m))
+        }
+    }
 }
 
 /// A wall across the way, its near face at x = `x_m`.
@@ -403,7 +465,7 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
             let (seeds, mut texels) = (Seeds::of(&world), TexelCache::default());
             let rays = Rays::new(&c, &m);
             for (k, &p) in pixels.iter().enumerate() {
-                let d = rays.at(&rays.row(k / WIDTH), k % WIDTH);
+                let d = ray(&rays, k % WIDTH, k / WIDTH);
                 let expected = shade(
                     &world,
                     &seeds,
@@ -418,6 +480,55 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
         }
     }
     assert!(culled >= 8, "{culled}");
+}
+
+#[test]
+fn every_vector_unit_draws_the_same_image() {
+    // Walls, a ceiling, a box the camera is inside (the fourth pose) and one behind it; odd
+    // sizes, so that the last tiles are short.
+    let mut world = World::corridor(8.0, 2.0, 2.5).unwrap();
+    world.ceiling_height_m = Some(3.0);
+    world
+        .boxes
+        .push(AxisBox::new([3.0, -1.0, -2.0], [3.3, 0.2, 0.0]));
+    world
+        .boxes
+        .push(AxisBox::new([-2.0, -0.3, -0.6], [-1.5, 0.3, 0.0]));
+    let detected = VectorUnit::detected();
+    let mut differing_pixels = 0;
+    for (position, (roll, pitch, yaw)) in [
+        (Vector3::new(0.5, 0.0, -1.0), (0.0, 0.0, 0.0)),
+        (Vector3::new(2.0, 0.6, -0.4), (0.3, -0.4, 0.8)),
+        (Vector3::new(-1.0, -0.5, -2.0), (-0.2, 0.5, 3.0)),
+        (Vector3::new(3.15, -0.5, -1.0), (0.0, 0.0, 1.2)),
+    ] {
+        let attitude = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+        for mount in [CameraId::Down, CameraId::Front] {
+            let c = CameraModel {
+                width: 157,
+                height: 83,
+                ..camera(mount)
+            };
+            let mut images = [VectorUnit::Baseline, detected].map(|unit| {
+                let mut pixels = vec![0; 157 * 83];
+                Renderer::default()
+                    .render_on(unit, &world, &c, position, attitude, &mut pixels)
+                    .unwrap();
+                pixels
+            });
+            let [baseline, widest] = &mut images;
+            differing_pixels += baseline
+                .iter()
+                .zip(widest.iter())
+                .filter(|(a, b)| a != b)
+                .count();
+            assert!(
+                std_dev(baseline) > 5.0,
+                "{mount:?} at {position:?} sees structure"
+            );
+        }
+    }
+    assert_eq!(differing_pixels, 0, "{detected:?} against the baseline");
 }
 
 #[test]
@@ -462,7 +573,7 @@ fn a_renderer_kept_between_frames_draws_pixel_for_pixel_the_ray_by_ray_image() {
                     (j as f64 - cy) * per_focal_px,
                     1.0,
                 );
-            let direction = rays.at(&rays.row(j), i);
+            let direction = ray(&rays, i, j);
             assert!((direction - exact).norm() < 1e-12, "ray ({i}, {j})");
             let expected = shade(
                 &world,
@@ -493,12 +604,13 @@ fn texture_image(
     let width = usize::from(c.width);
     (0..width * usize::from(c.height))
         .map(|k| {
-            let d = rays.at(&rays.row(k / width), k % width);
-            let Some(hit) = first_hit(world, &all, &position, &d) else {
-                return SKY_LEVEL;
-            };
-            let (s, t, footprint_m) = on_surface(&hit, &position, &d, per_focal_px);
-            grey_level(Texture::new(seeds.of_hit(&hit)).brightness(s, t, footprint_m))
+            let d = ray(&rays, k % width, k / width);
+            match face_hit(world, &seeds, &all, &position, &d, per_focal_px) {
+                None => SKY_LEVEL,
+                Some((seed, s, t, footprint_m)) => {
+                    grey_level(Texture::new(seed).brightness(s, t, footprint_m))
+                }
+            }
         })
         .collect()
 }

@@ -1,0 +1,357 @@
+//! A row of a tile's pixels shaded together, a lane a pixel: the rays, their hits and where
+//! they fall among the texels computed lane by lane over arrays of fixed length, the texels
+//! fetched pixel by pixel (a tile of texels a lookup), then blended lane by lane again.
+//!
+//! Each lane does what [`super::first_hit`] and [`TexelCache::brightness`] do for one ray,
+//! operation for operation, so the image is the same bit for bit; only the order of the work
+//! differs. Each step is a loop of its own, short and without branches (selections instead),
+//! which the compiler turns into vector instructions: four lanes at once with AVX2
+//! ([`VectorUnit`]). Fused into one loop a lane, the steps stayed scalar code (callgrind:
+//! the placing alone took 123 instructions a pixel, split 39).
+
+use nalgebra::Vector3;
+
+use super::super::texels::{LEVELS, TexelCache, TexelPlace, level_of};
+use super::super::world::{World, slab_inverse};
+use super::{SKY_LEVEL, Seeds, grey_level};
+
+/// Pixels shaded together: a tile's width.
+pub(super) const LANES: usize = super::TILE_PX;
+
+/// A lane's surface code for the floor; a box's is its index in [`World::boxes`].
+const FLOOR: u64 = u64::MAX;
+
+/// A lane's surface code for the ceiling.
+const CEILING: u64 = u64::MAX - 1;
+
+/// Where the lanes fall among one level's texels, a field an array ([`TexelPlace`]).
+#[derive(Clone, Copy)]
+struct Places {
+    u: [i64; LANES],
+    v: [i64; LANES],
+    fraction_u: [f64; LANES],
+    fraction_v: [f64; LANES],
+    /// The texels there: (u, v), (u + 1, v), (u, v + 1), (u + 1, v + 1).
+    texels: [[u8; LANES]; 4],
+}
+
+impl Places {
+    const ZERO: Self = Self {
+        u: [0; LANES],
+        v: [0; LANES],
+        fraction_u: [0.0; LANES],
+        fraction_v: [0.0; LANES],
+        texels: [[0; LANES]; 4],
+    };
+
+    /// Every lane's place among the texels of its level in `levels`, at its point (`s_m`,
+    /// `t_m`).
+    #[inline(always)]
+    fn set(&mut self, levels: &[usize; LANES], s_m: &[f64; LANES], t_m: &[f64; LANES]) {
+        for k in 0..LANES {
+            let place = TexelPlace::of(levels[k], s_m[k], t_m[k]);
+            (self.u[k], self.v[k]) = (place.u, place.v);
+            (self.fraction_u[k], self.fraction_v[k]) = (place.fraction_u, place.fraction_v);
+        }
+    }
+
+    #[inline(always)]
+    fn fetched(&mut self, k: usize, texels: [u8; 4]) {
+        for (corner, texel) in self.texels.iter_mut().zip(texels) {
+            corner[k] = texel;
+        }
+    }
+
+    /// Lane `k`'s brightness between its texels.
+    #[inline(always)]
+    fn brightness(&self, k: usize) -> f64 {
+        let place = TexelPlace {
+            u: self.u[k],
+            v: self.v[k],
+            fraction_u: self.fraction_u[k],
+            fraction_v: self.fraction_v[k],
+        };
+        place.blend(std::array::from_fn(|corner| self.texels[corner][k]))
+    }
+}
+
+/// The lanes' rays and what they meet, a field an array (a lane a pixel).
+pub(super) struct Span {
+    /// The rays, world frame, camera-frame z component 1.
+    direction: [[f64; LANES]; 3],
+    /// The directions' reciprocals through [`slab_inverse`].
+    inverse: [[f64; LANES]; 3],
+    /// Distance to the nearest hit in units of the direction; infinite for none.
+    t: [f64; LANES],
+    /// The surface hit: [`FLOOR`], [`CEILING`] or a box's index.
+    surface: [u64; LANES],
+    /// The world axis normal to the face hit.
+    axis: [u64; LANES],
+    /// For a box, whether the ray starts inside it.
+    inside: [bool; LANES],
+    /// The level each pixel reads and the weight of the next.
+    level: [usize; LANES],
+    blend: [f64; LANES],
+    /// Where each pixel falls among its level's texels and the next level's.
+    fine: Places,
+    coarse: Places,
+}
+
+impl Default for Span {
+    fn default() -> Self {
+        Self {
+            direction: [[0.0; LANES]; 3],
+            inverse: [[0.0; LANES]; 3],
+            t: [0.0; LANES],
+            surface: [FLOOR; LANES],
+            axis: [2; LANES],
+            inside: [false; LANES],
+            level: [0; LANES],
+            blend: [0.0; LANES],
+            fine: Places::ZERO,
+            coarse: Places::ZERO,
+        }
+    }
+}
+
+/// The instructions the lanes run on: the vector unit the CPU has, found once a frame.
+///
+/// The standard library's runtime detection and `#[target_feature]` compile the same lanes
+/// for each (no crate needed for one function). IEEE arithmetic gives the same result in a
+/// vector lane as in a scalar register, and nothing here is contracted into fused
+/// multiply-adds, so every choice draws the same image bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum VectorUnit {
+    /// What every x86-64 (or other) CPU has: two f64 lanes on x86-64.
+    Baseline,
+    /// AVX2: four f64 lanes.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl VectorUnit {
+    /// The widest this CPU has.
+    pub(super) fn detected() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Self::Avx2;
+        }
+        Self::Baseline
+    }
+}
+
+/// What stays the same for every span of a frame.
+pub(super) struct Frame<'a> {
+    pub(super) world: &'a World,
+    pub(super) seeds: &'a Seeds,
+    pub(super) origin_m: Vector3<f64>,
+    /// The ray of a row's pixel i is the row's + i · `per_column`.
+    pub(super) per_column: Vector3<f64>,
+    pub(super) per_focal_px: f64,
+    pub(super) vector_unit: VectorUnit,
+}
+
+impl Span {
+    /// Shades the pixels `pixels` of a row whose first pixel's ray is `row`, the first of
+    /// them at column `column_0`, among the boxes at `candidates` (at most [`LANES`] pixels).
+    pub(super) fn shade(
+        &mut self,
+        frame: &Frame,
+        candidates: &[usize],
+        row: &Vector3<f64>,
+        column_0: usize,
+        texels: &mut TexelCache,
+        pixels: &mut [u8],
+    ) {
+        match frame.vector_unit {
+            VectorUnit::Baseline => {
+                self.shade_lanes(frame, candidates, row, column_0, texels, pixels)
+            }
+            // SAFETY: `VectorUnit::detected` found AVX2 on this CPU.
+            #[cfg(target_arch = "x86_64")]
+            VectorUnit::Avx2 => unsafe {
+                self.shade_avx2(frame, candidates, row, column_0, texels, pixels)
+            },
+        }
+    }
+
+    /// [`Span::shade`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn shade_avx2(
+        &mut self,
+        frame: &Frame,
+        candidates: &[usize],
+        row: &Vector3<f64>,
+        column_0: usize,
+        texels: &mut TexelCache,
+        pixels: &mut [u8],
+    ) {
+        self.shade_lanes(frame, candidates, row, column_0, texels, pixels)
+    }
+
+    /// The four steps of [`Span::shade`], inlined into each vector unit's copy.
+    #[inline(always)]
+    fn shade_lanes(
+        &mut self,
+        frame: &Frame,
+        candidates: &[usize],
+        row: &Vector3<f64>,
+        column_0: usize,
+        texels: &mut TexelCache,
+        pixels: &mut [u8],
+    ) {
+        self.cast(frame, candidates, row, column_0);
+        self.place(frame);
+        self.fetch(frame.seeds, texels, pixels.len());
+        self.blend_into(pixels);
+    }
+
+    /// The rays and their nearest hits (as [`super::first_hit`] finds one ray's), with the
+    /// face a box's hit is on.
+    #[inline(always)]
+    fn cast(&mut self, frame: &Frame, candidates: &[usize], row: &Vector3<f64>, column_0: usize) {
+        let origin = &frame.origin_m;
+        for axis in 0..3 {
+            for k in 0..LANES {
+                let column = (column_0 + k) as f64;
+                self.direction[axis][k] = row[axis] + frame.per_column[axis] * column;
+            }
+        }
+        let ceiling_m = frame.world.ceiling_height_m;
+        for k in 0..LANES {
+            let reciprocal_z = 1.0 / self.direction[2][k];
+            let mut t = f64::INFINITY;
+            let mut surface = FLOOR;
+            let floor_t = -origin.z * reciprocal_z;
+            if floor_t > 0.0 && floor_t < t {
+                t = floor_t;
+            }
+            if let Some(height_m) = ceiling_m {
+                let ceiling_t = (-height_m - origin.z) * reciprocal_z;
+                if ceiling_t > 0.0 && ceiling_t < t {
+                    (t, surface) = (ceiling_t, CEILING);
+                }
+            }
+            self.t[k] = t;
+            self.surface[k] = surface;
+            self.axis[k] = 2;
+            self.inside[k] = false;
+            self.inverse[2][k] = slab_inverse(reciprocal_z);
+        }
+        if candidates.is_empty() {
+            return;
+        }
+        for axis in 0..2 {
+            for k in 0..LANES {
+                self.inverse[axis][k] = slab_inverse(1.0 / self.direction[axis][k]);
+            }
+        }
+        for &i in candidates {
+            let Some(b) = frame.world.boxes.get(i) else {
+                continue;
+            };
+            for k in 0..LANES {
+                let inverse =
+                    Vector3::new(self.inverse[0][k], self.inverse[1][k], self.inverse[2][k]);
+                let (t, inside) = b.ray_hit(origin, &inverse);
+                let axis = b.hit_axis(origin, &inverse, inside) as u64;
+                let nearer = t < self.t[k];
+                self.t[k] = if nearer { t } else { self.t[k] };
+                self.surface[k] = if nearer { i as u64 } else { self.surface[k] };
+                self.axis[k] = if nearer { axis } else { self.axis[k] };
+                self.inside[k] = if nearer { inside } else { self.inside[k] };
+            }
+        }
+    }
+
+    /// Where each hit falls on its face and among the texels of the level its footprint
+    /// reads and the next (as [`TexelCache::brightness`] places one point).
+    #[inline(always)]
+    fn place(&mut self, frame: &Frame) {
+        let origin = &frame.origin_m;
+        let (mut s_m, mut t_m, mut footprint_m) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        for k in 0..LANES {
+            let (axis, t) = (self.axis[k], self.t[k]);
+            let x = origin.x + self.direction[0][k] * t;
+            let y = origin.y + self.direction[1][k] * t;
+            let z = origin.z + self.direction[2][k] * t;
+            s_m[k] = if axis == 0 { y } else { x };
+            t_m[k] = if axis == 2 { y } else { z };
+            // The reciprocal along the face's normal: 1 / direction.z but on a box's side.
+            let (r_x, r_y, r_z) = (self.inverse[0][k], self.inverse[1][k], self.inverse[2][k]);
+            let reciprocal = if axis == 0 {
+                r_x
+            } else if axis == 1 {
+                r_y
+            } else {
+                r_z
+            };
+            footprint_m[k] = t * frame.per_focal_px * reciprocal.abs().max(1.0);
+        }
+        for (k, footprint_m) in footprint_m.into_iter().enumerate() {
+            (self.level[k], self.blend[k]) = level_of(footprint_m);
+        }
+        let fine = self.level.map(|level| level.min(LEVELS - 1));
+        let coarse = self.level.map(|level| (level + 1).min(LEVELS - 1));
+        self.fine.set(&fine, &s_m, &t_m);
+        self.coarse.set(&coarse, &s_m, &t_m);
+    }
+
+    /// The texels of the first `n` lanes: their level's, and the next level's where they
+    /// blend into it.
+    #[inline(always)]
+    fn fetch(&mut self, seeds: &Seeds, texels: &mut TexelCache, n: usize) {
+        for k in 0..n.min(LANES) {
+            let level = self.level[k];
+            if self.t[k] == f64::INFINITY || level >= LEVELS {
+                continue;
+            }
+            let seed = match self.surface[k] {
+                FLOOR => seeds.floor,
+                CEILING => seeds.ceiling,
+                i => {
+                    let axis = self.axis[k] as usize;
+                    // Entering, the face hit is at min_m when moving towards +axis;
+                    // leaving, at max_m.
+                    let at_max = (self.direction[axis][k] > 0.0) == self.inside[k];
+                    seeds.faces[i as usize][2 * axis + usize::from(at_max)]
+                }
+            };
+            let (fine, coarse) = (&mut self.fine, &mut self.coarse);
+            fine.fetched(k, texels.corners(seed, level, fine.u[k], fine.v[k]));
+            if self.blend[k] != 0.0 && level + 1 < LEVELS {
+                coarse.fetched(k, texels.corners(seed, level + 1, coarse.u[k], coarse.v[k]));
+            }
+        }
+    }
+
+    /// The grey levels of the lanes into `pixels` (one a lane, from the first).
+    #[inline(always)]
+    fn blend_into(&self, pixels: &mut [u8]) {
+        let (mut fine, mut coarse) = ([0.0; LANES], [0.0; LANES]);
+        for (k, fine) in fine.iter_mut().enumerate() {
+            *fine = self.fine.brightness(k);
+        }
+        for (k, coarse) in coarse.iter_mut().enumerate() {
+            *coarse = self.coarse.brightness(k);
+        }
+        let mut grey = [SKY_LEVEL; LANES];
+        for (k, grey) in grey.iter_mut().enumerate() {
+            let level = self.level[k];
+            let coarse = if level + 1 < LEVELS { coarse[k] } else { 0.5 };
+            // A blend of 0 gives the fine level exactly (the coarse is finite).
+            let brightness = if level >= LEVELS {
+                0.5
+            } else {
+                fine[k] + self.blend[k] * (coarse - fine[k])
+            };
+            *grey = if self.t[k] != f64::INFINITY {
+                grey_level(brightness)
+            } else {
+                SKY_LEVEL
+            };
+        }
+        pixels.copy_from_slice(&grey[..pixels.len()]);
+    }
+}
