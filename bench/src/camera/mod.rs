@@ -9,6 +9,7 @@
 //! - [`raycast`]: rays against the world, the image (a [`Renderer`] per camera) and the
 //!   optical axis's depth.
 //! - [`sensor`]: the sensor's exposure gain and Gaussian noise on the rendered image.
+//! - [`vector_unit`]: the vector instructions the renderer's and the sensor's loops run on.
 //! - [`rig`]: both cameras on the simulation's schedule, with the truth of each capture.
 //!
 //! Nothing here reads a clock or allocates per pixel; the same inputs give the same image
@@ -20,6 +21,7 @@ pub mod rig;
 pub mod sensor;
 pub mod texels;
 pub mod texture;
+pub mod vector_unit;
 pub mod world;
 
 pub use pinhole::CameraModel;

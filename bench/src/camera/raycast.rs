@@ -17,8 +17,9 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::CameraError;
 use super::pinhole::CameraModel;
 use super::texels::TexelCache;
+use super::vector_unit::VectorUnit;
 use super::world::{World, slab_inverse};
-use span::{Span, VectorUnit};
+use span::Span;
 
 /// The grey of the sky, what a ray that meets nothing sees.
 const SKY_LEVEL: u8 = 128;

@@ -7,7 +7,8 @@
 //! by Newton's method on `libm`'s erfc). Its variance is 1 − 2·10⁻⁵, its tails stop at
 //! 4.32 σ (a deviate beyond has a chance of 1.5·10⁻⁵). Why not `rand_distr`'s ziggurat: with
 //! its random words and the loop it cost 81 instructions a pixel (callgrind), 15 % of a
-//! camera's frame; the table's loop costs 35. The table takes about 4 ms to build.
+//! camera's frame; the table's loop costs 35, or 11 compiled for AVX2 where the CPU has it
+//! ([`super::vector_unit`]). The table takes about 4 ms to build.
 
 use std::sync::OnceLock;
 
@@ -15,6 +16,7 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::vector_unit::VectorUnit;
 use super::{CameraError, non_negative, positive};
 
 /// Magnitudes in the table: the upper half of the 2¹⁶ quantiles.
@@ -52,6 +54,17 @@ impl RenderConfig {
     /// Applies the gain and the noise to a rendered image, rounding and saturating at 0 and
     /// 255. The noise is drawn from `seed` and `frame` alone: the same pair, the same noise.
     pub fn apply(&self, pixels: &mut [u8], seed: u64, frame: u64) -> Result<(), CameraError> {
+        self.apply_on(VectorUnit::detected(), pixels, seed, frame)
+    }
+
+    /// [`RenderConfig::apply`] with the loop on `vector_unit` (the frame is the same on each).
+    fn apply_on(
+        &self,
+        vector_unit: VectorUnit,
+        pixels: &mut [u8],
+        seed: u64,
+        frame: u64,
+    ) -> Result<(), CameraError> {
         self.validate()?;
         let gain = self.exposure_gain;
         if self.noise_sigma == 0.0 {
@@ -67,16 +80,37 @@ impl RenderConfig {
         for chunk in pixels.chunks_mut(CHUNK_PX) {
             let codes = &mut codes[..2 * chunk.len()];
             rng.fill_bytes(codes);
-            for (pixel, code) in chunk.iter_mut().zip(codes.chunks_exact(2)) {
-                let deviate = deviate(magnitudes, u16::from_le_bytes([code[0], code[1]]));
-                *pixel = grey_level(f64::from(*pixel) * gain + self.noise_sigma * deviate);
+            #[cfg(target_arch = "x86_64")]
+            if vector_unit.is_avx2() {
+                // SAFETY: only `VectorUnit::detected` gives AVX2, and only on a CPU that has it.
+                unsafe { self.add_noise_avx2(chunk, codes, magnitudes) };
+                continue;
             }
+            self.add_noise(chunk, codes, magnitudes);
         }
         Ok(())
+    }
+
+    /// The gain and the noise of the deviates of `codes` (two bytes a pixel) on `pixels`.
+    #[inline(always)]
+    fn add_noise(&self, pixels: &mut [u8], codes: &[u8], magnitudes: &[f32; MAGNITUDES]) {
+        for (pixel, code) in pixels.iter_mut().zip(codes.chunks_exact(2)) {
+            let deviate = deviate(magnitudes, u16::from_le_bytes([code[0], code[1]]));
+            *pixel =
+                grey_level(f64::from(*pixel) * self.exposure_gain + self.noise_sigma * deviate);
+        }
+    }
+
+    /// [`RenderConfig::add_noise`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn add_noise_avx2(&self, pixels: &mut [u8], codes: &[u8], magnitudes: &[f32; MAGNITUDES]) {
+        self.add_noise(pixels, codes, magnitudes)
     }
 }
 
 /// A level as a grey level: saturated at 0 and 255, rounded to nearest.
+#[inline(always)]
 fn grey_level(level: f64) -> u8 {
     (level.clamp(0.0, 255.0) + 0.5) as u8
 }
@@ -84,6 +118,7 @@ fn grey_level(level: f64) -> u8 {
 /// The standard normal deviate of `code`: the magnitude at its low 15 bits, the sign its top
 /// bit (set into the float's sign bit: a branch on a random bit would be mispredicted half
 /// the time).
+#[inline(always)]
 fn deviate(magnitudes: &[f32; MAGNITUDES], code: u16) -> f64 {
     let magnitude = f64::from(magnitudes[usize::from(code) & (MAGNITUDES - 1)]);
     f64::from_bits(magnitude.to_bits() | u64::from(code >> 15) << 63)
@@ -209,5 +244,24 @@ mod tests {
         }
         assert!(toml::from_str::<RenderConfig>("noise_sigma = 2.0").is_ok());
         assert!(toml::from_str::<RenderConfig>("gain = 2.0").is_err());
+    }
+
+    #[test]
+    fn every_vector_unit_adds_the_same_noise() {
+        // A ramp of every grey level, saturating at both ends with this gain and noise; an
+        // odd length, so that the last chunk is short.
+        let ramp: Vec<u8> = (0..3 * CHUNK_PX + 77).map(|k| (k % 256) as u8).collect();
+        let noisy = RenderConfig {
+            noise_sigma: 7.5,
+            exposure_gain: 1.1,
+        };
+        let [baseline, widest] = [VectorUnit::BASELINE, VectorUnit::detected()].map(|unit| {
+            let mut pixels = ramp.clone();
+            noisy.apply_on(unit, &mut pixels, 3, 9).unwrap();
+            pixels
+        });
+        assert_ne!(baseline, ramp);
+        assert!(baseline.contains(&0) && baseline.contains(&255));
+        assert_eq!(baseline, widest);
     }
 }

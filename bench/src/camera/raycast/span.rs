@@ -12,6 +12,7 @@
 use nalgebra::Vector3;
 
 use super::super::texels::{LEVELS, TexelCache, TexelPlace, level_of};
+use super::super::vector_unit::VectorUnit;
 use super::super::world::{World, slab_inverse};
 use super::{SKY_LEVEL, Seeds, grey_level};
 
@@ -114,32 +115,6 @@ impl Default for Span {
     }
 }
 
-/// The instructions the lanes run on: the vector unit the CPU has, found once a frame.
-///
-/// The standard library's runtime detection and `#[target_feature]` compile the same lanes
-/// for each (no crate needed for one function). IEEE arithmetic gives the same result in a
-/// vector lane as in a scalar register, and nothing here is contracted into fused
-/// multiply-adds, so every choice draws the same image bit for bit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum VectorUnit {
-    /// What every x86-64 (or other) CPU has: two f64 lanes on x86-64.
-    Baseline,
-    /// AVX2: four f64 lanes.
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-}
-
-impl VectorUnit {
-    /// The widest this CPU has.
-    pub(super) fn detected() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return Self::Avx2;
-        }
-        Self::Baseline
-    }
-}
-
 /// What stays the same for every span of a frame.
 pub(super) struct Frame<'a> {
     pub(super) world: &'a World,
@@ -163,16 +138,12 @@ impl Span {
         texels: &mut TexelCache,
         pixels: &mut [u8],
     ) {
-        match frame.vector_unit {
-            VectorUnit::Baseline => {
-                self.shade_lanes(frame, candidates, row, column_0, texels, pixels)
-            }
-            // SAFETY: `VectorUnit::detected` found AVX2 on this CPU.
-            #[cfg(target_arch = "x86_64")]
-            VectorUnit::Avx2 => unsafe {
-                self.shade_avx2(frame, candidates, row, column_0, texels, pixels)
-            },
+        #[cfg(target_arch = "x86_64")]
+        if frame.vector_unit.is_avx2() {
+            // SAFETY: only `VectorUnit::detected` gives AVX2, and only on a CPU that has it.
+            return unsafe { self.shade_avx2(frame, candidates, row, column_0, texels, pixels) };
         }
+        self.shade_lanes(frame, candidates, row, column_0, texels, pixels)
     }
 
     /// [`Span::shade`] compiled for AVX2.

@@ -509,7 +509,7 @@ fn every_vector_unit_draws_the_same_image() {
                 height: 83,
                 ..camera(mount)
             };
-            let mut images = [VectorUnit::Baseline, detected].map(|unit| {
+            let mut images = [VectorUnit::BASELINE, detected].map(|unit| {
                 let mut pixels = vec![0; 157 * 83];
                 Renderer::default()
                     .render_on(unit, &world, &c, position, attitude, &mut pixels)
