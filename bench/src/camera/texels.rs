@@ -12,6 +12,14 @@
 //! footprints of 0.6 m (the coarsest octave's cell); footprints past the last stored level's,
 //! 1.024 m, see mid-grey without reading a texel.
 //!
+//! Beside each texel of level L is level L + 1 at the same point: its four texels around
+//! it interpolated bilinearly (a byte too). Bilinear interpolation on level L's grid of
+//! those values gives back the bilinear interpolation of level L + 1 itself, since each cell
+//! of the fine grid lies in one cell of the coarse, where that is a bilinear function, and
+//! bilinear interpolation reproduces a bilinear function from its corners. So a blending
+//! pixel reads both levels from one place, four texel pairs, within half a grey level of
+//! reading the two levels apart (the rounding of the byte beside).
+//!
 //! Evaluating the texture costs about 50 ns a point; reading a texel back, a few. From one
 //! frame to the next a camera sees mostly what it saw, so after the first frame almost every
 //! pixel is a read. A texel depends on nothing but its texture, level and place: the image
@@ -43,10 +51,13 @@ const TILE: i64 = 32;
 /// Texels along a stored tile's side.
 const STRIDE: usize = TILE as usize + 1;
 
+/// Bytes a stored tile holds: a pair a texel, its level's and the next level's.
+const TILE_BYTES: usize = 2 * STRIDE * STRIDE;
+
 /// The brightness of a texel, 0..=1 as 0..=255.
 const TEXEL_SCALE: f64 = 255.0;
 
-/// Tiles kept between frames before the least recently read are dropped (about 1 KiB each),
+/// Tiles kept between frames before the least recently read are dropped (about 2 KiB each),
 /// at the least: a cache keeps twice the tiles its last frame read, so that a large image
 /// does not drop what its next frame reads.
 const CAPACITY_TILES: usize = 6144;
@@ -71,7 +82,8 @@ impl TileKey {
 #[derive(Debug, Clone)]
 struct Tile {
     key: TileKey,
-    texels: Box<[u8; STRIDE * STRIDE]>,
+    /// Row-major pairs: the texel, then the next level at its point.
+    texels: Box<[u8; TILE_BYTES]>,
     /// The frame that last read it.
     last_read: u64,
 }
@@ -113,16 +125,8 @@ impl TexelCache {
         if level >= LEVELS {
             return 0.5;
         }
-        let fine = self.bilinear(texture, level, s_m, t_m);
-        if blend == 0.0 {
-            return fine;
-        }
-        let coarse = if level + 1 < LEVELS {
-            self.bilinear(texture, level + 1, s_m, t_m)
-        } else {
-            0.5
-        };
-        fine + blend * (coarse - fine)
+        let (fine, coarse) = self.bilinear(texture, level, s_m, t_m);
+        TexelPair::blend(level, blend, fine, coarse)
     }
 
     /// Ends a frame: drops the tiles read least recently when there are too many.
@@ -152,17 +156,20 @@ impl TexelCache {
         self.tiles.len()
     }
 
-    /// The texture at level `level` between the four texels around (`s_m`, `t_m`).
+    /// The texture at levels `level` and `level` + 1 between the four texels of `level`
+    /// around (`s_m`, `t_m`).
     #[inline(always)]
-    fn bilinear(&mut self, texture: Texture, level: usize, s_m: f64, t_m: f64) -> f64 {
+    fn bilinear(&mut self, texture: Texture, level: usize, s_m: f64, t_m: f64) -> (f64, f64) {
         let place = TexelPlace::of(level, s_m, t_m);
-        place.blend(self.corners(texture.seed(), level, place.u, place.v))
+        let pairs = self.corners(texture.seed(), level, place.u, place.v);
+        (place.blend(pairs.fine()), place.blend(pairs.coarse()))
     }
 
     /// The four texels of the texture of `seed` at level `level` whose first is texel
-    /// (`u`, `v`): (u, v), (u + 1, v), (u, v + 1), (u + 1, v + 1).
+    /// (`u`, `v`), (u, v), (u + 1, v), (u, v + 1), (u + 1, v + 1), each with the next level
+    /// at its point.
     #[inline(always)]
-    pub(super) fn corners(&mut self, seed: u64, level: usize, u: i64, v: i64) -> [u8; 4] {
+    pub(super) fn corners(&mut self, seed: u64, level: usize, u: i64, v: i64) -> TexelPair {
         let key = TileKey {
             seed,
             level: level as u8,
@@ -170,13 +177,10 @@ impl TexelCache {
         };
         let tile = self.tile(key);
         let texels = &self.tiles[tile].texels;
-        let k = v.rem_euclid(TILE) as usize * STRIDE + u.rem_euclid(TILE) as usize;
-        [
-            texels[k],
-            texels[k + 1],
-            texels[k + STRIDE],
-            texels[k + STRIDE + 1],
-        ]
+        let k = 2 * (v.rem_euclid(TILE) as usize * STRIDE + u.rem_euclid(TILE) as usize);
+        let pair = |k: usize| u32::from(u16::from_le_bytes([texels[k], texels[k + 1]]));
+        let row = |k: usize| pair(k) | pair(k + 2) << 16;
+        TexelPair([row(k), row(k + 2 * STRIDE)])
     }
 
     /// The index of the tile at `key`, computed if it is new.
@@ -217,16 +221,50 @@ impl TexelCache {
         i
     }
 
-    /// The texels of the tile at `key`.
+    /// The texels of the tile at `key`, each with the next level at its point.
     #[inline(never)]
-    fn compute(&mut self, key: TileKey) -> Box<[u8; STRIDE * STRIDE]> {
-        let spacing_m = spacing_m(usize::from(key.level));
-        let texture = Texture::new(key.seed);
-        let mut texels = Box::new([0u8; STRIDE * STRIDE]);
-        for (b, row) in texels.chunks_exact_mut(STRIDE).enumerate() {
-            let t_m = (key.tile.1 * TILE + b as i64) as f64 * spacing_m;
+    fn compute(&mut self, key: TileKey) -> Box<[u8; TILE_BYTES]> {
+        let level = usize::from(key.level);
+        let mut texels = Box::new([0u8; TILE_BYTES]);
+        let fine = self.grid(
+            key.seed,
+            level,
+            key.tile.0 * TILE,
+            key.tile.1 * TILE,
+            STRIDE,
+        );
+        // Level L + 1's texels over the tile: the first is at half the tile's first texel
+        // (a tile starts at an even texel).
+        let half = TILE as usize / 2 + 1;
+        let coarse = (level + 1 < LEVELS).then(|| {
+            let (u, v) = (key.tile.0 * TILE / 2, key.tile.1 * TILE / 2);
+            self.grid(key.seed, level + 1, u, v, half)
+        });
+        for (k, pair) in texels.chunks_exact_mut(2).enumerate() {
+            let (a, b) = (k % STRIDE, k / STRIDE);
+            pair[0] = fine[k];
+            // Mid-grey past the last level, as the pixels see it (they do not read it).
+            pair[1] = coarse.as_ref().map_or(128, |coarse| {
+                let at = |i: usize, j: usize| f64::from(coarse[j * half + i]);
+                let (i, j) = (a / 2, b / 2);
+                let (i_next, j_next) = (a.div_ceil(2), b.div_ceil(2));
+                let mid = 0.25 * (at(i, j) + at(i_next, j) + at(i, j_next) + at(i_next, j_next));
+                (mid + 0.5) as u8
+            });
+        }
+        texels
+    }
+
+    /// The texels of level `level` of the texture of `seed` from texel (`u`, `v`), `side` ×
+    /// `side` of them, row-major.
+    fn grid(&mut self, seed: u64, level: usize, u: i64, v: i64, side: usize) -> Vec<u8> {
+        let spacing_m = spacing_m(level);
+        let texture = Texture::new(seed);
+        let mut texels = vec![0u8; side * side];
+        for (b, row) in texels.chunks_exact_mut(side).enumerate() {
+            let t_m = (v + b as i64) as f64 * spacing_m;
             for (a, texel) in row.iter_mut().enumerate() {
-                let s_m = (key.tile.0 * TILE + a as i64) as f64 * spacing_m;
+                let s_m = (u + a as i64) as f64 * spacing_m;
                 let brightness =
                     self.sampler
                         .brightness(texture, s_m, t_m, SPACINGS_PER_FOOTPRINT * spacing_m);
@@ -234,6 +272,37 @@ impl TexelCache {
             }
         }
         texels
+    }
+}
+
+/// Four texels of a level, (u, v), (u + 1, v), (u, v + 1), (u + 1, v + 1), each with the
+/// next level at its point: a row's two pairs a word, (texel, next level) a pair, from the
+/// lowest byte.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(super) struct TexelPair(pub(super) [u32; 2]);
+
+impl TexelPair {
+    /// The four texels of the level.
+    #[inline(always)]
+    pub(super) fn fine(self) -> [u8; 4] {
+        let [top, bottom] = self.0.map(u32::to_le_bytes);
+        [top[0], top[2], bottom[0], bottom[2]]
+    }
+
+    /// The next level at the four texels' points.
+    #[inline(always)]
+    pub(super) fn coarse(self) -> [u8; 4] {
+        let [top, bottom] = self.0.map(u32::to_le_bytes);
+        [top[1], top[3], bottom[1], bottom[3]]
+    }
+
+    /// The brightness of a pixel reading level `level` (below [`LEVELS`]) whose weight of
+    /// the next is `blend`, from the two levels' bilinear brightness there.
+    #[inline(always)]
+    pub(super) fn blend(level: usize, blend: f64, fine: f64, coarse: f64) -> f64 {
+        // Past the last level, mid-grey. A blend of 0 gives the fine level exactly.
+        let coarse = if level + 1 < LEVELS { coarse } else { 0.5 };
+        fine + blend * (coarse - fine)
     }
 }
 
@@ -372,11 +441,34 @@ mod tests {
             let h = spacing_m(level);
             for (i, j) in [(0, 0), (5, -7), (-33, 31), (64, 32), (-1, -1)] {
                 let (s, t) = (f64::from(i) * h, f64::from(j) * h);
-                let got = cache.bilinear(texture, level, s, t);
+                let got = cache.bilinear(texture, level, s, t).0;
                 let expected = texture.brightness(s, t, SPACINGS_PER_FOOTPRINT * h);
                 assert!(
                     (got - expected).abs() <= 0.5 / TEXEL_SCALE + 1e-12,
                     "{got} {expected}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_next_level_beside_each_texel_reads_as_the_next_level() {
+        let texture = Texture::new(12);
+        let mut cache = TexelCache::default();
+        for level in 0..LEVELS - 1 {
+            let h = spacing_m(level);
+            for k in 0..400 {
+                // Points across several tiles of both signs, not on texels.
+                let (s, t) = (
+                    (f64::from(k) * 0.73 - 150.0) * h,
+                    (f64::from(k) * 0.41 - 60.0) * h,
+                );
+                let beside = cache.bilinear(texture, level, s, t).1;
+                let next = cache.bilinear(texture, level + 1, s, t).0;
+                // Within the rounding of the byte beside.
+                assert!(
+                    (beside - next).abs() <= 0.5 / TEXEL_SCALE + 1e-12,
+                    "{level} {k}"
                 );
             }
         }

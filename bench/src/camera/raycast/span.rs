@@ -11,7 +11,7 @@
 
 use nalgebra::Vector3;
 
-use super::super::texels::{LEVELS, TexelCache, TexelPlace, level_of};
+use super::super::texels::{LEVELS, TexelCache, TexelPair, TexelPlace, level_of};
 use super::super::vector_unit::VectorUnit;
 use super::super::world::{World, slab_inverse};
 use super::{SKY_LEVEL, Seeds, grey_level};
@@ -25,15 +25,16 @@ const FLOOR: u64 = u64::MAX;
 /// A lane's surface code for the ceiling.
 const CEILING: u64 = u64::MAX - 1;
 
-/// Where the lanes fall among one level's texels, a field an array ([`TexelPlace`]).
+/// Where the lanes fall among the texels of the level they read, a field an array
+/// ([`TexelPlace`]), and the texels there.
 #[derive(Clone, Copy)]
 struct Places {
     u: [i64; LANES],
     v: [i64; LANES],
     fraction_u: [f64; LANES],
     fraction_v: [f64; LANES],
-    /// The texels there: (u, v), (u + 1, v), (u, v + 1), (u + 1, v + 1).
-    texels: [[u8; LANES]; 4],
+    /// The texels, each with the next level at its point.
+    texels: [TexelPair; LANES],
 }
 
 impl Places {
@@ -42,7 +43,7 @@ impl Places {
         v: [0; LANES],
         fraction_u: [0.0; LANES],
         fraction_v: [0.0; LANES],
-        texels: [[0; LANES]; 4],
+        texels: [TexelPair([0; 2]); LANES],
     };
 
     /// Every lane's place among the texels of its level in `levels`, at its point (`s_m`,
@@ -56,23 +57,15 @@ impl Places {
         }
     }
 
+    /// Lane `k`'s place.
     #[inline(always)]
-    fn fetched(&mut self, k: usize, texels: [u8; 4]) {
-        for (corner, texel) in self.texels.iter_mut().zip(texels) {
-            corner[k] = texel;
-        }
-    }
-
-    /// Lane `k`'s brightness between its texels.
-    #[inline(always)]
-    fn brightness(&self, k: usize) -> f64 {
-        let place = TexelPlace {
+    fn place(&self, k: usize) -> TexelPlace {
+        TexelPlace {
             u: self.u[k],
             v: self.v[k],
             fraction_u: self.fraction_u[k],
             fraction_v: self.fraction_v[k],
-        };
-        place.blend(std::array::from_fn(|corner| self.texels[corner][k]))
+        }
     }
 }
 
@@ -93,9 +86,8 @@ pub(super) struct Span {
     /// The level each pixel reads and the weight of the next.
     level: [usize; LANES],
     blend: [f64; LANES],
-    /// Where each pixel falls among its level's texels and the next level's.
-    fine: Places,
-    coarse: Places,
+    /// Where each pixel falls among its level's texels.
+    places: Places,
 }
 
 impl Default for Span {
@@ -109,8 +101,7 @@ impl Default for Span {
             inside: [false; LANES],
             level: [0; LANES],
             blend: [0.0; LANES],
-            fine: Places::ZERO,
-            coarse: Places::ZERO,
+            places: Places::ZERO,
         }
     }
 }
@@ -263,14 +254,11 @@ impl Span {
         for (k, footprint_m) in footprint_m.into_iter().enumerate() {
             (self.level[k], self.blend[k]) = level_of(footprint_m);
         }
-        let fine = self.level.map(|level| level.min(LEVELS - 1));
-        let coarse = self.level.map(|level| (level + 1).min(LEVELS - 1));
-        self.fine.set(&fine, &s_m, &t_m);
-        self.coarse.set(&coarse, &s_m, &t_m);
+        let levels = self.level.map(|level| level.min(LEVELS - 1));
+        self.places.set(&levels, &s_m, &t_m);
     }
 
-    /// The texels of the first `n` lanes: their level's, and the next level's where they
-    /// blend into it.
+    /// The texels of the first `n` lanes, each with the next level at its point.
     #[inline(always)]
     fn fetch(&mut self, seeds: &Seeds, texels: &mut TexelCache, n: usize) {
         for k in 0..n.min(LANES) {
@@ -289,11 +277,8 @@ impl Span {
                     seeds.faces[i as usize][2 * axis + usize::from(at_max)]
                 }
             };
-            let (fine, coarse) = (&mut self.fine, &mut self.coarse);
-            fine.fetched(k, texels.corners(seed, level, fine.u[k], fine.v[k]));
-            if self.blend[k] != 0.0 && level + 1 < LEVELS {
-                coarse.fetched(k, texels.corners(seed, level + 1, coarse.u[k], coarse.v[k]));
-            }
+            let places = &mut self.places;
+            places.texels[k] = texels.corners(seed, level, places.u[k], places.v[k]);
         }
     }
 
@@ -302,20 +287,18 @@ impl Span {
     fn blend_into(&self, pixels: &mut [u8]) {
         let (mut fine, mut coarse) = ([0.0; LANES], [0.0; LANES]);
         for (k, fine) in fine.iter_mut().enumerate() {
-            *fine = self.fine.brightness(k);
+            *fine = self.places.place(k).blend(self.places.texels[k].fine());
         }
         for (k, coarse) in coarse.iter_mut().enumerate() {
-            *coarse = self.coarse.brightness(k);
+            *coarse = self.places.place(k).blend(self.places.texels[k].coarse());
         }
         let mut grey = [SKY_LEVEL; LANES];
         for (k, grey) in grey.iter_mut().enumerate() {
             let level = self.level[k];
-            let coarse = if level + 1 < LEVELS { coarse[k] } else { 0.5 };
-            // A blend of 0 gives the fine level exactly (the coarse is finite).
             let brightness = if level >= LEVELS {
                 0.5
             } else {
-                fine[k] + self.blend[k] * (coarse - fine[k])
+                TexelPair::blend(level, self.blend[k], fine[k], coarse[k])
             };
             *grey = if self.t[k] != f64::INFINITY {
                 grey_level(brightness)
