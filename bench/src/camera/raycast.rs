@@ -268,14 +268,13 @@ impl Renderer {
                         .map(|(i, _)| *i),
                 );
                 for (r, row) in rows.chunks_exact_mut(width).enumerate() {
-                    span.shade(
-                        &frame,
-                        &candidates,
-                        &rays.row(row_0 + r),
+                    let row = span::Row {
+                        ray: rays.row(row_0 + r),
                         column_0,
-                        &mut self.texels,
-                        &mut row[column_0..column_end],
-                    );
+                        candidates: &candidates,
+                        pixels: &mut row[column_0..column_end],
+                    };
+                    span.shade(&frame, &mut self.texels, row);
                 }
             }
         }

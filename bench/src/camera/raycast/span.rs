@@ -117,56 +117,43 @@ pub(super) struct Frame<'a> {
     pub(super) vector_unit: VectorUnit,
 }
 
+/// A tile's row of pixels to shade.
+pub(super) struct Row<'a> {
+    /// The ray of the image row's first pixel.
+    pub(super) ray: Vector3<f64>,
+    /// The column of the first of `pixels`.
+    pub(super) column_0: usize,
+    /// The boxes the tile may see.
+    pub(super) candidates: &'a [usize],
+    /// At most [`LANES`].
+    pub(super) pixels: &'a mut [u8],
+}
+
 impl Span {
-    /// Shades the pixels `pixels` of a row whose first pixel's ray is `row`, the first of
-    /// them at column `column_0`, among the boxes at `candidates` (at most [`LANES`] pixels).
-    pub(super) fn shade(
-        &mut self,
-        frame: &Frame,
-        candidates: &[usize],
-        row: &Vector3<f64>,
-        column_0: usize,
-        texels: &mut TexelCache,
-        pixels: &mut [u8],
-    ) {
+    /// Shades `row`'s pixels, on the vector unit of `frame`.
+    pub(super) fn shade(&mut self, frame: &Frame, texels: &mut TexelCache, row: Row) {
         #[cfg(target_arch = "x86_64")]
         if frame.vector_unit.is_avx2() {
             // SAFETY: only `VectorUnit::detected` gives AVX2, and only on a CPU that has it.
-            return unsafe { self.shade_avx2(frame, candidates, row, column_0, texels, pixels) };
+            return unsafe { self.shade_avx2(frame, texels, row) };
         }
-        self.shade_lanes(frame, candidates, row, column_0, texels, pixels)
+        self.shade_lanes(frame, texels, row)
     }
 
     /// [`Span::shade`] compiled for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn shade_avx2(
-        &mut self,
-        frame: &Frame,
-        candidates: &[usize],
-        row: &Vector3<f64>,
-        column_0: usize,
-        texels: &mut TexelCache,
-        pixels: &mut [u8],
-    ) {
-        self.shade_lanes(frame, candidates, row, column_0, texels, pixels)
+    fn shade_avx2(&mut self, frame: &Frame, texels: &mut TexelCache, row: Row) {
+        self.shade_lanes(frame, texels, row)
     }
 
     /// The four steps of [`Span::shade`], inlined into each vector unit's copy.
     #[inline(always)]
-    fn shade_lanes(
-        &mut self,
-        frame: &Frame,
-        candidates: &[usize],
-        row: &Vector3<f64>,
-        column_0: usize,
-        texels: &mut TexelCache,
-        pixels: &mut [u8],
-    ) {
-        self.cast(frame, candidates, row, column_0);
+    fn shade_lanes(&mut self, frame: &Frame, texels: &mut TexelCache, row: Row) {
+        self.cast(frame, row.candidates, &row.ray, row.column_0);
         self.place(frame);
-        self.fetch(frame.seeds, texels, pixels.len());
-        self.blend_into(pixels);
+        self.fetch(frame.seeds, texels, row.pixels.len());
+        self.blend_into(row.pixels);
     }
 
     /// The rays and their nearest hits (as [`super::first_hit`] finds one ray's), with the

@@ -36,58 +36,67 @@ fn ray(rays: &Rays, i: usize, j: usize) -> Vector3<f64> {
     rays.row(j) + rays.per_column * i as f64
 }
 
-/// What a ray through a pixel sees, ray by ray (the reference for the renderer's lanes): the
-/// texture seed of the face hit, the point hit as the face's two world coordinates (s, t) m,
-/// and the footprint there of the pixel, m; `direction`'s camera-frame z component is 1 (so
-/// the hit's t is its depth), the camera's focal length is 1 / `per_focal_px`.
-fn face_hit(
-    world: &World,
-    seeds: &Seeds,
-    candidates: &[usize],
-    origin_m: &Vector3<f64>,
-    direction: &Vector3<f64>,
+/// What a camera at `origin_m` sees through each pixel, ray by ray, among all the boxes: the
+/// reference for the renderer's lanes.
+struct RayByRay<'a> {
+    world: &'a World,
+    seeds: Seeds,
+    all: Vec<usize>,
+    origin_m: Vector3<f64>,
     per_focal_px: f64,
-) -> Option<(u64, f64, f64, f64)> {
-    let hit = first_hit(world, candidates, origin_m, direction)?;
-    let inverse = direction.map(|c| slab_inverse(1.0 / c));
-    let (seed, axis) = match hit.surface {
-        Surface::Floor => (seeds.floor, 2),
-        Surface::Ceiling => (seeds.ceiling, 2),
-        Surface::Box(i) => {
-            let b = &world.boxes[i];
-            let (_, inside) = b.ray_hit(origin_m, &inverse);
-            let axis = b.hit_axis(origin_m, &inverse, inside);
-            // Entering, the face hit is at min_m when moving towards +axis; leaving, at max_m.
-            let at_max = (direction[axis] > 0.0) == inside;
-            (seeds.faces[i][2 * axis + usize::from(at_max)], axis)
-        }
-    };
-    let point = origin_m + direction * hit.t;
-    let (s_m, t_m) = match axis {
-        0 => (point.y, point.z),
-        1 => (point.x, point.z),
-        _ => (point.x, point.y),
-    };
-    // A pixel spans depth / f on a fronto-parallel surface, stretched by 1 / cos(incidence)
-    // on a slanted one (the face's normal is the axis, and |direction| · cos = |direction_axis|).
-    let slant = inverse[axis].abs().max(1.0);
-    Some((seed, s_m, t_m, hit.t * per_focal_px * slant))
 }
 
-/// The grey level a pixel's ray sees through `texels`, ray by ray.
-fn shade(
-    world: &World,
-    seeds: &Seeds,
-    candidates: &[usize],
-    origin_m: &Vector3<f64>,
-    direction: &Vector3<f64>,
-    per_focal_px: f64,
-    texels: &mut TexelCache,
-) -> u8 {
-    match face_hit(world, seeds, candidates, origin_m, direction, per_focal_px) {
-        None => SKY_LEVEL,
-        Some((seed, s_m, t_m, footprint_m)) => {
-            grey_level(texels.brightness(Texture::new(seed), s_m, t_m, footprint_m))
+impl<'a> RayByRay<'a> {
+    fn new(world: &'a World, camera: &CameraModel, origin_m: Vector3<f64>) -> Self {
+        Self {
+            world,
+            seeds: Seeds::of(world),
+            all: (0..world.boxes.len()).collect(),
+            origin_m,
+            per_focal_px: 1.0 / camera.focal_px(),
+        }
+    }
+
+    /// The texture seed of the face that the pixel ray `direction` (camera-frame z component
+    /// 1, so that the hit's t is its depth) hits, the point hit as the face's two world
+    /// coordinates (s, t) m, and the footprint there of the pixel, m.
+    fn face_hit(&self, direction: &Vector3<f64>) -> Option<(u64, f64, f64, f64)> {
+        let (world, origin_m) = (self.world, &self.origin_m);
+        let hit = first_hit(world, &self.all, origin_m, direction)?;
+        let inverse = direction.map(|c| slab_inverse(1.0 / c));
+        let (seed, axis) = match hit.surface {
+            Surface::Floor => (self.seeds.floor, 2),
+            Surface::Ceiling => (self.seeds.ceiling, 2),
+            Surface::Box(i) => {
+                let b = &world.boxes[i];
+                let (_, inside) = b.ray_hit(origin_m, &inverse);
+                let axis = b.hit_axis(origin_m, &inverse, inside);
+                // Entering, the face hit is at min_m when moving towards +axis; leaving, at
+                // max_m.
+                let at_max = (direction[axis] > 0.0) == inside;
+                (self.seeds.faces[i][2 * axis + usize::from(at_max)], axis)
+            }
+        };
+        let point = origin_m + direction * hit.t;
+        let (s_m, t_m) = match axis {
+            0 => (point.y, point.z),
+            1 => (point.x, point.z),
+            _ => (point.x, point.y),
+        };
+        // A pixel spans depth / f on a fronto-parallel surface, stretched by 1 / cos(incidence)
+        // on a slanted one (the face's normal is the axis, and |direction| · cos =
+        // |direction_axis|).
+        let slant = inverse[axis].abs().max(1.0);
+        Some((seed, s_m, t_m, hit.t * self.per_focal_px * slant))
+    }
+
+    /// The grey level the pixel ray `direction` sees through `texels`.
+    fn shade(&self, direction: &Vector3<f64>, texels: &mut TexelCache) -> u8 {
+        match self.face_hit(direction) {
+            None => SKY_LEVEL,
+            Some((seed, s_m, t_m, footprint_m)) => {
+                grey_level(texels.brightness(Texture::new(seed), s_m, t_m, footprint_m))
+            }
         }
     }
 }
@@ -436,8 +445,8 @@ fn render_rejects_a_wrong_buffer_or_camera() {
     assert!(matches!(err, Err(CameraError::Parameter { .. })));
 }
 
-#[test]
-fn culling_boxes_out_of_view_changes_no_pixel() {
+/// A corridor under a ceiling, a box across part of the way and one behind the start.
+fn boxed_corridor() -> World {
     let mut world = World::corridor(8.0, 2.0, 2.5).unwrap();
     world.ceiling_height_m = Some(3.0);
     world
@@ -446,35 +455,41 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
     world
         .boxes
         .push(AxisBox::new([-2.0, -0.3, -0.6], [-1.5, 0.3, 0.0]));
-    let all: Vec<usize> = (0..world.boxes.len()).collect();
-    let poses = [
+    world
+}
+
+/// Poses in [`boxed_corridor`], the last inside the box across the way.
+fn boxed_corridor_poses() -> [(Vector3<f64>, UnitQuaternion<f64>); 4] {
+    [
         (Vector3::new(0.5, 0.0, -1.0), (0.0, 0.0, 0.0)),
         (Vector3::new(2.0, 0.6, -0.4), (0.3, -0.4, 0.8)),
         (Vector3::new(-1.0, -0.5, -2.0), (-0.2, 0.5, 3.0)),
         (Vector3::new(3.15, -0.5, -1.0), (0.0, 0.0, 1.2)),
-    ];
+    ]
+    .map(|(position, (roll, pitch, yaw))| {
+        (
+            position,
+            UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+        )
+    })
+}
+
+#[test]
+fn culling_boxes_out_of_view_changes_no_pixel() {
+    let world = boxed_corridor();
+    let all: Vec<usize> = (0..world.boxes.len()).collect();
     let mut culled = 0;
-    for (position, (roll, pitch, yaw)) in poses {
-        let attitude = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+    for (position, attitude) in boxed_corridor_poses() {
         for mount in [CameraId::Down, CameraId::Front] {
             let c = camera(mount);
             let pixels = frame(&world, mount, position, attitude);
             let m = (attitude.to_rotation_matrix() * c.body_from_camera()).into_inner();
             culled += all.len() - visible_corners(&world, &c, &position, &m).len();
-            let per_focal_px = 1.0 / c.focal_px();
-            let (seeds, mut texels) = (Seeds::of(&world), TexelCache::default());
+            let (reference, mut texels) =
+                (RayByRay::new(&world, &c, position), TexelCache::default());
             let rays = Rays::new(&c, &m);
             for (k, &p) in pixels.iter().enumerate() {
-                let d = ray(&rays, k % WIDTH, k / WIDTH);
-                let expected = shade(
-                    &world,
-                    &seeds,
-                    &all,
-                    &position,
-                    &d,
-                    per_focal_px,
-                    &mut texels,
-                );
+                let expected = reference.shade(&ray(&rays, k % WIDTH, k / WIDTH), &mut texels);
                 assert_eq!(p, expected, "{mount:?} at {position:?}, pixel {k}");
             }
         }
@@ -484,25 +499,11 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
 
 #[test]
 fn every_vector_unit_draws_the_same_image() {
-    // Walls, a ceiling, a box the camera is inside (the fourth pose) and one behind it; odd
-    // sizes, so that the last tiles are short.
-    let mut world = World::corridor(8.0, 2.0, 2.5).unwrap();
-    world.ceiling_height_m = Some(3.0);
-    world
-        .boxes
-        .push(AxisBox::new([3.0, -1.0, -2.0], [3.3, 0.2, 0.0]));
-    world
-        .boxes
-        .push(AxisBox::new([-2.0, -0.3, -0.6], [-1.5, 0.3, 0.0]));
+    // Odd sizes, so that the last tiles are short.
+    let world = boxed_corridor();
     let detected = VectorUnit::detected();
     let mut differing_pixels = 0;
-    for (position, (roll, pitch, yaw)) in [
-        (Vector3::new(0.5, 0.0, -1.0), (0.0, 0.0, 0.0)),
-        (Vector3::new(2.0, 0.6, -0.4), (0.3, -0.4, 0.8)),
-        (Vector3::new(-1.0, -0.5, -2.0), (-0.2, 0.5, 3.0)),
-        (Vector3::new(3.15, -0.5, -1.0), (0.0, 0.0, 1.2)),
-    ] {
-        let attitude = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+    for (position, attitude) in boxed_corridor_poses() {
         for mount in [CameraId::Down, CameraId::Front] {
             let c = CameraModel {
                 width: 157,
@@ -560,9 +561,11 @@ fn a_renderer_kept_between_frames_draws_pixel_for_pixel_the_ray_by_ray_image() {
     );
     let world_from_camera =
         (attitude.to_rotation_matrix() * camera.body_from_camera()).into_inner();
-    let all: Vec<usize> = (0..world.boxes.len()).collect();
     let per_focal_px = 1.0 / camera.focal_px();
-    let (seeds, mut reference) = (Seeds::of(&world), TexelCache::default());
+    let (reference, mut texels) = (
+        RayByRay::new(&world, &camera, position),
+        TexelCache::default(),
+    );
     let rays = Rays::new(&camera, &world_from_camera);
     for j in 0..61 {
         for i in 0..97 {
@@ -575,15 +578,7 @@ fn a_renderer_kept_between_frames_draws_pixel_for_pixel_the_ray_by_ray_image() {
                 );
             let direction = ray(&rays, i, j);
             assert!((direction - exact).norm() < 1e-12, "ray ({i}, {j})");
-            let expected = shade(
-                &world,
-                &seeds,
-                &all,
-                &position,
-                &direction,
-                per_focal_px,
-                &mut reference,
-            );
+            let expected = reference.shade(&direction, &mut texels);
             assert_eq!(pixels[j * 97 + i], expected, "pixel ({i}, {j})");
         }
     }
@@ -598,20 +593,17 @@ fn texture_image(
     q: UnitQuaternion<f64>,
 ) -> Vec<u8> {
     let m = (q.to_rotation_matrix() * c.body_from_camera()).into_inner();
-    let (rays, seeds) = (Rays::new(c, &m), Seeds::of(world));
-    let all: Vec<usize> = (0..world.boxes.len()).collect();
-    let per_focal_px = 1.0 / c.focal_px();
+    let (rays, reference) = (Rays::new(c, &m), RayByRay::new(world, c, position));
     let width = usize::from(c.width);
     (0..width * usize::from(c.height))
-        .map(|k| {
-            let d = ray(&rays, k % width, k / width);
-            match face_hit(world, &seeds, &all, &position, &d, per_focal_px) {
+        .map(
+            |k| match reference.face_hit(&ray(&rays, k % width, k / width)) {
                 None => SKY_LEVEL,
                 Some((seed, s, t, footprint_m)) => {
                     grey_level(Texture::new(seed).brightness(s, t, footprint_m))
                 }
-            }
-        })
+            },
+        )
         .collect()
 }
 
