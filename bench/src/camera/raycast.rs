@@ -150,6 +150,15 @@ impl Seeds {
                 .collect(),
         }
     }
+
+    /// The seed of the face of box `i` hit through its sides normal to `axis` by a ray whose
+    /// direction along `axis` is `along_axis`, from inside the box or not.
+    #[inline(always)]
+    fn of_face(&self, i: usize, axis: usize, along_axis: f64, inside: bool) -> u64 {
+        // Entering, the face hit is at min_m when moving towards +axis; leaving, at max_m.
+        let at_max = (along_axis > 0.0) == inside;
+        self.faces[i][2 * axis + usize::from(at_max)]
+    }
 }
 
 /// A brightness in [0, 1] as a grey level, rounded to nearest (`round` is a libm call on

@@ -54,6 +54,9 @@ const STRIDE: usize = TILE as usize + 1;
 /// Bytes a stored tile holds: a pair a texel, its level's and the next level's.
 const TILE_BYTES: usize = 2 * STRIDE * STRIDE;
 
+/// The brightness footprints past the last stored level's see.
+const MID_GREY: f64 = 0.5;
+
 /// The brightness of a texel, 0..=1 as 0..=255.
 const TEXEL_SCALE: f64 = 255.0;
 
@@ -123,7 +126,7 @@ impl TexelCache {
     pub fn brightness(&mut self, texture: Texture, s_m: f64, t_m: f64, footprint_m: f64) -> f64 {
         let (level, blend) = level_of(footprint_m);
         if level >= LEVELS {
-            return 0.5;
+            return MID_GREY;
         }
         let (fine, coarse) = self.bilinear(texture, level, s_m, t_m);
         TexelPair::blend(level, blend, fine, coarse)
@@ -243,7 +246,7 @@ impl TexelCache {
         for (k, pair) in texels.chunks_exact_mut(2).enumerate() {
             let (a, b) = (k % STRIDE, k / STRIDE);
             pair[0] = fine[k];
-            // Mid-grey past the last level, as the pixels see it (they do not read it).
+            // Past the last level, a filler: `TexelPair::blend` takes MID_GREY there.
             pair[1] = coarse.as_ref().map_or(128, |coarse| {
                 let at = |i: usize, j: usize| f64::from(coarse[j * half + i]);
                 let (i, j) = (a / 2, b / 2);
@@ -296,12 +299,16 @@ impl TexelPair {
         [top[1], top[3], bottom[1], bottom[3]]
     }
 
-    /// The brightness of a pixel reading level `level` (below [`LEVELS`]) whose weight of
-    /// the next is `blend`, from the two levels' bilinear brightness there.
+    /// The brightness of a pixel reading level `level` whose weight of the next is `blend`,
+    /// from the two levels' bilinear brightness there: mid-grey from the first level not
+    /// stored (whatever `fine` and `coarse`).
     #[inline(always)]
     pub(super) fn blend(level: usize, blend: f64, fine: f64, coarse: f64) -> f64 {
-        // Past the last level, mid-grey. A blend of 0 gives the fine level exactly.
-        let coarse = if level + 1 < LEVELS { coarse } else { 0.5 };
+        if level >= LEVELS {
+            return MID_GREY;
+        }
+        // A blend of 0 gives the fine level exactly.
+        let coarse = if level + 1 < LEVELS { coarse } else { MID_GREY };
         fine + blend * (coarse - fine)
     }
 }

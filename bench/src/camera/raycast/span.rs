@@ -258,10 +258,7 @@ impl Span {
                 CEILING => seeds.ceiling,
                 i => {
                     let axis = self.axis[k] as usize;
-                    // Entering, the face hit is at min_m when moving towards +axis;
-                    // leaving, at max_m.
-                    let at_max = (self.direction[axis][k] > 0.0) == self.inside[k];
-                    seeds.faces[i as usize][2 * axis + usize::from(at_max)]
+                    seeds.of_face(i as usize, axis, self.direction[axis][k], self.inside[k])
                 }
             };
             let places = &mut self.places;
@@ -281,12 +278,7 @@ impl Span {
         }
         let mut grey = [SKY_LEVEL; LANES];
         for (k, grey) in grey.iter_mut().enumerate() {
-            let level = self.level[k];
-            let brightness = if level >= LEVELS {
-                0.5
-            } else {
-                TexelPair::blend(level, self.blend[k], fine[k], coarse[k])
-            };
+            let brightness = TexelPair::blend(self.level[k], self.blend[k], fine[k], coarse[k]);
             *grey = if self.t[k] != f64::INFINITY {
                 grey_level(brightness)
             } else {

@@ -71,10 +71,7 @@ impl<'a> RayByRay<'a> {
                 let b = &world.boxes[i];
                 let (_, inside) = b.ray_hit(origin_m, &inverse);
                 let axis = b.hit_axis(origin_m, &inverse, inside);
-                // Entering, the face hit is at min_m when moving towards +axis; leaving, at
-                // max_m.
-                let at_max = (direction[axis] > 0.0) == inside;
-                (self.seeds.faces[i][2 * axis + usize::from(at_max)], axis)
+                (self.seeds.of_face(i, axis, direction[axis], inside), axis)
             }
         };
         let point = origin_m + direction * hit.t;
