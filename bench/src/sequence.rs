@@ -249,7 +249,7 @@ pub struct Step {
 
 /// The sequence: the motion sampled on the 500 Hz grid, the rig and the telemetry on their
 /// schedules.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Sequence {
     motion: MotionConfig,
     rig: CameraRig,

@@ -58,6 +58,9 @@ pub enum CameraError {
         /// The buffer's length.
         found: usize,
     },
+    /// The thread a camera renders on could not start, or has ended.
+    #[error("a camera's render thread: {0}")]
+    Thread(String),
 }
 
 /// Checks that `value` is finite and strictly positive.

@@ -1,6 +1,7 @@
 //! The vehicle's two cameras on the simulation's schedule: at each capture time both
 //! `cam_f` and `cam_d` are rendered from the true pose, the sensor model is applied, and the
-//! truth of what the ground station should measure from them is computed.
+//! truth of what the ground station should measure from them is computed. `cam_f` renders
+//! on a thread of the rig's own ([`worker`]) while `cam_d` renders on the caller's.
 //!
 //! The configuration is the `[cameras]` section of the bench's TOML:
 //!
@@ -13,6 +14,8 @@
 //! sensor = { noise_sigma = 2.0, exposure_gain = 1.0 }
 //! ```
 
+use std::sync::Arc;
+
 use nalgebra::{UnitQuaternion, Vector3};
 use protocol::SimTime;
 use protocol::link::bench::{FrameTruth, VehicleTruth};
@@ -20,6 +23,7 @@ use protocol::link::{CameraFrame, CameraId};
 use serde::{Deserialize, Serialize};
 
 use super::{CameraError, CameraModel, RenderConfig, Renderer, World, depth_along_axis, positive};
+use worker::Worker;
 
 /// One camera's image: size and field of view (the mount is fixed by the camera).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -125,17 +129,27 @@ pub struct Capture {
 }
 
 /// The two cameras, the world they look at, and their schedule.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct CameraRig {
-    world: World,
+    world: Arc<World>,
     front: CameraModel,
     down: CameraModel,
-    /// `cam_f`'s and `cam_d`'s renderers.
-    renderers: [Renderer; 2],
-    sensor: RenderConfig,
+    /// `cam_f`, on its thread.
+    front_camera: Worker,
+    /// `cam_d`, on the caller's.
+    down_camera: Camera,
     period_us: u64,
     next: SimTime,
     seq: u32,
+}
+
+/// One camera of the rig: its model, its renderer, and the sensor it images through.
+#[derive(Debug)]
+struct Camera {
+    model: CameraModel,
+    renderer: Renderer,
+    sensor: RenderConfig,
+    /// The sensor noise's seed.
     seed: u64,
 }
 
@@ -150,16 +164,26 @@ impl CameraRig {
     pub fn new(config: &CamerasConfig, world: World, seed: u64) -> Result<Self, CameraError> {
         config.validate()?;
         world.validate()?;
-        Ok(Self {
-            world,
-            front: config.front.model(CameraId::Front),
-            down: config.down.model(CameraId::Down),
-            renderers: Default::default(),
+        let world = Arc::new(world);
+        let camera = |model: CameraModel| Camera {
+            model,
+            renderer: Renderer::default(),
             sensor: config.sensor,
+            seed,
+        };
+        let (front, down) = (
+            config.front.model(CameraId::Front),
+            config.down.model(CameraId::Down),
+        );
+        Ok(Self {
+            front_camera: Worker::spawn(camera(front), Arc::clone(&world))?,
+            down_camera: camera(down),
+            world,
+            front,
+            down,
             period_us: (1e6 / config.rate_hz).round().max(1.0) as u64,
             next: SimTime::ZERO,
             seq: 0,
-            seed,
         })
     }
 
@@ -185,18 +209,10 @@ impl CameraRig {
         }
         let seq = self.seq;
         self.seq = self.seq.wrapping_add(1);
-        // The two cameras render at once, each on a thread.
-        let [front_renderer, down_renderer] = &mut self.renderers;
-        let (world, sensor, seed) = (&self.world, &self.sensor, self.seed);
-        let (front, down) = std::thread::scope(|scope| {
-            let front =
-                scope.spawn(|| frame(front_renderer, world, &self.front, sensor, seed, truth, seq));
-            let down = frame(down_renderer, world, &self.down, sensor, seed, truth, seq);
-            let front = front
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            (front, down)
-        });
+        // The two cameras render at once.
+        self.front_camera.start(truth, seq);
+        let down = self.down_camera.frame(&self.world, truth, seq);
+        let front = self.front_camera.finish();
         Ok(Some(Capture {
             front: front?,
             down: down?,
@@ -230,36 +246,38 @@ impl CameraRig {
     }
 }
 
-/// `camera`'s frame `seq` of `world` at `truth`, through `sensor` with noise from `seed`.
-fn frame(
-    renderer: &mut Renderer,
-    world: &World,
-    camera: &CameraModel,
-    sensor: &RenderConfig,
-    seed: u64,
-    truth: &VehicleTruth,
-    seq: u32,
-) -> Result<CameraFrame, CameraError> {
-    let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
-    renderer.render(
-        world,
-        camera,
-        Vector3::from(truth.position_m),
-        attitude(truth),
-        &mut pixels,
-    )?;
-    let stream = u64::from(seq) << 1 | u64::from(camera.mount == CameraId::Down);
-    sensor.apply(&mut pixels, seed, stream)?;
-    Ok(CameraFrame {
-        camera: camera.mount,
-        seq,
-        capture: truth.t_us,
-        width: camera.width,
-        height: camera.height,
-        intrinsics: camera.intrinsics(),
-        pixels,
-    })
+impl Camera {
+    /// Frame `seq` of `world` at `truth`, through the sensor with noise drawn for `seq`.
+    fn frame(
+        &mut self,
+        world: &World,
+        truth: &VehicleTruth,
+        seq: u32,
+    ) -> Result<CameraFrame, CameraError> {
+        let camera = &self.model;
+        let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
+        self.renderer.render(
+            world,
+            camera,
+            Vector3::from(truth.position_m),
+            attitude(truth),
+            &mut pixels,
+        )?;
+        let stream = u64::from(seq) << 1 | u64::from(camera.mount == CameraId::Down);
+        self.sensor.apply(&mut pixels, self.seed, stream)?;
+        Ok(CameraFrame {
+            camera: camera.mount,
+            seq,
+            capture: truth.t_us,
+            width: camera.width,
+            height: camera.height,
+            intrinsics: camera.intrinsics(),
+            pixels,
+        })
+    }
 }
+
+mod worker;
 
 #[cfg(test)]
 mod tests {
@@ -373,6 +391,41 @@ mod tests {
         };
         assert_eq!(frames(3), frames(3));
         assert_ne!(frames(3).down.pixels, frames(4).down.pixels);
+    }
+
+    #[test]
+    fn the_front_thread_gives_the_frame_the_caller_s_thread_would() {
+        let config = CamerasConfig {
+            sensor: RenderConfig {
+                noise_sigma: 3.0,
+                exposure_gain: 1.0,
+            },
+            ..CamerasConfig::default()
+        };
+        let world = wall_at(3.0);
+        let mut rig = CameraRig::new(&config, world.clone(), 5).unwrap();
+        let mut front = Camera {
+            model: config.front.model(CameraId::Front),
+            renderer: Renderer::default(),
+            sensor: config.sensor,
+            seed: 5,
+        };
+        for k in 0..4u64 {
+            let truth = truth_at(k * 40_000, [0.3 * k as f64, 0.1, -1.0], [0.0; 3]);
+            let capture = rig.capture(&truth).unwrap().unwrap();
+            let seq = capture.truth.seq;
+            assert_eq!(capture.front, front.frame(&world, &truth, seq).unwrap());
+        }
+    }
+
+    #[test]
+    fn a_dropped_rig_ends_its_thread() {
+        let rig = CameraRig::new(&CamerasConfig::default(), World::open_floor(), 1).unwrap();
+        let world = Arc::downgrade(&rig.world);
+        assert_eq!(world.strong_count(), 2, "the rig's and its thread's");
+        drop(rig);
+        // Dropping joins the thread, which held the other reference.
+        assert_eq!(world.strong_count(), 0);
     }
 
     #[test]
