@@ -82,7 +82,7 @@ impl RenderConfig {
             rng.fill_bytes(codes);
             #[cfg(target_arch = "x86_64")]
             if vector_unit.is_avx2() {
-                // SAFETY: only `VectorUnit::detected` gives AVX2, and only on a CPU that has it.
+                // SAFETY: only detection gives AVX2, and only on a CPU that has it.
                 unsafe { self.add_noise_avx2(chunk, codes, magnitudes) };
                 continue;
             }
@@ -255,13 +255,20 @@ mod tests {
             noise_sigma: 7.5,
             exposure_gain: 1.1,
         };
-        let [baseline, widest] = [VectorUnit::BASELINE, VectorUnit::detected()].map(|unit| {
-            let mut pixels = ramp.clone();
-            noisy.apply_on(unit, &mut pixels, 3, 9).unwrap();
-            pixels
-        });
-        assert_ne!(baseline, ramp);
+        let units = VectorUnit::every_detected();
+        let frames: Vec<_> = units
+            .iter()
+            .map(|&unit| {
+                let mut pixels = ramp.clone();
+                noisy.apply_on(unit, &mut pixels, 3, 9).unwrap();
+                pixels
+            })
+            .collect();
+        let baseline = &frames[0];
+        assert_ne!(*baseline, ramp);
         assert!(baseline.contains(&0) && baseline.contains(&255));
-        assert_eq!(baseline, widest);
+        for (unit, frame) in units.iter().zip(&frames) {
+            assert_eq!(baseline, frame, "{unit:?}");
+        }
     }
 }

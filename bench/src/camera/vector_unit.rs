@@ -1,21 +1,27 @@
 //! The vector unit the renderer's and the sensor's loops run on, found at run time: the
-//! build targets every x86-64 CPU (two f64 lanes), and the loops are compiled a second time
-//! for AVX2 (four), which nearly every x86-64 CPU since 2013 has.
+//! build targets every x86-64 CPU (two f64 lanes), and the loops are compiled again for AVX2
+//! (four), which nearly every x86-64 CPU since 2013 has, and the renderer's for AVX-512
+//! (eight, and the conversions between f64 and i64 its texel places need in one
+//! instruction).
 //!
 //! The standard library's `is_x86_feature_detected!` and `#[target_feature]` do this for
-//! the two functions that need it (no crate for so little). IEEE arithmetic gives the same
+//! the functions that need it (no crate for so little). IEEE arithmetic gives the same
 //! result in a vector lane as in a scalar register, and Rust never contracts a multiply and
 //! an add into one fused operation, so the images are the same bit for bit on every unit.
 
 /// A vector unit this CPU has.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub struct VectorUnit(Unit);
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// From the narrowest: each has what those before it have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 enum Unit {
     Baseline,
     #[cfg(target_arch = "x86_64")]
     Avx2,
+    /// F, DQ, VL and BW, as every AVX-512 CPU since 2017 has them.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
 }
 
 impl VectorUnit {
@@ -24,17 +30,43 @@ impl VectorUnit {
 
     /// The widest this CPU has.
     pub fn detected() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return Self(Unit::Avx2);
-        }
-        Self::BASELINE
+        Self::every_detected()
+            .last()
+            .copied()
+            .unwrap_or(Self::BASELINE)
     }
 
-    /// Whether it is AVX2 (which only [`VectorUnit::detected`] gives, on a CPU that has it).
+    /// Every unit this CPU has, from the narrowest.
+    pub fn every_detected() -> Vec<Self> {
+        let mut units = vec![Self::BASELINE];
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") {
+                units.push(Self(Unit::Avx2));
+                if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
+                    units.push(Self(Unit::Avx512));
+                }
+            }
+        }
+        units
+    }
+
+    /// Whether it has AVX2 (which only detection gives, on a CPU that has
+    /// it).
     pub fn is_avx2(self) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if self.0 == Unit::Avx2 {
+        if self.0 >= Unit::Avx2 {
+            return true;
+        }
+        false
+    }
+
+    /// Whether it has AVX-512 (which only detection gives, on a CPU that has
+    /// it).
+    pub fn is_avx512(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if self.0 == Unit::Avx512 {
             return true;
         }
         false

@@ -5,9 +5,9 @@
 //! Each lane does what [`super::first_hit`] and [`TexelCache::brightness`] do for one ray,
 //! operation for operation, so the image is the same bit for bit; only the order of the work
 //! differs. Each step is a loop of its own, short and without branches (selections instead),
-//! which the compiler turns into vector instructions: four lanes at once with AVX2
-//! ([`VectorUnit`]). Fused into one loop a lane, the steps stayed scalar code (callgrind:
-//! the placing alone took 123 instructions a pixel, split 39).
+//! which the compiler turns into vector instructions: four lanes at once with AVX2, eight
+//! with AVX-512 ([`VectorUnit`]). Fused into one loop a lane, the steps stayed scalar code
+//! (callgrind: the placing alone took 123 instructions a pixel, split 39).
 
 use nalgebra::Vector3;
 
@@ -133,8 +133,13 @@ impl Span {
     /// Shades `row`'s pixels, on the vector unit of `frame`.
     pub(super) fn shade(&mut self, frame: &Frame, texels: &mut TexelCache, row: Row) {
         #[cfg(target_arch = "x86_64")]
+        if frame.vector_unit.is_avx512() {
+            // SAFETY: only detection gives AVX-512, and only on a CPU that has it.
+            return unsafe { self.shade_avx512(frame, texels, row) };
+        }
+        #[cfg(target_arch = "x86_64")]
         if frame.vector_unit.is_avx2() {
-            // SAFETY: only `VectorUnit::detected` gives AVX2, and only on a CPU that has it.
+            // SAFETY: only detection gives AVX2, and only on a CPU that has it.
             return unsafe { self.shade_avx2(frame, texels, row) };
         }
         self.shade_lanes(frame, texels, row)
@@ -144,6 +149,13 @@ impl Span {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn shade_avx2(&mut self, frame: &Frame, texels: &mut TexelCache, row: Row) {
+        self.shade_lanes(frame, texels, row)
+    }
+
+    /// [`Span::shade`] compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
+    fn shade_avx512(&mut self, frame: &Frame, texels: &mut TexelCache, row: Row) {
         self.shade_lanes(frame, texels, row)
     }
 

@@ -498,8 +498,8 @@ fn culling_boxes_out_of_view_changes_no_pixel() {
 fn every_vector_unit_draws_the_same_image() {
     // Odd sizes, so that the last tiles are short.
     let world = boxed_corridor();
-    let detected = VectorUnit::detected();
-    let mut differing_pixels = 0;
+    let units = VectorUnit::every_detected();
+    let mut differing_pixels = vec![0; units.len()];
     for (position, attitude) in boxed_corridor_poses() {
         for mount in [CameraId::Down, CameraId::Front] {
             let c = CameraModel {
@@ -507,26 +507,27 @@ fn every_vector_unit_draws_the_same_image() {
                 height: 83,
                 ..camera(mount)
             };
-            let mut images = [VectorUnit::BASELINE, detected].map(|unit| {
-                let mut pixels = vec![0; 157 * 83];
-                Renderer::default()
-                    .render_on(unit, &world, &c, position, attitude, &mut pixels)
-                    .unwrap();
-                pixels
-            });
-            let [baseline, widest] = &mut images;
-            differing_pixels += baseline
+            let images: Vec<_> = units
                 .iter()
-                .zip(widest.iter())
-                .filter(|(a, b)| a != b)
-                .count();
+                .map(|&unit| {
+                    let mut pixels = vec![0; 157 * 83];
+                    Renderer::default()
+                        .render_on(unit, &world, &c, position, attitude, &mut pixels)
+                        .unwrap();
+                    pixels
+                })
+                .collect();
+            let baseline = &images[0];
+            for (differing, image) in differing_pixels.iter_mut().zip(&images) {
+                *differing += baseline.iter().zip(image).filter(|(a, b)| a != b).count();
+            }
             assert!(
                 std_dev(baseline) > 5.0,
                 "{mount:?} at {position:?} sees structure"
             );
         }
     }
-    assert_eq!(differing_pixels, 0, "{detected:?} against the baseline");
+    assert_eq!(differing_pixels, vec![0; units.len()], "{units:?}");
 }
 
 #[test]
