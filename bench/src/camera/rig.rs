@@ -1,7 +1,7 @@
 //! The vehicle's two cameras on the simulation's schedule: at each capture time both
 //! `cam_f` and `cam_d` are rendered from the true pose, the sensor model is applied, and the
-//! truth of what the ground station should measure from them is computed. `cam_f` renders
-//! on a thread of the rig's own ([`worker`]) while `cam_d` renders on the caller's.
+//! truth of what the ground station should measure from them is computed. `cam_d` renders
+//! on a thread of the rig's own ([`worker`]) while `cam_f` renders on the caller's.
 //!
 //! The configuration is the `[cameras]` section of the bench's TOML:
 //!
@@ -134,10 +134,10 @@ pub struct CameraRig {
     world: Arc<World>,
     front: CameraModel,
     down: CameraModel,
-    /// `cam_f`, on its thread.
-    front_camera: Worker,
-    /// `cam_d`, on the caller's.
-    down_camera: Camera,
+    /// `cam_f`, on the caller's thread.
+    front_camera: Camera,
+    /// `cam_d`, on its own.
+    down_camera: Worker,
     period_us: u64,
     next: SimTime,
     seq: u32,
@@ -176,8 +176,8 @@ impl CameraRig {
             config.down.model(CameraId::Down),
         );
         Ok(Self {
-            front_camera: Worker::spawn(camera(front), Arc::clone(&world))?,
-            down_camera: camera(down),
+            front_camera: camera(front),
+            down_camera: Worker::spawn(camera(down), Arc::clone(&world))?,
             world,
             front,
             down,
@@ -209,14 +209,16 @@ impl CameraRig {
         }
         let seq = self.seq;
         self.seq = self.seq.wrapping_add(1);
-        // The two cameras render at once.
-        self.front_camera.start(truth, seq);
-        let down = self.down_camera.frame(&self.world, truth, seq);
-        let front = self.front_camera.finish();
+        // The two cameras render at once; `cam_d`, usually the quicker (the floor, few boxes),
+        // on the thread that has to be woken, so that the caller seldom waits to be woken too.
+        self.down_camera.start(truth, seq);
+        let front = self.front_camera.frame(&self.world, truth, seq);
+        let frame_truth = self.truth(truth, seq);
+        let down = self.down_camera.finish();
         Ok(Some(Capture {
             front: front?,
             down: down?,
-            truth: self.truth(truth, seq),
+            truth: frame_truth,
         }))
     }
 
@@ -394,7 +396,7 @@ mod tests {
     }
 
     #[test]
-    fn the_front_thread_gives_the_frame_the_caller_s_thread_would() {
+    fn the_down_camera_s_thread_gives_the_frame_the_caller_s_thread_would() {
         let config = CamerasConfig {
             sensor: RenderConfig {
                 noise_sigma: 3.0,
@@ -404,8 +406,8 @@ mod tests {
         };
         let world = wall_at(3.0);
         let mut rig = CameraRig::new(&config, world.clone(), 5).unwrap();
-        let mut front = Camera {
-            model: config.front.model(CameraId::Front),
+        let mut down = Camera {
+            model: config.down.model(CameraId::Down),
             renderer: Renderer::default(),
             sensor: config.sensor,
             seed: 5,
@@ -414,7 +416,7 @@ mod tests {
             let truth = truth_at(k * 40_000, [0.3 * k as f64, 0.1, -1.0], [0.0; 3]);
             let capture = rig.capture(&truth).unwrap().unwrap();
             let seq = capture.truth.seq;
-            assert_eq!(capture.front, front.frame(&world, &truth, seq).unwrap());
+            assert_eq!(capture.down, down.frame(&world, &truth, seq).unwrap());
         }
     }
 
