@@ -304,6 +304,17 @@ mod tests {
         }
     }
 
+    /// The default cameras with sensor noise.
+    fn noisy() -> CamerasConfig {
+        CamerasConfig {
+            sensor: RenderConfig {
+                noise_sigma: 3.0,
+                exposure_gain: 1.0,
+            },
+            ..CamerasConfig::default()
+        }
+    }
+
     #[test]
     fn captures_at_the_frame_rate_on_a_500_hz_grid() {
         let mut rig = CameraRig::new(&CamerasConfig::default(), World::open_floor(), 1).unwrap();
@@ -378,13 +389,7 @@ mod tests {
 
     #[test]
     fn the_same_seed_gives_the_same_noisy_frames() {
-        let config = CamerasConfig {
-            sensor: RenderConfig {
-                noise_sigma: 3.0,
-                exposure_gain: 1.0,
-            },
-            ..CamerasConfig::default()
-        };
+        let config = noisy();
         let frames = |seed| {
             let mut rig = CameraRig::new(&config, World::open_floor(), seed).unwrap();
             rig.capture(&truth_at(0, [0.0, 0.0, -1.0], [0.0; 3]))
@@ -397,13 +402,7 @@ mod tests {
 
     #[test]
     fn the_down_camera_s_thread_gives_the_frame_the_caller_s_thread_would() {
-        let config = CamerasConfig {
-            sensor: RenderConfig {
-                noise_sigma: 3.0,
-                exposure_gain: 1.0,
-            },
-            ..CamerasConfig::default()
-        };
+        let config = noisy();
         let world = wall_at(3.0);
         let mut rig = CameraRig::new(&config, world.clone(), 5).unwrap();
         let mut down = Camera {
