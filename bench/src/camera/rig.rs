@@ -1,7 +1,7 @@
 //! The vehicle's two cameras on the simulation's schedule: at each capture time both
 //! `cam_f` and `cam_d` are rendered from the true pose, the sensor model is applied, and the
 //! truth of what the ground station should measure from them is computed. `cam_d` renders
-//! on a thread of the rig's own ([`worker`]) while `cam_f` renders on the caller's.
+//! on a thread of the rig's own (`rig/worker.rs`) while `cam_f` renders on the caller's.
 //!
 //! The configuration is the `[cameras]` section of the bench's TOML:
 //!
