@@ -24,36 +24,46 @@ enum Unit {
     Avx512,
 }
 
+/// Every unit of the target, from the narrowest.
+const ALL_UNITS: &[Unit] = &[
+    Unit::Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Unit::Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Unit::Avx512,
+];
+
 impl VectorUnit {
     /// What every CPU of the target has.
     pub const BASELINE: Self = Self(Unit::Baseline);
 
     /// The widest this CPU has.
     pub fn detected() -> Self {
-        Self::every_detected()
-            .last()
-            .copied()
-            .unwrap_or(Self::BASELINE)
-    }
-
-    /// Every unit this CPU has, from the narrowest.
-    pub fn every_detected() -> Vec<Self> {
-        let mut units = vec![Self::BASELINE];
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
+            // AVX-512 only beside AVX2: `is_avx2` says yes to it.
             if has!("avx2") {
-                units.push(Self(Unit::Avx2));
                 if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
-                    units.push(Self(Unit::Avx512));
+                    return Self(Unit::Avx512);
                 }
+                return Self(Unit::Avx2);
             }
         }
-        units
+        Self::BASELINE
     }
 
-    /// Whether it has AVX2 (which only detection gives, on a CPU that has
-    /// it).
+    /// Every unit this CPU has, from the narrowest: those up to the widest.
+    pub fn every_detected() -> Vec<Self> {
+        let widest = Self::detected();
+        ALL_UNITS
+            .iter()
+            .map(|&unit| Self(unit))
+            .filter(|unit| *unit <= widest)
+            .collect()
+    }
+
+    /// Whether it has AVX2 (which only detection gives, on a CPU that has it).
     pub fn is_avx2(self) -> bool {
         #[cfg(target_arch = "x86_64")]
         if self.0 >= Unit::Avx2 {
@@ -62,8 +72,7 @@ impl VectorUnit {
         false
     }
 
-    /// Whether it has AVX-512 (which only detection gives, on a CPU that has
-    /// it).
+    /// Whether it has AVX-512 (which only detection gives, on a CPU that has it).
     pub fn is_avx512(self) -> bool {
         #[cfg(target_arch = "x86_64")]
         if self.0 == Unit::Avx512 {
