@@ -5,7 +5,7 @@ VENV ?= .venv
 export TAUFLOW_PYTHON ?= $(abspath $(VENV))/bin/python
 export CARGO_TARGET_DIR ?= $(CURDIR)/target
 
-.PHONY: setup demo test lint doc fuzz bench
+.PHONY: setup demo test check-fresh lint doc fuzz bench
 
 ## Install missing Debian packages and the Python test virtualenv.
 setup:
@@ -16,13 +16,23 @@ demo: setup
 	$(CARGO) build --workspace --bins
 	scripts/demo.sh
 
-## Formatting, lints, the whole test suite, and the docs.
+## Formatting, lints, the whole test suite, and the docs. Every test binary runs even when
+## one fails; the last line counts passed and failed over all of them.
 test: setup lint
 	$(CARGO) build --workspace --bins
-	set -o pipefail; $(CARGO) test --workspace 2>&1 | tee "$(CARGO_TARGET_DIR)/test-output.txt"
-	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps
-	@awk '/^test result:/ { p += $$4; f += $$6 } END { printf "tests: %d passed, %d failed\n", p, f }' \
-		"$(CARGO_TARGET_DIR)/test-output.txt"
+	@scripts/test-tools.sh
+	@set -o pipefail; status=0; \
+	TAUFLOW_REQUIRE_VM=1 $(CARGO) test --workspace --no-fail-fast 2>&1 | \
+		tee "$(CARGO_TARGET_DIR)/test-output.txt" || status=1; \
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps || status=1; \
+	awk '/^test result:/ { p += $$4; f += $$6 } END { printf "tests: %d passed, %d failed\n", p, f }' \
+		"$(CARGO_TARGET_DIR)/test-output.txt"; \
+	exit $$status
+
+## `make demo` and `make test` in a bare Debian 12 root (debootstrap --variant=minbase), as on
+## a new machine: scripts/check-fresh.sh. Needs root or sudo; about an hour on two cores.
+check-fresh:
+	scripts/check-fresh.sh
 
 lint:
 	$(CARGO) fmt --all --check

@@ -7,7 +7,8 @@ set -euo pipefail
 venv="${1:-.venv}"
 here="$(cd "$(dirname "$0")/.." && pwd)"
 
-packages=(build-essential pkg-config clang libclang-dev libopencv-dev python3 python3-venv python3-pip tmux)
+# ca-certificates: cargo and pip reach their registries over TLS (a bare Debian lacks it).
+packages=(ca-certificates build-essential pkg-config clang libclang-dev libopencv-dev python3 python3-venv python3-pip tmux)
 # The SocketCAN test's VM (scripts/vm/): qemu, a kernel with CAN modules, its initramfs, candump.
 packages+=(qemu-system-x86 linux-image-amd64 busybox-static xz-utils can-utils)
 

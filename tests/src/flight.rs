@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use protocol::link::bench::VehicleTruth;
 
-use crate::{ChildGuard, binary, free_tcp_endpoint, test_bus};
+use crate::{ChildGuard, Signal, binary, free_tcp_endpoint, test_bus};
 
 /// The three processes of one flight and their files.
 pub struct Flight {
@@ -40,19 +40,6 @@ enum MachineShare {
     Alone {
         _guard: RwLockWriteGuard<'static, ()>,
     },
-}
-
-/// Sends `signal` (a name such as `TERM`, `INT`, `STOP`, `CONT`) to `child` (unless it has
-/// ended: a signal to a reaped process could reach another).
-pub fn signal(child: &mut ChildGuard, signal: &str) {
-    if child.0.try_wait().expect("wait").is_some() {
-        return;
-    }
-    let status = Command::new("kill")
-        .args(["-s", signal, &child.0.id().to_string()])
-        .status()
-        .expect("run kill");
-    assert!(status.success(), "kill -s {signal} failed");
 }
 
 impl Flight {
@@ -207,7 +194,7 @@ impl Flight {
         let status = self.bench().wait_bounded(limit);
         for child in self.stations.iter_mut().chain(self.vehicles.iter_mut()) {
             if child.0.try_wait().expect("wait").is_none() {
-                signal(child, "TERM");
+                child.signal(Signal::SIGTERM);
             }
             child.wait_or_kill(Duration::from_secs(10));
         }

@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+pub use nix::sys::signal::Signal;
+
 pub mod flight;
 
 /// The path of workspace binary `name`, built by `cargo build --workspace --bins` (as
@@ -61,6 +63,18 @@ impl ChildGuard {
         Self(command.spawn().expect("spawn"))
     }
 
+    /// Sends `signal` to the process, unless it has ended: a signal to a reaped process's id
+    /// could reach another process.
+    pub fn signal(&mut self, signal: Signal) {
+        if self.0.try_wait().expect("wait").is_some() {
+            return;
+        }
+        let pid = nix::unistd::Pid::from_raw(self.0.id().cast_signed());
+        if let Err(e) = nix::sys::signal::kill(pid, signal) {
+            panic!("{signal} to {pid}: {e}");
+        }
+    }
+
     /// Waits for the process to end; panics (and the guard kills it) after `limit`.
     pub fn wait_bounded(&mut self, limit: Duration) -> std::process::ExitStatus {
         let start = Instant::now();
@@ -102,6 +116,22 @@ impl Drop for ChildGuard {
     }
 }
 
+/// The ids of the processes whose command line contains `needle`, read from `/proc`
+/// (`pgrep -f` without procps). A process that ends while it is read is left out.
+pub fn processes_running_with(needle: &str) -> Vec<u32> {
+    let entries = std::fs::read_dir("/proc").expect("read /proc");
+    entries
+        .filter_map(|entry| {
+            let entry = entry.ok()?;
+            let pid: u32 = entry.file_name().to_str()?.parse().ok()?;
+            let cmdline = std::fs::read(entry.path().join("cmdline")).ok()?;
+            // Arguments are NUL-separated; joined with spaces as `pgrep -f` matches them.
+            let line = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+            (pid != std::process::id() && line.contains(needle)).then_some(pid)
+        })
+        .collect()
+}
+
 /// A multicast bus number for one test: distinct per test name in this run, in 100..=199
 /// (`mcast:0` is left to people, the protocol crate's tests use 200 and up).
 pub fn test_bus(name: &str) -> String {
@@ -136,4 +166,27 @@ pub fn python() -> PathBuf {
 /// A script under `tests/oracle/`.
 pub fn oracle(script: &str) -> PathBuf {
     package_dir().join("oracle").join(script)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_process_is_found_by_its_command_line_until_it_ends() {
+        // An argument no other process has.
+        let marker = format!("3{}.25", std::process::id());
+        let mut sleeper = ChildGuard::spawn(Command::new("sleep").arg(&marker));
+        let pid = sleeper.0.id();
+        assert_eq!(processes_running_with(&format!("sleep {marker}")), [pid]);
+        sleeper.signal(Signal::SIGTERM);
+        let status = sleeper.wait_bounded(Duration::from_secs(10));
+        assert!(
+            !status.success(),
+            "sleep was not ended by SIGTERM: {status}"
+        );
+        assert!(processes_running_with(&marker).is_empty());
+        // A signal to a process that has ended is not sent.
+        sleeper.signal(Signal::SIGTERM);
+    }
 }

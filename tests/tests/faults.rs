@@ -12,7 +12,8 @@ use std::time::Duration;
 use protocol::can::{CanFrame, MCAST_PORT, encode_datagram, mcast_group};
 use protocol::link::session::{DefaultRole, SessionArgs};
 use protocol::link::{Keys, LinkTopic};
-use tests::flight::{Flight, signal};
+use tests::Signal;
+use tests::flight::Flight;
 
 const MINUTE: Duration = Duration::from_secs(60);
 const FLY_OUT: &str = "arm; take_off 1.0; wait hover; start; wait displacement";
@@ -81,9 +82,9 @@ fn a_bench_paused_past_the_imu_bound_makes_the_vehicle_cut_its_motors() {
     f.start_gcs("arm; take_off 1.0; wait hover", false, &[]);
     f.wait_for("gcs-1.log", "script: done", 3 * MINUTE);
     // The IMU bound is 0.5 s of wall time ([failsafe] imu_timeout_s).
-    signal(f.bench(), "STOP");
+    f.bench().signal(Signal::SIGSTOP);
     std::thread::sleep(Duration::from_millis(1500));
-    signal(f.bench(), "CONT");
+    f.bench().signal(Signal::SIGCONT);
     f.wait_for("vehicle-1.log", "failsafe=ImuLost", MINUTE);
     f.finish(3 * MINUTE);
     let vehicle = f.read("vehicle-1.log");

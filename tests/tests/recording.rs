@@ -13,7 +13,8 @@ use foxglove::Decode;
 use foxglove::messages::{FrameTransform, ImageAnnotations, Log, RawImage, SceneUpdate};
 use protocol::link::recording::RecordingReader;
 use tests::{
-    ChildGuard, binary, free_tcp_endpoint, oracle, package_dir, python, run_bounded, test_bus,
+    ChildGuard, Signal, binary, free_tcp_endpoint, oracle, package_dir, python, run_bounded,
+    test_bus,
 };
 
 /// Messages per channel, read with our reader (the `mcap` crate).
@@ -277,7 +278,7 @@ fn check_finished(dir: &Path) {
 
 #[test]
 fn a_recording_is_finished_on_sigterm_and_ctrl_c() {
-    for signal in ["TERM", "INT"] {
+    for signal in [Signal::SIGTERM, Signal::SIGINT] {
         let dir = tempfile::tempdir().unwrap();
         let mut bench = ChildGuard::spawn(&mut bench_alone(
             dir.path(),
@@ -285,18 +286,11 @@ fn a_recording_is_finished_on_sigterm_and_ctrl_c() {
             &test_bus(&format!("recording_{signal}")),
         ));
         std::thread::sleep(Duration::from_millis(1500));
-        let status = Command::new("kill")
-            .args(["-s", signal, &bench.0.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(status.success());
+        bench.signal(signal);
         let status = bench.wait_bounded(Duration::from_secs(30));
-        assert!(status.success(), "SIG{signal}: {status}");
+        assert!(status.success(), "{signal}: {status}");
         check_finished(dir.path());
-        assert!(
-            dir.path().join("report.md").exists(),
-            "SIG{signal}: no report"
-        );
+        assert!(dir.path().join("report.md").exists(), "{signal}: no report");
     }
 }
 

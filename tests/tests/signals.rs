@@ -11,8 +11,8 @@ use std::time::Duration;
 use protocol::link::gcs_to_vehicle::Guidance;
 use protocol::link::recording::RecordingReader;
 use protocol::link::vehicle_to_gcs::Telemetry;
-use tests::flight::{Flight, signal};
-use tests::{ChildGuard, binary, package_dir, test_bus};
+use tests::flight::Flight;
+use tests::{ChildGuard, Signal, binary, package_dir, processes_running_with, test_bus};
 
 const LIMIT: Duration = Duration::from_secs(180);
 const EXIT: Duration = Duration::from_secs(20);
@@ -38,7 +38,7 @@ fn recorded(path: &Path, key: &str) -> usize {
         .count()
 }
 
-fn the_three_processes_stop_cleanly_on(sig: &str) {
+fn the_three_processes_stop_cleanly_on(sig: Signal) {
     let mut f = Flight::new(&format!("signals_{sig}"));
     let mcap = f.dir().join("run.mcap");
     let guidance = f.dir().join("guidance.jsonl");
@@ -52,47 +52,37 @@ fn the_three_processes_stop_cleanly_on(sig: &str) {
     f.wait_for("gcs-1.log", "script: done", LIMIT);
     // The ground station first (the bench goes on without it), then the bench, then the
     // vehicle, still armed.
-    signal(f.gcs(1), sig);
+    f.gcs(1).signal(sig);
     assert!(f.gcs(1).wait_bounded(EXIT).success(), "{}", f.logs());
     assert!(f.read("gcs-1.log").contains("ground station stopped"));
     assert!(complete_lines::<Telemetry>(&f.dir().join("telemetry-1.jsonl")) > 100);
     assert!(complete_lines::<Guidance>(&guidance) > 100);
 
-    signal(f.bench(), sig);
+    f.bench().signal(sig);
     assert!(f.bench().wait_bounded(EXIT).success(), "{}", f.logs());
     assert_eq!(f.summary()["interrupted"], true);
     let truth = f.truth().len();
     assert_eq!(recorded(&mcap, "bench/truth/state"), truth);
     assert!(f.dir().join("report.md").exists(), "no report");
 
-    signal(f.vehicle(1), sig);
+    f.vehicle(1).signal(sig);
     assert!(f.vehicle(1).wait_bounded(EXIT).success(), "{}", f.logs());
     assert!(f.read("vehicle-1.log").contains("vehicle stopped"));
 }
 
 #[test]
 fn the_ground_station_bench_and_vehicle_stop_cleanly_on_sigterm() {
-    the_three_processes_stop_cleanly_on("TERM");
+    the_three_processes_stop_cleanly_on(Signal::SIGTERM);
 }
 
 #[test]
 fn the_ground_station_bench_and_vehicle_stop_cleanly_on_sigint() {
-    the_three_processes_stop_cleanly_on("INT");
-}
-
-/// Whether any process still runs with `needle` in its command line.
-fn running(needle: &str) -> bool {
-    Command::new("pgrep")
-        .args(["-f", needle])
-        .stdout(Stdio::null())
-        .status()
-        .unwrap()
-        .success()
+    the_three_processes_stop_cleanly_on(Signal::SIGINT);
 }
 
 #[test]
 fn a_scenario_run_stops_on_sigterm_and_sigint_with_its_recording_finished() {
-    for sig in ["TERM", "INT"] {
+    for sig in [Signal::SIGTERM, Signal::SIGINT] {
         let out = tempfile::tempdir().unwrap();
         let bus = test_bus(&format!("signals_scenario_{sig}"));
         let log = std::fs::File::create(out.path().join("bench.log")).unwrap();
@@ -112,7 +102,7 @@ fn a_scenario_run_stops_on_sigterm_and_sigint_with_its_recording_finished() {
             assert!(start.elapsed() < LIMIT, "never flew:\n{}", bench_log());
             std::thread::sleep(Duration::from_millis(50));
         }
-        signal(&mut bench, sig);
+        bench.signal(sig);
         bench.wait_bounded(EXIT);
         // <out>/<scenario>/<variant>-seed<seed>/
         let run = out.path().join("short-hover/default-seed1");
@@ -135,8 +125,8 @@ fn a_scenario_run_stops_on_sigterm_and_sigint_with_its_recording_finished() {
         // The vehicle and the ground station it started read and write in the run's directory.
         let dir = out.path().to_str().unwrap();
         assert!(
-            !running(dir),
-            "SIG{sig}: a process of the run is left running"
+            processes_running_with(dir).is_empty(),
+            "{sig}: a process of the run is left running"
         );
     }
 }

@@ -2,9 +2,10 @@
 //! VM, with `candump` recording the bus, and the capture, reassembled and decoded here,
 //! carries the same transfers as the mcast bus does for the same seed. The VM
 //! (`scripts/vm/boot.sh`) is qemu under TCG booting Debian's kernel with its CAN modules; it
-//! shares the host's root, so it runs the binaries of this build. The test is skipped, with
-//! the reason, only where no VM can run: no qemu, no kernel image with its modules, or qemu
-//! does not start.
+//! shares the host's root, so it runs the binaries of this build. Under `make test` (which
+//! checks the VM's packages first) a VM that cannot run fails the test; under a bare
+//! `cargo test` it is skipped, with the reason: no qemu, no kernel image with its modules,
+//! or qemu does not start.
 //!
 //! In lockstep each node's traffic is a function of the seed, so the comparison is node by
 //! node, transfer by transfer (data type, priority, payload), in order. Left out: the
@@ -226,6 +227,13 @@ exit $status
     };
     let errors = std::fs::read_to_string(&boot_errors).unwrap();
     if status.code() == Some(77) {
+        // `make test` sets TAUFLOW_REQUIRE_VM after checking the VM's packages
+        // (scripts/test-tools.sh): there, a VM that cannot run is a failure, not a skip.
+        assert!(
+            std::env::var_os("TAUFLOW_REQUIRE_VM").is_none(),
+            "no VM could run: {}",
+            errors.trim()
+        );
         eprintln!("skipped: {}", errors.trim());
         return None;
     }
