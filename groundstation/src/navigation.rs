@@ -7,6 +7,9 @@
 //!   Frontal ──S_o──▶ hover ──stopped──▶ Lateral
 //!   Lateral ──S1──▶ hover ──▶ Frontal          Lateral ──S2──▶ hover ──▶ Altitude
 //!   Altitude ──S3──▶ hover ──▶ Frontal         Altitude ──S4──▶ DeadEnd (hover)
+//!   Frontal ──η unknown──▶ hover ──η known, stopped──▶ Frontal
+//!   Lateral ──bound or side watch──▶ hover ──▶ Altitude
+//!   Altitude ──bound or watch above──▶ DeadEnd (hover)
 //!   any ──(vehicle leaves displacement: stop, kill, link-loss hover)──▶ Hover
 //! ```
 //!
@@ -41,6 +44,22 @@
 //! - Altitude: both flows zero, and a climb rate `climb_rate_m_s` decelerated the same way by
 //!   k_av^z ‖V̄_OFz^f − WMA‖ (m/s per px/s), floored at zero.
 //!
+//! Unknown η. Where the vision is unsure the vehicle slows and holds: once η has been unknown
+//! (the fit of eq. 16 failed or is unsure, or no `cam_f` frame came) for longer than
+//! `eta_unknown_hold_s`, the frontal displacement stops (its brief hover, cause
+//! `eta_unknown`), and a frontal displacement starts only while η is known. The vehicle
+//! does the same on board when its η goes stale (`vehicle/src/flight.rs`).
+//!
+//! Bounds (not in the paper, which relies on S2 and S4 alone). A lateral displacement ends
+//! after `max_lateral_m` of travel (integrated from `cam_d`'s flow and the vehicle's
+//! altitude, V = −flow Z / f) or `max_lateral_s`, and when the watch on the side of motion
+//! sees a nearer surface coming ([`crate::vision::rim`]: the leading rim of `cam_f`'s mesh
+//! flowing `side_flow_ratio` times the reference, the WMA of eq. 21, for `side_confirm_s`);
+//! each as S2 would (the altitude displacement follows). An altitude displacement ends
+//! after `max_climb_m` of climb or `max_altitude_s`, and when the top rim sees a surface
+//! above coming, each as S4 would (a dead end). The watches count once the displacement has
+//! settled, as S1–S4 do.
+//!
 //! The side. Chosen when S_o stops the frontal displacement, from the frontal flow: η of
 //! the left and right halves of `cam_f`'s mesh while approaching, each averaged over the
 //! last `side_average_s` (an exponential average); the half with the smaller η sees
@@ -55,6 +74,7 @@ use protocol::link::vehicle_to_gcs::FlightMode;
 use serde::{Deserialize, Serialize};
 
 use crate::vision::ConfigError;
+use crate::vision::rim::RimFlows;
 
 const SECTION: &str = "navigation";
 
@@ -104,6 +124,21 @@ pub struct NavigationConfig {
     pub ramp_s: f64,
     /// After S1 or S3 the displacement goes on this long before its hover, s.
     pub clearance_s: f64,
+    /// The frontal displacement holds once η has been unknown this long, s.
+    pub eta_unknown_hold_s: f64,
+    /// A lateral displacement ends after this much travel, m.
+    pub max_lateral_m: f64,
+    /// Or after this long, s.
+    pub max_lateral_s: f64,
+    /// An altitude displacement ends after this much climb, m.
+    pub max_climb_m: f64,
+    /// Or after this long, s.
+    pub max_altitude_s: f64,
+    /// The watch on the side of motion: the leading rim's flow over the reference that
+    /// means a nearer surface is coming.
+    pub side_flow_ratio: f64,
+    /// For this long, s.
+    pub side_confirm_s: f64,
 }
 
 impl Default for NavigationConfig {
@@ -123,6 +158,13 @@ impl Default for NavigationConfig {
             side_average_s: 2.0,
             ramp_s: 1.0,
             clearance_s: 2.0,
+            eta_unknown_hold_s: 0.3,
+            max_lateral_m: 3.0,
+            max_lateral_s: 30.0,
+            max_climb_m: 2.0,
+            max_altitude_s: 20.0,
+            side_flow_ratio: 1.3,
+            side_confirm_s: 0.3,
         }
     }
 }
@@ -146,6 +188,19 @@ impl NavigationConfig {
         positive("climb_rate_m_s", self.climb_rate_m_s)?;
         positive("stopped_flow_px_s", self.stopped_flow_px_s)?;
         positive("side_average_s", self.side_average_s)?;
+        positive("max_lateral_m", self.max_lateral_m)?;
+        positive("max_lateral_s", self.max_lateral_s)?;
+        positive("max_climb_m", self.max_climb_m)?;
+        positive("max_altitude_s", self.max_altitude_s)?;
+        if !(self.side_flow_ratio.is_finite() && self.side_flow_ratio > 1.0) {
+            return Err(ConfigError::OutOfRange {
+                section: SECTION,
+                field: "side_flow_ratio",
+                value: self.side_flow_ratio,
+                min: 1.0,
+                max: f64::INFINITY,
+            });
+        }
         for (field, value) in [
             ("k_av_lateral", self.k_av_lateral),
             (
@@ -158,6 +213,8 @@ impl NavigationConfig {
             ("altitude_settle_s", self.altitude_settle_s),
             ("ramp_s", self.ramp_s),
             ("clearance_s", self.clearance_s),
+            ("eta_unknown_hold_s", self.eta_unknown_hold_s),
+            ("side_confirm_s", self.side_confirm_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::NotPositive {
@@ -191,6 +248,20 @@ pub enum Cause {
     DeadEnd,
     /// The hover between two modes is over and the vehicle has stopped.
     Stopped,
+    /// η unknown for longer than `eta_unknown_hold_s`.
+    EtaUnknown,
+    /// The lateral displacement travelled `max_lateral_m`.
+    LateralDistanceBound,
+    /// The lateral displacement lasted `max_lateral_s`.
+    LateralTimeBound,
+    /// The watch on the side of motion saw a nearer surface coming.
+    SideObstacle,
+    /// The altitude displacement climbed `max_climb_m`.
+    ClimbBound,
+    /// The altitude displacement lasted `max_altitude_s`.
+    AltitudeTimeBound,
+    /// The watch above saw a surface coming.
+    ObstacleAbove,
 }
 
 /// A state change.
@@ -219,6 +290,16 @@ pub struct NavInputs {
     pub front_deviation_px_s: Option<[f64; 2]>,
     /// η of the left and right halves of `cam_f`'s mesh, 1/s.
     pub half_eta_per_s: Option<[f64; 2]>,
+    /// The WMA of `cam_f`'s flows (eq. 21–22), px/s.
+    pub front_wma_px_s: Option<[f64; 2]>,
+    /// The flow at the rims of `cam_f`'s mesh.
+    pub rim_flow_px_s: Option<RimFlows>,
+    /// How long η has been unknown, s (0: known now; infinite: never known).
+    pub eta_unknown_s: f64,
+    /// The vehicle's altitude, m.
+    pub altitude_m: Option<f64>,
+    /// `cam_d`'s focal length, px.
+    pub down_focal_px: Option<f64>,
 }
 
 /// The references of one step.
@@ -256,10 +337,18 @@ enum Phase {
         side: Side,
         since: SimTime,
         settled: bool,
+        /// The travel so far, m.
+        travel_m: f64,
+        /// Since when the watch on the side of motion has seen a nearer surface.
+        watch_since: Option<SimTime>,
     },
     Altitude {
         since: SimTime,
         settled: bool,
+        /// The altitude it started from, m.
+        from_m: Option<f64>,
+        /// Since when the watch above has seen a surface coming.
+        watch_since: Option<SimTime>,
     },
     /// S1 or S3 has risen: the avoidance `of` goes on until `until`, then the hover
     /// (cause `cause`) before the frontal displacement.
@@ -290,7 +379,13 @@ pub struct Navigator {
     deviation: [f64; 2],
     displacement_since: SimTime,
     ramp: f64,
+    /// The time of the last step.
+    last_step: Option<SimTime>,
 }
+
+/// Below this reference flow (|WMA|) the watch on the side of motion says nothing: the
+/// displacement has stopped, and no ratio to it means anything, px/s.
+const MIN_WATCH_REFERENCE_PX_S: f64 = 1.0;
 
 fn seconds(s: f64) -> std::time::Duration {
     std::time::Duration::from_secs_f64(s)
@@ -309,6 +404,7 @@ impl Navigator {
             deviation: [0.0; 2],
             displacement_since: SimTime::ZERO,
             ramp: 1.0,
+            last_step: None,
         })
     }
 
@@ -381,6 +477,10 @@ impl Navigator {
             self.deviation = d;
         }
         self.track_stop(t, inputs.down_flow_px_s);
+        let dt_s = self
+            .last_step
+            .map_or(0.0, |last| t.saturating_since(last).as_secs_f64());
+        self.last_step = Some(t);
         let displacing = inputs.vehicle_mode == Some(FlightMode::Displacement);
         if !displacing {
             if self.phase != Phase::Idle {
@@ -389,7 +489,7 @@ impl Navigator {
             return step;
         }
         let a = inputs.alarms;
-        let step = self.transition(t, inputs, a, step);
+        let step = self.transition(t, dt_s, inputs, a, step);
         if matches!(self.phase, Phase::Frontal | Phase::Lateral { .. }) {
             if step
                 .transitions
@@ -408,7 +508,15 @@ impl Navigator {
         step
     }
 
-    fn transition(&mut self, t: SimTime, inputs: &NavInputs, a: Alarms, mut step: Step) -> Step {
+    fn transition(
+        &mut self,
+        t: SimTime,
+        dt_s: f64,
+        inputs: &NavInputs,
+        a: Alarms,
+        mut step: Step,
+    ) -> Step {
+        let eta_known = inputs.eta_unknown_s <= self.config.eta_unknown_hold_s;
         match self.phase {
             Phase::Idle => {
                 self.go(t, Phase::Frontal, Cause::Start, &mut step);
@@ -431,22 +539,28 @@ impl Navigator {
                 if a.s_o {
                     self.side = self.choose_side();
                     self.pause(t, NavState::Lateral, Cause::ObstacleAhead, &mut step);
+                } else if !eta_known {
+                    self.pause(t, NavState::Frontal, Cause::EtaUnknown, &mut step);
                 }
             }
             Phase::Pause { next, until } => {
                 let stopped = self
                     .stopped_since
                     .is_some_and(|s| t >= s + seconds(self.config.stopped_for_s));
-                if t >= until && stopped {
+                if t >= until && stopped && (next != NavState::Frontal || eta_known) {
                     let phase = match next {
                         NavState::Lateral => Phase::Lateral {
                             side: self.side,
                             since: t,
                             settled: false,
+                            travel_m: 0.0,
+                            watch_since: None,
                         },
                         NavState::Altitude => Phase::Altitude {
                             since: t,
                             settled: false,
+                            from_m: inputs.altitude_m,
+                            watch_since: None,
                         },
                         _ => Phase::Frontal,
                     };
@@ -458,40 +572,96 @@ impl Navigator {
                 side,
                 since,
                 settled,
+                travel_m,
+                watch_since,
             } => {
-                if !settled {
-                    if t >= since + seconds(self.config.lateral_settle_s) {
-                        self.phase = Phase::Lateral {
-                            side,
-                            since,
-                            settled: true,
-                        };
-                        step.reset_alarms = true;
-                    }
-                } else if a.s1 {
+                let c = self.config;
+                let travel_m = travel_m + lateral_speed_m_s(inputs).unwrap_or(0.0) * dt_s;
+                let settled_now = settled || t >= since + seconds(c.lateral_settle_s);
+                let rim = inputs.rim_flow_px_s.and_then(|r| match side {
+                    Side::Left => r.x_px_s[0],
+                    Side::Right => r.x_px_s[1],
+                });
+                let reference = inputs.front_wma_px_s.map(|w| w[0]);
+                let watch_since = (settled_now && nearer(rim, reference, c.side_flow_ratio))
+                    .then(|| watch_since.unwrap_or(t));
+                let watched = watch_since.is_some_and(|w| t >= w + seconds(c.side_confirm_s));
+                self.phase = Phase::Lateral {
+                    side,
+                    since,
+                    settled: settled_now,
+                    travel_m,
+                    watch_since,
+                };
+                if settled_now && !settled {
+                    step.reset_alarms = true;
+                } else if settled && a.s1 {
                     self.clear(
                         t,
                         Avoidance::Lateral(side),
                         Cause::CrossedLaterally,
                         &mut step,
                     );
-                } else if a.s2 {
-                    self.pause(t, NavState::Altitude, Cause::BlockedLaterally, &mut step);
+                    return step;
+                }
+                let blocked = if settled && a.s2 {
+                    Some(Cause::BlockedLaterally)
+                } else if watched {
+                    Some(Cause::SideObstacle)
+                } else if travel_m >= c.max_lateral_m {
+                    Some(Cause::LateralDistanceBound)
+                } else if t >= since + seconds(c.max_lateral_s) {
+                    Some(Cause::LateralTimeBound)
+                } else {
+                    None
+                };
+                if let Some(cause) = blocked {
+                    self.pause(t, NavState::Altitude, cause, &mut step);
                 }
             }
-            Phase::Altitude { since, settled } => {
-                if !settled {
-                    if t >= since + seconds(self.config.altitude_settle_s) {
-                        self.phase = Phase::Altitude {
-                            since,
-                            settled: true,
-                        };
-                        step.reset_alarms = true;
-                    }
-                } else if a.s3 {
+            Phase::Altitude {
+                since,
+                settled,
+                from_m,
+                watch_since,
+            } => {
+                let c = self.config;
+                let from_m = from_m.or(inputs.altitude_m);
+                let settled_now = settled || t >= since + seconds(c.altitude_settle_s);
+                let rim = inputs.rim_flow_px_s.and_then(|r| r.y_px_s[0]);
+                let reference = inputs.front_wma_px_s.map(|w| w[1]);
+                let watch_since = (settled_now && nearer(rim, reference, c.side_flow_ratio))
+                    .then(|| watch_since.unwrap_or(t));
+                let watched = watch_since.is_some_and(|w| t >= w + seconds(c.side_confirm_s));
+                let climbed_m = match (from_m, inputs.altitude_m) {
+                    (Some(from), Some(now)) => now - from,
+                    _ => 0.0,
+                };
+                self.phase = Phase::Altitude {
+                    since,
+                    settled: settled_now,
+                    from_m,
+                    watch_since,
+                };
+                if settled_now && !settled {
+                    step.reset_alarms = true;
+                } else if settled && a.s3 {
                     self.clear(t, Avoidance::Altitude, Cause::CrossedInAltitude, &mut step);
-                } else if a.s4 {
-                    self.go(t, Phase::DeadEnd, Cause::DeadEnd, &mut step);
+                    return step;
+                }
+                let dead_end = if settled && a.s4 {
+                    Some(Cause::DeadEnd)
+                } else if watched {
+                    Some(Cause::ObstacleAbove)
+                } else if climbed_m >= c.max_climb_m {
+                    Some(Cause::ClimbBound)
+                } else if t >= since + seconds(c.max_altitude_s) {
+                    Some(Cause::AltitudeTimeBound)
+                } else {
+                    None
+                };
+                if let Some(cause) = dead_end {
+                    self.go(t, Phase::DeadEnd, cause, &mut step);
                 }
             }
             Phase::Clearing { .. } => self.end_clearance(t, &mut step),
@@ -552,6 +722,25 @@ impl Navigator {
             to: self.state(),
             cause,
         });
+    }
+}
+
+/// The vehicle's lateral speed from `cam_d`'s flow, |V_y| = |flow_y| Z / f, m/s.
+fn lateral_speed_m_s(inputs: &NavInputs) -> Option<f64> {
+    let [_, flow_y] = inputs.down_flow_px_s?;
+    let altitude = inputs.altitude_m.filter(|a| *a > 0.0)?;
+    let focal = inputs.down_focal_px.filter(|f| *f > 0.0)?;
+    Some(flow_y.abs() * altitude / focal)
+}
+
+/// The watch on the side of motion: whether the leading rim's flow is `ratio` times the
+/// reference (along the reference's own direction) or more.
+fn nearer(rim_px_s: Option<f64>, reference_px_s: Option<f64>, ratio: f64) -> bool {
+    match (rim_px_s, reference_px_s) {
+        (Some(rim), Some(reference)) if reference.abs() >= MIN_WATCH_REFERENCE_PX_S => {
+            rim * reference.signum() >= ratio * reference.abs()
+        }
+        _ => false,
     }
 }
 

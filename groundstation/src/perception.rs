@@ -12,7 +12,9 @@
 //! Staleness. A frame that gives no measurement (the first one, a tracking failure, a
 //! `cam_d` frame whose points the outlier test all refused: the Kalman filter predicts) still
 //! produces guidance, with the camera's last values and `staleness_us` = time since the last
-//! frame that did. When frames stop coming (link loss), a report goes out once no frame of
+//! frame that did. A `cam_f` frame whose η is unknown (the fit of eq. 16 failed or is unsure)
+//! gives no measurement either, and its guidance says so: η and the frontal flows `None`,
+//! never 0; the navigation holds once η has been unknown for `eta_unknown_hold_s`. When frames stop coming (link loss), a report goes out once no frame of
 //! that camera has arrived for `frame_timeout_ms` of station time, and again every such
 //! period, with the last values and their age (`staleness_us`, up to the report's time), so
 //! the vehicle knows the flow it holds is old.
@@ -123,6 +125,10 @@ pub struct Perception {
     nav_time: SimTime,
     transitions: Vec<Transition>,
     focal_px: Option<f64>,
+    /// The vehicle's altitude from its last telemetry, m.
+    altitude_m: Option<f64>,
+    /// When (station time) the last `cam_f` frame with a known η was processed.
+    eta_known_at: Option<SimTime>,
 }
 
 fn index(camera: CameraId) -> usize {
@@ -150,6 +156,8 @@ impl Perception {
             nav_time: SimTime::ZERO,
             transitions: Vec::new(),
             focal_px: None,
+            altitude_m: None,
+            eta_known_at: None,
             pipeline: Pipeline::new(vision, config.rotation_compensation)?,
             config,
             tracks: [CameraTrack::default(); 2],
@@ -191,6 +199,7 @@ impl Perception {
         self.pipeline
             .on_rates(telemetry.t_us, telemetry.body_rates_rad_s);
         self.vehicle_mode = Some(telemetry.mode);
+        self.altitude_m = Some(telemetry.altitude_m).filter(|a| a.is_finite());
         self.navigate(telemetry.t_us);
     }
 
@@ -209,13 +218,18 @@ impl Perception {
                 .down
                 .filter(|_| down_fresh)
                 .map(|m| [m.flow_x_px_s, m.flow_y_px_s]),
-            front_deviation_px_s: self.front.map(|m| {
-                [
-                    deviation_px_s(m.flow_px_s[0], m.wma_px_s[0]),
-                    deviation_px_s(m.flow_px_s[1], m.wma_px_s[1]),
-                ]
+            front_deviation_px_s: self.front.and_then(|m| {
+                let flow = m.flow_px_s?;
+                Some([0, 1].map(|axis| deviation_px_s(flow[axis], m.wma_px_s[axis])))
             }),
+            front_wma_px_s: self.front.map(|m| m.wma_px_s),
+            rim_flow_px_s: self.front.and_then(|m| m.rim_flow_px_s),
             half_eta_per_s: self.front.and_then(|m| m.half_eta_per_s),
+            eta_unknown_s: self
+                .eta_known_at
+                .map_or(f64::INFINITY, |k| t.saturating_since(k).as_secs_f64()),
+            altitude_m: self.altitude_m,
+            down_focal_px: self.focal_px,
         };
         let step = self.navigator.update(t, &inputs);
         if step.reset_alarms {
@@ -257,7 +271,7 @@ impl Perception {
             Ok(FrameOutput::Front(Some(m))) => {
                 self.front = Some(m);
                 self.alarms = alarms_of(&m);
-                true
+                m.eta_per_s.is_some()
             }
             Ok(_) => false,
             Err(e) => {
@@ -274,6 +288,9 @@ impl Perception {
             self.focal_px = Some(f64::from(frame.intrinsics.fx_px));
         }
         let t = frame.capture.max(arrival) + micros(self.config.processing_latency_ms);
+        if measured && frame.camera == CameraId::Front {
+            self.eta_known_at = Some(t);
+        }
         self.navigate(t);
         Ok(self.guidance(frame.camera, frame.seq, frame.capture, t, frame.capture))
     }
@@ -305,7 +322,7 @@ impl Perception {
                 f.points_px.iter().copied().map(image).collect()
             }),
             flow_px_s: field.map_or_else(Vec::new, |f| f.flow_px_s.clone()),
-            eta_per_s: front.map(|m| m.eta_per_s),
+            eta_per_s: front.and_then(|m| m.eta_per_s),
             eta_threshold_per_s: self.pipeline.config().obstacle.eta_threshold_per_s,
             foe_px: front.and_then(|m| m.foe_px).map(image),
         }
@@ -364,8 +381,8 @@ impl Perception {
             climb_rate_ref_m_s: references.climb_rate_m_s,
             down_focal_px: self.focal_px,
             divergence_per_s: down.and_then(|m| m.divergence_per_s),
-            eta_per_s: front.map(|m| m.eta_per_s),
-            front_flow_px_s: front.map(|m| m.flow_px_s),
+            eta_per_s: front.and_then(|m| m.eta_per_s),
+            front_flow_px_s: front.and_then(|m| m.flow_px_s),
             front_wma_px_s: front.map(|m| m.wma_px_s),
             alarms: self.alarms,
         }
@@ -405,6 +422,7 @@ pub enum FrameRejected {
 mod tests {
     use super::*;
     use protocol::link::Intrinsics;
+    use protocol::link::gcs_to_vehicle::NavState;
 
     /// A textured frame shifted by `shift_px` columns.
     fn frame(camera: CameraId, seq: u32, t_us: u64, shift_px: usize) -> CameraFrame {
@@ -544,6 +562,69 @@ mod tests {
             Err(FrameRejected::Pipeline(_))
         ));
         assert_eq!((p.stats().out_of_order, p.stats().errors), (1, 1));
+    }
+
+    /// A frame of independent noise: no flow to track, so no fit of eq. 16.
+    fn noise(camera: CameraId, seq: u32, t_us: u64) -> CameraFrame {
+        let mut f = frame(camera, seq, t_us, 0);
+        let mut state = 0x9E37_79B9_7F4A_7C15_u64 ^ u64::from(seq);
+        for p in &mut f.pixels {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            *p = (state >> 56) as u8;
+        }
+        f
+    }
+
+    #[test]
+    fn an_unsure_eta_goes_out_unknown_and_holds_the_frontal_displacement() {
+        let mut p = perception();
+        let telemetry = |p: &mut Perception, t_us: u64, mode: FlightMode| {
+            p.on_telemetry(&crate::testing::telemetry(t_us, mode));
+        };
+        let displacing = |p: &mut Perception, t_us: u64| {
+            telemetry(p, t_us, FlightMode::Displacement);
+        };
+        // Hovering before a textured wall sliding past: η known, ≈ 0.
+        let mut t_us = 0;
+        for seq in 0..10 {
+            telemetry(&mut p, t_us, FlightMode::Hovering);
+            let g = p
+                .on_frame(
+                    &frame(CameraId::Front, seq, t_us, seq as usize),
+                    SimTime::from_micros(t_us),
+                )
+                .unwrap();
+            if seq > 0 {
+                let eta = g.eta_per_s.expect("η known on a textured wall");
+                assert!(eta.abs() < 0.1, "{eta}");
+                assert!(g.front_flow_px_s.is_some());
+            }
+            t_us += 33_333;
+        }
+        // The operator's start: the frontal displacement, η known.
+        displacing(&mut p, t_us);
+        assert_eq!(p.navigator().state(), NavState::Frontal);
+        // Noise: η unknown, never 0, and the frontal displacement holds after 0.3 s.
+        for seq in 10..30 {
+            displacing(&mut p, t_us);
+            let g = p
+                .on_frame(&noise(CameraId::Front, seq, t_us), SimTime::from_micros(t_us))
+                .unwrap();
+            assert_eq!(g.eta_per_s, None, "frame {seq}");
+            assert_eq!(g.front_flow_px_s, None, "frame {seq}");
+            assert!(!g.alarms.s_o);
+            t_us += 33_333;
+        }
+        let transitions = p.take_transitions();
+        assert_eq!(
+            transitions.last().map(|t| (t.to, t.cause)),
+            Some((NavState::Hover, crate::navigation::Cause::EtaUnknown)),
+            "{transitions:?}"
+        );
+        // The held η's frames count as unmeasured.
+        assert_eq!(p.stats().measured, 9);
     }
 
     #[test]

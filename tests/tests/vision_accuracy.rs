@@ -177,7 +177,7 @@ const WALL_X_M: f64 = 6.0;
 
 /// Flies cam_f straight at a wall `WALL_X_M` ahead at `SPEED_M_S` with `config`, to
 /// 0.45 m; returns, per frame pair, (capture time, η, S_o).
-fn approach_wall_with(config: VisionConfig) -> Vec<(f64, f64, bool)> {
+fn approach_wall_with(config: VisionConfig) -> Vec<(f64, Option<f64>, bool)> {
     let world = World {
         boxes: vec![wall_at(WALL_X_M)],
         ..World::open_floor()
@@ -210,6 +210,7 @@ fn time_to_contact_is_within_10_percent_from_4_m_to_half_a_metre() {
             continue;
         }
         let truth = SPEED_M_S / distance;
+        let eta = eta.unwrap_or_else(|| panic!("at {distance:.2} m: η unknown"));
         let error = (eta - truth).abs() / truth;
         if error > worst.0 {
             worst = (error, distance);

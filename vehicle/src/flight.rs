@@ -6,7 +6,8 @@
 //! ground station takes the divergence out of the flow, eq. 9); with no fresh measurement
 //! (no ground station, a link loss, below the guidance's least altitude) they are zero. In
 //! the ground station's frontal state the anti-collision law of eq. 41 adds its prevention
-//! pitch.
+//! pitch; without a fresh η there it cannot, so the vehicle holds position instead of
+//! flying ahead (an event says when, and when η is back).
 //! Pure: the node gives it messages and sends what it returns.
 
 use protocol::SimTime;
@@ -46,6 +47,13 @@ pub enum FlightEvent {
         t: SimTime,
         /// Why.
         reason: String,
+    },
+    /// The frontal displacement held (`held`) because η had gone stale, or let go again.
+    FrontalHold {
+        /// When.
+        t: SimTime,
+        /// Held from now on, or let go.
+        held: bool,
     },
     /// A failsafe took over (or, with `Failsafe::None`, ended).
     Failsafe {
@@ -97,6 +105,8 @@ pub struct FlightController {
     commands: [i16; 4],
     stats: LoopStats,
     events: Vec<FlightEvent>,
+    /// Holding the frontal displacement for want of a fresh η.
+    frontal_held: bool,
 }
 
 impl FlightController {
@@ -124,6 +134,7 @@ impl FlightController {
             commands: [0; 4],
             stats: LoopStats::default(),
             events: Vec::new(),
+            frontal_held: false,
             config,
         })
     }
@@ -368,19 +379,28 @@ impl FlightController {
 
         self.commands = if out.motors_on {
             let displacing = out.mode == FlightMode::Displacement;
+            let frontal = displacing && self.guidance.state() == Some(NavState::Frontal);
+            let eta_per_s = self.guidance.eta_per_s(t);
+            // Flying ahead blind is not flying ahead: without a fresh η, eq. 41 cannot
+            // brake, so the frontal displacement holds position until η comes back.
+            let held = frontal && eta_per_s.is_none();
+            if held != self.frontal_held {
+                self.frontal_held = held;
+                self.events.push(FlightEvent::FrontalHold { t, held });
+            }
             // In every airborne mode, taking off and landing too: the attitude estimate
             // drifts after a hard braking, and with no flow to hold on, so would the vehicle.
-            let input = self
-                .guidance
-                .flow_input(t, altitude.altitude_m, !displacing, &self.tilt);
+            let input =
+                self.guidance
+                    .flow_input(t, altitude.altitude_m, !displacing || held, &self.tilt);
             let tilt = self
                 .flow_speed
                 .update(&input, attitude.dt_s, altitude.altitude_m);
-            let pitch_rad = if displacing && self.guidance.state() == Some(NavState::Frontal) {
+            let pitch_rad = if frontal {
                 prevented_pitch_rad(
                     &self.config.anti_collision,
                     tilt.pitch_rad,
-                    self.guidance.eta_per_s(t),
+                    eta_per_s,
                     self.config.flow_speed.max_tilt_rad,
                 )
             } else {
@@ -652,6 +672,70 @@ mod tests {
         f.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
         fly(&mut f, 2000, 10_000_000);
         assert_eq!(f.status().failsafe, Failsafe::None);
+    }
+
+    /// The ground station's frontal guidance for `cam_f`'s frame captured at `t_us`, with
+    /// η when `eta`.
+    fn frontal_guidance(t_us: u64, eta: bool) -> Guidance {
+        Guidance {
+            t_us: SimTime::from_micros(t_us + 2000),
+            camera: protocol::link::CameraId::Front,
+            frame_seq: (t_us / 33_333) as u32,
+            capture_us: SimTime::from_micros(t_us),
+            staleness_us: 0,
+            state: NavState::Frontal,
+            flow_x_px_s: Some(0.0),
+            flow_y_px_s: Some(0.0),
+            flow_ref_x_px_s: -60.0,
+            flow_ref_y_px_s: 0.0,
+            climb_rate_ref_m_s: 0.0,
+            down_focal_px: Some(160.0),
+            divergence_per_s: None,
+            eta_per_s: eta.then_some(0.05),
+            front_flow_px_s: None,
+            front_wma_px_s: None,
+            alarms: protocol::link::gcs_to_vehicle::Alarms::default(),
+        }
+    }
+
+    fn frontal_holds(f: &mut FlightController) -> Vec<bool> {
+        f.take_events()
+            .into_iter()
+            .filter_map(|e| match e {
+                FlightEvent::FrontalHold { held, .. } => Some(held),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_frontal_displacement_without_a_fresh_eta_holds_until_eta_is_back() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.request(ModeRequest::Arm).unwrap();
+        f.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
+        fly(&mut f, 2000, 6_000_000);
+        assert_eq!(f.request(ModeRequest::Start), Ok(FlightMode::Displacement));
+        // Frames every 33 ms with η: flying ahead.
+        let mut t_us = 6_000_000;
+        let mut step = |f: &mut FlightController, until_us: u64, eta: bool| {
+            while t_us < until_us {
+                f.on_guidance(&frontal_guidance(t_us, eta));
+                fly(f, t_us, t_us + 34_000);
+                t_us += 34_000;
+            }
+        };
+        step(&mut f, 7_000_000, true);
+        assert!(frontal_holds(&mut f).is_empty());
+        // η unknown from now on: once the last η is older than max_age_s (0.5 s), hold.
+        step(&mut f, 7_400_000, false);
+        assert!(frontal_holds(&mut f).is_empty(), "held before η went stale");
+        step(&mut f, 8_000_000, false);
+        assert_eq!(frontal_holds(&mut f), [true]);
+        assert_eq!(f.status().mode, FlightMode::Displacement);
+        // η back: on again.
+        step(&mut f, 8_200_000, true);
+        assert_eq!(frontal_holds(&mut f), [false]);
     }
 
     #[test]

@@ -279,6 +279,20 @@ fn link_event(event: &FlightEvent) -> Event {
             kind: "uplink_rejected".into(),
             message: reason.clone(),
         },
+        FlightEvent::FrontalHold { t, held } => Event {
+            t_us: *t,
+            severity: if *held {
+                Severity::Warning
+            } else {
+                Severity::Info
+            },
+            kind: "frontal_hold".into(),
+            message: if *held {
+                "no fresh η: the frontal displacement holds position".into()
+            } else {
+                "η is fresh again: the frontal displacement goes on".into()
+            },
+        },
         FlightEvent::Failsafe {
             t,
             failsafe,
@@ -300,6 +314,12 @@ fn log(event: &FlightEvent) {
     match event {
         FlightEvent::Mode { t, from, to } => tracing::info!(%t, ?from, ?to, "mode"),
         FlightEvent::Rejected { t, reason } => tracing::warn!(%t, %reason, "uplink rejected"),
+        FlightEvent::FrontalHold { t, held: true } => {
+            tracing::warn!(%t, "no fresh η: the frontal displacement holds position")
+        }
+        FlightEvent::FrontalHold { t, held: false } => {
+            tracing::info!(%t, "η is fresh again: the frontal displacement goes on")
+        }
         FlightEvent::Failsafe {
             t,
             failsafe,

@@ -418,3 +418,205 @@ fn bad_settings_name_the_field() {
     };
     assert!(Navigator::new(config).is_err());
 }
+
+/// `inputs` with η unknown for `unknown_s`.
+fn unsure(unknown_s: f64, inputs: NavInputs) -> NavInputs {
+    NavInputs {
+        eta_unknown_s: unknown_s,
+        ..inputs
+    }
+}
+
+#[test]
+fn eta_unknown_too_long_holds_the_frontal_displacement_until_it_is_known_again() {
+    let (mut n, t) = into(NavState::Frontal);
+    // Unknown for 0.2 s: within eta_unknown_hold_s (0.3 s), on.
+    assert!(run(&mut n, t + 10, t + 500, &unsure(0.2, moving(Alarms::default()))).is_empty());
+    let step = n.update(at(t + 510), &unsure(0.4, moving(Alarms::default())));
+    assert_eq!(
+        states(&step.transitions),
+        [(NavState::Hover, Cause::EtaUnknown)]
+    );
+    assert_eq!(n.references(), References::default());
+    // Stopped, the pause over, but still unsure: no frontal displacement.
+    assert!(run(&mut n, t + 520, t + 3000, &unsure(5.0, stopped(Alarms::default()))).is_empty());
+    assert_eq!(n.state(), NavState::Hover);
+    // Known again: on.
+    let back = run(&mut n, t + 3010, t + 3100, &stopped(Alarms::default()));
+    assert_eq!(states(&back), [(NavState::Frontal, Cause::Stopped)]);
+}
+
+#[test]
+fn a_start_with_eta_never_known_goes_no_further_than_its_brief_hover() {
+    let mut n = navigator();
+    let transitions = run(&mut n, 0, 2000, &unsure(f64::INFINITY, stopped(Alarms::default())));
+    assert_eq!(
+        states(&transitions),
+        [
+            (NavState::Frontal, Cause::Start),
+            (NavState::Hover, Cause::EtaUnknown)
+        ]
+    );
+    assert_eq!(n.references(), References::default());
+}
+
+/// Sliding at `flow_y` px/s of `cam_d` at 1 m with f = 160 px: |V_y| = flow_y / 160 m/s.
+fn sliding(flow_y: f64) -> NavInputs {
+    NavInputs {
+        down_flow_px_s: Some([0.0, flow_y]),
+        altitude_m: Some(1.0),
+        down_focal_px: Some(160.0),
+        ..moving(Alarms::default())
+    }
+}
+
+#[test]
+fn a_lateral_displacement_ends_at_its_distance_bound_as_if_blocked() {
+    let (mut n, t) = into(NavState::Lateral);
+    // 3 m at 0.3125 m/s: 9.6 s, less what into() already slid (nothing: no altitude there).
+    let transitions = run(&mut n, t + 10, t + 9_500, &sliding(50.0));
+    assert!(transitions.is_empty(), "{transitions:?}");
+    let transitions = run(&mut n, t + 9_510, t + 9_700, &sliding(50.0));
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::LateralDistanceBound)]
+    );
+    // The altitude displacement follows, as after S2.
+    run(&mut n, t + 9_710, t + 12_000, &stopped(Alarms::default()));
+    assert_eq!(n.state(), NavState::Altitude);
+}
+
+#[test]
+fn a_lateral_displacement_with_no_measure_of_its_travel_ends_at_its_time_bound() {
+    let (mut n, t) = into(NavState::Lateral);
+    // into() entered Lateral at 1.01 s (S_o at 10 ms, then the 1 s pause), t = 3.51 s; the
+    // bound is 30 s after that.
+    assert_eq!(t, 3510);
+    assert!(run(&mut n, t + 10, 31_000, &moving(Alarms::default())).is_empty());
+    let transitions = run(&mut n, 31_010, 31_100, &moving(Alarms::default()));
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::LateralTimeBound)]
+    );
+}
+
+/// `inputs` with the reference (WMA) of `cam_f`'s lateral and vertical flows and the flows at
+/// its left, right, top and bottom rims.
+fn watching(reference: [f64; 2], rims: [f64; 4], inputs: NavInputs) -> NavInputs {
+    NavInputs {
+        front_wma_px_s: Some(reference),
+        rim_flow_px_s: Some(RimFlows {
+            x_px_s: [Some(rims[0]), Some(rims[1])],
+            y_px_s: [Some(rims[2]), Some(rims[3])],
+        }),
+        ..inputs
+    }
+}
+
+#[test]
+fn a_nearer_surface_on_the_side_of_motion_ends_the_slide() {
+    // Sliding left (the default side): the world flows to +x, the left rim leads.
+    let (mut n, t) = into(NavState::Lateral);
+    // A nearer surface at the trailing (right) rim, or the leading rim at 1.2 times the
+    // reference: nothing.
+    let calm = watching([20.0, 0.0], [24.0, 60.0, 0.0, 0.0], moving(Alarms::default()));
+    assert!(run(&mut n, t + 10, t + 2000, &calm).is_empty());
+    // The leading rim at 1.5 times: after side_confirm_s (0.3 s).
+    let near = watching([20.0, 0.0], [30.0, 20.0, 0.0, 0.0], moving(Alarms::default()));
+    assert!(run(&mut n, t + 2010, t + 2250, &near).is_empty());
+    let transitions = run(&mut n, t + 2260, t + 2400, &near);
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::SideObstacle)]
+    );
+}
+
+#[test]
+fn the_side_watch_waits_for_the_slide_to_settle() {
+    let mut n = navigator();
+    n.update(at(0), &moving(Alarms::default()));
+    n.update(at(10), &moving(s_o()));
+    // The 1 s pause: Lateral from 1.01 s, settled (lateral_settle_s, 1 s here) at 2.01 s.
+    run(&mut n, 20, 1010, &stopped(Alarms::default()));
+    assert_eq!(n.state(), NavState::Lateral);
+    // Before, the start's overshoot may read as a nearer surface: nothing.
+    let near = watching([20.0, 0.0], [40.0, 20.0, 0.0, 0.0], moving(Alarms::default()));
+    assert!(run(&mut n, 1020, 2000, &near).is_empty());
+    // Counted from 2.01 s: side_confirm_s later.
+    assert!(run(&mut n, 2010, 2300, &near).is_empty());
+    let transitions = run(&mut n, 2310, 2400, &near);
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::SideObstacle)]
+    );
+}
+
+#[test]
+fn an_altitude_displacement_ends_in_a_dead_end_at_its_climb_bound_or_under_a_surface() {
+    let (mut n, t) = into(NavState::Altitude);
+    let at_altitude = |altitude_m: f64| NavInputs {
+        altitude_m: Some(altitude_m),
+        ..moving(Alarms::default())
+    };
+    // The climb counts from the first altitude heard in the displacement.
+    n.update(at(t + 10), &at_altitude(1.0));
+    assert!(run(&mut n, t + 20, t + 100, &at_altitude(2.9)).is_empty());
+    let step = n.update(at(t + 110), &at_altitude(3.05));
+    assert_eq!(
+        states(&step.transitions),
+        [(NavState::DeadEnd, Cause::ClimbBound)]
+    );
+
+    // Climbing: the world flows to +y (down the image); the top rim leads.
+    let (mut n, t) = into(NavState::Altitude);
+    let under = watching([0.0, 15.0], [0.0, 0.0, 25.0, 15.0], moving(Alarms::default()));
+    let transitions = run(&mut n, t + 10, t + 400, &under);
+    assert_eq!(
+        states(&transitions),
+        [(NavState::DeadEnd, Cause::ObstacleAbove)]
+    );
+}
+
+#[test]
+fn an_altitude_displacement_that_never_ends_is_bounded_in_time() {
+    let (mut n, t) = into(NavState::Altitude);
+    // into() entered Altitude at 4.52 s (S2 at 3.52 s, then the 1 s pause), t = 7.01 s; the
+    // bound is 20 s after that.
+    assert_eq!(t, 7010);
+    assert!(run(&mut n, t + 10, 24_510, &moving(Alarms::default())).is_empty());
+    let transitions = run(&mut n, 24_520, 24_600, &moving(Alarms::default()));
+    assert_eq!(
+        states(&transitions),
+        [(NavState::DeadEnd, Cause::AltitudeTimeBound)]
+    );
+}
+
+#[test]
+fn bad_bounds_are_refused() {
+    for (config, field) in [
+        (
+            NavigationConfig {
+                max_lateral_m: 0.0,
+                ..NavigationConfig::default()
+            },
+            "max_lateral_m",
+        ),
+        (
+            NavigationConfig {
+                side_flow_ratio: 1.0,
+                ..NavigationConfig::default()
+            },
+            "side_flow_ratio",
+        ),
+        (
+            NavigationConfig {
+                eta_unknown_hold_s: f64::NAN,
+                ..NavigationConfig::default()
+            },
+            "eta_unknown_hold_s",
+        ),
+    ] {
+        let error = Navigator::new(config).unwrap_err().to_string();
+        assert!(error.contains(field), "{error}");
+    }
+}

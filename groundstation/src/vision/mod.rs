@@ -27,6 +27,7 @@ pub mod flow;
 pub mod kalman;
 pub mod outliers;
 pub mod pipeline;
+pub mod rim;
 pub mod rotation;
 pub mod ttc;
 pub mod wma;

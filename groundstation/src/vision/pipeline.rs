@@ -27,6 +27,7 @@ use super::egomotion::fit_similarity;
 use super::flow::{FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
+use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
 use super::ttc::{ObstacleAlarm, TtcEstimate, estimate_ttc, eta_ahead, half_etas};
 use super::wma::WeightedMovingAverage;
@@ -104,17 +105,24 @@ pub struct DownMeasurement {
 pub struct FrontMeasurement {
     /// The frame's capture time.
     pub t: SimTime,
-    /// η, the inverse time-to-contact (eq. 19) at `t`, 1/s.
-    pub eta_per_s: f64,
+    /// η, the inverse time-to-contact (eq. 19) at `t`, 1/s; `None` when unknown: the fit
+    /// of eq. 16 failed (too few points agree), or η's standard error is above
+    /// `max_eta_std_ratio` × ε_obs ([`super::ttc::ObstacleAlarmConfig`]).
+    pub eta_per_s: Option<f64>,
+    /// η's standard error when the fit was made, sure or not, 1/s.
+    pub eta_std_per_s: Option<f64>,
     /// The focus of expansion, px from the principal point.
     pub foe_px: Option<[f64; 2]>,
     /// S_o (eq. 20).
     pub obstacle: bool,
     /// V̄_OFy^f and V̄_OFz^f: the translational flow along the image axes, px/s, the mean
-    /// over the baseline.
-    pub flow_px_s: [f64; 2],
-    /// Their WMA (eq. 21–22).
+    /// over the baseline; `None` when η is unknown.
+    pub flow_px_s: Option<[f64; 2]>,
+    /// Their WMA (eq. 21–22) over the frames whose flow was known (0 before any).
     pub wma_px_s: [f64; 2],
+    /// The flow at the rim of the mesh, for the watch on the side of motion
+    /// ([`super::rim`]).
+    pub rim_flow_px_s: Option<RimFlows>,
     /// S1 (crossed) or S2 (blocked) on the lateral axis (eq. 23–24).
     pub lateral: Option<AvoidanceSignal>,
     /// S3 (crossed) or S4 (blocked) on the vertical axis (eq. 25–26).
@@ -303,33 +311,44 @@ impl Pipeline {
             .collect();
         let t_s = field.t.as_secs_f64();
         let fit = estimate_ttc(&derotated, &self.config.ttc, self.front_fit.as_ref()).ok();
-        let eta = fit
+        // A fit too unsure to tell η = 0 from ε_obs is no fit: η and the flow are unknown,
+        // and nothing goes into S_o, the WMA or S1–S4 (they keep what they had).
+        let max_eta_std_per_s =
+            self.config.obstacle.max_eta_std_ratio * self.config.obstacle.eta_threshold_per_s;
+        let sure = fit
             .as_ref()
-            .map_or(0.0, |f| eta_ahead(f.eta_per_s, field.dt_s / 2.0));
-        let obstacle = self
-            .obstacle
-            .update(t_s, eta)
-            .unwrap_or(self.obstacle.is_raised());
-        let translation = fit
-            .as_ref()
-            .map_or([0.0, 0.0], |f| [f.translation_px_s.x, f.translation_px_s.y]);
-        let mut wma = [0.0; 2];
-        let mut signals = [None; 2];
-        for axis in 0..2 {
-            wma[axis] = self.wma[axis].push(translation[axis]).unwrap_or(0.0);
-            signals[axis] = self.avoidance[axis]
-                .update(t_s, deviation_px_s(translation[axis], wma[axis]), wma[axis])
-                .unwrap_or(None);
+            .filter(|f| f.eta_std_per_s <= max_eta_std_per_s);
+        let eta = sure.map(|f| eta_ahead(f.eta_per_s, field.dt_s / 2.0));
+        let obstacle = match eta {
+            Some(eta) => self
+                .obstacle
+                .update(t_s, eta)
+                .unwrap_or(self.obstacle.is_raised()),
+            None => self.obstacle.is_raised(),
+        };
+        let translation = sure.map(|f| [f.translation_px_s.x, f.translation_px_s.y]);
+        let mut signals = [0, 1].map(|axis| self.avoidance[axis].signal());
+        if let Some(translation) = translation {
+            for axis in 0..2 {
+                let Ok(wma) = self.wma[axis].push(translation[axis]) else {
+                    continue;
+                };
+                signals[axis] = self.avoidance[axis]
+                    .update(t_s, deviation_px_s(translation[axis], wma), wma)
+                    .unwrap_or(signals[axis]);
+            }
         }
         let measurement = FrontMeasurement {
             t: field.t,
             eta_per_s: eta,
-            foe_px: fit.as_ref().and_then(|f| f.focus_px).map(|p| [p.x, p.y]),
+            eta_std_per_s: fit.as_ref().map(|f| f.eta_std_per_s),
+            foe_px: sure.and_then(|f| f.focus_px).map(|p| [p.x, p.y]),
             obstacle,
             flow_px_s: translation,
-            wma_px_s: wma,
+            wma_px_s: [0, 1].map(|axis| self.wma[axis].value().unwrap_or(0.0)),
             lateral: signals[0],
             vertical: signals[1],
+            rim_flow_px_s: rim_flows(&derotated),
             baseline_s: field.dt_s,
             points: (
                 derotated.len(),

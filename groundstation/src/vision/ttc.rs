@@ -356,6 +356,9 @@ pub struct ObstacleAlarmConfig {
     pub confirm_samples: usize,
     /// A longer gap between samples restarts the count, s.
     pub max_gap_s: f64,
+    /// A fit whose η has a standard error above this share of ε_obs gives no η (unknown):
+    /// within two such errors it could not tell η = 0 from the alarm.
+    pub max_eta_std_ratio: f64,
 }
 
 impl Default for ObstacleAlarmConfig {
@@ -364,6 +367,7 @@ impl Default for ObstacleAlarmConfig {
             eta_threshold_per_s: 0.25,
             confirm_samples: 3,
             max_gap_s: 0.2,
+            max_eta_std_ratio: 0.25,
         }
     }
 }
@@ -373,7 +377,8 @@ impl ObstacleAlarmConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive(SECTION, "eta_threshold_per_s", self.eta_threshold_per_s)?;
         at_least(SECTION, "confirm_samples", self.confirm_samples, 1)?;
-        positive(SECTION, "max_gap_s", self.max_gap_s)
+        positive(SECTION, "max_gap_s", self.max_gap_s)?;
+        positive(SECTION, "max_eta_std_ratio", self.max_eta_std_ratio)
     }
 }
 

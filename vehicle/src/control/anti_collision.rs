@@ -42,7 +42,8 @@ impl AntiCollisionGains {
 }
 
 /// θ_ref with the prevention of eq. 41 applied: `pitch_ref_rad` + k_prev·max(η, 0), within
-/// ±`max_tilt_rad`. Without η (no frontal measurement, or a non-finite one) nothing changes.
+/// ±`max_tilt_rad`. Without η (no frontal measurement, or a non-finite one) nothing changes
+/// here: the caller holds position instead (`crate::flight`).
 pub fn prevented_pitch_rad(
     gains: &AntiCollisionGains,
     pitch_ref_rad: f64,
