@@ -15,6 +15,8 @@
 //! - [`config`]: the bench's TOML and the airframe from the vehicle's TOML.
 //! - [`node`]: the simulation on a CAN bus, paced in real time or lockstep (I/O).
 //! - [`link_io`]: the link emulator on zenoh (I/O).
+//! - [`worlds`]: seeded worlds drawn from a family, written as scenario files with the
+//!   expectations their geometry gives.
 //! - [`scenario`]: scenario files, their runs with the vehicle and the ground station, and
 //!   their scores.
 //! - [`recorder`]: the run's MCAP recording: every message on both sides of the link, the
@@ -40,3 +42,4 @@ pub mod sequence;
 pub mod simulation;
 pub mod sweep;
 pub mod wall_timer;
+pub mod worlds;

@@ -56,6 +56,29 @@ enum Command {
     /// each seed a lockstep run, several at once, resumable; write runs.csv, results.md,
     /// envelope.json and the plots into its directory and print the safe envelope
     Sweep(SweepArgs),
+    /// Draw seeded worlds from a family (worlds/*.toml): corridors, boxes, pillars, walls
+    /// across the way with and without openings; write each as a scenario file carrying the
+    /// expectations its geometry gives, and an index (worlds.json); prints the files written
+    Worlds(WorldsArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct WorldsArgs {
+    /// The family: its ranges and its tuning and evaluation seeds
+    #[arg(value_name = "FAMILY.toml")]
+    family: PathBuf,
+    /// The seeds, A-B or A
+    #[arg(long, value_name = "A-B", value_parser = bench::worlds::parse_seeds, required_unless_present_any = ["tuning", "evaluation"])]
+    seeds: Option<[u64; 2]>,
+    /// The family's tuning seeds
+    #[arg(long, conflicts_with_all = ["seeds", "evaluation"])]
+    tuning: bool,
+    /// The family's evaluation seeds (for figures only: never tune on them)
+    #[arg(long, conflicts_with = "seeds")]
+    evaluation: bool,
+    /// Where the scenario files go: DIR/<family>-<seed>.toml
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
 }
 
 #[derive(clap::Args, Debug)]
@@ -540,6 +563,19 @@ async fn sweep_command(args: SweepArgs) -> Result<()> {
     Ok(())
 }
 
+fn worlds_command(args: WorldsArgs) -> Result<()> {
+    let family = bench::worlds::Family::load(&args.family)?;
+    let seeds = match (args.seeds, args.tuning, args.evaluation) {
+        (Some(seeds), ..) => seeds,
+        (None, true, _) => family.tuning_seeds,
+        (None, _, _) => family.evaluation_seeds,
+    };
+    for path in bench::worlds::write_worlds(&family, seeds, &args.out)? {
+        println!("{}", path.display());
+    }
+    Ok(())
+}
+
 fn report_command(args: ReportArgs) -> Result<()> {
     let out = args
         .out
@@ -562,5 +598,6 @@ async fn main() -> Result<()> {
         Command::Render(args) => render_command(args),
         Command::Report(args) => report_command(args),
         Command::Sweep(args) => sweep_command(args).await,
+        Command::Worlds(args) => worlds_command(args),
     }
 }

@@ -610,7 +610,10 @@ mod tests {
         for seq in 10..30 {
             displacing(&mut p, t_us);
             let g = p
-                .on_frame(&noise(CameraId::Front, seq, t_us), SimTime::from_micros(t_us))
+                .on_frame(
+                    &noise(CameraId::Front, seq, t_us),
+                    SimTime::from_micros(t_us),
+                )
                 .unwrap();
             assert_eq!(g.eta_per_s, None, "frame {seq}");
             assert_eq!(g.front_flow_px_s, None, "frame {seq}");

@@ -113,6 +113,23 @@ pub struct Expectations {
     pub speed_tolerance: Option<f64>,
     /// The first stop after S_o at least this far from the obstacle, m.
     pub stop_distance_min_m: Option<f64>,
+    /// And at most this far, m.
+    pub stop_distance_max_m: Option<f64>,
+    /// The frontal flow's tracking error once settled (`speed_tolerance`'s RMS) at most
+    /// this, %.
+    pub speed_rms_max_pct: Option<f64>,
+    /// The horizontal drift while hovering before the first frontal displacement (or the
+    /// whole flight) at most this, m.
+    pub hover_drift_max_m: Option<f64>,
+    /// The vehicle ends the run at least this far along x (past the obstacles it must
+    /// pass), m.
+    pub final_x_min_m: Option<f64>,
+    /// The side of each lateral displacement, in order (`left`, `right`).
+    pub sides: Option<Vec<String>>,
+    /// A dead end declared (true), or none (false).
+    pub dead_end: Option<bool>,
+    /// S_o raised (true), or never (false).
+    pub obstacle_alarm: Option<bool>,
     /// The stop distance grows from one variant to the next (in file order).
     pub stop_distance_increases: Option<bool>,
     /// The mission's script finished.
@@ -213,11 +230,23 @@ impl Scenario {
         if file.mission.script.trim().is_empty() {
             return Err(invalid("mission.script is empty".into()));
         }
-        if let Some(t) = file.expect.speed_tolerance
-            && !(t.is_finite() && t > 0.0)
+        for (field, value) in [
+            ("speed_tolerance", file.expect.speed_tolerance),
+            ("speed_rms_max_pct", file.expect.speed_rms_max_pct),
+            ("hover_drift_max_m", file.expect.hover_drift_max_m),
+            ("stop_distance_max_m", file.expect.stop_distance_max_m),
+        ] {
+            if let Some(v) = value
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(invalid(format!("expect.{field} must be positive, not {v}")));
+            }
+        }
+        if let Some(sides) = &file.expect.sides
+            && let Some(bad) = sides.iter().find(|s| *s != "left" && *s != "right")
         {
             return Err(invalid(format!(
-                "expect.speed_tolerance must be positive, not {t}"
+                "expect.sides: {bad:?} is neither \"left\" nor \"right\""
             )));
         }
         Ok(Self {

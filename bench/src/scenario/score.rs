@@ -9,6 +9,11 @@
 //!   first comes to rest (speed below 0.05 m/s) after the ground station raised S_o.
 //! - The states: the navigation state of each guidance message, consecutive repeats merged;
 //!   the modes: the same without the brief hovers between two displacement modes.
+//! - The hover drift: the largest horizontal distance from where the vehicle first flew
+//!   (above `AIRBORNE_M`) while airborne, before the first frontal displacement (or to the
+//!   end of a flight without one).
+//! - The sides: of each lateral displacement, the sign of the truth's travel along the body
+//!   Y axis (right positive) from its start to its end.
 //! - The speed: in the first frontal displacement, the true forward flow of `cam_d`
 //!   (−f V_x / Z at each capture) against its reference; settled once it stays within the
 //!   tolerance to the end of that displacement (less its last 0.5 s, where the operator's
@@ -30,6 +35,19 @@ const END_MARGIN: std::time::Duration = std::time::Duration::from_millis(500);
 
 /// Below this speed the vehicle is at rest, m/s.
 const AT_REST_M_S: f64 = 0.05;
+
+/// Above this altitude the vehicle is airborne, for the hover drift, m.
+const AIRBORNE_M: f64 = 0.5;
+
+/// A side of the vehicle, as the score tells it from the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    /// Towards body −Y.
+    Left,
+    /// Towards body +Y.
+    Right,
+}
 
 /// How the frontal displacement held its speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -70,6 +88,12 @@ pub struct RunScore {
     pub modes: Vec<NavState>,
     /// The first frontal displacement's speed.
     pub speed: Option<SpeedScore>,
+    /// The horizontal drift while hovering before the first frontal displacement, m.
+    pub hover_drift_m: Option<f64>,
+    /// Where the vehicle ended the run, m (world frame).
+    pub final_position_m: Option<[f64; 3]>,
+    /// The side of each lateral displacement, in order.
+    pub sides: Vec<Side>,
     /// The mission's script finished.
     pub completed: bool,
     /// When it finished, s of simulation time.
@@ -170,6 +194,54 @@ fn speed_score(r: &Recorded<'_>, tolerance: f64) -> Option<SpeedScore> {
     })
 }
 
+fn hover_drift(r: &Recorded<'_>) -> Option<f64> {
+    let end = r
+        .guidance
+        .iter()
+        .find(|g| g.state == NavState::Frontal)
+        .map(|g| g.t_us);
+    let airborne = |t: &&VehicleTruth| -t.position_m[2] > AIRBORNE_M;
+    let mut hovering = r
+        .truth
+        .iter()
+        .take_while(|t| end.is_none_or(|e| t.t_us < e))
+        .filter(airborne);
+    let first = position(hovering.next()?);
+    Some(hovering.fold(0.0, |drift: f64, t| {
+        drift.max((position(t) - first).xy().norm())
+    }))
+}
+
+fn sides(r: &Recorded<'_>) -> Vec<Side> {
+    let mut sides = Vec::new();
+    let mut start: Option<&VehicleTruth> = None;
+    let at = |t_us: SimTime| r.truth.iter().find(|t| t.t_us >= t_us).or(r.truth.last());
+    let mut previous = None;
+    for g in r.guidance {
+        let lateral = g.state == NavState::Lateral;
+        if lateral && previous != Some(NavState::Lateral) {
+            start = at(g.t_us);
+        } else if !lateral && previous == Some(NavState::Lateral) {
+            sides.extend(start.zip(at(g.t_us)).map(|(a, b)| side_of(a, b)));
+            start = None;
+        }
+        previous = Some(g.state);
+    }
+    sides.extend(start.zip(r.truth.last()).map(|(a, b)| side_of(a, b)));
+    sides
+}
+
+/// The side of the travel from `a` to `b` along `a`'s body Y axis.
+fn side_of(a: &VehicleTruth, b: &VehicleTruth) -> Side {
+    let yaw = a.attitude_rad[2];
+    let right = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
+    if (position(b) - position(a)).dot(&right) >= 0.0 {
+        Side::Right
+    } else {
+        Side::Left
+    }
+}
+
 fn stop_distance(r: &Recorded<'_>) -> (Option<f64>, Option<f64>) {
     let Some(alarm) = r.guidance.iter().find(|g| g.alarms.s_o) else {
         return (None, None);
@@ -223,6 +295,9 @@ pub fn score(variant: &str, seed: u64, r: &Recorded<'_>, expect: &Expectations) 
         modes: modes(&states),
         states,
         speed: speed_score(r, expect.speed_tolerance.unwrap_or(0.1)),
+        hover_drift_m: hover_drift(r),
+        final_position_m: r.truth.last().map(|t| t.position_m),
+        sides: sides(r),
         completed: r.completed.is_some(),
         time_to_complete_s: r.completed,
         failsafes,
@@ -284,6 +359,72 @@ pub fn check(expect: &Expectations, score: &RunScore) -> Vec<String> {
             other => failures.push(format!(
                 "stopped {other:?} m from the obstacle (at least {min} m)"
             )),
+        }
+    }
+    if let Some(max) = expect.stop_distance_max_m {
+        match score.stop_distance_m {
+            Some(d) if d <= max => {}
+            other => failures.push(format!(
+                "stopped {other:?} m from the obstacle (at most {max})"
+            )),
+        }
+    }
+    if let Some(max) = expect.speed_rms_max_pct {
+        match &score.speed {
+            Some(s) if s.tracking_error_rms_pct <= max => {}
+            Some(s) => failures.push(format!(
+                "the frontal flow's RMS error {:.1} % (at most {max} %)",
+                s.tracking_error_rms_pct
+            )),
+            None => failures.push("no frontal displacement".into()),
+        }
+    }
+    if let Some(max) = expect.hover_drift_max_m {
+        match score.hover_drift_m {
+            Some(d) if d <= max => {}
+            other => failures.push(format!(
+                "drifted {other:?} m while hovering (at most {max} m)"
+            )),
+        }
+    }
+    if let Some(min) = expect.final_x_min_m {
+        match score.final_position_m {
+            Some([x, ..]) if x >= min => {}
+            other => failures.push(format!(
+                "ended at {other:?} (x at least {min} m: past the obstacles)"
+            )),
+        }
+    }
+    if let Some(want) = &expect.sides {
+        let got: Vec<String> = score
+            .sides
+            .iter()
+            .map(|s| match s {
+                Side::Left => "left".to_owned(),
+                Side::Right => "right".to_owned(),
+            })
+            .collect();
+        if &got != want {
+            failures.push(format!("lateral sides {got:?}, expected {want:?}"));
+        }
+    }
+    if let Some(want) = expect.dead_end {
+        let declared = score.states.contains(&NavState::DeadEnd);
+        if declared != want {
+            failures.push(if declared {
+                "declared a dead end where the way is open".into()
+            } else {
+                "declared no dead end where the way is closed".into()
+            });
+        }
+    }
+    if let Some(want) = expect.obstacle_alarm {
+        let raised = score.obstacle_alarm_s.is_some();
+        if raised != want {
+            failures.push(match score.obstacle_alarm_s {
+                Some(t) => format!("S_o raised at {t:.1} s with no obstacle ahead"),
+                None => "S_o never raised".into(),
+            });
         }
     }
     if expect.completes == Some(true) && !score.completed {

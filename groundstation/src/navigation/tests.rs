@@ -431,7 +431,15 @@ fn unsure(unknown_s: f64, inputs: NavInputs) -> NavInputs {
 fn eta_unknown_too_long_holds_the_frontal_displacement_until_it_is_known_again() {
     let (mut n, t) = into(NavState::Frontal);
     // Unknown for 0.2 s: within eta_unknown_hold_s (0.3 s), on.
-    assert!(run(&mut n, t + 10, t + 500, &unsure(0.2, moving(Alarms::default()))).is_empty());
+    assert!(
+        run(
+            &mut n,
+            t + 10,
+            t + 500,
+            &unsure(0.2, moving(Alarms::default()))
+        )
+        .is_empty()
+    );
     let step = n.update(at(t + 510), &unsure(0.4, moving(Alarms::default())));
     assert_eq!(
         states(&step.transitions),
@@ -439,7 +447,15 @@ fn eta_unknown_too_long_holds_the_frontal_displacement_until_it_is_known_again()
     );
     assert_eq!(n.references(), References::default());
     // Stopped, the pause over, but still unsure: no frontal displacement.
-    assert!(run(&mut n, t + 520, t + 3000, &unsure(5.0, stopped(Alarms::default()))).is_empty());
+    assert!(
+        run(
+            &mut n,
+            t + 520,
+            t + 3000,
+            &unsure(5.0, stopped(Alarms::default()))
+        )
+        .is_empty()
+    );
     assert_eq!(n.state(), NavState::Hover);
     // Known again: on.
     let back = run(&mut n, t + 3010, t + 3100, &stopped(Alarms::default()));
@@ -449,7 +465,12 @@ fn eta_unknown_too_long_holds_the_frontal_displacement_until_it_is_known_again()
 #[test]
 fn a_start_with_eta_never_known_goes_no_further_than_its_brief_hover() {
     let mut n = navigator();
-    let transitions = run(&mut n, 0, 2000, &unsure(f64::INFINITY, stopped(Alarms::default())));
+    let transitions = run(
+        &mut n,
+        0,
+        2000,
+        &unsure(f64::INFINITY, stopped(Alarms::default())),
+    );
     assert_eq!(
         states(&transitions),
         [
@@ -519,10 +540,18 @@ fn a_nearer_surface_on_the_side_of_motion_ends_the_slide() {
     let (mut n, t) = into(NavState::Lateral);
     // A nearer surface at the trailing (right) rim, or the leading rim at 1.2 times the
     // reference: nothing.
-    let calm = watching([20.0, 0.0], [24.0, 60.0, 0.0, 0.0], moving(Alarms::default()));
+    let calm = watching(
+        [20.0, 0.0],
+        [24.0, 60.0, 0.0, 0.0],
+        moving(Alarms::default()),
+    );
     assert!(run(&mut n, t + 10, t + 2000, &calm).is_empty());
     // The leading rim at 1.5 times: after side_confirm_s (0.3 s).
-    let near = watching([20.0, 0.0], [30.0, 20.0, 0.0, 0.0], moving(Alarms::default()));
+    let near = watching(
+        [20.0, 0.0],
+        [30.0, 20.0, 0.0, 0.0],
+        moving(Alarms::default()),
+    );
     assert!(run(&mut n, t + 2010, t + 2250, &near).is_empty());
     let transitions = run(&mut n, t + 2260, t + 2400, &near);
     assert_eq!(
@@ -540,7 +569,11 @@ fn the_side_watch_waits_for_the_slide_to_settle() {
     run(&mut n, 20, 1010, &stopped(Alarms::default()));
     assert_eq!(n.state(), NavState::Lateral);
     // Before, the start's overshoot may read as a nearer surface: nothing.
-    let near = watching([20.0, 0.0], [40.0, 20.0, 0.0, 0.0], moving(Alarms::default()));
+    let near = watching(
+        [20.0, 0.0],
+        [40.0, 20.0, 0.0, 0.0],
+        moving(Alarms::default()),
+    );
     assert!(run(&mut n, 1020, 2000, &near).is_empty());
     // Counted from 2.01 s: side_confirm_s later.
     assert!(run(&mut n, 2010, 2300, &near).is_empty());
@@ -569,7 +602,11 @@ fn an_altitude_displacement_ends_in_a_dead_end_at_its_climb_bound_or_under_a_sur
 
     // Climbing: the world flows to +y (down the image); the top rim leads.
     let (mut n, t) = into(NavState::Altitude);
-    let under = watching([0.0, 15.0], [0.0, 0.0, 25.0, 15.0], moving(Alarms::default()));
+    let under = watching(
+        [0.0, 15.0],
+        [0.0, 0.0, 25.0, 15.0],
+        moving(Alarms::default()),
+    );
     let transitions = run(&mut n, t + 10, t + 400, &under);
     assert_eq!(
         states(&transitions),

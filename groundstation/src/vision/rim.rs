@@ -94,7 +94,10 @@ mod tests {
                     f64::INFINITY
                 };
                 let depth_m = ahead_m.min(side_depth_m);
-                samples.push(FlowSample::new([x, y], [-FOCAL_PX * speed_m_s / depth_m, 0.0]));
+                samples.push(FlowSample::new(
+                    [x, y],
+                    [-FOCAL_PX * speed_m_s / depth_m, 0.0],
+                ));
             }
         }
         samples

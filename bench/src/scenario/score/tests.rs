@@ -254,3 +254,135 @@ fn stop_distances_must_grow_across_variants() {
     assert!(check_stop_distances(&[run(Some(0.5)), run(Some(0.4))]).is_some());
     assert!(check_stop_distances(&[run(Some(0.5)), run(None)]).is_some());
 }
+
+/// At 1 m from `t_s`: hovering with a drift along y of `drift_m` over 5 s, then frontal from
+/// 5 s (moving 1 m along x), then lateral to the left from 8 s and to the right from 12 s.
+fn flight() -> (Vec<VehicleTruth>, Vec<Guidance>) {
+    let mut truth = Vec::new();
+    for k in 0..1600 {
+        let t = k as f64 * 0.01;
+        let (x, y) = if t < 5.0 {
+            (0.0, 0.04 * t)
+        } else if t < 8.0 {
+            ((t - 5.0) / 3.0, 0.2)
+        } else if t < 12.0 {
+            (1.0, 0.2 - 0.2 * (t - 8.0))
+        } else {
+            (1.0, -0.6 + 0.1 * (t - 12.0))
+        };
+        let mut sample = self::truth(t, x, 0.0);
+        sample.position_m[1] = y;
+        // Airborne from 0.5 s.
+        sample.position_m[2] = if t < 0.5 { -0.2 } else { -1.0 };
+        truth.push(sample);
+    }
+    let guidance = vec![
+        guidance(0.0, NavState::Hover, false),
+        guidance(5.0, NavState::Frontal, false),
+        guidance(8.0, NavState::Lateral, false),
+        guidance(11.9, NavState::Hover, false),
+        guidance(12.0, NavState::Lateral, false),
+    ];
+    (truth, guidance)
+}
+
+#[test]
+fn hover_drift_final_position_and_sides_come_from_the_truth() {
+    let (truth, guidance) = flight();
+    let world = World::open_floor();
+    let expect = Expectations {
+        hover_drift_max_m: Some(0.25),
+        final_x_min_m: Some(0.9),
+        sides: Some(vec!["left".into(), "right".into()]),
+        ..Expectations::default()
+    };
+    let s = score(
+        "k",
+        1,
+        &recorded(&truth, &[], &guidance, &[], &world),
+        &expect,
+    );
+    // From y = 0.02 at 0.5 s to 0.2 just before 5 s.
+    let drift = s.hover_drift_m.unwrap();
+    assert!((drift - 0.18).abs() < 0.01, "{drift}");
+    assert_eq!(s.sides, [Side::Left, Side::Right]);
+    assert_eq!(s.final_position_m.unwrap()[0], 1.0);
+    assert!(s.failures.is_empty(), "{:?}", s.failures);
+    // Each can fail.
+    for (strict, words) in [
+        (
+            Expectations {
+                hover_drift_max_m: Some(0.1),
+                ..Expectations::default()
+            },
+            "drifted",
+        ),
+        (
+            Expectations {
+                final_x_min_m: Some(1.5),
+                ..Expectations::default()
+            },
+            "x at least 1.5",
+        ),
+        (
+            Expectations {
+                sides: Some(vec!["right".into(), "right".into()]),
+                ..Expectations::default()
+            },
+            "lateral sides",
+        ),
+        (
+            Expectations {
+                stop_distance_max_m: Some(1.0),
+                ..Expectations::default()
+            },
+            "at most 1",
+        ),
+        (
+            Expectations {
+                speed_rms_max_pct: Some(1.0),
+                ..Expectations::default()
+            },
+            "no frontal displacement",
+        ),
+    ] {
+        let failures = check(&strict, &s);
+        assert_eq!(failures.len(), 1, "{failures:?}");
+        assert!(failures[0].contains(words), "{failures:?}");
+    }
+}
+
+#[test]
+fn the_speed_rms_and_the_stop_distance_band_are_checked() {
+    let (truth, world) = approach();
+    let guidance = [
+        guidance(0.0, NavState::Hover, false),
+        guidance(1.0, NavState::Frontal, false),
+        guidance(7.0, NavState::Frontal, true),
+        guidance(9.0, NavState::Hover, true),
+    ];
+    let frames: Vec<FrameTruth> = (0..300)
+        .map(|k| {
+            let t = k as f64 / 30.0;
+            frame(t, -60.0 * (1.0 + 0.05 * (t * 7.0).sin()))
+        })
+        .collect();
+    let s = score(
+        "k",
+        1,
+        &recorded(&truth, &frames, &guidance, &[], &world),
+        &Expectations::default(),
+    );
+    let rms = s.speed.as_ref().unwrap().tracking_error_rms_pct;
+    // A sine of 5 %: an RMS of 3.5 %.
+    assert!((rms - 3.5).abs() < 0.3, "{rms}");
+    let band = |min: f64, max: f64, rms_max: f64| Expectations {
+        stop_distance_min_m: Some(min),
+        stop_distance_max_m: Some(max),
+        speed_rms_max_pct: Some(rms_max),
+        ..Expectations::default()
+    };
+    assert!(check(&band(0.9, 1.1, 4.0), &s).is_empty());
+    assert_eq!(check(&band(0.5, 0.8, 4.0), &s).len(), 1);
+    assert_eq!(check(&band(0.9, 1.1, 3.0), &s).len(), 1);
+}
