@@ -583,9 +583,7 @@ impl Navigator {
                     Side::Right => r.x_px_s[1],
                 });
                 let reference = inputs.front_wma_px_s.map(|w| w[0]);
-                let watch_since = (settled_now && nearer(rim, reference, c.side_flow_ratio))
-                    .then(|| watch_since.unwrap_or(t));
-                let watched = watch_since.is_some_and(|w| t >= w + seconds(c.side_confirm_s));
+                let (watch_since, watched) = c.watch(t, settled_now, rim, reference, watch_since);
                 self.phase = Phase::Lateral {
                     side,
                     since,
@@ -630,9 +628,7 @@ impl Navigator {
                 let settled_now = settled || t >= since + seconds(c.altitude_settle_s);
                 let rim = inputs.rim_flow_px_s.and_then(|r| r.y_px_s[0]);
                 let reference = inputs.front_wma_px_s.map(|w| w[1]);
-                let watch_since = (settled_now && nearer(rim, reference, c.side_flow_ratio))
-                    .then(|| watch_since.unwrap_or(t));
-                let watched = watch_since.is_some_and(|w| t >= w + seconds(c.side_confirm_s));
+                let (watch_since, watched) = c.watch(t, settled_now, rim, reference, watch_since);
                 let climbed_m = match (from_m, inputs.altitude_m) {
                     (Some(from), Some(now)) => now - from,
                     _ => 0.0,
@@ -722,6 +718,27 @@ impl Navigator {
             to: self.state(),
             cause,
         });
+    }
+}
+
+impl NavigationConfig {
+    /// The watch on the side of motion at `t`: since when the leading rim's flow `rim` has
+    /// been `side_flow_ratio` times the reference or more (counted once `settled`, from
+    /// `since`), and whether for `side_confirm_s`.
+    fn watch(
+        &self,
+        t: SimTime,
+        settled: bool,
+        rim: Option<f64>,
+        reference: Option<f64>,
+        since: Option<SimTime>,
+    ) -> (Option<SimTime>, bool) {
+        let since =
+            (settled && nearer(rim, reference, self.side_flow_ratio)).then(|| since.unwrap_or(t));
+        (
+            since,
+            since.is_some_and(|s| t >= s + seconds(self.side_confirm_s)),
+        )
     }
 }
 

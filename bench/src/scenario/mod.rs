@@ -124,7 +124,8 @@ pub struct Expectations {
     /// The vehicle ends the run at least this far along x (past the obstacles it must
     /// pass), m.
     pub final_x_min_m: Option<f64>,
-    /// The side of each lateral displacement, in order (`left`, `right`).
+    /// The sides of the first lateral displacements, in order (`left`, `right`): where the
+    /// geometry says which way round is shorter.
     pub sides: Option<Vec<String>>,
     /// A dead end declared (true), or none (false).
     pub dead_end: Option<bool>,

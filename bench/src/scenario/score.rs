@@ -404,8 +404,8 @@ pub fn check(expect: &Expectations, score: &RunScore) -> Vec<String> {
                 Side::Right => "right".to_owned(),
             })
             .collect();
-        if &got != want {
-            failures.push(format!("lateral sides {got:?}, expected {want:?}"));
+        if !got.starts_with(want) {
+            failures.push(format!("lateral sides {got:?}, expected {want:?} first"));
         }
     }
     if let Some(want) = expect.dead_end {

@@ -47,6 +47,11 @@
 //! has also reached −g_c): past a box's edge the
 //! middle of the view may flicker between box and background for several frames, and the
 //! WMA then catches up within a second, so that no run of the slope test is long enough.
+//! No step counts until the window holds `persistence_samples` samples since the alarm's
+//! reset: the reference (the WMA, reset with it) starts from the first sample, so the
+//! first frames' jitter is all deviation. (Climbing 0.3 m from a side wall in a corridor
+//! 4 m wide, a vertical flow of 6 px/s jittering by 3 px/s from frame to frame read as a
+//! step up and back within 0.2 s of the reset: a false S4 over a wall 1.06 m tall.)
 //!
 //! The alarms, a latched outcome decided by the first confirmed fall:
 //!
@@ -249,7 +254,14 @@ impl AvoidanceAlarm {
         };
         let gate = gate_at(self.config.min_deviation_ratio);
         let crossing_gate = gate_at(self.config.min_fall_ratio);
-        let stepped_up = previous_px_s.is_some_and(|p| deviation_px_s - p >= gate);
+        // A step is a change from one sample to the next beyond the gate; none before the
+        // window holds `persistence_samples` samples (the reference has settled by then).
+        let step_gate = if self.window.len() >= self.config.persistence_samples {
+            gate
+        } else {
+            f64::INFINITY
+        };
+        let stepped_up = previous_px_s.is_some_and(|p| deviation_px_s - p >= step_gate);
         if self.signal.is_none() && stepped_up && deviation_px_s >= gate {
             self.rise_end_t_s = Some(t_s);
         }
@@ -264,7 +276,7 @@ impl AvoidanceAlarm {
         {
             self.signal = Some(AvoidanceSignal::Blocked);
         }
-        let stepped_down = previous_px_s.is_some_and(|p| p - deviation_px_s >= gate);
+        let stepped_down = previous_px_s.is_some_and(|p| p - deviation_px_s >= step_gate);
         self.stepped_below = match self.stepped_below {
             _ if stepped_down && deviation_px_s <= -gate => Some((t_s, 1, deviation_px_s)),
             Some((since_s, n, lowest)) if deviation_px_s <= -gate => {
@@ -498,6 +510,20 @@ mod tests {
             0..=7 if k % 2 == 1 => 0.3,
             0..=7 => -15.5,
             _ => -15.0 * (-(t - 1.5 - 8.0 * DT) / 0.3).exp(),
+        }
+    }
+
+    #[test]
+    fn the_first_frames_jitter_after_a_reset_is_no_step() {
+        // A flow of 6 px/s jittering: the deviation's first samples after the reset (the
+        // WMA starts from the first one), as in a climb beside a side wall.
+        let mut alarm = AvoidanceAlarm::new(AvoidanceConfig::default()).unwrap();
+        for (k, e) in [0.0, 1.9, -0.83, 0.42, 0.48, 0.47, 1.4, -1.2, -0.6, 0.2]
+            .into_iter()
+            .enumerate()
+        {
+            let signal = alarm.update(k as f64 * DT, e, 6.0).unwrap();
+            assert_eq!(signal, None, "sample {k}");
         }
     }
 

@@ -293,7 +293,7 @@ fn hover_drift_final_position_and_sides_come_from_the_truth() {
     let expect = Expectations {
         hover_drift_max_m: Some(0.25),
         final_x_min_m: Some(0.9),
-        sides: Some(vec!["left".into(), "right".into()]),
+        sides: Some(vec!["left".into()]),
         ..Expectations::default()
     };
     let s = score(
@@ -326,7 +326,14 @@ fn hover_drift_final_position_and_sides_come_from_the_truth() {
         ),
         (
             Expectations {
-                sides: Some(vec!["right".into(), "right".into()]),
+                sides: Some(vec!["right".into()]),
+                ..Expectations::default()
+            },
+            "lateral sides",
+        ),
+        (
+            Expectations {
+                sides: Some(vec!["left".into(), "right".into(), "left".into()]),
                 ..Expectations::default()
             },
             "lateral sides",
