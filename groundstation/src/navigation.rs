@@ -54,7 +54,8 @@
 //! after `max_lateral_m` of travel (integrated from `cam_d`'s flow and the vehicle's
 //! altitude, V = −flow Z / f) or `max_lateral_s`, and when the watch on the side of motion
 //! sees a nearer surface coming ([`crate::vision::rim`]: the leading rim of `cam_f`'s mesh
-//! flowing `side_flow_ratio` times the reference, the WMA of eq. 21, for `side_confirm_s`);
+//! flowing `side_flow_ratio` times the reference, the WMA of eq. 21, its surface within
+//! `watch_clearance_m` across, for `side_confirm_s`);
 //! each as S2 would (the altitude displacement follows). An altitude displacement ends
 //! after `max_climb_m` of climb or `max_altitude_s`, and when the top rim sees a surface
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
@@ -74,7 +75,7 @@ use protocol::link::vehicle_to_gcs::FlightMode;
 use serde::{Deserialize, Serialize};
 
 use crate::vision::ConfigError;
-use crate::vision::rim::RimFlows;
+use crate::vision::rim::{Rim, RimFlows};
 
 const SECTION: &str = "navigation";
 
@@ -139,6 +140,9 @@ pub struct NavigationConfig {
     pub side_flow_ratio: f64,
     /// For this long, s.
     pub side_confirm_s: f64,
+    /// And the surface the rim sees within this distance across (the vehicle's reach, 0.3
+    /// m, and a margin), m.
+    pub watch_clearance_m: f64,
 }
 
 impl Default for NavigationConfig {
@@ -165,6 +169,7 @@ impl Default for NavigationConfig {
             max_altitude_s: 20.0,
             side_flow_ratio: 1.3,
             side_confirm_s: 0.3,
+            watch_clearance_m: 0.6,
         }
     }
 }
@@ -192,6 +197,7 @@ impl NavigationConfig {
         positive("max_lateral_s", self.max_lateral_s)?;
         positive("max_climb_m", self.max_climb_m)?;
         positive("max_altitude_s", self.max_altitude_s)?;
+        positive("watch_clearance_m", self.watch_clearance_m)?;
         if !(self.side_flow_ratio.is_finite() && self.side_flow_ratio > 1.0) {
             return Err(ConfigError::OutOfRange {
                 section: SECTION,
@@ -300,6 +306,8 @@ pub struct NavInputs {
     pub altitude_m: Option<f64>,
     /// `cam_d`'s focal length, px.
     pub down_focal_px: Option<f64>,
+    /// The vehicle's climb rate, m/s (up positive).
+    pub climb_rate_m_s: Option<f64>,
 }
 
 /// The references of one step.
@@ -579,11 +587,18 @@ impl Navigator {
                 let travel_m = travel_m + lateral_speed_m_s(inputs).unwrap_or(0.0) * dt_s;
                 let settled_now = settled || t >= since + seconds(c.lateral_settle_s);
                 let rim = inputs.rim_flow_px_s.and_then(|r| match side {
-                    Side::Left => r.x_px_s[0],
-                    Side::Right => r.x_px_s[1],
+                    Side::Left => r.x[0],
+                    Side::Right => r.x[1],
                 });
                 let reference = inputs.front_wma_px_s.map(|w| w[0]);
-                let (watch_since, watched) = c.watch(t, settled_now, rim, reference, watch_since);
+                let (watch_since, watched) = c.watch(
+                    t,
+                    settled_now,
+                    rim,
+                    reference,
+                    lateral_speed_m_s(inputs),
+                    watch_since,
+                );
                 self.phase = Phase::Lateral {
                     side,
                     since,
@@ -626,9 +641,16 @@ impl Navigator {
                 let c = self.config;
                 let from_m = from_m.or(inputs.altitude_m);
                 let settled_now = settled || t >= since + seconds(c.altitude_settle_s);
-                let rim = inputs.rim_flow_px_s.and_then(|r| r.y_px_s[0]);
+                let rim = inputs.rim_flow_px_s.and_then(|r| r.y[0]);
                 let reference = inputs.front_wma_px_s.map(|w| w[1]);
-                let (watch_since, watched) = c.watch(t, settled_now, rim, reference, watch_since);
+                let (watch_since, watched) = c.watch(
+                    t,
+                    settled_now,
+                    rim,
+                    reference,
+                    inputs.climb_rate_m_s,
+                    watch_since,
+                );
                 let climbed_m = match (from_m, inputs.altitude_m) {
                     (Some(from), Some(now)) => now - from,
                     _ => 0.0,
@@ -722,19 +744,24 @@ impl Navigator {
 }
 
 impl NavigationConfig {
-    /// The watch on the side of motion at `t`: since when the leading rim's flow `rim` has
-    /// been `side_flow_ratio` times the reference or more (counted once `settled`, from
-    /// `since`), and whether for `side_confirm_s`.
+    /// The watch on the side of motion at `t`: since when the leading rim has flowed
+    /// `side_flow_ratio` times the reference or more with its surface within
+    /// `watch_clearance_m` (at the displacement's `speed_m_s`; unknown speed: the ratio
+    /// alone), counted once `settled` from `since`; and whether for `side_confirm_s`.
     fn watch(
         &self,
         t: SimTime,
         settled: bool,
-        rim: Option<f64>,
+        rim: Option<Rim>,
         reference: Option<f64>,
+        speed_m_s: Option<f64>,
         since: Option<SimTime>,
     ) -> (Option<SimTime>, bool) {
-        let since =
-            (settled && nearer(rim, reference, self.side_flow_ratio)).then(|| since.unwrap_or(t));
+        let near = rim.is_some_and(|r| {
+            nearer(r.flow_px_s, reference, self.side_flow_ratio)
+                && speed_m_s.is_none_or(|v| r.distance_m(v) <= self.watch_clearance_m)
+        });
+        let since = (settled && near).then(|| since.unwrap_or(t));
         (
             since,
             since.is_some_and(|s| t >= s + seconds(self.side_confirm_s)),
@@ -752,13 +779,11 @@ fn lateral_speed_m_s(inputs: &NavInputs) -> Option<f64> {
 
 /// The watch on the side of motion: whether the leading rim's flow is `ratio` times the
 /// reference (along the reference's own direction) or more.
-fn nearer(rim_px_s: Option<f64>, reference_px_s: Option<f64>, ratio: f64) -> bool {
-    match (rim_px_s, reference_px_s) {
-        (Some(rim), Some(reference)) if reference.abs() >= MIN_WATCH_REFERENCE_PX_S => {
-            rim * reference.signum() >= ratio * reference.abs()
-        }
-        _ => false,
-    }
+fn nearer(rim_px_s: f64, reference_px_s: Option<f64>, ratio: f64) -> bool {
+    reference_px_s.is_some_and(|reference| {
+        reference.abs() >= MIN_WATCH_REFERENCE_PX_S
+            && rim_px_s * reference.signum() >= ratio * reference.abs()
+    })
 }
 
 #[cfg(test)]

@@ -125,8 +125,9 @@ pub struct Perception {
     nav_time: SimTime,
     transitions: Vec<Transition>,
     focal_px: Option<f64>,
-    /// The vehicle's altitude from its last telemetry, m.
+    /// The vehicle's altitude and climb rate from its last telemetry, m and m/s.
     altitude_m: Option<f64>,
+    climb_rate_m_s: Option<f64>,
     /// When (station time) the last `cam_f` frame with a known η was processed.
     eta_known_at: Option<SimTime>,
 }
@@ -157,6 +158,7 @@ impl Perception {
             transitions: Vec::new(),
             focal_px: None,
             altitude_m: None,
+            climb_rate_m_s: None,
             eta_known_at: None,
             pipeline: Pipeline::new(vision, config.rotation_compensation)?,
             config,
@@ -200,6 +202,7 @@ impl Perception {
             .on_rates(telemetry.t_us, telemetry.body_rates_rad_s);
         self.vehicle_mode = Some(telemetry.mode);
         self.altitude_m = Some(telemetry.altitude_m).filter(|a| a.is_finite());
+        self.climb_rate_m_s = Some(telemetry.vertical_speed_m_s).filter(|v| v.is_finite());
         self.navigate(telemetry.t_us);
     }
 
@@ -230,6 +233,7 @@ impl Perception {
                 .map_or(f64::INFINITY, |k| t.saturating_since(k).as_secs_f64()),
             altitude_m: self.altitude_m,
             down_focal_px: self.focal_px,
+            climb_rate_m_s: self.climb_rate_m_s,
         };
         let step = self.navigator.update(t, &inputs);
         if step.reset_alarms {
@@ -261,6 +265,9 @@ impl Perception {
         track.last_frame = Some((frame.seq, frame.capture, arrival));
         track.next_report = None;
         self.stats.frames += 1;
+        if frame.camera == CameraId::Front {
+            self.pipeline.set_forward_speed(self.forward_speed_m_s());
+        }
         let measured = match self.pipeline.on_frame(frame) {
             // Fused into the Kalman filter this frame; otherwise its prediction, kept but
             // not counted as a measurement.
@@ -326,6 +333,15 @@ impl Perception {
             eta_threshold_per_s: self.pipeline.config().obstacle.eta_threshold_per_s,
             foe_px: front.and_then(|m| m.foe_px).map(image),
         }
+    }
+
+    /// The vehicle's forward speed from `cam_d`'s last flow and its altitude, V_x =
+    /// −flow_x Z / f (eq. 5), m/s.
+    fn forward_speed_m_s(&self) -> Option<f64> {
+        let flow = self.down?.flow_x_px_s;
+        let altitude = self.altitude_m.filter(|a| *a > 0.0)?;
+        let focal = self.focal_px.filter(|f| *f > 0.0)?;
+        Some(-flow * altitude / focal)
     }
 
     /// Staleness reports due at `now` for cameras that have gone silent.

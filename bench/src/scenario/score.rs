@@ -89,10 +89,14 @@ pub struct RunScore {
     /// The first frontal displacement's speed.
     pub speed: Option<SpeedScore>,
     /// The horizontal drift while hovering before the first frontal displacement, m.
+    /// (Absent from the scores of earlier versions, as the next two.)
+    #[serde(default)]
     pub hover_drift_m: Option<f64>,
     /// Where the vehicle ended the run, m (world frame).
+    #[serde(default)]
     pub final_position_m: Option<[f64; 3]>,
     /// The side of each lateral displacement, in order.
+    #[serde(default)]
     pub sides: Vec<Side>,
     /// The mission's script finished.
     pub completed: bool,

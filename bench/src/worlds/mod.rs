@@ -2,7 +2,7 @@
 //! ranges (corridor widths, obstacle kinds, sizes, offsets and spacings), and each seed
 //! draws one world from it, written as a scenario file that `bench run` and `bench sweep`
 //! take like the shipped ones. Each world carries expectations from its geometry alone,
-//! never from what the navigation is known to do ([`generate`]).
+//! never from what the navigation is known to do ([`mod@generate`]).
 //!
 //! ```toml
 //! name = "corridors"

@@ -523,12 +523,19 @@ fn a_lateral_displacement_with_no_measure_of_its_travel_ends_at_its_time_bound()
 
 /// `inputs` with the reference (WMA) of `cam_f`'s lateral and vertical flows and the flows at
 /// its left, right, top and bottom rims.
+/// (Each rim 88 px from the principal point.)
 fn watching(reference: [f64; 2], rims: [f64; 4], inputs: NavInputs) -> NavInputs {
+    let rim = |flow_px_s: f64| {
+        Some(Rim {
+            offset_px: 88.0,
+            flow_px_s,
+        })
+    };
     NavInputs {
         front_wma_px_s: Some(reference),
         rim_flow_px_s: Some(RimFlows {
-            x_px_s: [Some(rims[0]), Some(rims[1])],
-            y_px_s: [Some(rims[2]), Some(rims[3])],
+            x: [rim(rims[0]), rim(rims[1])],
+            y: [rim(rims[2]), rim(rims[3])],
         }),
         ..inputs
     }
@@ -554,6 +561,21 @@ fn a_nearer_surface_on_the_side_of_motion_ends_the_slide() {
     );
     assert!(run(&mut n, t + 2010, t + 2250, &near).is_empty());
     let transitions = run(&mut n, t + 2260, t + 2400, &near);
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::SideObstacle)]
+    );
+}
+
+#[test]
+fn the_side_watch_asks_the_surface_to_be_near_when_the_speed_is_known() {
+    // The leading rim at 1.5 times the reference, sliding at 0.25 m/s (40 px/s of cam_d at
+    // 1 m): its surface 88 × 0.25 / 30 = 0.73 m across, not near; at 0.1 m/s, 0.29 m: near.
+    let (mut n, t) = into(NavState::Lateral);
+    let far = watching([20.0, 0.0], [30.0, 20.0, 0.0, 0.0], sliding(40.0));
+    assert!(run(&mut n, t + 10, t + 1000, &far).is_empty());
+    let near = watching([20.0, 0.0], [30.0, 20.0, 0.0, 0.0], sliding(16.0));
+    let transitions = run(&mut n, t + 1010, t + 1400, &near);
     assert_eq!(
         states(&transitions),
         [(NavState::Hover, Cause::SideObstacle)]

@@ -26,6 +26,7 @@ pub mod egomotion;
 pub mod flow;
 pub mod kalman;
 pub mod outliers;
+pub mod path;
 pub mod pipeline;
 pub mod rim;
 pub mod rotation;
@@ -244,6 +245,8 @@ pub struct VisionConfig {
     pub wma: wma::WmaConfig,
     /// `[vision.avoidance]`, eq. 23–26.
     pub avoidance: alarms::AvoidanceConfig,
+    /// `[vision.path]`, η of what lies in the vehicle's path ([`path`]).
+    pub path: path::PathConfig,
 }
 
 impl Default for VisionConfig {
@@ -257,6 +260,7 @@ impl Default for VisionConfig {
             obstacle: Default::default(),
             wma: Default::default(),
             avoidance: Default::default(),
+            path: Default::default(),
         }
     }
 }
@@ -271,7 +275,8 @@ impl VisionConfig {
         self.ttc.validate()?;
         self.obstacle.validate()?;
         self.wma.validate()?;
-        self.avoidance.validate()
+        self.avoidance.validate()?;
+        self.path.validate()
     }
 }
 

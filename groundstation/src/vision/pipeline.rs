@@ -3,7 +3,8 @@
 //! the gyro (eq. 8–11) and the egomotion of eq. 15; for `cam_f`, derotation, the fit of
 //! eq. 16 on the mesh's dominant surface (the translational flow, the focus of expansion
 //! and η, eq. 16–19), S_o (eq. 20), the WMA of the lateral and vertical flows (eq. 21–22)
-//! and S1–S4 (eq. 23–26).
+//! and S1–S4 (eq. 23–26); η is the larger of the dominant surface's and that of what lies in
+//! the vehicle's path ([`super::path`]).
 //!
 //! The gyro comes from the vehicle's telemetry, aligned to each frame interval by timestamp
 //! (the mean of the body rates stamped inside the interval), never by arrival. For `cam_f`
@@ -27,6 +28,7 @@ use super::egomotion::fit_similarity;
 use super::flow::{FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
+use super::path::path_eta;
 use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
 use super::ttc::{ObstacleAlarm, TtcEstimate, estimate_ttc, eta_ahead, half_etas};
@@ -111,6 +113,9 @@ pub struct FrontMeasurement {
     pub eta_per_s: Option<f64>,
     /// η's standard error when the fit was made, sure or not, 1/s.
     pub eta_std_per_s: Option<f64>,
+    /// η of what lies in the vehicle's path ([`super::path`]), at the middle of the
+    /// baseline; `eta_per_s` is the larger of it and the dominant surface's.
+    pub path_eta_per_s: Option<f64>,
     /// The focus of expansion, px from the principal point.
     pub foe_px: Option<[f64; 2]>,
     /// S_o (eq. 20).
@@ -162,6 +167,8 @@ pub struct Pipeline {
     fields: [Option<FlowField>; 2],
     /// The last fit of eq. 16, whose surface the next one holds ([`estimate_ttc`]).
     front_fit: Option<TtcEstimate>,
+    /// The vehicle's forward speed, for the path's η ([`super::path`]), m/s.
+    forward_speed_m_s: Option<f64>,
 }
 
 impl std::fmt::Debug for Pipeline {
@@ -210,6 +217,7 @@ impl Pipeline {
             config,
             fields: [None, None],
             front_fit: None,
+            forward_speed_m_s: None,
         })
     }
 
@@ -222,6 +230,12 @@ impl Pipeline {
     /// one, a lost track).
     pub fn last_field(&self, camera: CameraId) -> Option<&FlowField> {
         self.fields[camera_index(camera)].as_ref()
+    }
+
+    /// Takes the vehicle's forward speed (from `cam_d`'s flow and the altitude), for the
+    /// path's η; `None` when unknown.
+    pub fn set_forward_speed(&mut self, speed_m_s: Option<f64>) {
+        self.forward_speed_m_s = speed_m_s.filter(|v| v.is_finite());
     }
 
     /// Takes the vehicle's body rates stamped `t` (from telemetry).
@@ -318,7 +332,21 @@ impl Pipeline {
         let sure = fit
             .as_ref()
             .filter(|f| f.eta_std_per_s <= max_eta_std_per_s);
-        let eta = sure.map(|f| eta_ahead(f.eta_per_s, field.dt_s / 2.0));
+        // η of the dominant surface (eq. 19), or of a nearer one in the vehicle's path.
+        let path = sure.and_then(|f| {
+            let focus = f.focus_px.unwrap_or_else(Vector2::zeros);
+            path_eta(
+                &derotated,
+                focus,
+                focal,
+                self.forward_speed_m_s?,
+                &self.config.path,
+            )
+        });
+        let eta = sure.map(|f| {
+            let nearest = path.map_or(f.eta_per_s, |p| p.max(f.eta_per_s));
+            eta_ahead(nearest, field.dt_s / 2.0)
+        });
         let obstacle = match eta {
             Some(eta) => self
                 .obstacle
@@ -342,6 +370,7 @@ impl Pipeline {
             t: field.t,
             eta_per_s: eta,
             eta_std_per_s: fit.as_ref().map(|f| f.eta_std_per_s),
+            path_eta_per_s: path,
             foe_px: sure.and_then(|f| f.focus_px).map(|p| [p.x, p.y]),
             obstacle,
             flow_px_s: translation,

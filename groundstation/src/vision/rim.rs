@@ -13,9 +13,15 @@
 //! 1.5 m, 1.3 times the reference is a side wall 0.63 m away. Likewise the top rows for a
 //! climb under a ceiling or an overhang.
 //!
+//! How near. A ratio alone reads the wall ahead's own rim as a side wall when the reference
+//! is far (the obstacle being avoided was seen in the path, not as the dominant surface:
+//! a pillar before a far background). With the speed of the translation (from `cam_d` and
+//! the altitude, or the climb rate) the rim's surface lies offset × V / flow across
+//! ([`Rim::distance_m`]): a side wall's own distance; the watch also asks that it be near.
+//!
 //! What. The median flow component along each axis over the points in the outer sixth of
-//! the mesh's extent on each side (two columns of the default 12), derotated; `None` for a
-//! rim with fewer than [`MIN_RIM_POINTS`] tracked points.
+//! the mesh's extent on each side (two columns of the default 12), derotated, and their
+//! median offset; `None` for a rim with fewer than [`MIN_RIM_POINTS`] tracked points.
 
 use super::FlowSample;
 
@@ -25,21 +31,43 @@ pub const MIN_RIM_POINTS: usize = 3;
 /// The share of the mesh's extent on each side that is its rim.
 const RIM_SHARE: f64 = 1.0 / 6.0;
 
-/// The flow at the four rims of the mesh, px/s.
+/// One rim: where it is and how fast it flows along its axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rim {
+    /// The median distance of its points from the principal point along the axis, px.
+    pub offset_px: f64,
+    /// The median flow along the axis, px/s.
+    pub flow_px_s: f64,
+}
+
+impl Rim {
+    /// How far across (along the axis) the surface the rim sees lies, in a translation at
+    /// `speed_m_s` along the axis: at depth Z = f V / flow, offset Z / f = offset V / flow, m
+    /// (a side wall's distance itself). Infinite when the rim does not flow.
+    pub fn distance_m(&self, speed_m_s: f64) -> f64 {
+        let distance = self.offset_px * speed_m_s.abs() / self.flow_px_s.abs();
+        if distance.is_nan() {
+            f64::INFINITY
+        } else {
+            distance
+        }
+    }
+}
+
+/// The flow at the four rims of the mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RimFlows {
-    /// The x component (along the image's width) at the left rim (x < 0, body −Y for
-    /// `cam_f`) and at the right rim.
-    pub x_px_s: [Option<f64>; 2],
-    /// The y component (along the image's height) at the top rim (y < 0, up) and at the
-    /// bottom rim.
-    pub y_px_s: [Option<f64>; 2],
+    /// Along x (the image's width): the left rim (x < 0, body −Y for `cam_f`) and the
+    /// right rim.
+    pub x: [Option<Rim>; 2],
+    /// Along y (the image's height): the top rim (y < 0, up) and the bottom rim.
+    pub y: [Option<Rim>; 2],
 }
 
 /// The rims' flows of `samples` (positions relative to the principal point); `None` when
 /// there are no samples.
 pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
-    let along = |axis: usize| -> [Option<f64>; 2] {
+    let along = |axis: usize| -> [Option<Rim>; 2] {
         let (low, high) = samples
             .iter()
             .map(|s| s.position_px[axis])
@@ -48,18 +76,21 @@ pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
             });
         let depth = (high - low) * RIM_SHARE;
         let rim = |inside: &dyn Fn(f64) -> bool| {
-            let mut flows: Vec<f64> = samples
+            let (mut offsets, mut flows): (Vec<f64>, Vec<f64>) = samples
                 .iter()
                 .filter(|s| inside(s.position_px[axis]))
-                .map(|s| s.flow_px_s[axis])
-                .collect();
-            (flows.len() >= MIN_RIM_POINTS).then(|| median(&mut flows))
+                .map(|s| (s.position_px[axis].abs(), s.flow_px_s[axis]))
+                .unzip();
+            (flows.len() >= MIN_RIM_POINTS).then(|| Rim {
+                offset_px: median(&mut offsets),
+                flow_px_s: median(&mut flows),
+            })
         };
         [rim(&|p| p <= low + depth), rim(&|p| p >= high - depth)]
     };
     (!samples.is_empty()).then(|| RimFlows {
-        x_px_s: along(0),
-        y_px_s: along(1),
+        x: along(0),
+        y: along(1),
     })
 }
 
@@ -108,19 +139,30 @@ mod tests {
         let reference = -FOCAL_PX * 0.2 / 1.5;
         // Far: the rims see the wall ahead, as the middle does.
         let far = rim_flows(&sliding(0.2, 1.5, 2.0)).unwrap();
-        for rim in far.x_px_s {
-            assert!((rim.unwrap() - reference).abs() < 1e-9, "{rim:?}");
+        for rim in far.x {
+            assert!((rim.unwrap().flow_px_s - reference).abs() < 1e-9, "{rim:?}");
         }
         // 0.5 m away: the right rim (two columns at 79 and 96 px) sees the side wall at
         // depths 1.02 and 0.83 m, the median 1.64 times the reference.
         let near = rim_flows(&sliding(0.2, 1.5, 0.5)).unwrap();
-        let ratio = near.x_px_s[1].unwrap() / reference;
+        let right = near.x[1].unwrap();
+        let ratio = right.flow_px_s / reference;
         let expected = ((-96.0 + 192.0 * 10.0 / 11.0) + 96.0) / 2.0 * 1.5 / (FOCAL_PX * 0.5);
         assert!((ratio - expected).abs() < 1e-9, "{ratio} vs {expected}");
         assert!(ratio > 1.6, "{ratio}");
-        assert!((near.x_px_s[0].unwrap() - reference).abs() < 1e-9);
-        // Nothing moves along y.
-        assert_eq!(near.y_px_s, [Some(0.0), Some(0.0)]);
+        assert!((near.x[0].unwrap().flow_px_s - reference).abs() < 1e-9);
+        // Seen at the rim, the side wall is about as far as it is (the median's two columns
+        // give 0.5 m exactly); the wall ahead, seen at the left rim, 0.82 m across.
+        assert!(
+            (right.distance_m(0.2) - 0.5).abs() < 1e-9,
+            "{}",
+            right.distance_m(0.2)
+        );
+        let left = near.x[0].unwrap().distance_m(0.2);
+        assert!((left - 87.27 * 1.5 / FOCAL_PX).abs() < 1e-3, "{left}");
+        // Nothing moves along y: nothing seen there.
+        assert_eq!(near.y[0].unwrap().flow_px_s, 0.0);
+        assert_eq!(near.y[0].unwrap().distance_m(0.2), f64::INFINITY);
     }
 
     #[test]
@@ -132,7 +174,8 @@ mod tests {
             .collect();
         samples.push(FlowSample::new([90.0, 2.0], [7.0, 2.0]));
         let rims = rim_flows(&samples).unwrap();
-        assert_eq!(rims.x_px_s, [Some(1.0), None]);
+        assert_eq!(rims.x[0].map(|r| r.flow_px_s), Some(1.0));
+        assert_eq!(rims.x[1], None);
         assert!(rim_flows(&[]).is_none());
     }
 }

@@ -1,0 +1,235 @@
+//! η of what lies in the vehicle's path, not only of the mesh's dominant surface (not in the
+//! paper; issue 24).
+//!
+//! Why. Eq. 16 is fitted on the surface most of `cam_f`'s mesh points agree on
+//! ([`super::ttc`]). A pillar 0.3 m wide 2 m ahead covers two of the mesh's twelve columns:
+//! the far background wins the fit, η stays small, S_o never rises, and the vehicle flies
+//! into the pillar (tuning world `corridors-62`).
+//!
+//! How. Flying ahead, every point's flow points away from the focus of expansion at the rate
+//! of its own surface (eq. 18 point by point): OF_i = η_i (p_i − p_foe), so
+//! η_i = OF_i · (p_i − p_foe) / |p_i − p_foe|², with the focus from the dominant fit (it
+//! depends on the motion only, not on the depths). With the forward speed V (from `cam_d`'s
+//! flow and the altitude) the point's depth is Z_i = V / η_i, and its place across the way
+//! is (x_i, y_i) Z_i / f. The points within the vehicle's cross-section grown by a margin
+//! (`half_width_m`, `half_height_m`) are in its path; the path's η is the `min_points`-th
+//! largest of their η_i: the nearest surface that at least that many points see. Points
+//! nearer the focus than `min_offset_px` are left out (their flow is too small to tell η
+//! from the noise), and so are points whose flow is not radial within `max_flow_angle_rad`
+//! (tracking errors, as at an occluding edge: beside the `lateral` box, through 100 ms and
+//! 5 % loss, such points read η 0.4–0.9 /s in single frames, a false S_o).
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use super::{ConfigError, FlowSample, at_least, positive, within};
+
+const SECTION: &str = "vision.path";
+
+/// The `[vision.path]` section.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PathConfig {
+    /// Half the width of the way the vehicle sweeps, its reach and a margin, m.
+    pub half_width_m: f64,
+    /// Half its height, m.
+    pub half_height_m: f64,
+    /// Points in the path that must see a surface for its η to count.
+    pub min_points: usize,
+    /// Points nearer the focus of expansion than this are left out, px.
+    pub min_offset_px: f64,
+    /// Below this forward speed the path is not judged, m/s.
+    pub min_speed_m_s: f64,
+    /// A point whose flow turns more than this from the radial is left out, rad.
+    pub max_flow_angle_rad: f64,
+}
+
+impl Default for PathConfig {
+    fn default() -> Self {
+        Self {
+            half_width_m: 0.45,
+            half_height_m: 0.3,
+            min_points: 4,
+            min_offset_px: 10.0,
+            min_speed_m_s: 0.1,
+            max_flow_angle_rad: 0.35,
+        }
+    }
+}
+
+impl PathConfig {
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive(SECTION, "half_width_m", self.half_width_m)?;
+        positive(SECTION, "half_height_m", self.half_height_m)?;
+        at_least(SECTION, "min_points", self.min_points, 1)?;
+        positive(SECTION, "min_offset_px", self.min_offset_px)?;
+        positive(SECTION, "min_speed_m_s", self.min_speed_m_s)?;
+        within(
+            SECTION,
+            "max_flow_angle_rad",
+            self.max_flow_angle_rad,
+            0.0,
+            1.5,
+        )
+    }
+}
+
+/// The path's η, 1/s, from the derotated flows `samples` (positions from the principal
+/// point), the focus of expansion `focus_px`, the focal length and the forward speed;
+/// `None` when too few points lie in the path or the vehicle is not flying ahead.
+pub fn path_eta(
+    samples: &[FlowSample],
+    focus_px: Vector2<f64>,
+    focal_px: f64,
+    speed_m_s: f64,
+    config: &PathConfig,
+) -> Option<f64> {
+    if !(speed_m_s.is_finite() && speed_m_s >= config.min_speed_m_s && focal_px > 0.0) {
+        return None;
+    }
+    let mut in_path: Vec<f64> = samples
+        .iter()
+        .filter_map(|s| {
+            let offset = s.position_px - focus_px;
+            let distance2 = offset.norm_squared();
+            if distance2 < config.min_offset_px * config.min_offset_px {
+                return None;
+            }
+            let radial = s.flow_px_s.dot(&offset);
+            let eta = radial / distance2;
+            // Eq. 18 makes each flow radial from the focus; one that is not (by more than
+            // `max_flow_angle_rad`) is a tracking error, as at an occluding edge.
+            let across = s.flow_px_s.perp(&offset).abs();
+            if !(eta.is_finite() && eta > 0.0 && across <= radial * config.max_flow_angle_rad.tan())
+            {
+                return None;
+            }
+            let across = s.position_px * (speed_m_s / eta / focal_px);
+            (across.x.abs() <= config.half_width_m && across.y.abs() <= config.half_height_m)
+                .then_some(eta)
+        })
+        .collect();
+    if in_path.len() < config.min_points {
+        return None;
+    }
+    in_path.sort_by(|a, b| b.total_cmp(a));
+    Some(in_path[config.min_points - 1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FOCAL_PX: f64 = 160.0;
+    const SPEED_M_S: f64 = 0.4;
+
+    /// `cam_f`'s mesh (12 × 9 over ±96 × ±36 px) flying ahead at 1 m, the floor below, a far
+    /// wall `far_m` ahead, and a pillar `pillar_m` ahead spanning `pillar_y_m` across.
+    fn mesh(far_m: f64, pillar_m: f64, pillar_y_m: [f64; 2]) -> Vec<FlowSample> {
+        let mut samples = Vec::new();
+        for row in 0..9 {
+            for col in 0..12 {
+                let p = Vector2::new(
+                    -96.0 + 192.0 * f64::from(col) / 11.0,
+                    -36.0 + 72.0 * f64::from(row) / 8.0,
+                );
+                // The floor 1 m below (image y > 0 is down).
+                let floor_m = if p.y > 0.0 {
+                    FOCAL_PX * 1.0 / p.y
+                } else {
+                    f64::INFINITY
+                };
+                let across_at_pillar = p.x * pillar_m / FOCAL_PX;
+                let pillar = if (pillar_y_m[0]..=pillar_y_m[1]).contains(&across_at_pillar) {
+                    pillar_m
+                } else {
+                    f64::INFINITY
+                };
+                let depth = far_m.min(floor_m).min(pillar);
+                samples.push(FlowSample {
+                    position_px: p,
+                    flow_px_s: p * (SPEED_M_S / depth),
+                });
+            }
+        }
+        samples
+    }
+
+    #[test]
+    fn a_pillar_in_the_path_is_seen_where_the_dominant_surface_is_far() {
+        // A pillar 0.3 m wide, 2 m ahead, in front of the vehicle; the far wall at 12 m.
+        let samples = mesh(12.0, 2.0, [-0.1, 0.2]);
+        let eta = path_eta(
+            &samples,
+            Vector2::zeros(),
+            FOCAL_PX,
+            SPEED_M_S,
+            &PathConfig::default(),
+        )
+        .unwrap();
+        assert!((eta - SPEED_M_S / 2.0).abs() < 1e-9, "{eta}");
+    }
+
+    #[test]
+    fn beside_the_path_or_below_it_nothing_is_seen_nearer() {
+        // The same pillar 1 m to the right of the path: only the far wall is in it.
+        // (At 12 m the path is narrower than the mesh's columns: no point is in it.)
+        let samples = mesh(12.0, 2.0, [0.9, 1.2]);
+        let config = PathConfig::default();
+        assert_eq!(
+            path_eta(&samples, Vector2::zeros(), FOCAL_PX, SPEED_M_S, &config),
+            None
+        );
+        // The far wall at 3 m is seen.
+        let samples = mesh(3.0, 2.0, [0.9, 1.2]);
+        let eta = path_eta(&samples, Vector2::zeros(), FOCAL_PX, SPEED_M_S, &config).unwrap();
+        assert!((eta - SPEED_M_S / 3.0).abs() < 1e-9, "{eta}");
+        // The floor (1 m below) never counts, however near.
+        let floor_only = mesh(f64::INFINITY, f64::INFINITY, [0.0, 0.0]);
+        assert_eq!(
+            path_eta(
+                &floor_only,
+                Vector2::zeros(),
+                FOCAL_PX,
+                SPEED_M_S,
+                &PathConfig::default()
+            ),
+            None
+        );
+    }
+
+    #[test]
+    fn flows_that_are_not_radial_are_tracking_errors() {
+        // The pillar's points flow sideways, as Lucas–Kanade's do on an occluding edge.
+        let mut samples = mesh(12.0, 2.0, [-0.1, 0.2]);
+        for s in &mut samples {
+            if s.position_px.x.abs() < 12.0 {
+                s.flow_px_s = Vector2::new(-s.flow_px_s.y, s.flow_px_s.x) * 2.0;
+            }
+        }
+        let config = PathConfig::default();
+        assert_eq!(
+            path_eta(&samples, Vector2::zeros(), FOCAL_PX, SPEED_M_S, &config),
+            None
+        );
+    }
+
+    #[test]
+    fn hovering_or_too_few_points_judges_nothing() {
+        let samples = mesh(12.0, 2.0, [-0.1, 0.2]);
+        let config = PathConfig::default();
+        assert_eq!(
+            path_eta(&samples, Vector2::zeros(), FOCAL_PX, 0.05, &config),
+            None
+        );
+        let few = PathConfig {
+            min_points: 1000,
+            ..config
+        };
+        assert_eq!(
+            path_eta(&samples, Vector2::zeros(), FOCAL_PX, SPEED_M_S, &few),
+            None
+        );
+    }
+}
