@@ -12,8 +12,12 @@
 //! depends on the motion only, not on the depths). With the forward speed V (from `cam_d`'s
 //! flow and the altitude) the point's depth is Z_i = V / η_i, and its place across the way
 //! is (x_i, y_i) Z_i / f. The points within the vehicle's cross-section grown by a margin
-//! (`half_width_m`, `half_height_m`) are in its path; the path's η is the `min_points`-th
-//! largest of their η_i: the nearest surface that at least that many points see. Points
+//! (`half_width_m`, `half_height_m`) are in its path; the path's η is the median of their
+//! η_i when there are `min_points` of them or more. (The path narrows in the image as 1 / Z,
+//! so its points are mostly on the nearest surface in it; a high rank of the η_i instead
+//! read a plain wall's η high by its noise, S_o 1.2 m from a wall for a stop at 1 m.) It
+//! replaces the dominant surface's η only where it shows a nearer surface (`nearer_ratio`:
+//! over fewer points, it is the noisier measure of one and the same wall). Points
 //! nearer the focus than `min_offset_px` are left out (their flow is too small to tell η
 //! from the noise), and so are points whose flow is not radial within `max_flow_angle_rad`
 //! (tracking errors, as at an occluding edge: beside the `lateral` box, through 100 ms and
@@ -30,11 +34,14 @@ const SECTION: &str = "vision.path";
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PathConfig {
+    /// Whether η takes the path into account; off by default: with it on, the `lateral`
+    /// scenario through 100 ms and 5 % loss still raised a false S_o beside its box.
+    pub enabled: bool,
     /// Half the width of the way the vehicle sweeps, its reach and a margin, m.
     pub half_width_m: f64,
     /// Half its height, m.
     pub half_height_m: f64,
-    /// Points in the path that must see a surface for its η to count.
+    /// Points in the path needed for its η to count.
     pub min_points: usize,
     /// Points nearer the focus of expansion than this are left out, px.
     pub min_offset_px: f64,
@@ -42,17 +49,24 @@ pub struct PathConfig {
     pub min_speed_m_s: f64,
     /// A point whose flow turns more than this from the radial is left out, rad.
     pub max_flow_angle_rad: f64,
+    /// The path's η replaces the dominant surface's when it is this many times larger:
+    /// a surface in the path at two thirds of the dominant one's depth or nearer (within
+    /// that, the two are one surface and the dominant fit, over many more points, is the
+    /// better measure).
+    pub nearer_ratio: f64,
 }
 
 impl Default for PathConfig {
     fn default() -> Self {
         Self {
+            enabled: false,
             half_width_m: 0.45,
             half_height_m: 0.3,
             min_points: 4,
             min_offset_px: 10.0,
             min_speed_m_s: 0.1,
             max_flow_angle_rad: 0.35,
+            nearer_ratio: 1.5,
         }
     }
 }
@@ -71,7 +85,8 @@ impl PathConfig {
             self.max_flow_angle_rad,
             0.0,
             1.5,
-        )
+        )?;
+        within(SECTION, "nearer_ratio", self.nearer_ratio, 1.0, 100.0)
     }
 }
 
@@ -113,8 +128,13 @@ pub fn path_eta(
     if in_path.len() < config.min_points {
         return None;
     }
-    in_path.sort_by(|a, b| b.total_cmp(a));
-    Some(in_path[config.min_points - 1])
+    in_path.sort_by(f64::total_cmp);
+    let n = in_path.len();
+    Some(if n % 2 == 1 {
+        in_path[n / 2]
+    } else {
+        (in_path[n / 2 - 1] + in_path[n / 2]) / 2.0
+    })
 }
 
 #[cfg(test)]

@@ -3,8 +3,8 @@
 //! the gyro (eq. 8–11) and the egomotion of eq. 15; for `cam_f`, derotation, the fit of
 //! eq. 16 on the mesh's dominant surface (the translational flow, the focus of expansion
 //! and η, eq. 16–19), S_o (eq. 20), the WMA of the lateral and vertical flows (eq. 21–22)
-//! and S1–S4 (eq. 23–26); η is the larger of the dominant surface's and that of what lies in
-//! the vehicle's path ([`super::path`]).
+//! and S1–S4 (eq. 23–26); η is the dominant surface's, or that of what lies in the vehicle's
+//! path where it is nearer ([`super::path`]).
 //!
 //! The gyro comes from the vehicle's telemetry, aligned to each frame interval by timestamp
 //! (the mean of the body rates stamped inside the interval), never by arrival. For `cam_f`
@@ -114,7 +114,8 @@ pub struct FrontMeasurement {
     /// η's standard error when the fit was made, sure or not, 1/s.
     pub eta_std_per_s: Option<f64>,
     /// η of what lies in the vehicle's path ([`super::path`]), at the middle of the
-    /// baseline; `eta_per_s` is the larger of it and the dominant surface's.
+    /// baseline; `eta_per_s` is it where it shows a nearer surface than the dominant one
+    /// (`nearer_ratio` times its η or more), the dominant surface's otherwise.
     pub path_eta_per_s: Option<f64>,
     /// The focus of expansion, px from the principal point.
     pub foe_px: Option<[f64; 2]>,
@@ -333,7 +334,7 @@ impl Pipeline {
             .as_ref()
             .filter(|f| f.eta_std_per_s <= max_eta_std_per_s);
         // η of the dominant surface (eq. 19), or of a nearer one in the vehicle's path.
-        let path = sure.and_then(|f| {
+        let path = sure.filter(|_| self.config.path.enabled).and_then(|f| {
             let focus = f.focus_px.unwrap_or_else(Vector2::zeros);
             path_eta(
                 &derotated,
@@ -344,7 +345,10 @@ impl Pipeline {
             )
         });
         let eta = sure.map(|f| {
-            let nearest = path.map_or(f.eta_per_s, |p| p.max(f.eta_per_s));
+            let nearer = self.config.path.nearer_ratio;
+            let nearest = path
+                .filter(|p| *p > nearer * f.eta_per_s.max(0.0))
+                .unwrap_or(f.eta_per_s);
             eta_ahead(nearest, field.dt_s / 2.0)
         });
         let obstacle = match eta {
