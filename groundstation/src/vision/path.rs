@@ -26,7 +26,7 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use super::{ConfigError, FlowSample, at_least, positive, within};
+use super::{ConfigError, FlowSample, at_least, median, positive, within};
 
 const SECTION: &str = "vision.path";
 
@@ -103,7 +103,7 @@ pub fn path_eta(
     if !(speed_m_s.is_finite() && speed_m_s >= config.min_speed_m_s && focal_px > 0.0) {
         return None;
     }
-    let mut in_path: Vec<f64> = samples
+    let in_path: Vec<f64> = samples
         .iter()
         .filter_map(|s| {
             let offset = s.position_px - focus_px;
@@ -128,13 +128,7 @@ pub fn path_eta(
     if in_path.len() < config.min_points {
         return None;
     }
-    in_path.sort_by(f64::total_cmp);
-    let n = in_path.len();
-    Some(if n % 2 == 1 {
-        in_path[n / 2]
-    } else {
-        (in_path[n / 2 - 1] + in_path[n / 2]) / 2.0
-    })
+    Some(median(in_path))
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@
 //! the mesh's extent on each side (two columns of the default 12), derotated, and their
 //! median offset; `None` for a rim with fewer than [`MIN_RIM_POINTS`] tracked points.
 
-use super::FlowSample;
+use super::{FlowSample, median};
 
 /// The fewest tracked points a rim's median is taken over.
 pub const MIN_RIM_POINTS: usize = 3;
@@ -76,14 +76,14 @@ pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
             });
         let depth = (high - low) * RIM_SHARE;
         let rim = |inside: &dyn Fn(f64) -> bool| {
-            let (mut offsets, mut flows): (Vec<f64>, Vec<f64>) = samples
+            let (offsets, flows): (Vec<f64>, Vec<f64>) = samples
                 .iter()
                 .filter(|s| inside(s.position_px[axis]))
                 .map(|s| (s.position_px[axis].abs(), s.flow_px_s[axis]))
                 .unzip();
             (flows.len() >= MIN_RIM_POINTS).then(|| Rim {
-                offset_px: median(&mut offsets),
-                flow_px_s: median(&mut flows),
+                offset_px: median(offsets),
+                flow_px_s: median(flows),
             })
         };
         [rim(&|p| p <= low + depth), rim(&|p| p >= high - depth)]
@@ -92,16 +92,6 @@ pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
         x: along(0),
         y: along(1),
     })
-}
-
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let n = values.len();
-    if n % 2 == 1 {
-        values[n / 2]
-    } else {
-        (values[n / 2 - 1] + values[n / 2]) / 2.0
-    }
 }
 
 #[cfg(test)]
