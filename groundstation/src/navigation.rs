@@ -74,8 +74,8 @@ use protocol::link::gcs_to_vehicle::{Alarms, NavState};
 use protocol::link::vehicle_to_gcs::FlightMode;
 use serde::{Deserialize, Serialize};
 
-use crate::vision::ConfigError;
 use crate::vision::rim::{Rim, RimFlows};
+use crate::vision::{ConfigError, ground_speed_m_s};
 
 const SECTION: &str = "navigation";
 
@@ -769,12 +769,10 @@ impl NavigationConfig {
     }
 }
 
-/// The vehicle's lateral speed from `cam_d`'s flow, |V_y| = |flow_y| Z / f, m/s.
+/// The vehicle's lateral speed |V_y| from `cam_d`'s flow, m/s.
 fn lateral_speed_m_s(inputs: &NavInputs) -> Option<f64> {
     let [_, flow_y] = inputs.down_flow_px_s?;
-    let altitude = inputs.altitude_m.filter(|a| *a > 0.0)?;
-    let focal = inputs.down_focal_px.filter(|f| *f > 0.0)?;
-    Some(flow_y.abs() * altitude / focal)
+    ground_speed_m_s(flow_y, inputs.altitude_m, inputs.down_focal_px).map(f64::abs)
 }
 
 /// The watch on the side of motion: whether the leading rim's flow is `ratio` times the

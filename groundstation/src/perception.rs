@@ -14,10 +14,11 @@
 //! produces guidance, with the camera's last values and `staleness_us` = time since the last
 //! frame that did. A `cam_f` frame whose η is unknown (the fit of eq. 16 failed or is unsure)
 //! gives no measurement either, and its guidance says so: η and the frontal flows `None`,
-//! never 0; the navigation holds once η has been unknown for `eta_unknown_hold_s`. When frames stop coming (link loss), a report goes out once no frame of
-//! that camera has arrived for `frame_timeout_ms` of station time, and again every such
-//! period, with the last values and their age (`staleness_us`, up to the report's time), so
-//! the vehicle knows the flow it holds is old.
+//! never 0; the navigation holds once η has been unknown for `eta_unknown_hold_s`. When
+//! frames stop coming (link loss), a report goes out once no frame of that camera has
+//! arrived for `frame_timeout_ms` of station time, and again every such period, with the
+//! last values and their age (`staleness_us`, up to the report's time), so the vehicle
+//! knows the flow it holds is old.
 
 use std::time::Duration;
 
@@ -33,7 +34,7 @@ use crate::vision::alarms::{AvoidanceSignal, deviation_px_s};
 use crate::vision::pipeline::{
     DownMeasurement, FrameOutput, FrontMeasurement, Pipeline, PipelineError,
 };
-use crate::vision::{ConfigError, VisionConfig};
+use crate::vision::{ConfigError, VisionConfig, ground_speed_m_s};
 
 /// The `[perception]` section.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -335,13 +336,9 @@ impl Perception {
         }
     }
 
-    /// The vehicle's forward speed from `cam_d`'s last flow and its altitude, V_x =
-    /// −flow_x Z / f (eq. 5), m/s.
+    /// The vehicle's forward speed from `cam_d`'s last flow and its altitude, m/s.
     fn forward_speed_m_s(&self) -> Option<f64> {
-        let flow = self.down?.flow_x_px_s;
-        let altitude = self.altitude_m.filter(|a| *a > 0.0)?;
-        let focal = self.focal_px.filter(|f| *f > 0.0)?;
-        Some(-flow * altitude / focal)
+        ground_speed_m_s(self.down?.flow_x_px_s, self.altitude_m, self.focal_px)
     }
 
     /// Staleness reports due at `now` for cameras that have gone silent.

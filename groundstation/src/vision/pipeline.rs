@@ -109,14 +109,10 @@ pub struct FrontMeasurement {
     pub t: SimTime,
     /// η, the inverse time-to-contact (eq. 19) at `t`, 1/s; `None` when unknown: the fit
     /// of eq. 16 failed (too few points agree), or η's standard error is above
-    /// `max_eta_std_ratio` × ε_obs ([`super::ttc::ObstacleAlarmConfig`]).
+    /// `max_eta_std_ratio` × ε_obs ([`super::ttc::ObstacleAlarmConfig`]). With
+    /// `[vision.path] enabled`, the η of a nearer surface in the vehicle's path where there
+    /// is one ([`super::path`]).
     pub eta_per_s: Option<f64>,
-    /// η's standard error when the fit was made, sure or not, 1/s.
-    pub eta_std_per_s: Option<f64>,
-    /// η of what lies in the vehicle's path ([`super::path`]), at the middle of the
-    /// baseline; `eta_per_s` is it where it shows a nearer surface than the dominant one
-    /// (`nearer_ratio` times its η or more), the dominant surface's otherwise.
-    pub path_eta_per_s: Option<f64>,
     /// The focus of expansion, px from the principal point.
     pub foe_px: Option<[f64; 2]>,
     /// S_o (eq. 20).
@@ -373,8 +369,6 @@ impl Pipeline {
         let measurement = FrontMeasurement {
             t: field.t,
             eta_per_s: eta,
-            eta_std_per_s: fit.as_ref().map(|f| f.eta_std_per_s),
-            path_eta_per_s: path,
             foe_px: sure.and_then(|f| f.focus_px).map(|p| [p.x, p.y]),
             obstacle,
             flow_px_s: translation,
