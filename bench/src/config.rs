@@ -9,7 +9,7 @@ use protocol::config_file;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{CamerasConfig, World};
-use crate::dynamics::CrashLimits;
+use crate::dynamics::{CrashLimits, PlantConfig};
 use crate::link::{LinkChange, LinkConfig};
 use crate::sensors::{ImuConfig, RangeConfig};
 
@@ -37,6 +37,8 @@ pub struct BenchConfig {
     pub cameras: CamerasConfig,
     /// What the cameras see: the floor, an optional ceiling, boxes.
     pub world: World,
+    /// How far the airframe flown is from the vehicle's, `[plant]`.
+    pub plant: PlantConfig,
 }
 
 impl Default for BenchConfig {
@@ -50,6 +52,7 @@ impl Default for BenchConfig {
             link_schedule: Vec::new(),
             cameras: CamerasConfig::default(),
             world: World::open_floor(),
+            plant: PlantConfig::default(),
         }
     }
 }
@@ -79,7 +82,7 @@ impl BenchConfig {
             .validate()
             .map_err(|e| format!("cameras.{e}"))?;
         self.world.validate().map_err(|e| format!("world.{e}"))?;
-        Ok(())
+        self.plant.validate()
     }
 
     /// Reads and checks a bench TOML file.

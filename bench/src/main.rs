@@ -52,9 +52,10 @@ enum Command {
     /// flow as in Fig. 5, eta as in Fig. 6, the navigation states, the link) and report.json;
     /// prints the paths written
     Report(ReportArgs),
-    /// Run a sweep of scenarios over a grid of link latency, jitter, loss and burst loss,
-    /// each seed a lockstep run, several at once, resumable; write runs.csv, results.md,
-    /// envelope.json and the plots into its directory and print the safe envelope
+    /// Run a sweep of scenarios (and generated worlds) over a grid of link latency, jitter,
+    /// loss and burst loss, each seed a lockstep run, several at once, resumable; write
+    /// runs.csv, results.md, envelope.json, the plots and, for worlds, generalization.md
+    /// into its directory and print the safe envelope and the worlds' rates
     Sweep(SweepArgs),
     /// Draw seeded worlds from a family (worlds/*.toml): corridors, boxes, pillars, walls
     /// across the way with and without openings; write each as a scenario file carrying the
@@ -539,10 +540,22 @@ async fn sweep_command(args: SweepArgs) -> Result<()> {
     let shutdown = protocol::process::shutdown_signal();
     let report = run_sweep(&config, &options, shutdown).await?;
     print!("{}", envelope_text(&report.envelope));
+    for g in report.generalization.iter().filter(|g| g.group == "all") {
+        println!(
+            "{} worlds, link {}: success {}, crash-free {}, dead end correct {}, false S_o {}",
+            g.family,
+            g.link.dir_name(),
+            g.success.text(),
+            g.crash_free.text(),
+            g.dead_end_correct.text(),
+            g.false_obstacle_alarm.text()
+        );
+    }
     let paths = &report.paths;
     for path in [&paths.csv, &paths.markdown, &paths.envelope]
         .into_iter()
         .chain(&paths.plots)
+        .chain(&paths.generalization)
     {
         println!("{}", path.display());
     }

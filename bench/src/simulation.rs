@@ -12,8 +12,9 @@ use protocol::dronecan::msg::{EscRawCommand, EscStatus, RangeMeasurement, RawImu
 use protocol::link::bench::VehicleTruth;
 use thiserror::Error;
 
+use crate::camera::World;
 use crate::config::BenchConfig;
-use crate::dynamics::{Contact, DynamicsError, GroundEvent, Quadrotor};
+use crate::dynamics::{Contact, DynamicsError, GroundEvent, Plant, Quadrotor};
 use crate::sensors::{ImuModel, RangeSensor, SensorError};
 
 /// A simulation that cannot be built or stepped.
@@ -28,6 +29,9 @@ pub enum SimulationError {
     /// A rate that gives no usable period.
     #[error("{0}")]
     Schedule(String),
+    /// A spread of the plant out of range.
+    #[error("{0}")]
+    Plant(String),
 }
 
 /// What the sensors read at one IMU sample time.
@@ -45,6 +49,8 @@ pub struct Sample {
 #[derive(Debug, Clone)]
 pub struct Simulation {
     quad: Quadrotor,
+    plant: Plant,
+    world: World,
     imu: ImuModel,
     range: RangeSensor,
     now: SimTime,
@@ -67,7 +73,9 @@ fn period_us(rate_hz: f64, what: &str) -> Result<u64, SimulationError> {
 
 impl Simulation {
     /// The vehicle on the floor at the origin, rotors stopped, sensors seeded from `seed`
-    /// (the IMU and the range sensor each get their own stream).
+    /// (the IMU and the range sensor each get their own stream). The airframe flown is
+    /// drawn around `airframe`, the vehicle's belief, by `config.plant` and the seed; the
+    /// range sensor sees `config.world`.
     pub fn new(
         airframe: &Airframe,
         config: &BenchConfig,
@@ -77,8 +85,14 @@ impl Simulation {
         let range_period_us = period_us(config.range.rate_hz, "range.rate_hz")?;
         let physics_period_us = period_us(config.physics_rate_hz, "physics_rate_hz")?;
         let physics_steps = imu_period_us.div_ceil(physics_period_us).max(1) as u32;
+        config.plant.validate().map_err(SimulationError::Plant)?;
+        let plant = config.plant.draw(airframe, seed);
         Ok(Self {
-            quad: Quadrotor::new(airframe)?.with_crash_limits(config.crash)?,
+            quad: Quadrotor::new(&plant.airframe)?
+                .with_rotor_thrust_scale(plant.rotor_thrust_scale)?
+                .with_crash_limits(config.crash)?,
+            plant,
+            world: config.world.clone(),
             imu: ImuModel::new(config.imu, seed)?,
             range: RangeSensor::new(config.range, seed ^ 0x5EED_0000_0000_0001)?,
             now: SimTime::ZERO,
@@ -87,6 +101,11 @@ impl Simulation {
             physics_steps,
             next_range: SimTime::ZERO,
         })
+    }
+
+    /// The plant flown.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
     }
 
     /// The current simulation time.
@@ -102,12 +121,14 @@ impl Simulation {
     /// Reads the sensors at the current time. Call it once per time step.
     pub fn sample(&mut self) -> Sample {
         let t = self.now;
-        let euler = self.quad.euler_angles();
         let range = (t >= self.next_range).then(|| {
             self.next_range = t + std::time::Duration::from_micros(self.range_period_us);
-            let altitude_m = -self.quad.position_m().z;
-            self.range
-                .measure(t, altitude_m, euler.roll_rad, euler.pitch_rad)
+            self.range.measure(
+                t,
+                self.quad.position_m(),
+                &self.quad.attitude(),
+                &self.world,
+            )
         });
         let imu = self.imu.sample(
             t,
@@ -183,6 +204,58 @@ mod tests {
         Simulation::new(&Airframe::default(), &BenchConfig::default(), seed).unwrap()
     }
 
+    /// The vehicle's own airframe, flown exactly.
+    fn ideal(seed: u64) -> Simulation {
+        let mut config = BenchConfig::default();
+        config.plant.randomize = false;
+        Simulation::new(&Airframe::default(), &config, seed).unwrap()
+    }
+
+    #[test]
+    fn the_plant_is_drawn_around_the_belief_unless_ideal() {
+        let belief = Airframe::default();
+        assert_eq!(ideal(1).plant().airframe, belief);
+        let drawn = &sim(1).plant().airframe.clone();
+        assert_ne!(*drawn, belief);
+        assert_eq!(*drawn, sim(1).plant().airframe);
+        assert_ne!(*drawn, sim(2).plant().airframe);
+        assert!((drawn.mass_kg / belief.mass_kg - 1.0).abs() < 0.15);
+        let mut bad = BenchConfig::default();
+        bad.plant.mass = 2.0;
+        let error = Simulation::new(&belief, &bad, 1).unwrap_err().to_string();
+        assert!(error.contains("plant.mass"), "{error}");
+    }
+
+    #[test]
+    fn the_sonar_sees_a_box_under_the_vehicle() {
+        let mut config = BenchConfig::default();
+        config.plant.randomize = false;
+        config.range.noise_sigma_m = 0.0;
+        // A box 0.5 m tall under the start.
+        config.world.boxes = vec![crate::camera::AxisBox::new(
+            [-0.5, -0.5, -0.5],
+            [0.5, 0.5, 0.0],
+        )];
+        let mut s = Simulation::new(&Airframe::default(), &config, 1).unwrap();
+        let mut lifted = false;
+        for _ in 0..400 {
+            let sample = s.sample();
+            if let Some(range) = sample.range {
+                let altitude_m = -s.truth().position_m[2];
+                if (1.0..3.0).contains(&altitude_m) {
+                    assert_eq!(
+                        range.reading_type,
+                        RangeMeasurement::READING_TYPE_VALID_RANGE
+                    );
+                    assert!((f64::from(range.range) - (altitude_m - 0.5)).abs() < 0.02);
+                    lifted = true;
+                }
+            }
+            s.advance([8191; 4]).unwrap();
+        }
+        assert!(lifted);
+    }
+
     #[test]
     fn the_schedule_has_imu_every_2_ms_and_range_every_20_ms() {
         let mut s = sim(1);
@@ -241,7 +314,7 @@ mod tests {
 
     #[test]
     fn the_escs_report_rotor_speed_and_demand() {
-        let mut s = sim(4);
+        let mut s = ideal(4);
         let hover = s.hover_esc_command();
         for _ in 0..250 {
             s.sample();

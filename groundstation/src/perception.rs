@@ -268,6 +268,11 @@ impl Perception {
         self.stats.frames += 1;
         if frame.camera == CameraId::Front {
             self.pipeline.set_forward_speed(self.forward_speed_m_s());
+            let lateral = self
+                .down
+                .and_then(|d| ground_speed_m_s(d.flow_y_px_s, self.altitude_m, self.focal_px));
+            self.pipeline
+                .set_avoidance_speeds(lateral, self.climb_rate_m_s);
         }
         let measured = match self.pipeline.on_frame(frame) {
             // Fused into the Kalman filter this frame; otherwise its prediction, kept but

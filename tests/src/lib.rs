@@ -178,7 +178,15 @@ mod tests {
         let marker = format!("3{}.25", std::process::id());
         let mut sleeper = ChildGuard::spawn(Command::new("sleep").arg(&marker));
         let pid = sleeper.0.id();
-        assert_eq!(processes_running_with(&format!("sleep {marker}")), [pid]);
+        // Until the child has exec'd, /proc shows the parent's command line: wait for it.
+        let needle = format!("sleep {marker}");
+        let started = std::time::Instant::now();
+        while processes_running_with(&needle).is_empty()
+            && started.elapsed() < Duration::from_secs(5)
+        {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert_eq!(processes_running_with(&needle), [pid]);
         sleeper.signal(Signal::SIGTERM);
         let status = sleeper.wait_bounded(Duration::from_secs(10));
         assert!(

@@ -325,16 +325,18 @@ fn a_3_s_link_blackout_makes_the_vehicle_hover_then_fly_on() {
         vehicle[lost + landing..].contains("to=Disarmed"),
         "{vehicle}"
     );
-    // It hovered: level at its altitude, slowing down. (It cannot hold its position: its
-    // speed comes from the flow the ground station measures, and drag alone brakes it.)
+    // It hovered: level at its altitude, not speeding up. (It cannot hold its position: its
+    // speed comes from the flow the ground station measures, and only drag brakes it; and
+    // its "level" is the accelerometer's, which the body drag of its flight tilts by a
+    // fraction of a degree against the true vertical, so it may not slow down either.)
     let truth = f.truth();
     let at = |t_s: f64| *truth.iter().find(|s| s.t_us.as_secs_f64() >= t_s).unwrap();
     let speed_m_s =
         |s: &protocol::link::bench::VehicleTruth| s.velocity_m_s[0].hypot(s.velocity_m_s[1]);
     let (early, late) = (at(BLACKOUT_AT_S + 1.5), at(BLACKOUT_AT_S + 2.9));
     assert!(
-        speed_m_s(&late) < speed_m_s(&early),
-        "not slowing: {early:?} {late:?}"
+        speed_m_s(&late) < speed_m_s(&early) + 0.1,
+        "speeding up: {early:?} {late:?}"
     );
     for s in truth
         .iter()

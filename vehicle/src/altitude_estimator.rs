@@ -4,8 +4,17 @@
 //!
 //! Readings that are missing, non-finite, out of the sensor's range, taken too tilted or
 //! far from the prediction are skipped and counted; the filter keeps predicting from the
-//! accelerometer meanwhile. When the floor really moves (a step, a box) every reading
-//! looks like an outlier, so after enough in a row the filter restarts on the reading.
+//! accelerometer meanwhile.
+//!
+//! Steps. The sonar reads the nearest surface below: the floor, or the top of a box or a
+//! low wall the vehicle flies over. Such a step makes every reading an outlier at once
+//! while the accelerometer says the vehicle did not move; after enough in a row the filter
+//! takes it for a step of the surface, not of the vehicle: the altitude (above the floor
+//! the vehicle took off from) is kept, and the surface's height under the vehicle becomes
+//! the altitude less the reading. Readings are then heights above that surface, until the
+//! next step (off the box: the surface back near 0). So the altitude law holds the height
+//! above the floor over a low wall instead of climbing by the wall's height, and the flow
+//! loops take the distance to the surface they see, `altitude_m − surface_m`.
 
 use protocol::airframe::Airframe;
 use serde::{Deserialize, Serialize};
@@ -34,7 +43,8 @@ pub struct AltitudeEstimatorConfig {
     /// A reading further than this many standard deviations of the innovation from the
     /// prediction is an outlier.
     pub gate_sigmas: f64,
-    /// After this many outliers in a row, the filter restarts on the next one.
+    /// After this many outliers in a row, the next one is taken for a step of the surface
+    /// under the vehicle.
     pub max_consecutive_outliers: u32,
     /// The longest prediction step, s: a gap between IMU samples counts as this much.
     pub max_dt_s: f64,
@@ -82,10 +92,20 @@ impl AltitudeEstimatorConfig {
 /// The altitude state the law feeds back.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AltitudeEstimate {
-    /// Height above the floor under the vehicle, m, positive up.
+    /// Height above the floor the vehicle took off from, m, positive up.
     pub altitude_m: f64,
     /// Its rate, m/s, positive climbing.
     pub vertical_speed_m_s: f64,
+    /// Height of the surface under the vehicle above that floor, m (0 over the floor, a
+    /// box's height over its top).
+    pub surface_m: f64,
+}
+
+impl AltitudeEstimate {
+    /// The distance down to the surface under the vehicle, m: the depth of what `cam_d` sees.
+    pub fn height_above_surface_m(&self) -> f64 {
+        self.altitude_m - self.surface_m
+    }
 }
 
 /// Why an input was not used.
@@ -129,8 +149,11 @@ pub enum AltitudeRejected {
 pub enum RangeFused {
     /// Corrected the estimate.
     Corrected,
-    /// Restarted the filter on it: the first reading, or one after too many outliers.
+    /// Started the filter on it: the first reading.
     Restarted,
+    /// Took it, after too many outliers in a row, for a step of the surface under the
+    /// vehicle: the altitude kept, the surface moved.
+    Step,
 }
 
 /// The filter state: x = (z, ż) with covariance P.
@@ -203,10 +226,12 @@ impl AltitudeEstimator {
         let AltitudeEstimate {
             altitude_m: z,
             vertical_speed_m_s: v,
+            surface_m,
         } = self.estimate;
         self.estimate = AltitudeEstimate {
             altitude_m: z + v * dt + 0.5 * accel_up_m_s2 * dt * dt,
             vertical_speed_m_s: v + accel_up_m_s2 * dt,
+            surface_m,
         };
         // P ← F P Fᵀ + Q, F = [1 dt; 0 1], Q = q [dt³/3 dt²/2; dt²/2 dt].
         let Covariance { zz, zv, vv } = self.covariance;
@@ -264,14 +289,15 @@ impl AltitudeEstimator {
             return Ok(RangeFused::Restarted);
         }
         let Covariance { zz, zv, vv } = self.covariance;
-        let innovation_m = height_m - self.estimate.altitude_m;
+        let innovation_m = height_m - self.estimate.height_above_surface_m();
         let s = zz + r;
         let limit_m = c.gate_sigmas * s.sqrt();
         if innovation_m.abs() > limit_m {
             self.consecutive_outliers += 1;
             if self.consecutive_outliers > c.max_consecutive_outliers {
-                self.restart(height_m, r);
-                return Ok(RangeFused::Restarted);
+                self.estimate.surface_m = self.estimate.altitude_m - height_m;
+                self.consecutive_outliers = 0;
+                return Ok(RangeFused::Step);
             }
             return Err(AltitudeRejected::Outlier {
                 height_m,
@@ -292,10 +318,11 @@ impl AltitudeEstimator {
         Ok(RangeFused::Corrected)
     }
 
-    /// Restarts on a height: the speed is kept (the accelerometer still knows it), its
-    /// variance is not reset.
+    /// Starts on a height over the floor: the speed is kept (the accelerometer still knows
+    /// it), its variance is not reset.
     fn restart(&mut self, height_m: f64, variance: f64) {
         self.estimate.altitude_m = height_m;
+        self.estimate.surface_m = 0.0;
         self.covariance = Covariance {
             zz: variance,
             zv: 0.0,
@@ -443,7 +470,7 @@ mod tests {
     }
 
     #[test]
-    fn restarts_when_the_floor_moves() {
+    fn a_box_under_the_vehicle_is_a_step_of_the_surface_not_of_the_altitude() {
         let mut est = hovering_at(1.0);
         // A 0.4 m box slides under the vehicle: the readings jump and stay.
         for _ in 0..10 {
@@ -452,10 +479,48 @@ mod tests {
                 Err(AltitudeRejected::Outlier { .. })
             ));
         }
-        assert_eq!(est.update_range(0.6, 0.0, 0.0), Ok(RangeFused::Restarted));
-        assert!((est.estimate().altitude_m - 0.6).abs() < 1e-12);
+        assert_eq!(est.update_range(0.6, 0.0, 0.0), Ok(RangeFused::Step));
+        let over = est.estimate();
+        assert!(
+            (over.altitude_m - 1.0).abs() < 0.01,
+            "the altitude is kept: {over:?}"
+        );
+        assert!((over.surface_m - 0.4).abs() < 0.01, "{over:?}");
+        assert!((over.height_above_surface_m() - 0.6).abs() < 1e-12);
         assert_eq!(est.update_range(0.6, 0.0, 0.0), Ok(RangeFused::Corrected));
         assert_eq!(est.rejected(), 10);
+        // Off the box: the floor again.
+        for _ in 0..10 {
+            assert!(est.update_range(1.0, 0.0, 0.0).is_err());
+        }
+        assert_eq!(est.update_range(1.0, 0.0, 0.0), Ok(RangeFused::Step));
+        let off = est.estimate();
+        assert!(
+            off.surface_m.abs() < 0.01 && (off.altitude_m - 1.0).abs() < 0.01,
+            "{off:?}"
+        );
+    }
+
+    #[test]
+    fn a_climb_is_not_a_step() {
+        // Climbing at 0.5 m/s with the accelerometer telling it, the readings follow the
+        // prediction: corrections, never a step.
+        let mut est = hovering_at(1.0);
+        let mut altitude_m = 1.0;
+        est.predict(0.5 / IMU_DT_S, IMU_DT_S).unwrap();
+        altitude_m += 0.5 * IMU_DT_S / 2.0;
+        for k in 1..1000 {
+            est.predict(0.0, IMU_DT_S).unwrap();
+            altitude_m += 0.5 * IMU_DT_S;
+            if k % RANGE_EVERY == 0 {
+                assert_eq!(
+                    est.update_range(altitude_m, 0.0, 0.0),
+                    Ok(RangeFused::Corrected)
+                );
+            }
+        }
+        assert_eq!(est.estimate().surface_m, 0.0);
+        assert!((est.estimate().altitude_m - altitude_m).abs() < 0.02);
     }
 
     #[test]

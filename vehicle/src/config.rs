@@ -9,8 +9,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::altitude_estimator::AltitudeEstimatorConfig;
 use crate::control::altitude::AltitudeGains;
+use crate::control::altitude_trim::AltitudeTrimConfig;
 use crate::control::anti_collision::AntiCollisionGains;
 use crate::control::attitude::AttitudeGains;
+use crate::control::attitude_trim::TrimConfig;
 use crate::control::flow_speed::FlowSpeedGains;
 use crate::estimator::EstimatorConfig;
 use crate::failsafe::FailsafeConfig;
@@ -32,8 +34,12 @@ pub struct VehicleConfig {
     pub altitude_estimator: AltitudeEstimatorConfig,
     /// `[attitude]`: eq. 33–35.
     pub attitude: AttitudeGains,
+    /// `[attitude_trim]`: the bounded integral added to eq. 33–35.
+    pub attitude_trim: TrimConfig,
     /// `[altitude]`: eq. 38.
     pub altitude: AltitudeGains,
+    /// `[altitude_trim]`: the bounded integral added to eq. 38.
+    pub altitude_trim: AltitudeTrimConfig,
     /// `[flow_speed]`: eq. 40.
     pub flow_speed: FlowSpeedGains,
     /// `[anti_collision]`: eq. 41.
@@ -54,7 +60,9 @@ impl VehicleConfig {
             self.estimator.validate(),
             self.altitude_estimator.validate(),
             self.attitude.validate(),
+            self.attitude_trim.validate(),
             self.altitude.validate(),
+            self.altitude_trim.validate(),
             self.flow_speed.validate(),
             self.anti_collision.validate(),
             self.guidance.validate(),

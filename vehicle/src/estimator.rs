@@ -9,6 +9,14 @@
 //! the vehicle rests disarmed, as flight controllers calibrate their gyros before arming,
 //! the bias is the mean of the still samples since it came to rest, on all three axes.
 //!
+//! Level. An IMU sits on its board a little askew (and its accelerometer's bias tilts the
+//! gravity it sees): holding the IMU level then holds the body tilted, and the vehicle
+//! slides until the flow loop's integral takes the tilt out, 0.4 m through 100 ms of link
+//! delay for half a degree. So at the same rest the filter takes the mean gravity
+//! direction for the body's vertical, as a flight controller's level calibration does,
+//! and turns every sample by the rotation from the one to the other (without yaw). It
+//! assumes the floor it rests on is level; `level_at_rest = false` keeps the IMU's frame.
+//!
 //! Time comes from the samples' timestamps: dt is the difference, clamped.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -48,6 +56,9 @@ pub struct EstimatorConfig {
     pub min_dt_s: f64,
     /// The longest step, s: a gap between samples integrates as this much.
     pub max_dt_s: f64,
+    /// At rest, take the mean gravity direction for the body's vertical (the floor is
+    /// level).
+    pub level_at_rest: bool,
 }
 
 impl Default for EstimatorConfig {
@@ -63,6 +74,7 @@ impl Default for EstimatorConfig {
             rest_max_rate_rad_s: 0.05,
             min_dt_s: 1e-4,
             max_dt_s: 0.02,
+            level_at_rest: true,
         }
     }
 }
@@ -164,6 +176,8 @@ pub struct AttitudeEstimator {
     bias_correction_rad_s: Vector3<f64>,
     /// While at rest: the still samples' gyro readings since it came to rest.
     rest: Option<RestMean>,
+    /// IMU to body: the levelling found at rest.
+    level: UnitQuaternion<f64>,
     last_t: Option<SimTime>,
     rejected: u64,
 }
@@ -179,6 +193,7 @@ impl AttitudeEstimator {
             attitude: UnitQuaternion::identity(),
             bias_correction_rad_s: Vector3::zeros(),
             rest: None,
+            level: UnitQuaternion::identity(),
             last_t: None,
             rejected: 0,
         })
@@ -206,8 +221,22 @@ impl AttitudeEstimator {
             self.rejected += 1;
             return Err(e);
         }
-        let gyro = Vector3::from(sample.gyro_rad_s);
-        let gravity_dir = self.trusted_gravity_direction(&sample.accel_m_s2);
+        let raw_gyro = Vector3::from(sample.gyro_rad_s);
+        let raw_accel = Vector3::from(sample.accel_m_s2);
+        if let Some(rest) = self.rest.as_mut()
+            && raw_gyro.amax() <= self.config.rest_max_rate_rad_s
+        {
+            rest.sum_accel_m_s2 += raw_accel;
+            if self.config.level_at_rest
+                && let Some(gravity) = (-rest.sum_accel_m_s2).try_normalize(1e-9)
+            {
+                self.level = UnitQuaternion::rotation_between(&gravity, &Vector3::z())
+                    .unwrap_or_else(UnitQuaternion::identity);
+            }
+        }
+        let gyro = self.level * raw_gyro;
+        let accel: [f64; 3] = (self.level * raw_accel).into();
+        let gravity_dir = self.trusted_gravity_direction(&accel);
         let dt_s = match self.last_t {
             None => {
                 if let Some(d) = gravity_dir {
@@ -298,10 +327,12 @@ impl AttitudeEstimator {
     }
 }
 
-/// The sum of the still gyro readings of a rest.
+/// The sums of the still gyro and accelerometer readings of a rest (the accelerometer's
+/// in the IMU's frame).
 #[derive(Debug, Clone, Copy, Default)]
 struct RestMean {
     sum_rad_s: Vector3<f64>,
+    sum_accel_m_s2: Vector3<f64>,
     samples: u32,
 }
 
@@ -459,6 +490,41 @@ mod tests {
         // Nothing still seen: no bias learnt.
         let e = est.update(&sample(3, [0.0, 0.0, 0.3], level)).unwrap();
         assert_eq!(e.rates_rad_s, [0.0, 0.0, 0.3]);
+    }
+
+    #[test]
+    fn at_rest_it_takes_the_imus_tilt_for_the_bodys_level() {
+        // An IMU mounted 1° rolled and 0.5° pitched on a vehicle resting level.
+        let askew = resting_accel(1f64.to_radians(), 0.5f64.to_radians());
+        let rested = |level_at_rest: bool| {
+            let config = EstimatorConfig {
+                level_at_rest,
+                ..EstimatorConfig::default()
+            };
+            let mut est = AttitudeEstimator::new(config).unwrap();
+            est.set_resting(true);
+            let mut e = AttitudeEstimate::default();
+            for k in 0..500 {
+                e = est.update(&sample(k, [0.0; 3], askew)).unwrap();
+            }
+            est.set_resting(false);
+            // In flight the levelling stays.
+            for k in 500..1000 {
+                e = est.update(&sample(k, [0.0; 3], askew)).unwrap();
+            }
+            e
+        };
+        let levelled = rested(true);
+        assert!(
+            levelled.roll_rad.abs() < 1e-6 && levelled.pitch_rad.abs() < 1e-6,
+            "{levelled:?}"
+        );
+        let raw = rested(false);
+        assert!((raw.roll_rad - 1f64.to_radians()).abs() < 1e-3, "{raw:?}");
+        assert!(
+            (raw.pitch_rad - 0.5f64.to_radians()).abs() < 1e-3,
+            "{raw:?}"
+        );
     }
 
     #[test]

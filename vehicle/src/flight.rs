@@ -19,8 +19,10 @@ use crate::altitude_estimator::{AltitudeEstimate, AltitudeEstimator, vertical_ac
 use crate::commands::{CommandGate, Verdict};
 use crate::config::VehicleConfig;
 use crate::control::altitude::{tilt_compensated_n, vertical_thrust_n};
+use crate::control::altitude_trim::AltitudeTrim;
 use crate::control::anti_collision::prevented_pitch_rad;
-use crate::control::attitude::{AttitudeReference, torques_nm};
+use crate::control::attitude::{AttitudeReference, angle_errors_rad, torques_nm};
+use crate::control::attitude_trim::AttitudeTrim;
 use crate::control::flow_prediction::{TiltIntegral, drag_per_s};
 use crate::control::flow_speed::FlowSpeedController;
 use crate::control::mixer::{Mixer, Wrench};
@@ -90,6 +92,8 @@ pub struct FlightController {
     attitude_estimator: AttitudeEstimator,
     altitude_estimator: AltitudeEstimator,
     flow_speed: FlowSpeedController,
+    trim: AttitudeTrim,
+    altitude_trim: AltitudeTrim,
     guidance: GuidanceHold,
     tilt: TiltIntegral,
     mixer: Mixer,
@@ -119,6 +123,8 @@ impl FlightController {
             altitude_estimator: AltitudeEstimator::new(config.altitude_estimator.clone())
                 .map_err(|e| e.to_string())?,
             flow_speed: FlowSpeedController::new(config.flow_speed).map_err(|e| e.to_string())?,
+            trim: AttitudeTrim::default(),
+            altitude_trim: AltitudeTrim::default(),
             guidance: GuidanceHold::new(config.guidance, drag_per_s(&config.airframe)),
             tilt: TiltIntegral::new(config.guidance.max_age_s),
             mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
@@ -291,7 +297,7 @@ impl FlightController {
                 s.attitude.yaw_rad,
             ],
             body_rates_rad_s: s.attitude.rates_rad_s,
-            altitude_m: s.altitude.altitude_m,
+            altitude_m: s.altitude.height_above_surface_m(),
             vertical_speed_m_s: s.altitude.vertical_speed_m_s,
             mode: s.mode,
             armed: !matches!(s.mode, FlightMode::Disarmed),
@@ -373,6 +379,7 @@ impl FlightController {
         let out = self.modes.update(
             attitude.dt_s,
             altitude.altitude_m,
+            altitude.height_above_surface_m(),
             altitude.vertical_speed_m_s,
         );
         self.note_mode(from, out.mode);
@@ -388,14 +395,14 @@ impl FlightController {
                 self.frontal_held = held;
                 self.events.push(FlightEvent::FrontalHold { t, held });
             }
+            // The flows are of the surface under the vehicle, at this depth.
+            let depth_m = altitude.height_above_surface_m();
             // In every airborne mode, taking off and landing too: the attitude estimate
             // drifts after a hard braking, and with no flow to hold on, so would the vehicle.
-            let input =
-                self.guidance
-                    .flow_input(t, altitude.altitude_m, !displacing || held, &self.tilt);
-            let tilt = self
-                .flow_speed
-                .update(&input, attitude.dt_s, altitude.altitude_m);
+            let input = self
+                .guidance
+                .flow_input(t, depth_m, !displacing || held, &self.tilt);
+            let tilt = self.flow_speed.update(&input, attitude.dt_s, depth_m);
             let pitch_rad = if frontal {
                 prevented_pitch_rad(
                     &self.config.anti_collision,
@@ -411,14 +418,27 @@ impl FlightController {
                 pitch_rad,
                 yaw_rad: self.yaw_ref_rad,
             };
-            let torque_nm = torques_nm(&self.config.attitude, &attitude, &reference);
+            let trim_nm = self.trim.update(
+                &self.config.attitude_trim,
+                angle_errors_rad(&attitude, &reference),
+                attitude.dt_s,
+                altitude.altitude_m,
+            );
+            let pd_nm = torques_nm(&self.config.attitude, &attitude, &reference);
+            let torque_nm = std::array::from_fn(|i| pd_nm[i] + trim_nm[i]);
+            let trim_m_s2 = self.altitude_trim.update(
+                &self.config.altitude_trim,
+                altitude.altitude_m,
+                out.altitude_ref_m,
+                attitude.dt_s,
+            );
             let vertical = vertical_thrust_n(
                 &self.config.altitude,
                 self.config.airframe.mass_kg,
                 &altitude,
                 out.altitude_ref_m,
                 out.climb_rate_ref_m_s,
-            );
+            ) + self.config.airframe.mass_kg * trim_m_s2;
             let thrust_n = tilt_compensated_n(
                 &self.config.altitude,
                 vertical,
@@ -437,6 +457,8 @@ impl FlightController {
             }
         } else {
             self.flow_speed.reset();
+            self.trim.reset();
+            self.altitude_trim.reset();
             [0; 4]
         };
         self.commands

@@ -175,9 +175,15 @@ impl Modes {
         self.target_m = self.altitude_ref_m;
     }
 
-    /// Advances the references by `dt_s` at the current altitude and vertical speed
-    /// estimates.
-    pub fn update(&mut self, dt_s: f64, altitude_m: f64, vertical_speed_m_s: f64) -> ModeOutput {
+    /// Advances the references by `dt_s` at the current altitude (above the take-off floor),
+    /// height above the surface under the vehicle and vertical speed estimates.
+    pub fn update(
+        &mut self,
+        dt_s: f64,
+        altitude_m: f64,
+        height_m: f64,
+        vertical_speed_m_s: f64,
+    ) -> ModeOutput {
         use FlightMode::*;
         let dt_s = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
         match self.mode {
@@ -200,8 +206,9 @@ impl Modes {
                 // Down at the descent rate, to a little below the floor so that it touches.
                 self.altitude_ref_m =
                     (self.altitude_ref_m - self.config.descent_rate_m_s * dt_s).max(-0.2);
-                // On the floor: low, and no longer descending (the floor holds it).
-                if altitude_m < self.config.landed_altitude_m
+                // On the floor, or whatever it came down on: low over the surface under
+                // it, and no longer descending (the surface holds it).
+                if height_m < self.config.landed_altitude_m
                     && vertical_speed_m_s.abs() < self.config.landed_speed_m_s
                 {
                     self.mode = Disarmed;
@@ -235,29 +242,34 @@ mod climb_tests {
             .unwrap();
         m.climb(0.3, 1.0);
         assert_eq!(
-            m.update(0.0, 0.0, 0.0).altitude_ref_m,
+            m.update(0.0, 0.0, 0.0, 0.0).altitude_ref_m,
             0.0,
             "not while taking off"
         );
         for _ in 0..1000 {
-            m.update(0.01, 1.0, 0.0);
+            m.update(0.01, 1.0, 1.0, 0.0);
         }
         m.request(ModeRequest::Start, 1.0).unwrap();
         m.climb(0.3, 1.0);
-        assert!((m.update(0.0, 1.0, 0.0).altitude_ref_m - 1.3).abs() < 1e-12);
+        assert!((m.update(0.0, 1.0, 1.0, 0.0).altitude_ref_m - 1.3).abs() < 1e-12);
         // Never faster than the take-off climb rate, never down, never above the ceiling.
         let max = ModeConfig::default();
         m.climb(10.0, 1.0);
         assert!(
-            (m.update(0.0, 1.3, 0.0).altitude_ref_m - (1.3 + max.climb_rate_m_s)).abs() < 1e-12
+            (m.update(0.0, 1.3, 1.3, 0.0).altitude_ref_m - (1.3 + max.climb_rate_m_s)).abs()
+                < 1e-12
         );
         m.climb(-1.0, 1.0);
         m.climb(f64::NAN, 1.0);
         assert!(
-            (m.update(0.0, 1.8, 0.0).altitude_ref_m - (1.3 + max.climb_rate_m_s)).abs() < 1e-12
+            (m.update(0.0, 1.8, 1.8, 0.0).altitude_ref_m - (1.3 + max.climb_rate_m_s)).abs()
+                < 1e-12
         );
         m.climb(0.5, 100.0);
-        assert_eq!(m.update(0.0, 1.8, 0.0).altitude_ref_m, max.max_altitude_m);
+        assert_eq!(
+            m.update(0.0, 1.8, 1.8, 0.0).altitude_ref_m,
+            max.max_altitude_m
+        );
     }
 }
 
@@ -273,17 +285,17 @@ mod tests {
     fn take_off_ramps_the_reference_and_arrives() {
         let mut m = modes();
         assert_eq!(m.request(ModeRequest::Arm, 0.0), Ok(FlightMode::Armed));
-        assert!(!m.update(0.002, 0.0, 0.0).motors_on);
+        assert!(!m.update(0.002, 0.0, 0.0, 0.0).motors_on);
         assert_eq!(
             m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0),
             Ok(FlightMode::TakingOff)
         );
-        let out = m.update(1.0, 0.4, 0.0);
+        let out = m.update(1.0, 0.4, 0.4, 0.0);
         assert!(out.motors_on);
         assert!((out.altitude_ref_m - 0.5).abs() < 1e-12);
-        let out = m.update(1.0, 0.9, 0.0);
+        let out = m.update(1.0, 0.9, 0.9, 0.0);
         assert_eq!((out.mode, out.altitude_ref_m), (FlightMode::TakingOff, 1.0));
-        assert_eq!(m.update(0.002, 0.99, 0.0).mode, FlightMode::Hovering);
+        assert_eq!(m.update(0.002, 0.99, 0.99, 0.0).mode, FlightMode::Hovering);
     }
 
     #[test]
@@ -292,11 +304,11 @@ mod tests {
         m.request(ModeRequest::Arm, 0.0).unwrap();
         m.request(ModeRequest::TakeOff { altitude_m: 2.0 }, 0.0)
             .unwrap();
-        m.update(10.0, 2.0, 0.0);
+        m.update(10.0, 2.0, 2.0, 0.0);
         assert_eq!(m.mode(), FlightMode::Hovering);
         m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 2.0)
             .unwrap();
-        let out = m.update(1.0, 2.0, 0.0);
+        let out = m.update(1.0, 2.0, 2.0, 0.0);
         assert!((out.altitude_ref_m - 1.6).abs() < 1e-12);
     }
 
@@ -306,15 +318,21 @@ mod tests {
         m.request(ModeRequest::Arm, 0.0).unwrap();
         m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0)
             .unwrap();
-        m.update(3.0, 1.0, 0.0);
+        m.update(3.0, 1.0, 1.0, 0.0);
         assert_eq!(m.mode(), FlightMode::Hovering);
         assert_eq!(m.request(ModeRequest::Land, 1.0), Ok(FlightMode::Landing));
-        let out = m.update(1.0, 1.0, 0.0);
+        let out = m.update(1.0, 1.0, 1.0, 0.0);
         assert!((out.altitude_ref_m - 0.6).abs() < 1e-12);
-        assert_eq!(m.update(0.002, 0.5, -0.4).mode, FlightMode::Landing);
+        assert_eq!(m.update(0.002, 0.5, 0.5, -0.4).mode, FlightMode::Landing);
         // Low but still descending: not landed yet.
-        assert_eq!(m.update(0.002, 0.05, -0.4).mode, FlightMode::Landing);
-        let out = m.update(0.002, 0.05, 0.0);
+        assert_eq!(m.update(0.002, 0.05, 0.05, -0.4).mode, FlightMode::Landing);
+        // Come down on a box, its top 0.6 m over the floor: landed on it.
+        let mut on_box = m.clone();
+        assert_eq!(
+            on_box.update(0.002, 0.65, 0.05, 0.0).mode,
+            FlightMode::Disarmed
+        );
+        let out = m.update(0.002, 0.05, 0.05, 0.0);
         assert_eq!(out.mode, FlightMode::Disarmed);
         assert!(!out.motors_on);
     }
@@ -330,15 +348,15 @@ mod tests {
         );
         m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0)
             .unwrap();
-        m.update(3.0, 1.0, 0.0);
+        m.update(3.0, 1.0, 1.0, 0.0);
         assert_eq!(
             m.request(ModeRequest::Start, 1.0),
             Ok(FlightMode::Displacement)
         );
         assert_eq!(m.request(ModeRequest::Land, 1.0), Ok(FlightMode::Landing));
-        m.update(1.0, 0.7, 0.0);
+        m.update(1.0, 0.7, 0.7, 0.0);
         assert_eq!(m.request(ModeRequest::Hold, 0.7), Ok(FlightMode::Hovering));
-        let out = m.update(1.0, 0.7, 0.0);
+        let out = m.update(1.0, 0.7, 0.7, 0.0);
         assert!((out.altitude_ref_m - 0.7).abs() < 1e-12);
         assert!(out.motors_on);
     }
@@ -375,6 +393,6 @@ mod tests {
         m.request(ModeRequest::TakeOff { altitude_m: 1.0 }, 0.0)
             .unwrap();
         assert_eq!(m.request(ModeRequest::Kill, 0.5), Ok(FlightMode::Disarmed));
-        assert!(!m.update(0.002, 0.5, 0.0).motors_on);
+        assert!(!m.update(0.002, 0.5, 0.5, 0.0).motors_on);
     }
 }

@@ -250,6 +250,10 @@ impl CameraRig {
 
 impl Camera {
     /// Frame `seq` of `world` at `truth`, through the sensor with noise drawn for `seq`.
+    /// With motion blur on ([`RenderConfig::blur_samples`] above 1 and an exposure), the
+    /// image is the mean of that many renders at poses spread evenly over the exposure,
+    /// centred on the capture time: the pose moved by the true velocity and turned by the
+    /// true body rates over each sample's offset.
     fn frame(
         &mut self,
         world: &World,
@@ -257,14 +261,37 @@ impl Camera {
         seq: u32,
     ) -> Result<CameraFrame, CameraError> {
         let camera = &self.model;
-        let mut pixels = vec![0u8; usize::from(camera.width) * usize::from(camera.height)];
-        self.renderer.render(
-            world,
-            camera,
-            Vector3::from(truth.position_m),
-            attitude(truth),
-            &mut pixels,
-        )?;
+        let len = usize::from(camera.width) * usize::from(camera.height);
+        let mut pixels = vec![0u8; len];
+        let position = Vector3::from(truth.position_m);
+        let samples = self.sensor.blur_samples.max(1);
+        if samples == 1 || self.sensor.exposure_s <= 0.0 {
+            self.renderer
+                .render(world, camera, position, attitude(truth), &mut pixels)?;
+        } else {
+            let velocity = Vector3::from(truth.velocity_m_s);
+            let rates = Vector3::from(truth.body_rates_rad_s);
+            let mut sum = vec![0u16; len];
+            for k in 0..samples {
+                let offset_s =
+                    self.sensor.exposure_s * ((f64::from(k) + 0.5) / f64::from(samples) - 0.5);
+                let turned = attitude(truth) * UnitQuaternion::from_scaled_axis(rates * offset_s);
+                self.renderer.render(
+                    world,
+                    camera,
+                    position + velocity * offset_s,
+                    turned,
+                    &mut pixels,
+                )?;
+                for (total, &p) in sum.iter_mut().zip(&pixels) {
+                    *total += u16::from(p);
+                }
+            }
+            let half = u32::from(samples) / 2;
+            for (pixel, &total) in pixels.iter_mut().zip(&sum) {
+                *pixel = ((u32::from(total) + half) / u32::from(samples)) as u8;
+            }
+        }
         let stream = u64::from(seq) << 1 | u64::from(camera.mount == CameraId::Down);
         self.sensor.apply(&mut pixels, self.seed, stream)?;
         Ok(CameraFrame {
@@ -310,9 +337,65 @@ mod tests {
             sensor: RenderConfig {
                 noise_sigma: 3.0,
                 exposure_gain: 1.0,
+                ..RenderConfig::ideal()
             },
             ..CamerasConfig::default()
         }
+    }
+
+    #[test]
+    fn motion_blurs_the_frame_only_while_moving() {
+        let with = |blur_samples, exposure_s| CamerasConfig {
+            sensor: RenderConfig {
+                blur_samples,
+                exposure_s,
+                ..RenderConfig::ideal()
+            },
+            ..CamerasConfig::default()
+        };
+        let down = |config: &CamerasConfig, velocity_m_s| {
+            let mut rig = CameraRig::new(config, World::open_floor(), 1).unwrap();
+            let truth = truth_at(0, [0.0, 0.0, -1.0], velocity_m_s);
+            rig.capture(&truth).unwrap().unwrap().down.pixels
+        };
+        // The total variation across rows and columns: blur lowers it.
+        let width = usize::from(CamerasConfig::default().down.width);
+        let variation = |pixels: &[u8]| -> u64 {
+            let across = |step: usize| -> u64 {
+                pixels
+                    .iter()
+                    .zip(&pixels[step..])
+                    .map(|(a, b)| u64::from(a.abs_diff(*b)))
+                    .sum()
+            };
+            across(1) + across(width)
+        };
+        let sharp = with(1, 0.02);
+        let blurred = with(4, 0.02);
+        let still = [0.0; 3];
+        assert_eq!(
+            down(&sharp, still),
+            down(&blurred, still),
+            "no motion, no blur"
+        );
+        // 2 m/s at 1 m over 20 ms: a streak of 6.4 px on cam_d.
+        let moving = [2.0, 0.0, 0.0];
+        let (a, b) = (down(&sharp, moving), down(&blurred, moving));
+        assert_ne!(a, b);
+        assert!(
+            variation(&b) < 9 * variation(&a) / 10,
+            "{} {}",
+            variation(&b),
+            variation(&a)
+        );
+        assert!(
+            RenderConfig {
+                blur_samples: 0,
+                ..RenderConfig::default()
+            }
+            .validate()
+            .is_err()
+        );
     }
 
     #[test]

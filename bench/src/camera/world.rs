@@ -235,6 +235,34 @@ impl World {
             .min_by(f64::total_cmp)
     }
 
+    /// The first box face the ray from `position_m` along `direction` (unit) meets: its
+    /// distance, m, and the axis of the face's normal (0 x, 1 y, 2 z); `None` if it meets
+    /// none or starts inside a box.
+    pub fn first_face(
+        &self,
+        position_m: Vector3<f64>,
+        direction: Vector3<f64>,
+    ) -> Option<(f64, usize)> {
+        if !direction
+            .iter()
+            .chain(position_m.iter())
+            .all(|c| c.is_finite())
+        {
+            return None;
+        }
+        let inverse = direction.map(|c| slab_inverse(1.0 / c));
+        let (t, b, inside) = self
+            .boxes
+            .iter()
+            .map(|b| {
+                let (t, inside) = b.ray_hit(&position_m, &inverse);
+                (t, b, inside)
+            })
+            .filter(|(t, _, _)| *t < f64::INFINITY)
+            .min_by(|a, b| a.0.total_cmp(&b.0))?;
+        (!inside).then(|| (t, b.hit_axis(&position_m, &inverse, false)))
+    }
+
     /// Distance from `position_m` along `direction` to the first box, m (0 inside one);
     /// `None` if the ray meets none or the direction is zero or not finite. The floor and
     /// the ceiling do not count.

@@ -4,16 +4,19 @@
 //! - [`rigid_body`]: the 6-DoF rigid body (a generalisation of the paper's eq. 27–32), RK4.
 //! - [`ground`]: the floor at z = 0: resting, lift-off, touchdown and crash.
 //! - [`quadrotor`]: the three joined, with the truth a test bench publishes.
+//! - [`plant`]: the airframe flown, drawn per run around the vehicle's own.
 //!
 //! Frames as in [`protocol::airframe`]: world x forward, y right, z down (altitude = −z);
 //! body X forward, Y right, Z down. SI units, f64 throughout.
 
 pub mod ground;
+pub mod plant;
 pub mod quadrotor;
 pub mod rigid_body;
 pub mod rotor;
 
 pub use ground::{Contact, Crash, CrashCause, CrashLimits, Ground, GroundEvent};
+pub use plant::{Plant, PlantConfig};
 pub use quadrotor::Quadrotor;
 pub use rigid_body::{BodyWrench, EulerAngles, RigidBody, RigidBodyState};
 pub use rotor::Rotors;

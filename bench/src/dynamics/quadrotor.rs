@@ -43,6 +43,13 @@ impl Quadrotor {
         Ok(quadrotor)
     }
 
+    /// The same, each rotor's thrust times its factor in `scale` (ESC order); call before
+    /// the first step.
+    pub fn with_rotor_thrust_scale(mut self, scale: [f64; 4]) -> Result<Self, DynamicsError> {
+        self.rotors = self.rotors.with_thrust_scale(scale)?;
+        Ok(self)
+    }
+
     /// The same, judging touchdowns by `limits`; call before the first step.
     pub fn with_crash_limits(mut self, limits: CrashLimits) -> Result<Self, DynamicsError> {
         self.ground = Ground::new(limits, &self.state)?;

@@ -59,6 +59,8 @@ struct Mount {
 pub struct Rotors {
     mounts: [Mount; 4],
     thrust_coefficient_n_s2: f64,
+    /// Each rotor's factor on k_f (mismatched motors and propellers), ESC order.
+    thrust_scale: [f64; 4],
     drag_torque_coefficient_nm_s2: f64,
     motor_time_constant_s: f64,
     max_rotor_speed_rad_s: f64,
@@ -77,12 +79,27 @@ impl Rotors {
         Ok(Self {
             mounts,
             thrust_coefficient_n_s2: airframe.thrust_coefficient_n_s2,
+            thrust_scale: [1.0; 4],
             drag_torque_coefficient_nm_s2: airframe.drag_torque_coefficient_nm_s2,
             motor_time_constant_s: airframe.motor_time_constant_s,
             max_rotor_speed_rad_s: airframe.max_rotor_speed_rad_s,
             commands: [0; 4],
             speeds_rad_s: [0.0; 4],
         })
+    }
+
+    /// The same, each rotor's thrust (and its drag torque, which scales with it) times its
+    /// factor in `scale` (positive, finite), ESC order.
+    pub fn with_thrust_scale(mut self, scale: [f64; 4]) -> Result<Self, DynamicsError> {
+        if let Some(&value) = scale.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
+            return Err(DynamicsError::Parameter {
+                name: "rotor thrust scale",
+                requirement: "positive and finite",
+                value,
+            });
+        }
+        self.thrust_scale = scale;
+        Ok(self)
     }
 
     /// Sets the four ESC commands, in ESC order; held until the next call.
@@ -115,21 +132,30 @@ impl Rotors {
         self.speeds_rad_s
     }
 
-    /// Thrusts k_f ω², N, in ESC order.
+    /// Thrusts k_f ω² (times each rotor's factor), N, in ESC order.
     pub fn thrusts_n(&self) -> [f64; 4] {
-        self.speeds_rad_s
-            .map(|w| self.thrust_coefficient_n_s2 * w * w)
+        let mut thrusts = [0.0; 4];
+        for (i, thrust) in thrusts.iter_mut().enumerate() {
+            let w = self.speeds_rad_s[i];
+            *thrust = self.thrust_scale[i] * self.thrust_coefficient_n_s2 * w * w;
+        }
+        thrusts
     }
 
     /// Force and torque of the four rotors on the body, body axes.
     pub fn wrench(&self) -> BodyWrench {
         let mut wrench = BodyWrench::zero();
-        for (mount, &w) in self.mounts.iter().zip(&self.speeds_rad_s) {
-            let thrust = Vector3::new(0.0, 0.0, -self.thrust_coefficient_n_s2 * w * w);
+        for ((mount, &w), &scale) in self
+            .mounts
+            .iter()
+            .zip(&self.speeds_rad_s)
+            .zip(&self.thrust_scale)
+        {
+            let thrust = Vector3::new(0.0, 0.0, -scale * self.thrust_coefficient_n_s2 * w * w);
             let drag = Vector3::new(
                 0.0,
                 0.0,
-                -mount.spin * self.drag_torque_coefficient_nm_s2 * w * w,
+                -mount.spin * scale * self.drag_torque_coefficient_nm_s2 * w * w,
             );
             wrench.force_n += thrust;
             wrench.torque_nm += mount.position_m.cross(&thrust) + drag;
@@ -221,6 +247,37 @@ mod tests {
         assert_eq!(wrench.force_n.x, 0.0);
         assert_eq!(wrench.force_n.y, 0.0);
         assert!(wrench.torque_nm.norm() < 1e-12, "{wrench:?}");
+    }
+
+    /// A rotor with more thrust than the others tilts the body at equal commands: the
+    /// plant's mismatch, which the attitude loops must trim.
+    #[test]
+    fn a_stronger_rotor_gives_torque_at_equal_commands() {
+        let airframe = Airframe::default();
+        let r = rotors(Geometry::X)
+            .with_thrust_scale([1.05, 1.0, 1.0, 1.0])
+            .unwrap();
+        let mut r = r;
+        r.set_commands([4000; 4]);
+        r.settle();
+        let thrusts = r.thrusts_n();
+        assert!((thrusts[0] / thrusts[1] - 1.05).abs() < 1e-12);
+        let torque = r.wrench().torque_nm;
+        // Rotor 0 is front-right: more thrust there rolls left and pitches up.
+        assert!(torque.x < 0.0 && torque.y > 0.0, "{torque:?}");
+        let [x, y] = airframe.rotors()[0].0;
+        let extra = 0.05 * thrusts[1];
+        assert!((torque.x + y * extra).abs() < 1e-12 && (torque.y - x * extra).abs() < 1e-12);
+        assert!(
+            rotors(Geometry::X)
+                .with_thrust_scale([1.0, 0.0, 1.0, 1.0])
+                .is_err()
+        );
+        assert!(
+            rotors(Geometry::X)
+                .with_thrust_scale([f64::NAN; 4])
+                .is_err()
+        );
     }
 
     /// Spinning the +1 pair faster gives a pure yaw torque, negative: −Σ sᵢ k_m ωᵢ².

@@ -3,9 +3,12 @@
 //! continuous-time noise model, discretised at the sample).
 //!
 //! Per axis and sample, with `dt` the time since the previous sample and `z` standard normal:
-//! `bias += random_walk·√dt·z`, then `out = truth + bias + density·√rate_hz·z`, rounded to
-//! float16 as on the bus. Body frame X forward, Y right, Z down, as the dynamics'.
+//! `bias += random_walk·√dt·z`, then `out = (1 + scale)·(M·truth) + bias + density·√rate_hz·z`,
+//! rounded to float16 as on the bus, where `M` is the IMU's mounting misalignment (a small
+//! rotation) and `scale` each axis' scale-factor error, both drawn once from the seed. Body
+//! frame X forward, Y right, Z down, as the dynamics'.
 
+use nalgebra::{Rotation3, Vector3};
 use protocol::SimTime;
 use protocol::dronecan::msg::{RawImu, Timestamp};
 use rand::{Rng, SeedableRng};
@@ -16,9 +19,10 @@ use serde::{Deserialize, Serialize};
 use super::{SensorError, non_negative, positive, to_f16};
 
 /// The IMU's noise parameters. Defaults: a TDK InvenSense ICM-42688-P (datasheet DS-000347
-/// rev 1.8, table 1–2) for the white noise and initial offsets; datasheets give no bias random
-/// walk, so those take the EuRoC MAV dataset's `imu0/sensor.yaml` (ADIS16448) values as an
-/// order of magnitude for a MEMS part.
+/// rev 1.8, table 1–2) for the white noise, the initial offsets and the scale factors;
+/// datasheets give no bias random walk, so those take the EuRoC MAV dataset's
+/// `imu0/sensor.yaml` (ADIS16448) values as an order of magnitude for a MEMS part. The
+/// mounting misalignment (0.5° per axis) is a judgement of a board on soft mounts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ImuConfig {
@@ -38,6 +42,14 @@ pub struct ImuConfig {
     pub accel_bias_sigma_m_s2: f64,
     /// Accelerometer bias random walk, m/s³/√Hz (bias σ grows as this·√t). Default 3.0e-3.
     pub accel_bias_random_walk_m_s3_sqrt_hz: f64,
+    /// 1σ of each gyro axis' scale-factor error, relative. Default 1.667e-3 (the ±0.5 %
+    /// tolerance read as a 3σ bound).
+    pub gyro_scale_sigma: f64,
+    /// 1σ of each accelerometer axis' scale-factor error, relative. Default 1.667e-3 (the
+    /// ±0.5 % tolerance read as a 3σ bound).
+    pub accel_scale_sigma: f64,
+    /// 1σ of the mounting misalignment about each body axis, rad. Default 8.727e-3 (0.5°).
+    pub misalignment_sigma_rad: f64,
 }
 
 /// Standard gravity, m/s², for converting datasheet g's.
@@ -53,6 +65,9 @@ impl Default for ImuConfig {
             accel_noise_density_m_s2_sqrt_hz: 70e-6 * STANDARD_GRAVITY_M_S2,
             accel_bias_sigma_m_s2: 20e-3 * STANDARD_GRAVITY_M_S2 / 3.0,
             accel_bias_random_walk_m_s3_sqrt_hz: 3.0e-3,
+            gyro_scale_sigma: 0.005 / 3.0,
+            accel_scale_sigma: 0.005 / 3.0,
+            misalignment_sigma_rad: 0.5_f64.to_radians(),
         }
     }
 }
@@ -81,6 +96,9 @@ impl ImuConfig {
                 "accel_bias_random_walk_m_s3_sqrt_hz",
                 self.accel_bias_random_walk_m_s3_sqrt_hz,
             ),
+            ("gyro_scale_sigma", self.gyro_scale_sigma),
+            ("accel_scale_sigma", self.accel_scale_sigma),
+            ("misalignment_sigma_rad", self.misalignment_sigma_rad),
         ];
         non_negatives
             .into_iter()
@@ -95,6 +113,9 @@ pub struct ImuModel {
     rng: ChaCha8Rng,
     gyro_bias_rad_s: [f64; 3],
     accel_bias_m_s2: [f64; 3],
+    gyro_scale: [f64; 3],
+    accel_scale: [f64; 3],
+    misalignment: Rotation3<f64>,
 }
 
 impl ImuModel {
@@ -104,11 +125,20 @@ impl ImuModel {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let gyro_bias_rad_s = normal3(&mut rng, config.gyro_bias_sigma_rad_s);
         let accel_bias_m_s2 = normal3(&mut rng, config.accel_bias_sigma_m_s2);
+        let gyro_scale = normal3(&mut rng, config.gyro_scale_sigma).map(|s| 1.0 + s);
+        let accel_scale = normal3(&mut rng, config.accel_scale_sigma).map(|s| 1.0 + s);
+        let misalignment = Rotation3::new(Vector3::from(normal3(
+            &mut rng,
+            config.misalignment_sigma_rad,
+        )));
         Ok(Self {
             config,
             rng,
             gyro_bias_rad_s,
             accel_bias_m_s2,
+            gyro_scale,
+            accel_scale,
+            misalignment,
         })
     }
 
@@ -158,15 +188,17 @@ impl ImuModel {
             &mut self.rng,
             c.accel_noise_density_m_s2_sqrt_hz * sqrt_rate,
         );
+        let rates = self.misalignment * Vector3::from(true_rates_rad_s);
+        let force = self.misalignment * Vector3::from(true_specific_force_m_s2);
         let mut rate_gyro_latest = [0.0; 3];
         let mut accelerometer_latest = [0.0; 3];
         for i in 0..3 {
             self.gyro_bias_rad_s[i] += gyro_walk[i];
             self.accel_bias_m_s2[i] += accel_walk[i];
             rate_gyro_latest[i] =
-                to_f16(true_rates_rad_s[i] + self.gyro_bias_rad_s[i] + gyro_noise[i]);
+                to_f16(self.gyro_scale[i] * rates[i] + self.gyro_bias_rad_s[i] + gyro_noise[i]);
             accelerometer_latest[i] =
-                to_f16(true_specific_force_m_s2[i] + self.accel_bias_m_s2[i] + accel_noise[i]);
+                to_f16(self.accel_scale[i] * force[i] + self.accel_bias_m_s2[i] + accel_noise[i]);
         }
         RawImu {
             timestamp: Timestamp {
@@ -201,6 +233,9 @@ mod tests {
             accel_noise_density_m_s2_sqrt_hz: 0.0,
             accel_bias_sigma_m_s2: 0.0,
             accel_bias_random_walk_m_s3_sqrt_hz: 0.0,
+            gyro_scale_sigma: 0.0,
+            accel_scale_sigma: 0.0,
+            misalignment_sigma_rad: 0.0,
             ..ImuConfig::default()
         }
     }
@@ -241,6 +276,43 @@ mod tests {
         assert_eq!(m.rate_gyro_integral, [0.0; 3]);
         assert_eq!(m.accelerometer_integral, [0.0; 3]);
         assert!(m.covariance.is_empty());
+    }
+
+    #[test]
+    fn scale_and_misalignment_are_drawn_per_seed_with_their_sigmas() {
+        // Only the scale factors and the misalignment: the output is a fixed linear map of
+        // the truth, drawn from the seed.
+        let config = ImuConfig {
+            gyro_scale_sigma: 0.01,
+            accel_scale_sigma: 0.01,
+            misalignment_sigma_rad: 0.02,
+            ..quiet()
+        };
+        let (mut scale, mut tilt) = (Vec::new(), Vec::new());
+        for seed in 0..400 {
+            let mut imu = ImuModel::new(config, seed).unwrap();
+            let m = imu.sample(SimTime::ZERO, [1.0, 0.0, 0.0], [0.0, 0.0, -9.81], DT_S);
+            let m2 = imu.sample(SimTime::ZERO, [1.0, 0.0, 0.0], [0.0, 0.0, -9.81], DT_S);
+            assert_eq!(
+                m.accelerometer_latest, m2.accelerometer_latest,
+                "fixed per seed"
+            );
+            // Gravity along −Z seen tilted by the misalignment about X and Y.
+            tilt.push(f64::from(m.accelerometer_latest[0]) / 9.81);
+            scale.push(-f64::from(m.accelerometer_latest[2]) / 9.81 - 1.0);
+        }
+        let (scale_mean, scale_sd) = mean_and_std(&scale);
+        assert!(
+            scale_mean.abs() < 0.002 && (scale_sd / 0.01 - 1.0).abs() < 0.15,
+            "{scale_sd}"
+        );
+        let (_, tilt_sd) = mean_and_std(&tilt);
+        assert!((tilt_sd / 0.02 - 1.0).abs() < 0.15, "{tilt_sd}");
+        // The ideal IMU passes the truth through.
+        let mut ideal = ImuModel::new(quiet(), 3).unwrap();
+        let m = ideal.sample(SimTime::ZERO, [0.5, 0.0, 0.0], [0.0, 0.0, -9.81], DT_S);
+        assert_eq!(m.rate_gyro_latest, [0.5, 0.0, 0.0]);
+        assert_eq!(m.accelerometer_latest, [0.0, 0.0, to_f16(-9.81)]);
     }
 
     #[test]

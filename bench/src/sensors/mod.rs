@@ -12,7 +12,7 @@ pub mod imu;
 pub mod range;
 
 pub use imu::{ImuConfig, ImuModel};
-pub use range::{RangeConfig, RangeSensor};
+pub use range::{Beam, RangeConfig, RangeSensor};
 
 use half::f16;
 use thiserror::Error;

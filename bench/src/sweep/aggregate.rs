@@ -10,8 +10,10 @@
 //!   largest latency measured such that every seed succeeded there and at every smaller
 //!   latency measured.
 
+use protocol::link::gcs_to_vehicle::NavState;
 use serde::{Deserialize, Serialize};
 
+use super::generalization::WorldTag;
 use super::grid::{LinkPoint, Run};
 use crate::scenario::score::RunScore;
 
@@ -60,11 +62,30 @@ pub struct Row {
     pub wall_time_s: f64,
     /// The expectations missed, `; ` between them.
     pub failures: String,
+    /// A generated world's family; empty for a scenario file.
+    #[serde(default)]
+    pub family: String,
+    /// The world's obstacle kinds along the way, ` ` between them.
+    #[serde(default)]
+    pub world_kinds: String,
+    /// A full-height wall closes the world's way.
+    #[serde(default)]
+    pub closed: bool,
+    /// The run declared a dead end.
+    #[serde(default)]
+    pub dead_end: bool,
 }
 
 impl Row {
-    /// The row of `score` (one variant of `run`) that took `wall_time_s`.
-    pub fn new(scenario: &str, run: &Run, score: &RunScore, wall_time_s: f64) -> Self {
+    /// The row of `score` (one variant of `run`, in the generated world `world` if it is
+    /// one) that took `wall_time_s`.
+    pub fn new(
+        scenario: &str,
+        run: &Run,
+        score: &RunScore,
+        wall_time_s: f64,
+        world: Option<&WorldTag>,
+    ) -> Self {
         Self {
             scenario: scenario.to_owned(),
             variant: score.variant.clone(),
@@ -87,6 +108,10 @@ impl Row {
             sim_time_s: score.sim_time_s,
             wall_time_s,
             failures: score.failures.join("; "),
+            family: world.map(|w| w.family.clone()).unwrap_or_default(),
+            world_kinds: world.map(|w| w.kinds.join(" ")).unwrap_or_default(),
+            closed: world.is_some_and(|w| w.closed),
+            dead_end: score.states.contains(&NavState::DeadEnd),
         }
     }
 
@@ -357,6 +382,7 @@ mod tests {
                         &run(latency, loss, seed),
                         &score(seed, stop, failures),
                         5.0,
+                        None,
                     ));
                 }
             }
@@ -366,13 +392,36 @@ mod tests {
 
     #[test]
     fn a_row_carries_the_cell_and_the_score() {
-        let row = Row::new("s", &run(100.0, 0.1, 2), &score(2, None, &["a", "b"]), 7.5);
+        let row = Row::new(
+            "s",
+            &run(100.0, 0.1, 2),
+            &score(2, None, &["a", "b"]),
+            7.5,
+            None,
+        );
         assert_eq!((row.latency_ms, row.loss, row.seed), (100.0, 0.1, 2));
         assert!(!row.success);
         assert_eq!(row.failures, "a; b");
         assert_eq!(row.speed_error_rms_pct, Some(4.0));
         assert_eq!(row.stop_distance_m, None);
         assert_eq!(row.wall_time_s, 7.5);
+        assert_eq!((row.family.as_str(), row.closed), ("", false));
+        let world = WorldTag {
+            family: "corridors".into(),
+            kinds: vec!["box", "full_wall"],
+            closed: true,
+        };
+        let mut dead_end = score(2, None, &[]);
+        dead_end.states.push(NavState::DeadEnd);
+        let row = Row::new(
+            "corridors-3",
+            &run(0.0, 0.0, 2),
+            &dead_end,
+            7.5,
+            Some(&world),
+        );
+        assert_eq!(row.world_kinds, "box full_wall");
+        assert!(row.closed && row.dead_end && row.success);
     }
 
     #[test]

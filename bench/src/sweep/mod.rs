@@ -6,7 +6,13 @@
 //! - [`grid`]: the runs and their directories, pure.
 //! - [`aggregate`]: rows from scores, the cells' aggregates, the safe envelope, pure.
 //! - [`output`]: the CSV, the Markdown, `envelope.json` and the SVG plots.
+//! - [`generalization`]: rates with Wilson intervals over generated worlds, by kind, pure.
 //! - [`runner`]: the pool of child processes, the progress bar, resumption (I/O).
+//!
+//! A sweep may run generated worlds ([`crate::worlds`]) besides or instead of scenario
+//! files: the `[[worlds]]` entries draw them from a family into the sweep's `scenarios/`,
+//! each world seed a scenario, and `config.seeds` are then the runs' noise seeds. Their
+//! rates by kind of world go to `generalization.md`.
 //!
 //! ```toml
 //! name = "link-delay"
@@ -16,6 +22,11 @@
 //! [[scenarios]]                  # the path is relative to this file
 //! path = "../scenarios/frontal-stop.toml"
 //! variants = ["k_prev 0.038"]    # optional: only these of its variants (default all)
+//!
+//! [[worlds]]                     # optional: generated worlds, each a scenario of the sweep
+//! family = "../worlds/corridors.toml"
+//! set = "evaluation"             # the family's "evaluation" or "tuning" seeds,
+//! # seeds = [1000, 1019]         # or these world seeds instead
 //!
 //! [link]                         # both directions; every run gets each value explicitly
 //! latency_ms = [0, 100, 200]
@@ -31,6 +42,7 @@
 //! ```
 
 pub mod aggregate;
+pub mod generalization;
 pub mod grid;
 pub mod output;
 pub mod runner;
@@ -41,6 +53,7 @@ use serde::Deserialize;
 use thiserror::Error;
 
 use crate::scenario::ScenarioError;
+use crate::worlds::FamilyError;
 
 /// A sweep that cannot be run or summed up; the message names the file and the field.
 #[derive(Debug, Error)]
@@ -64,6 +77,9 @@ pub enum SweepError {
     /// A scenario of the sweep cannot be used.
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    /// A family of worlds of the sweep cannot be used.
+    #[error(transparent)]
+    Family(#[from] FamilyError),
     /// A file or directory cannot be written or read.
     #[error("{}: {source}", path.display())]
     File {
@@ -121,6 +137,39 @@ pub struct ScenarioEntry {
     /// Only these of its variants; empty: all.
     #[serde(default)]
     pub variants: Vec<String>,
+}
+
+/// Which of a family's worlds a sweep runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WorldSet {
+    /// The family's tuning seeds.
+    Tuning,
+    /// The family's evaluation seeds.
+    Evaluation,
+}
+
+/// Generated worlds of the sweep: a family and which of its seeds.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldsEntry {
+    /// The family file, relative to the sweep file.
+    pub family: PathBuf,
+    /// One of the family's seed sets.
+    pub set: Option<WorldSet>,
+    /// Or these world seeds, [first, last].
+    pub seeds: Option<[u64; 2]>,
+}
+
+impl WorldsEntry {
+    /// The world seeds, [first, last], of `family`.
+    pub fn seeds(&self, family: &crate::worlds::Family) -> [u64; 2] {
+        match (self.seeds, self.set) {
+            (Some(seeds), _) => seeds,
+            (None, Some(WorldSet::Tuning)) => family.tuning_seeds,
+            (None, _) => family.evaluation_seeds,
+        }
+    }
 }
 
 /// The link's grid: every combination is a cell, on both directions.
@@ -181,7 +230,11 @@ pub struct SweepConfig {
     /// Every cell runs every seed.
     pub seeds: Vec<u64>,
     /// The scenarios.
+    #[serde(default)]
     pub scenarios: Vec<ScenarioEntry>,
+    /// Generated worlds, each a scenario.
+    #[serde(default)]
+    pub worlds: Vec<WorldsEntry>,
     /// The link's grid.
     pub link: LinkGrid,
     /// How the runs go.
@@ -229,6 +282,9 @@ impl SweepConfig {
         for entry in &mut config.scenarios {
             entry.path = dir.join(&entry.path);
         }
+        for entry in &mut config.worlds {
+            entry.family = dir.join(&entry.family);
+        }
         Ok(config)
     }
 
@@ -251,10 +307,27 @@ impl SweepConfig {
         }) {
             return Err(format!("seeds lists {seed} twice"));
         }
-        if self.scenarios.is_empty() {
+        if self.scenarios.is_empty() && self.worlds.is_empty() {
             return Err(
-                "scenarios must name at least one scenario ([[scenarios]] path = ...)".into(),
+                "the sweep must name at least one scenario ([[scenarios]] path = ...) \
+                 or family of worlds ([[worlds]] family = ...)"
+                    .into(),
             );
+        }
+        for (i, entry) in self.worlds.iter().enumerate() {
+            match (entry.set, entry.seeds) {
+                (Some(_), Some(_)) | (None, None) => {
+                    return Err(format!(
+                        "worlds[{i}] must have either set (\"evaluation\" or \"tuning\") or seeds = [first, last]"
+                    ));
+                }
+                (None, Some([first, last])) if first > last => {
+                    return Err(format!(
+                        "worlds[{i}].seeds must be [first, last], not [{first}, {last}]"
+                    ));
+                }
+                _ => {}
+            }
         }
         let link = &self.link;
         check_list("link.latency_ms", &link.latency_ms, 0.0, 60_000.0)?;
@@ -345,6 +418,45 @@ mod tests {
         assert_eq!(sweep.link.loss, vec![0.0, 0.1]);
         assert_eq!(sweep.run.buses, [40, 79]);
         assert_eq!(sweep.run.jobs, Some(2));
+        assert_eq!(sweep.worlds[0].set, Some(WorldSet::Evaluation));
+    }
+
+    #[test]
+    fn worlds_take_a_set_or_seeds() {
+        let parse = |worlds: &str| {
+            let text = format!(
+                "name = \"g\"\nseeds = [1]\n[[worlds]]\nfamily = \"f.toml\"\n{worlds}\n\
+                 [link]\nlatency_ms = [0]\n"
+            );
+            SweepConfig::parse(&text, "g.toml").map_err(|e| e.to_string())
+        };
+        let family = crate::worlds::Family::parse(
+            include_str!("../../../worlds/corridors.toml"),
+            "corridors.toml",
+        )
+        .unwrap();
+        let sweep = parse("set = \"tuning\"").unwrap();
+        assert!(sweep.scenarios.is_empty(), "worlds alone make a sweep");
+        assert_eq!(sweep.worlds[0].seeds(&family), family.tuning_seeds);
+        let sweep = parse("seeds = [1000, 1004]").unwrap();
+        assert_eq!(sweep.worlds[0].seeds(&family), [1000, 1004]);
+        let both = parse("set = \"tuning\"\nseeds = [1, 2]").unwrap_err();
+        assert!(both.contains("worlds[0] must have either set"), "{both}");
+        assert!(
+            parse("")
+                .unwrap_err()
+                .contains("worlds[0] must have either")
+        );
+        assert!(
+            parse("seeds = [5, 2]")
+                .unwrap_err()
+                .contains("[first, last]")
+        );
+        assert!(
+            parse("set = \"all\"")
+                .unwrap_err()
+                .contains("unknown variant")
+        );
     }
 
     #[test]
@@ -388,6 +500,9 @@ mod tests {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
                 let sweep = SweepConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                for w in &sweep.worlds {
+                    crate::worlds::Family::load(&w.family).unwrap_or_else(|e| panic!("{e}"));
+                }
                 for s in &sweep.scenarios {
                     let name = s.path.display().to_string();
                     let text =

@@ -2,8 +2,9 @@
 //! cells' table, the safe envelope, the plots), `envelope.json`, and the SVG plots (one
 //! panel per scenario's variant, jitter and burst loss): `success_vs_latency.svg` and
 //! `stop_distance_vs_latency.svg` with one curve per loss rate, `success_heatmap.svg` over
-//! latency × loss. The text and the plots are made by pure functions; [`write_outputs`]
-//! writes them.
+//! latency × loss; and, when the sweep ran generated worlds, `generalization.md` and
+//! `generalization.json` (their rates by kind of world, [`super::generalization`]). The text
+//! and the plots are made by pure functions; [`write_outputs`] writes them.
 
 use std::fmt::Write as _;
 use std::ops::Range;
@@ -17,6 +18,7 @@ use serde::Serialize;
 use super::SweepConfig;
 use super::SweepError;
 use super::aggregate::{Cell, Row, SafeLatency, Series, cells, distinct, envelope, series};
+use super::generalization;
 use super::grid::number;
 use crate::report::plots::PlotError;
 use crate::report::plots::tick;
@@ -33,6 +35,10 @@ pub const SUCCESS_PLOT: &str = "success_vs_latency.svg";
 pub const STOP_PLOT: &str = "stop_distance_vs_latency.svg";
 /// Success over latency × loss.
 pub const HEATMAP: &str = "success_heatmap.svg";
+/// The generated worlds' rates by kind, with their intervals.
+pub const GENERALIZATION: &str = "generalization.md";
+/// The same, as JSON.
+pub const GENERALIZATION_JSON: &str = "generalization.json";
 
 /// The plots' width, px.
 const WIDTH_PX: u32 = 1000;
@@ -64,6 +70,8 @@ pub struct OutputPaths {
     pub envelope: PathBuf,
     /// The SVG plots.
     pub plots: Vec<PathBuf>,
+    /// `generalization.md`, when the sweep ran generated worlds.
+    pub generalization: Option<PathBuf>,
 }
 
 /// `envelope.json`.
@@ -120,11 +128,29 @@ pub fn write_outputs(
         message: e.to_string(),
     })?;
     write(&json, &bytes)?;
+    let groups = generalization::groups(rows);
+    let generalization = if groups.is_empty() {
+        None
+    } else {
+        let path = dir.join(GENERALIZATION);
+        write(
+            &path,
+            generalization::markdown(&config.name, &groups).as_bytes(),
+        )?;
+        let json = dir.join(GENERALIZATION_JSON);
+        let bytes = serde_json::to_vec_pretty(&groups).map_err(|e| SweepError::Output {
+            path: json.clone(),
+            message: e.to_string(),
+        })?;
+        write(&json, &bytes)?;
+        Some(path)
+    };
     let paths = OutputPaths {
         csv,
         markdown,
         envelope: json,
         plots,
+        generalization,
     };
     Ok((paths, envelope))
 }

@@ -23,12 +23,14 @@ use serde::de::DeserializeOwned;
 use tokio::task::JoinSet;
 
 use super::aggregate::{Row, SafeLatency};
+use super::generalization::{Group, WorldTag, groups};
 use super::grid::{self, Run, duration_text, time_left};
 use super::output::{OutputPaths, write_outputs};
 use super::{SweepConfig, SweepError, select_variants};
 use crate::scenario::Scenario;
 use crate::scenario::runner::run_dir;
 use crate::scenario::score::RunScore;
+use crate::worlds::{Family, generate};
 
 /// How the sweep runs.
 #[derive(Debug, Clone)]
@@ -104,6 +106,8 @@ pub struct SweepReport {
     pub paths: OutputPaths,
     /// The safe envelope.
     pub envelope: Vec<SafeLatency>,
+    /// The generated worlds' rates by kind (none without worlds).
+    pub generalization: Vec<Group>,
     /// The sweep's wall time.
     pub wall_time: Duration,
 }
@@ -113,6 +117,8 @@ struct Prepared {
     name: String,
     path: PathBuf,
     variants: Vec<String>,
+    /// What it is, when it is a generated world.
+    world: Option<WorldTag>,
 }
 
 /// The bench's `summary.json` of a run, the part the sweep reads.
@@ -129,10 +135,10 @@ fn file_error(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ {
     }
 }
 
-/// Writes each scenario, its variants selected, into `dir`.
+/// Writes each scenario, its variants selected, and each generated world into `dir`.
 fn prepare(config: &SweepConfig, dir: &Path) -> Result<Vec<Prepared>, SweepError> {
     std::fs::create_dir_all(dir).map_err(file_error(dir))?;
-    let mut prepared: Vec<Prepared> = Vec::new();
+    let mut sources: Vec<(String, String, Option<WorldTag>)> = Vec::new();
     for entry in &config.scenarios {
         let name = entry.path.display().to_string();
         let text = std::fs::read_to_string(&entry.path).map_err(|source| SweepError::Read {
@@ -140,6 +146,20 @@ fn prepare(config: &SweepConfig, dir: &Path) -> Result<Vec<Prepared>, SweepError
             source,
         })?;
         let text = select_variants(&text, &entry.variants, &name)?;
+        sources.push((name, text, None));
+    }
+    for entry in &config.worlds {
+        let family = Family::load(&entry.family)?;
+        let [first, last] = entry.seeds(&family);
+        for seed in first..=last {
+            let world = generate(&family, seed);
+            let tag = WorldTag::of(&family.name, &world);
+            let name = format!("{} (seed {seed})", entry.family.display());
+            sources.push((name, world.to_scenario_toml(), Some(tag)));
+        }
+    }
+    let mut prepared: Vec<Prepared> = Vec::new();
+    for (name, text, world) in sources {
         let scenario = Scenario::parse(&text, &name)?;
         if prepared.iter().any(|p| p.name == scenario.name) {
             return Err(SweepError::Invalid {
@@ -153,6 +173,7 @@ fn prepare(config: &SweepConfig, dir: &Path) -> Result<Vec<Prepared>, SweepError
             variants: scenario.runs().into_iter().map(|r| r.0).collect(),
             name: scenario.name,
             path,
+            world,
         });
     }
     Ok(prepared)
@@ -162,8 +183,14 @@ fn read_json<T: DeserializeOwned>(path: &Path) -> Option<T> {
     serde_json::from_slice(&std::fs::read(path).ok()?).ok()
 }
 
-/// The rows of `run` in `dir` if it is done: every variant scored, none interrupted.
-fn done_rows(dir: &Path, run: &Run, variants: &[String]) -> Option<Vec<Row>> {
+/// The rows of `run` (in the generated world `world` if it is one) in `dir` if it is
+/// done: every variant scored, none interrupted.
+fn done_rows(
+    dir: &Path,
+    run: &Run,
+    variants: &[String],
+    world: Option<&WorldTag>,
+) -> Option<Vec<Row>> {
     variants
         .iter()
         .map(|variant| {
@@ -171,7 +198,7 @@ fn done_rows(dir: &Path, run: &Run, variants: &[String]) -> Option<Vec<Row>> {
             let score: RunScore = read_json(&scored.join("score.json"))?;
             let summary: BenchSummary = read_json(&scored.join("summary.json"))?;
             (!summary.interrupted && score.seed == run.seed && score.variant == *variant)
-                .then(|| Row::new(&run.scenario, run, &score, summary.wall_time_s))
+                .then(|| Row::new(&run.scenario, run, &score, summary.wall_time_s, world))
         })
         .collect()
 }
@@ -309,9 +336,17 @@ pub async fn run_sweep(
     let runs_dir = options.out.join("runs");
     let scenario_of = |run: &Run| prepared.iter().find(|p| p.name == run.scenario);
     let variants_of = |run: &Run| scenario_of(run).map_or(&[][..], |p| &p.variants[..]);
+    let world_of = |run: &Run| scenario_of(run).and_then(|p| p.world.as_ref());
     let mut results: Vec<Option<Vec<Row>>> = runs
         .iter()
-        .map(|run| done_rows(&runs_dir.join(run.dir()), run, variants_of(run)))
+        .map(|run| {
+            done_rows(
+                &runs_dir.join(run.dir()),
+                run,
+                variants_of(run),
+                world_of(run),
+            )
+        })
         .collect();
     let todo: Vec<usize> = (0..runs.len()).filter(|&i| results[i].is_none()).collect();
     let skipped = runs.len() - todo.len();
@@ -392,7 +427,7 @@ pub async fn run_sweep(
             .outcome
             .map_err(|why| format!("{}: {why}", dir.display()))
             .and_then(|status| {
-                done_rows(&dir, run, variants_of(run)).ok_or_else(|| {
+                done_rows(&dir, run, variants_of(run), world_of(run)).ok_or_else(|| {
                     format!(
                         "{}: no score ({status}); see {}",
                         dir.display(),
@@ -439,6 +474,7 @@ pub async fn run_sweep(
         broken,
         paths,
         envelope,
+        generalization: groups(&rows),
         wall_time: started.elapsed(),
     })
 }
@@ -479,6 +515,44 @@ mod tests {
         );
     }
 
+    #[test]
+    fn generated_worlds_become_the_sweeps_scenarios() {
+        let family = concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/corridors.toml");
+        let text = format!(
+            "name = \"g\"\nseeds = [1]\n[[worlds]]\nfamily = \"{family}\"\nseeds = [1000, 1002]\n\
+             [link]\nlatency_ms = [0]\n"
+        );
+        let config = SweepConfig::parse(&text, "g.toml").unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let prepared = prepare(&config, dir.path()).unwrap();
+        let names: Vec<&str> = prepared.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(
+            names,
+            ["corridors-1000", "corridors-1001", "corridors-1002"]
+        );
+        let family = Family::load(Path::new(family)).unwrap();
+        for p in &prepared {
+            let seed = p.name["corridors-".len()..].parse().unwrap();
+            let world = generate(&family, seed);
+            assert_eq!(p.world.as_ref(), Some(&WorldTag::of("corridors", &world)));
+            let written = std::fs::read_to_string(&p.path).unwrap();
+            assert_eq!(written, world.to_scenario_toml());
+            assert_eq!(p.variants, ["default"]);
+        }
+        // A scenario file of the same name as a world is refused.
+        let world = dir.path().join("corridors-1000.toml");
+        let twice = format!("{text}[[scenarios]]\npath = \"{}\"\n", world.display());
+        let config = SweepConfig::parse(&twice, "g.toml").unwrap();
+        let error = prepare(&config, &dir.path().join("again"))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            error.contains("a second scenario named `corridors-1000`"),
+            "{error}"
+        );
+    }
+
     fn score_json(seed: u64) -> String {
         format!(
             "{{\"variant\": \"default\", \"seed\": {seed}, \"sim_time_s\": 9.0, \"collisions\": 0, \
@@ -505,16 +579,16 @@ mod tests {
         let variants = ["default".to_owned()];
         let scored = run_dir(dir.path(), "hover", "default", 2);
         std::fs::create_dir_all(&scored).unwrap();
-        assert_eq!(done_rows(dir.path(), &run, &variants), None);
+        assert_eq!(done_rows(dir.path(), &run, &variants, None), None);
         std::fs::write(scored.join("score.json"), score_json(2)).unwrap();
-        assert_eq!(done_rows(dir.path(), &run, &variants), None);
+        assert_eq!(done_rows(dir.path(), &run, &variants, None), None);
         let summary = |interrupted: bool| {
             format!("{{\"interrupted\": {interrupted}, \"wall_time_s\": 4.5, \"imu_samples\": 1}}")
         };
         std::fs::write(scored.join("summary.json"), summary(true)).unwrap();
-        assert_eq!(done_rows(dir.path(), &run, &variants), None);
+        assert_eq!(done_rows(dir.path(), &run, &variants, None), None);
         std::fs::write(scored.join("summary.json"), summary(false)).unwrap();
-        let rows = done_rows(dir.path(), &run, &variants).unwrap();
+        let rows = done_rows(dir.path(), &run, &variants, None).unwrap();
         assert_eq!(rows.len(), 1);
         assert_eq!(
             (rows[0].latency_ms, rows[0].seed, rows[0].wall_time_s),
@@ -522,8 +596,8 @@ mod tests {
         );
         // A score of another seed, or half written, is not this run's.
         std::fs::write(scored.join("score.json"), score_json(3)).unwrap();
-        assert_eq!(done_rows(dir.path(), &run, &variants), None);
+        assert_eq!(done_rows(dir.path(), &run, &variants, None), None);
         std::fs::write(scored.join("score.json"), &score_json(2)[..40]).unwrap();
-        assert_eq!(done_rows(dir.path(), &run, &variants), None);
+        assert_eq!(done_rows(dir.path(), &run, &variants, None), None);
     }
 }

@@ -65,6 +65,18 @@ impl ObstacleKind {
         ObstacleKind::FullWall,
     ];
 
+    /// Its name in family files and tables: `box`, `pillar`, `low_wall`, `opening`,
+    /// `full_wall`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObstacleKind::Box => "box",
+            ObstacleKind::Pillar => "pillar",
+            ObstacleKind::LowWall => "low_wall",
+            ObstacleKind::Opening => "opening",
+            ObstacleKind::FullWall => "full_wall",
+        }
+    }
+
     /// Whether the vehicle can get past it.
     pub fn passable(self) -> bool {
         self != ObstacleKind::FullWall

@@ -101,6 +101,8 @@ pub struct AvoidanceConfig {
     pub min_deviation_px_s: f64,
     /// The share of |WMA| a fall must reach to decide S1/S3.
     pub min_fall_ratio: f64,
+    /// Take the flow at the manoeuvre's average speed ([`super::speed_compensation`]).
+    pub speed_compensated: bool,
 }
 
 impl Default for AvoidanceConfig {
@@ -114,6 +116,7 @@ impl Default for AvoidanceConfig {
             min_deviation_ratio: 0.2,
             min_deviation_px_s: 1.5,
             min_fall_ratio: 0.6,
+            speed_compensated: true,
         }
     }
 }

@@ -11,7 +11,8 @@
 //!    [`ttc::estimate_ttc`] (the translational flow, the focus of expansion and the
 //!    inverse time-to-contact η on the mesh's dominant surface, eq. 16–19), the obstacle
 //!    alarm S_o ([`ttc::ObstacleAlarm`], eq. 20), the weighted moving average of the
-//!    lateral and vertical flows ([`wma`], eq. 21–22) and the avoidance alarms S1–S4
+//!    lateral and vertical flows ([`wma`], eq. 21–22), taken at the manoeuvre's average
+//!    speed ([`speed_compensation`], a departure), and the avoidance alarms S1–S4
 //!    ([`alarms`], eq. 23–26).
 //!
 //! Frames. Every function uses the camera frame of eq. 1–3: image coordinates (x, y) in
@@ -30,6 +31,7 @@ pub mod path;
 pub mod pipeline;
 pub mod rim;
 pub mod rotation;
+pub mod speed_compensation;
 pub mod ttc;
 pub mod wma;
 

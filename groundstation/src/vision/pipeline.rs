@@ -31,6 +31,7 @@ use super::outliers::select_inliers;
 use super::path::path_eta;
 use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
+use super::speed_compensation::SpeedCompensation;
 use super::ttc::{ObstacleAlarm, TtcEstimate, estimate_ttc, eta_ahead, half_etas};
 use super::wma::WeightedMovingAverage;
 use super::{ConfigError, FlowSample, VisionConfig};
@@ -166,6 +167,10 @@ pub struct Pipeline {
     front_fit: Option<TtcEstimate>,
     /// The vehicle's forward speed, for the path's η ([`super::path`]), m/s.
     forward_speed_m_s: Option<f64>,
+    /// Its speeds along `cam_f`'s x (the slide) and y (the climb), m/s.
+    avoidance_speeds_m_s: [Option<f64>; 2],
+    /// The average of each, to take the flow at ([`super::speed_compensation`]).
+    speed_compensation: [SpeedCompensation; 2],
 }
 
 impl std::fmt::Debug for Pipeline {
@@ -215,6 +220,8 @@ impl Pipeline {
             fields: [None, None],
             front_fit: None,
             forward_speed_m_s: None,
+            avoidance_speeds_m_s: [None, None],
+            speed_compensation: Default::default(),
         })
     }
 
@@ -233,6 +240,12 @@ impl Pipeline {
     /// path's η; `None` when unknown.
     pub fn set_forward_speed(&mut self, speed_m_s: Option<f64>) {
         self.forward_speed_m_s = speed_m_s.filter(|v| v.is_finite());
+    }
+
+    /// Takes the vehicle's lateral speed (from `cam_d`'s flow and the altitude) and its
+    /// climb rate, for S1–S4's flows at the manoeuvre's average speed; `None` when unknown.
+    pub fn set_avoidance_speeds(&mut self, lateral_m_s: Option<f64>, climb_m_s: Option<f64>) {
+        self.avoidance_speeds_m_s = [lateral_m_s, climb_m_s].map(|v| v.filter(|v| v.is_finite()));
     }
 
     /// Takes the vehicle's body rates stamped `t` (from telemetry).
@@ -358,11 +371,14 @@ impl Pipeline {
         let mut signals = [0, 1].map(|axis| self.avoidance[axis].signal());
         if let Some(translation) = translation {
             for axis in 0..2 {
-                let Ok(wma) = self.wma[axis].push(translation[axis]) else {
+                let speed = self.avoidance_speeds_m_s[axis]
+                    .filter(|_| self.config.avoidance.speed_compensated);
+                let flow = self.speed_compensation[axis].compensate(t_s, translation[axis], speed);
+                let Ok(wma) = self.wma[axis].push(flow) else {
                     continue;
                 };
                 signals[axis] = self.avoidance[axis]
-                    .update(t_s, deviation_px_s(translation[axis], wma), wma)
+                    .update(t_s, deviation_px_s(flow, wma), wma)
                     .unwrap_or(signals[axis]);
             }
         }
@@ -402,6 +418,7 @@ impl Pipeline {
         for axis in 0..2 {
             self.wma[axis].reset();
             self.avoidance[axis].reset();
+            self.speed_compensation[axis].reset();
         }
     }
 }

@@ -77,7 +77,8 @@ pub struct Telemetry {
     pub attitude_rad: [f64; 3],
     /// Body rates about X, Y, Z, rad/s.
     pub body_rates_rad_s: [f64; 3],
-    /// Altitude estimate above the floor, m.
+    /// Height estimate above the surface under the vehicle (the floor, or the top of a box
+    /// or low wall it flies over: the depth of what `cam_d` sees), m.
     pub altitude_m: f64,
     /// Vertical speed estimate, m/s, positive up.
     pub vertical_speed_m_s: f64,

@@ -98,6 +98,7 @@ mod tests {
         AltitudeEstimate {
             altitude_m,
             vertical_speed_m_s,
+            surface_m: 0.0,
         }
     }
 

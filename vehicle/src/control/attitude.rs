@@ -107,6 +107,15 @@ pub struct AttitudeReference {
     pub yaw_rad: f64,
 }
 
+/// The angle errors of eq. 33–35, estimate − reference, roll, pitch and yaw (wrapped), rad.
+pub fn angle_errors_rad(estimate: &AttitudeEstimate, reference: &AttitudeReference) -> [f64; 3] {
+    [
+        estimate.roll_rad - reference.roll_rad,
+        estimate.pitch_rad - reference.pitch_rad,
+        wrap_pi(estimate.yaw_rad - reference.yaw_rad),
+    ]
+}
+
 /// The body torques about X, Y, Z, N·m, of eq. 33–35.
 pub fn torques_nm(
     gains: &AttitudeGains,
@@ -114,16 +123,11 @@ pub fn torques_nm(
     reference: &AttitudeReference,
 ) -> [f64; 3] {
     let [p, q, r] = estimate.rates_rad_s;
+    let [roll, pitch, yaw] = angle_errors_rad(estimate, reference);
     [
-        gains
-            .roll
-            .torque_nm(estimate.roll_rad - reference.roll_rad, p),
-        gains
-            .pitch
-            .torque_nm(estimate.pitch_rad - reference.pitch_rad, q),
-        gains
-            .yaw
-            .torque_nm(wrap_pi(estimate.yaw_rad - reference.yaw_rad), r),
+        gains.roll.torque_nm(roll, p),
+        gains.pitch.torque_nm(pitch, q),
+        gains.yaw.torque_nm(yaw, r),
     ]
 }
 
