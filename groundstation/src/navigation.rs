@@ -109,7 +109,6 @@ pub struct NavigationConfig {
     pub stopped_flow_px_s: f64,
     /// For this long, s.
     pub stopped_for_s: f64,
-    /// Time for a lateral or altitude displacement to reach its speed, after which the
     /// Time for a lateral displacement to reach its speed (the flow loop's overshoot on
     /// starting the slide would read as a rise), after which S1 and S2 count, s.
     pub lateral_settle_s: f64,

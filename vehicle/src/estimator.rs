@@ -162,6 +162,8 @@ pub struct AttitudeEstimate {
     pub yaw_rad: f64,
     /// Body rates about X, Y, Z with the learnt bias removed, rad/s.
     pub rates_rad_s: [f64; 3],
+    /// The specific force in the body frame (the IMU's, levelled), m/s².
+    pub accel_m_s2: [f64; 3],
     /// The step this sample advanced the estimate, s (0 for the first sample).
     pub dt_s: f64,
 }
@@ -223,8 +225,9 @@ impl AttitudeEstimator {
         }
         let raw_gyro = Vector3::from(sample.gyro_rad_s);
         let raw_accel = Vector3::from(sample.accel_m_s2);
+        let still = raw_gyro.amax() <= self.config.rest_max_rate_rad_s;
         if let Some(rest) = self.rest.as_mut()
-            && raw_gyro.amax() <= self.config.rest_max_rate_rad_s
+            && still
         {
             rest.sum_accel_m_s2 += raw_accel;
             if self.config.level_at_rest
@@ -253,7 +256,7 @@ impl AttitudeEstimator {
         };
         self.last_t = Some(sample.t);
         if let Some(rest) = self.rest.as_mut() {
-            if gyro.amax() <= self.config.rest_max_rate_rad_s {
+            if still {
                 rest.sum_rad_s += gyro;
                 rest.samples += 1;
                 let max_bias = self.config.max_bias_rad_s;
@@ -270,6 +273,7 @@ impl AttitudeEstimator {
             pitch_rad,
             yaw_rad,
             rates_rad_s: [rates.x, rates.y, rates.z],
+            accel_m_s2: accel,
             dt_s,
         })
     }
@@ -519,6 +523,12 @@ mod tests {
             levelled.roll_rad.abs() < 1e-6 && levelled.pitch_rad.abs() < 1e-6,
             "{levelled:?}"
         );
+        // The specific force it gives out is the levelled one: all of g along body Z.
+        let [fx, fy, fz] = levelled.accel_m_s2;
+        assert!(fx.abs() < 1e-6 && fy.abs() < 1e-6, "{levelled:?}");
+        assert!((fz + G).abs() < 1e-6, "{levelled:?}");
+        let [fx, _, _] = rested(false).accel_m_s2;
+        assert!((fx - askew[0]).abs() < 1e-12, "{fx} {askew:?}");
         let raw = rested(false);
         assert!((raw.roll_rad - 1f64.to_radians()).abs() < 1e-3, "{raw:?}");
         assert!(

@@ -363,7 +363,7 @@ impl FlightController {
 
         self.check_link(t);
         let accel_up =
-            vertical_accel_up_m_s2(sample.accel_m_s2, attitude.roll_rad, attitude.pitch_rad);
+            vertical_accel_up_m_s2(attitude.accel_m_s2, attitude.roll_rad, attitude.pitch_rad);
         if self
             .altitude_estimator
             .predict(accel_up, attitude.dt_s)

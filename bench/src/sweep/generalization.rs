@@ -177,20 +177,28 @@ fn group(name: &str, rows: &[&Row]) -> Group {
 /// point and variant in the rows' order, then `all`, `empty`, `open`, `closed` and the
 /// obstacle kinds in the order first met; a group without runs is left out.
 pub fn groups(rows: &[Row]) -> Vec<Group> {
-    let worlds: Vec<&Row> = rows.iter().filter(|r| !r.family.is_empty()).collect();
-    let mut keys: Vec<(String, String, String)> = Vec::new();
-    for r in &worlds {
-        let key = (r.family.clone(), r.link().dir_name(), r.variant.clone());
+    let worlds: Vec<((String, String, String), &Row)> = rows
+        .iter()
+        .filter(|r| !r.family.is_empty())
+        .map(|r| {
+            (
+                (r.family.clone(), r.link().dir_name(), r.variant.clone()),
+                r,
+            )
+        })
+        .collect();
+    let mut keys: Vec<&(String, String, String)> = Vec::new();
+    for (key, _) in &worlds {
         if !keys.contains(&key) {
             keys.push(key);
         }
     }
     let mut groups = Vec::new();
-    for (family, link, variant) in keys {
+    for key in keys {
         let cell: Vec<&Row> = worlds
             .iter()
-            .copied()
-            .filter(|r| r.family == family && r.link().dir_name() == link && r.variant == variant)
+            .filter(|(k, _)| k == key)
+            .map(|&(_, r)| r)
             .collect();
         let mut kinds: Vec<&str> = Vec::new();
         for r in &cell {

@@ -156,6 +156,7 @@ mod tests {
             yaw_rad: angles[2],
             rates_rad_s: rates,
             dt_s: 0.004,
+            ..AttitudeEstimate::default()
         }
     }
 
