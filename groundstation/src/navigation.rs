@@ -9,6 +9,7 @@
 //!   Altitude ──S3──▶ hover ──▶ Frontal         Altitude ──S4──▶ DeadEnd (hover)
 //!   Frontal ──η unknown──▶ hover ──η known, stopped──▶ Frontal
 //!   Lateral ──bound or side watch──▶ hover ──▶ Altitude
+//!   Lateral ──way ahead open──▶ hover ──▶ Frontal   Altitude ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──bound or watch above──▶ DeadEnd (hover)
 //!   any ──(vehicle leaves displacement: stop, kill, link-loss hover)──▶ Hover
 //! ```
@@ -60,6 +61,15 @@
 //! after `max_climb_m` of climb or `max_altitude_s`, and when the top rim sees a surface
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
+//!
+//! The way ahead (not in the paper either). S1 and S3 read the crossing from the dominant
+//! surface's flow, which through a narrow gap stays a side wall's; so a slide or a climb
+//! also ends once the way ahead has been open for `passage_confirm_s` after the
+//! displacement settled ([`crate::vision::passage`]: the vehicle's cross-section grown by
+//! a margin clear of every surface nearer than a look-ahead depth, from each point's
+//! parallax). A slide's passage needs no clearance (the margin is in the cross-section,
+//! which `cam_f`'s mesh spans from 0.75 m out); a climb's does, as S3's: the mesh is a
+//! band ±0.3 m tall at 1.3 m, and a wall's top leaves it before it leaves the margin.
 //!
 //! The side. Chosen when S_o stops the frontal displacement, from the frontal flow: η of
 //! the left and right halves of `cam_f`'s mesh while approaching, each averaged over the
@@ -142,6 +152,8 @@ pub struct NavigationConfig {
     /// And the surface the rim sees within this distance across (the vehicle's reach, 0.3
     /// m, and a margin), m.
     pub watch_clearance_m: f64,
+    /// The way ahead must stay open this long to end a slide or a climb, s.
+    pub passage_confirm_s: f64,
 }
 
 impl Default for NavigationConfig {
@@ -169,6 +181,7 @@ impl Default for NavigationConfig {
             side_flow_ratio: 1.3,
             side_confirm_s: 0.3,
             watch_clearance_m: 0.6,
+            passage_confirm_s: 0.2,
         }
     }
 }
@@ -220,6 +233,7 @@ impl NavigationConfig {
             ("clearance_s", self.clearance_s),
             ("eta_unknown_hold_s", self.eta_unknown_hold_s),
             ("side_confirm_s", self.side_confirm_s),
+            ("passage_confirm_s", self.passage_confirm_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::NotPositive {
@@ -267,6 +281,10 @@ pub enum Cause {
     AltitudeTimeBound,
     /// The watch above saw a surface coming.
     ObstacleAbove,
+    /// The way ahead opened during the slide ([`crate::vision::passage`]).
+    PassageBeside,
+    /// The way ahead opened during the climb.
+    PassageAbove,
 }
 
 /// A state change.
@@ -299,6 +317,9 @@ pub struct NavInputs {
     pub front_wma_px_s: Option<[f64; 2]>,
     /// The flow at the rims of `cam_f`'s mesh.
     pub rim_flow_px_s: Option<RimFlows>,
+    /// Whether the way ahead is open during a slide and during a climb
+    /// ([`crate::vision::passage`]), from a fresh `cam_f` frame; `false` when unknown.
+    pub passage_open: [bool; 2],
     /// How long η has been unknown, s (0: known now; infinite: never known).
     pub eta_unknown_s: f64,
     /// The vehicle's altitude, m.
@@ -348,6 +369,8 @@ enum Phase {
         travel_m: f64,
         /// Since when the watch on the side of motion has seen a nearer surface.
         watch_since: Option<SimTime>,
+        /// Since when the way ahead has been open.
+        open_since: Option<SimTime>,
     },
     Altitude {
         since: SimTime,
@@ -356,6 +379,8 @@ enum Phase {
         from_m: Option<f64>,
         /// Since when the watch above has seen a surface coming.
         watch_since: Option<SimTime>,
+        /// Since when the way ahead has been open.
+        open_since: Option<SimTime>,
     },
     /// S1 or S3 has risen: the avoidance `of` goes on until `until`, then the hover
     /// (cause `cause`) before the frontal displacement.
@@ -562,12 +587,14 @@ impl Navigator {
                             settled: false,
                             travel_m: 0.0,
                             watch_since: None,
+                            open_since: None,
                         },
                         NavState::Altitude => Phase::Altitude {
                             since: t,
                             settled: false,
                             from_m: inputs.altitude_m,
                             watch_since: None,
+                            open_since: None,
                         },
                         _ => Phase::Frontal,
                     };
@@ -581,8 +608,10 @@ impl Navigator {
                 settled,
                 travel_m,
                 watch_since,
+                open_since,
             } => {
                 let c = self.config;
+                let (open_since, open) = c.passage(t, settled, inputs.passage_open[0], open_since);
                 let travel_m = travel_m + lateral_speed_m_s(inputs).unwrap_or(0.0) * dt_s;
                 let settled_now = settled || t >= since + seconds(c.lateral_settle_s);
                 let rim = inputs.rim_flow_px_s.and_then(|r| match side {
@@ -604,9 +633,14 @@ impl Navigator {
                     settled: settled_now,
                     travel_m,
                     watch_since,
+                    open_since,
                 };
                 if settled_now && !settled {
                     step.reset_alarms = true;
+                } else if open {
+                    self.half_eta = None;
+                    self.pause(t, NavState::Frontal, Cause::PassageBeside, &mut step);
+                    return step;
                 } else if settled && a.s1 {
                     self.clear(
                         t,
@@ -636,8 +670,10 @@ impl Navigator {
                 settled,
                 from_m,
                 watch_since,
+                open_since,
             } => {
                 let c = self.config;
+                let (open_since, open) = c.passage(t, settled, inputs.passage_open[1], open_since);
                 let from_m = from_m.or(inputs.altitude_m);
                 let settled_now = settled || t >= since + seconds(c.altitude_settle_s);
                 let rim = inputs.rim_flow_px_s.and_then(|r| r.y[0]);
@@ -659,11 +695,17 @@ impl Navigator {
                     settled: settled_now,
                     from_m,
                     watch_since,
+                    open_since,
                 };
                 if settled_now && !settled {
                     step.reset_alarms = true;
-                } else if settled && a.s3 {
-                    self.clear(t, Avoidance::Altitude, Cause::CrossedInAltitude, &mut step);
+                } else if settled && (a.s3 || open) {
+                    let cause = if a.s3 {
+                        Cause::CrossedInAltitude
+                    } else {
+                        Cause::PassageAbove
+                    };
+                    self.clear(t, Avoidance::Altitude, cause, &mut step);
                     return step;
                 }
                 let dead_end = if settled && a.s4 {
@@ -743,6 +785,22 @@ impl Navigator {
 }
 
 impl NavigationConfig {
+    /// The way ahead at `t`: since when it has been open, counted once `settled`; and
+    /// whether for `passage_confirm_s`.
+    fn passage(
+        &self,
+        t: SimTime,
+        settled: bool,
+        open: bool,
+        since: Option<SimTime>,
+    ) -> (Option<SimTime>, bool) {
+        let since = (settled && open).then(|| since.unwrap_or(t));
+        (
+            since,
+            since.is_some_and(|s| t >= s + seconds(self.passage_confirm_s)),
+        )
+    }
+
     /// The watch on the side of motion at `t`: since when the leading rim has flowed
     /// `side_flow_ratio` times the reference or more with its surface within
     /// `watch_clearance_m` (at the displacement's `speed_m_s`; unknown speed: the ratio

@@ -24,7 +24,7 @@ use std::time::Duration;
 
 use protocol::SimTime;
 use protocol::link::diagnostics::FrameDiagnostics;
-use protocol::link::gcs_to_vehicle::{Alarms, Guidance};
+use protocol::link::gcs_to_vehicle::{Alarms, Guidance, NavState};
 use protocol::link::vehicle_to_gcs::{FlightMode, Telemetry};
 use protocol::link::{CameraFrame, CameraId};
 use serde::{Deserialize, Serialize};
@@ -215,6 +215,9 @@ impl Perception {
         let down_fresh = self.tracks[index(CameraId::Down)]
             .last_measured
             .is_some_and(|m| t <= m + timeout + timeout);
+        let front_fresh = self.tracks[index(CameraId::Front)]
+            .last_measured
+            .is_some_and(|m| t <= m + timeout + timeout);
         let inputs = NavInputs {
             vehicle_mode: self.vehicle_mode,
             alarms: self.alarms,
@@ -228,6 +231,10 @@ impl Perception {
             }),
             front_wma_px_s: self.front.map(|m| m.wma_px_s),
             rim_flow_px_s: self.front.and_then(|m| m.rim_flow_px_s),
+            passage_open: self
+                .front
+                .filter(|_| front_fresh)
+                .map_or([false; 2], |m| m.passage_open),
             half_eta_per_s: self.front.and_then(|m| m.half_eta_per_s),
             eta_unknown_s: self
                 .eta_known_at
@@ -283,7 +290,8 @@ impl Perception {
             }
             Ok(FrameOutput::Front(Some(m))) => {
                 self.front = Some(m);
-                self.alarms = alarms_of(&m);
+                let frontal = self.navigator.state() == NavState::Frontal;
+                self.alarms = obstacle_in_frontal(self.alarms, alarms_of(&m), frontal);
                 m.eta_per_s.is_some()
             }
             Ok(_) => false,
@@ -415,6 +423,17 @@ fn alarms_of(m: &FrontMeasurement) -> Alarms {
         s2: m.lateral == Some(AvoidanceSignal::Blocked),
         s3: m.vertical == Some(AvoidanceSignal::Crossed),
         s4: m.vertical == Some(AvoidanceSignal::Blocked),
+    }
+}
+
+/// The alarms of a new frame, `now`, after `before`: S_o (eq. 20) is the frontal
+/// displacement's alarm, so it rises only during one (a take-off beside a side wall raised
+/// it at 2.4 s in tuning world `corridors-22`); once risen it stays as the pipeline latches
+/// it.
+fn obstacle_in_frontal(before: Alarms, now: Alarms, frontal: bool) -> Alarms {
+    Alarms {
+        s_o: now.s_o && (before.s_o || frontal),
+        ..now
     }
 }
 
@@ -558,6 +577,25 @@ mod tests {
             assert!(p.tick(arrival).is_empty(), "frame {k}");
         }
         assert_eq!(p.stats().stale_reports, 0);
+    }
+
+    #[test]
+    fn s_o_rises_only_in_the_frontal_displacement_and_stays_latched_after() {
+        let raised = Alarms {
+            s_o: true,
+            s2: true,
+            ..Alarms::default()
+        };
+        let quiet = Alarms::default();
+        // Taking off or hovering: not risen; the other alarms pass.
+        let a = obstacle_in_frontal(quiet, raised, false);
+        assert!(!a.s_o && a.s2);
+        // In Frontal it rises, and it stays through the hover and the slide after.
+        let a = obstacle_in_frontal(quiet, raised, true);
+        assert!(a.s_o);
+        assert!(obstacle_in_frontal(a, raised, false).s_o);
+        // Reset by the pipeline: down, wherever.
+        assert!(!obstacle_in_frontal(a, quiet, false).s_o);
     }
 
     #[test]

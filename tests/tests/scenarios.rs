@@ -133,16 +133,21 @@ fn frontal_stop_stops_before_the_wall_farther_with_a_larger_k_prev() {
 fn lateral_avoids_a_box_narrower_than_the_way() {
     // Every transition is logged with its cause and time.
     let (ideal, log) = run_with_log("lateral", &IDEAL);
-    for (line, cause) in [
-        ("navigation: Hover -> Frontal", "Start"),
-        ("navigation: Frontal -> Hover", "ObstacleAhead"),
-        ("navigation: Hover -> Lateral", "Stopped"),
-        ("navigation: Lateral -> Hover", "CrossedLaterally"),
+    // The slide ends on S1 or on the way ahead seen open, whichever comes first.
+    for (line, causes) in [
+        ("navigation: Hover -> Frontal", &["Start"][..]),
+        ("navigation: Frontal -> Hover", &["ObstacleAhead"]),
+        ("navigation: Hover -> Lateral", &["Stopped"]),
+        (
+            "navigation: Lateral -> Hover",
+            &["CrossedLaterally", "PassageBeside"],
+        ),
     ] {
         assert!(
-            log.lines()
-                .any(|l| l.contains(line) && l.contains(cause) && l.contains(" t=")),
-            "no `{line}` ({cause}) in the ground station's log:\n{log}"
+            log.lines().any(|l| l.contains(line)
+                && causes.iter().any(|c| l.contains(&format!("cause={c}")))
+                && l.contains(" t=")),
+            "no `{line}` ({causes:?}) in the ground station's log:\n{log}"
         );
     }
     for summary in [ideal, run("lateral", &DEGRADED)] {

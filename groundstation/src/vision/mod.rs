@@ -13,7 +13,8 @@
 //!    alarm S_o ([`ttc::ObstacleAlarm`], eq. 20), the weighted moving average of the
 //!    lateral and vertical flows ([`wma`], eq. 21–22), taken at the manoeuvre's average
 //!    speed ([`speed_compensation`], a departure), and the avoidance alarms S1–S4
-//!    ([`alarms`], eq. 23–26).
+//!    ([`alarms`], eq. 23–26); beside them, the way ahead during a slide or a climb from
+//!    each point's parallax ([`passage`], a departure).
 //!
 //! Frames. Every function uses the camera frame of eq. 1–3: image coordinates (x, y) in
 //! pixels relative to the principal point, the optical axis z, flows in px/s and body
@@ -27,6 +28,7 @@ pub mod egomotion;
 pub mod flow;
 pub mod kalman;
 pub mod outliers;
+pub mod passage;
 pub mod path;
 pub mod pipeline;
 pub mod rim;
@@ -261,6 +263,8 @@ pub struct VisionConfig {
     pub avoidance: alarms::AvoidanceConfig,
     /// `[vision.path]`, η of what lies in the vehicle's path ([`path`]).
     pub path: path::PathConfig,
+    /// `[vision.passage]`, the way ahead during a slide or a climb ([`passage`]).
+    pub passage: passage::PassageConfig,
 }
 
 impl Default for VisionConfig {
@@ -275,6 +279,7 @@ impl Default for VisionConfig {
             wma: Default::default(),
             avoidance: Default::default(),
             path: Default::default(),
+            passage: Default::default(),
         }
     }
 }
@@ -290,7 +295,8 @@ impl VisionConfig {
         self.obstacle.validate()?;
         self.wma.validate()?;
         self.avoidance.validate()?;
-        self.path.validate()
+        self.path.validate()?;
+        self.passage.validate()
     }
 }
 

@@ -28,6 +28,7 @@ use super::egomotion::fit_similarity;
 use super::flow::{FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
+use super::passage::{Motion, passage};
 use super::path::path_eta;
 use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
@@ -126,6 +127,9 @@ pub struct FrontMeasurement {
     /// The flow at the rim of the mesh, for the watch on the side of motion
     /// ([`super::rim`]).
     pub rim_flow_px_s: Option<RimFlows>,
+    /// Whether the way ahead is open during a slide and during a climb, at the speeds
+    /// last given ([`super::passage`]); `false` when unknown.
+    pub passage_open: [bool; 2],
     /// S1 (crossed) or S2 (blocked) on the lateral axis (eq. 23–24).
     pub lateral: Option<AvoidanceSignal>,
     /// S3 (crossed) or S4 (blocked) on the vertical axis (eq. 25–26).
@@ -392,6 +396,12 @@ impl Pipeline {
             lateral: signals[0],
             vertical: signals[1],
             rim_flow_px_s: rim_flows(&derotated),
+            passage_open: [0, 1].map(|axis| {
+                let (config, motion) = (&self.config.passage, [Motion::Lateral, Motion::Climb]);
+                self.avoidance_speeds_m_s[axis]
+                    .and_then(|v| passage(&derotated, focal, motion[axis], v, config))
+                    .is_some_and(|p| p.is_open(config))
+            }),
             baseline_s: field.dt_s,
             points: (
                 derotated.len(),

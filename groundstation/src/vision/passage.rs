@@ -1,0 +1,312 @@
+//! Whether the way ahead is open during a sideways or upward displacement: the vehicle's
+//! cross-section, grown by a margin, clear of every surface `cam_f` sees nearer than a
+//! look-ahead depth (not in the paper; issue 24).
+//!
+//! Why. S1 and S3 (eq. 23, 25) read the crossing from the flow of the mesh's dominant
+//! surface falling as the far background replaces the obstacle in the middle of the view.
+//! Through a narrow gap there is no far background to take over: past a box's edge, 1.4 m
+//! from a side wall, the dominant surface became the side wall, whose flow is half the
+//! box's; the fall was −0.35 of the WMA, not the −0.8 that tells an edge from a recess
+//! (tuning world `corridors-8`), the slide went on to the side wall and the vehicle climbed a
+//! box it could not clear. And S1 rises as the optical axis clears the edge, not the body,
+//! so the paper's crossing needs a clearance time after it.
+//!
+//! How. In a translation at speed V along one image axis every point's flow along it is
+//! f V / Z, Z its depth, whatever surface it lies on (motion parallax); so each tracked
+//! point has its depth Z_i = f |V| / |OF_i| and its place across the way,
+//! (x_i, y_i) Z_i / f = (x_i, y_i) |V| / |OF_i|. A point nearer than `max_depth_m` within
+//! the cross-section (`half_width_m` either side, `half_height_m` above and below the
+//! optical axis) is in the way. The way is open when at most `max_blocking` points are in
+//! it, and unknown (never open) unless at least `min_seen` points were tracked in the
+//! middle of the view, where every ray runs inside the cross-section out to `max_depth_m`
+//! (|x| ≤ f `half_width_m` / `max_depth_m`, the same for y): what lies straight ahead must
+//! have been seen, far, not merely missed. A point flowing against the motion is a
+//! tracking error (as at an occluding edge): it is neither seen nor in the way. Below
+//! `min_speed_m_s` the depths are not told from the noise: unknown.
+
+use serde::{Deserialize, Serialize};
+
+use super::{ConfigError, FlowSample, at_least, positive};
+
+const SECTION: &str = "vision.passage";
+
+/// The `[vision.passage]` section.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PassageConfig {
+    /// Half the width of the cross-section the way must leave open: the vehicle's reach
+    /// (0.3 m, its arm and a propeller) and a margin, m.
+    pub half_width_m: f64,
+    /// Half its height, m (the same reach: the score's collision radius is a sphere).
+    pub half_height_m: f64,
+    /// How far ahead the way must be open, m: past the farthest stop before an obstacle
+    /// (1.8 m at the frontal displacement's speed), so that the obstacle being avoided is
+    /// always within it; what lies beyond is the next frontal displacement's S_o.
+    pub max_depth_m: f64,
+    /// Points in the middle of the view needed for an answer.
+    pub min_seen: usize,
+    /// Points in the way still read as open: a few bad tracks are not a surface (the mesh
+    /// points on a blank sky beyond a gap flowed ±10-35 px/s from frame to frame, two or
+    /// three of them in the way on most frames, where a pillar 0.3 m wide 1.5 m ahead
+    /// holds 18).
+    pub max_blocking: usize,
+    /// Below this speed the way is unknown, m/s.
+    pub min_speed_m_s: f64,
+}
+
+impl Default for PassageConfig {
+    fn default() -> Self {
+        Self {
+            half_width_m: 0.45,
+            half_height_m: 0.45,
+            max_depth_m: 3.0,
+            min_seen: 4,
+            max_blocking: 3,
+            min_speed_m_s: 0.05,
+        }
+    }
+}
+
+impl PassageConfig {
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive(SECTION, "half_width_m", self.half_width_m)?;
+        positive(SECTION, "half_height_m", self.half_height_m)?;
+        positive(SECTION, "max_depth_m", self.max_depth_m)?;
+        at_least(SECTION, "min_seen", self.min_seen, 1)?;
+        positive(SECTION, "min_speed_m_s", self.min_speed_m_s)
+    }
+}
+
+/// The image axis a displacement moves the view along.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    /// A slide at a speed along body +Y (right positive): `cam_f`'s flow along x is
+    /// −f V / Z.
+    Lateral,
+    /// A climb at a speed up (positive): `cam_f`'s flow along y (down) is +f V / Z.
+    Climb,
+}
+
+/// What the way ahead looks like on one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Passage {
+    /// Points tracked in the middle of the view.
+    pub seen: usize,
+    /// Points in the way.
+    pub blocking: usize,
+}
+
+impl Passage {
+    /// Open: enough seen, at most `max_blocking` in the way. `false` when unknown.
+    pub fn is_open(&self, config: &PassageConfig) -> bool {
+        self.seen >= config.min_seen && self.blocking <= config.max_blocking
+    }
+}
+
+/// The way ahead from the derotated flows `samples` (positions from the principal point)
+/// in a `motion` at `speed_m_s`, with `cam_f`'s focal length; `None` below
+/// `min_speed_m_s`.
+pub fn passage(
+    samples: &[FlowSample],
+    focal_px: f64,
+    motion: Motion,
+    speed_m_s: f64,
+    config: &PassageConfig,
+) -> Option<Passage> {
+    if !(speed_m_s.is_finite() && speed_m_s.abs() >= config.min_speed_m_s && focal_px > 0.0) {
+        return None;
+    }
+    let (axis, sign) = match motion {
+        Motion::Lateral => (0, -speed_m_s.signum()),
+        Motion::Climb => (1, speed_m_s.signum()),
+    };
+    let middle =
+        [config.half_width_m, config.half_height_m].map(|h| focal_px * h / config.max_depth_m);
+    let mut result = Passage {
+        seen: 0,
+        blocking: 0,
+    };
+    for s in samples {
+        let flow = s.flow_px_s[axis] * sign;
+        if !flow.is_finite() || flow < 0.0 {
+            continue;
+        }
+        let [x, y] = [s.position_px.x, s.position_px.y];
+        if x.abs() <= middle[0] && y.abs() <= middle[1] {
+            result.seen += 1;
+        }
+        // Depth and place across, with a flow of zero at infinity.
+        let scale_m_per_px = speed_m_s.abs() / flow;
+        let depth_m = focal_px * scale_m_per_px;
+        if depth_m <= config.max_depth_m
+            && (x * scale_m_per_px).abs() <= config.half_width_m
+            && (y * scale_m_per_px).abs() <= config.half_height_m
+        {
+            result.blocking += 1;
+        }
+    }
+    Some(result)
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector2;
+
+    use super::*;
+
+    const FOCAL_PX: f64 = 160.0;
+
+    /// `cam_f`'s mesh (12 × 9 over ±96 × ±36 px) sliding at `speed_m_s` (right positive)
+    /// beside a box `ahead_m` away whose edge is `edge_m` to the left of the optical axis
+    /// (the box to the right of it), with a far background `far_m` away and a side wall
+    /// `side_m` to the left: each point's flow is −f V / Z at the nearest surface on its ray.
+    fn sliding(
+        speed_m_s: f64,
+        ahead_m: f64,
+        edge_m: f64,
+        far_m: f64,
+        side_m: f64,
+    ) -> Vec<FlowSample> {
+        let mut samples = Vec::new();
+        for row in 0..9 {
+            for col in 0..12 {
+                let x = -96.0 + 192.0 * f64::from(col) / 11.0;
+                let y = -36.0 + 72.0 * f64::from(row) / 8.0;
+                // Where the ray meets each surface: the box plane, if right of its edge;
+                // the side wall, if to the left; the background.
+                let on_box = x * ahead_m / FOCAL_PX >= -edge_m;
+                let mut depth = if on_box { ahead_m } else { far_m };
+                if x < 0.0 {
+                    depth = depth.min(FOCAL_PX * side_m / -x);
+                }
+                samples.push(FlowSample {
+                    position_px: Vector2::new(x, y),
+                    flow_px_s: Vector2::new(-FOCAL_PX * speed_m_s / depth, 0.0),
+                });
+            }
+        }
+        samples
+    }
+
+    fn open(samples: &[FlowSample], motion: Motion, speed_m_s: f64) -> Option<bool> {
+        let config = PassageConfig::default();
+        passage(samples, FOCAL_PX, motion, speed_m_s, &config).map(|p| p.is_open(&config))
+    }
+
+    #[test]
+    fn a_box_ahead_blocks_until_the_cross_section_has_cleared_its_edge() {
+        // Sliding left (V < 0) past a box 1.3 m ahead, 1.4 m from a side wall, with no far
+        // background but a floor 9 m away: the dominant surface's fall is small here.
+        let speed = -0.156;
+        for (edge_m, want) in [
+            (-0.5, false),
+            (0.0, false),
+            (0.3, false),
+            (0.5, true),
+            (0.9, true),
+        ] {
+            // edge_m: how far the edge lies to the right of the axis (the vehicle has
+            // passed it by that much).
+            let samples = sliding(speed, 1.3, -edge_m, 9.0, 1.4 - edge_m.max(0.0));
+            assert_eq!(
+                open(&samples, Motion::Lateral, speed),
+                Some(want),
+                "edge {edge_m} m"
+            );
+        }
+    }
+
+    #[test]
+    fn a_side_wall_beside_the_way_does_not_block_it() {
+        // Past the edge, the side wall 0.6 m to the left takes most of the view.
+        let samples = sliding(-0.156, 1.3, -0.6, 30.0, 0.6);
+        assert_eq!(open(&samples, Motion::Lateral, -0.156), Some(true));
+        // One 0.3 m away is in the way.
+        let samples = sliding(-0.156, 1.3, -0.6, 30.0, 0.3);
+        assert_eq!(open(&samples, Motion::Lateral, -0.156), Some(false));
+    }
+
+    #[test]
+    fn what_lies_beyond_the_look_ahead_depth_does_not_block() {
+        let samples = sliding(0.156, 3.5, 10.0, 30.0, 10.0);
+        assert_eq!(open(&samples, Motion::Lateral, 0.156), Some(true));
+        let samples = sliding(0.156, 2.5, 10.0, 30.0, 10.0);
+        assert_eq!(open(&samples, Motion::Lateral, 0.156), Some(false));
+    }
+
+    #[test]
+    fn unknown_when_slow_or_when_the_middle_of_the_view_is_not_seen() {
+        let samples = sliding(0.156, 3.5, 10.0, 30.0, 10.0);
+        assert_eq!(open(&samples, Motion::Lateral, 0.02), None);
+        // The middle untracked (a blank sky ahead): not open, however far the rest.
+        let rim: Vec<FlowSample> = samples
+            .iter()
+            .copied()
+            .filter(|s| s.position_px.x.abs() > 30.0)
+            .collect();
+        assert_eq!(open(&rim, Motion::Lateral, 0.156), Some(false));
+        // Flows against the motion are tracking errors: not seen.
+        let backwards: Vec<FlowSample> = samples
+            .iter()
+            .map(|s| FlowSample {
+                position_px: s.position_px,
+                flow_px_s: -s.flow_px_s,
+            })
+            .collect();
+        let p = passage(
+            &backwards,
+            FOCAL_PX,
+            Motion::Lateral,
+            0.156,
+            &PassageConfig::default(),
+        )
+        .unwrap();
+        assert_eq!((p.seen, p.blocking), (0, 0));
+    }
+
+    #[test]
+    fn a_climb_clears_a_wall_once_its_top_is_below_the_cross_section() {
+        // Climbing at 0.3 m/s before a wall 1.3 m ahead whose top is `below_m` under the
+        // optical axis (negative: above it); the flow along y is +f V / Z.
+        let climb = |below_m: f64| -> Vec<FlowSample> {
+            let mut samples = Vec::new();
+            for row in 0..9 {
+                for col in 0..12 {
+                    let x = -96.0 + 192.0 * f64::from(col) / 11.0;
+                    let y = -36.0 + 72.0 * f64::from(row) / 8.0;
+                    let on_wall = y * 1.3 / FOCAL_PX >= below_m;
+                    let depth = if on_wall { 1.3 } else { 20.0 };
+                    samples.push(FlowSample {
+                        position_px: Vector2::new(x, y),
+                        flow_px_s: Vector2::new(0.0, FOCAL_PX * 0.3 / depth),
+                    });
+                }
+            }
+            samples
+        };
+        assert_eq!(open(&climb(-0.2), Motion::Climb, 0.3), Some(false));
+        assert_eq!(open(&climb(0.2), Motion::Climb, 0.3), Some(false));
+        assert_eq!(open(&climb(0.5), Motion::Climb, 0.3), Some(true));
+    }
+
+    #[test]
+    fn the_config_is_checked() {
+        let bad = PassageConfig {
+            max_depth_m: 0.0,
+            ..PassageConfig::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("max_depth_m")
+        );
+        let bad = PassageConfig {
+            min_seen: 0,
+            ..PassageConfig::default()
+        };
+        assert!(bad.validate().is_err());
+        PassageConfig::default().validate().unwrap();
+    }
+}
