@@ -62,9 +62,9 @@
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
 //!
-//! The way ahead (not in the paper either). S1 and S3 read the crossing from the dominant
-//! surface's flow, which through a narrow gap stays a side wall's; so a slide or a climb
-//! also ends once the way ahead has been open for `passage_confirm_s` after the
+//! The way ahead (not in the paper either; with `[vision.passage] enabled`, off by default).
+//! S1 and S3 read the crossing from the dominant surface's flow, which through a narrow gap
+//! stays a side wall's; so a slide or a climb also ends once the way ahead has been open for `passage_confirm_s` after the
 //! displacement settled ([`crate::vision::passage`]: the vehicle's cross-section grown by
 //! a margin clear of every surface nearer than a look-ahead depth, from each point's
 //! parallax). A slide's passage needs no clearance (the margin is in the cross-section,

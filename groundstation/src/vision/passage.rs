@@ -34,6 +34,12 @@ const SECTION: &str = "vision.passage";
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PassageConfig {
+    /// Whether a slide or a climb ends on the way ahead seen open. Off by default: on the
+    /// first 30 evaluation worlds it fixed one and broke three (20 of 30 passed against 21,
+    /// 23 crash-free against 26), opening in front of a full wall 3 m or more away after a
+    /// climb (the cruise is a flow, so speed and stop distance grow with the height: the
+    /// look-ahead should too) and grazing box edges after a slide with no clearance.
+    pub enabled: bool,
     /// Half the width of the cross-section the way must leave open: the vehicle's reach
     /// (0.3 m, its arm and a propeller) and a margin, m.
     pub half_width_m: f64,
@@ -57,6 +63,7 @@ pub struct PassageConfig {
 impl Default for PassageConfig {
     fn default() -> Self {
         Self {
+            enabled: false,
             half_width_m: 0.45,
             half_height_m: 0.45,
             max_depth_m: 3.0,

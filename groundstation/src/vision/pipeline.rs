@@ -128,7 +128,7 @@ pub struct FrontMeasurement {
     /// ([`super::rim`]).
     pub rim_flow_px_s: Option<RimFlows>,
     /// Whether the way ahead is open during a slide and during a climb, at the speeds
-    /// last given ([`super::passage`]); `false` when unknown.
+    /// last given ([`super::passage`]); `false` when unknown or `[vision.passage]` is off.
     pub passage_open: [bool; 2],
     /// S1 (crossed) or S2 (blocked) on the lateral axis (eq. 23–24).
     pub lateral: Option<AvoidanceSignal>,
@@ -399,6 +399,7 @@ impl Pipeline {
             passage_open: [0, 1].map(|axis| {
                 let (config, motion) = (&self.config.passage, [Motion::Lateral, Motion::Climb]);
                 self.avoidance_speeds_m_s[axis]
+                    .filter(|_| config.enabled)
                     .and_then(|v| passage(&derotated, focal, motion[axis], v, config))
                     .is_some_and(|p| p.is_open(config))
             }),
