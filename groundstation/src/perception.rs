@@ -24,7 +24,7 @@ use std::time::Duration;
 
 use protocol::SimTime;
 use protocol::link::diagnostics::FrameDiagnostics;
-use protocol::link::gcs_to_vehicle::{Alarms, Guidance, NavState};
+use protocol::link::gcs_to_vehicle::{Alarms, Guidance};
 use protocol::link::vehicle_to_gcs::{FlightMode, Telemetry};
 use protocol::link::{CameraFrame, CameraId};
 use serde::{Deserialize, Serialize};
@@ -290,8 +290,7 @@ impl Perception {
             }
             Ok(FrameOutput::Front(Some(m))) => {
                 self.front = Some(m);
-                let frontal = self.navigator.state() == NavState::Frontal;
-                self.alarms = obstacle_in_frontal(self.alarms, alarms_of(&m), frontal);
+                self.alarms = alarms_of(&m);
                 m.eta_per_s.is_some()
             }
             Ok(_) => false,
@@ -423,17 +422,6 @@ fn alarms_of(m: &FrontMeasurement) -> Alarms {
         s2: m.lateral == Some(AvoidanceSignal::Blocked),
         s3: m.vertical == Some(AvoidanceSignal::Crossed),
         s4: m.vertical == Some(AvoidanceSignal::Blocked),
-    }
-}
-
-/// The alarms of a new frame, `now`, after `before`: S_o (eq. 20) is the frontal
-/// displacement's alarm, so it rises only during one (a take-off beside a side wall raised
-/// it at 2.4 s in tuning world `corridors-22`); once risen it stays as the pipeline latches
-/// it.
-fn obstacle_in_frontal(before: Alarms, now: Alarms, frontal: bool) -> Alarms {
-    Alarms {
-        s_o: now.s_o && (before.s_o || frontal),
-        ..now
     }
 }
 
@@ -577,25 +565,6 @@ mod tests {
             assert!(p.tick(arrival).is_empty(), "frame {k}");
         }
         assert_eq!(p.stats().stale_reports, 0);
-    }
-
-    #[test]
-    fn s_o_rises_only_in_the_frontal_displacement_and_stays_latched_after() {
-        let raised = Alarms {
-            s_o: true,
-            s2: true,
-            ..Alarms::default()
-        };
-        let quiet = Alarms::default();
-        // Taking off or hovering: not risen; the other alarms pass.
-        let a = obstacle_in_frontal(quiet, raised, false);
-        assert!(!a.s_o && a.s2);
-        // In Frontal it rises, and it stays through the hover and the slide after.
-        let a = obstacle_in_frontal(quiet, raised, true);
-        assert!(a.s_o);
-        assert!(obstacle_in_frontal(a, raised, false).s_o);
-        // Reset by the pipeline: down, wherever.
-        assert!(!obstacle_in_frontal(a, quiet, false).s_o);
     }
 
     #[test]

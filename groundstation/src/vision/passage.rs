@@ -36,9 +36,10 @@ const SECTION: &str = "vision.passage";
 pub struct PassageConfig {
     /// Whether a slide or a climb ends on the way ahead seen open. Off by default: on the
     /// first 30 evaluation worlds it fixed one and broke three (20 of 30 passed against 21,
-    /// 23 crash-free against 26), opening in front of a full wall 3 m or more away after a
-    /// climb (the cruise is a flow, so speed and stop distance grow with the height: the
-    /// look-ahead should too) and grazing box edges after a slide with no clearance.
+    /// 23 crash-free against 26): after a climb S_o stopped the vehicle 4-5 m from a full
+    /// wall, beyond the look-ahead, and the way read open again and again (the cruise is a
+    /// flow, so speed and stop distance grow with the height: the look-ahead should too);
+    /// and box edges were grazed after slides it ended with no clearance.
     pub enabled: bool,
     /// Half the width of the cross-section the way must leave open: the vehicle's reach
     /// (0.3 m, its arm and a propeller) and a margin, m.

@@ -324,7 +324,11 @@ mod tests {
 
     #[test]
     fn the_shipped_real_network_configs_load() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/zenoh");
+        // The crate's directory as cargo gives it to the running test (a test binary kept
+        // in a target directory shared with another clone holds that clone's path).
+        let manifest = std::env::var("CARGO_MANIFEST_DIR")
+            .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").to_owned());
+        let dir = Path::new(&manifest).join("../config/zenoh");
         let load = |name: &str| {
             SessionArgs {
                 config_file: Some(dir.join(name)),
