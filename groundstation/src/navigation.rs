@@ -9,7 +9,8 @@
 //!   Altitude ──S3──▶ hover ──▶ Frontal         Altitude ──S4──▶ DeadEnd (hover)
 //!   Frontal ──η unknown──▶ hover ──η known, stopped──▶ Frontal
 //!   Lateral ──bound or side watch──▶ hover ──▶ Altitude
-//!   Lateral ──way ahead open──▶ hover ──▶ Frontal   Altitude ──way ahead open──▶ hover ──▶ Frontal
+//!   Lateral ──way ahead open──▶ hover ──▶ Frontal
+//!   Altitude ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──bound or watch above──▶ DeadEnd (hover)
 //!   any ──(vehicle leaves displacement: stop, kill, link-loss hover)──▶ Hover
 //! ```
@@ -64,10 +65,10 @@
 //!
 //! The way ahead (not in the paper either; with `[vision.passage] enabled`, off by default).
 //! S1 and S3 read the crossing from the dominant surface's flow, which through a narrow gap
-//! stays a side wall's; so a slide or a climb also ends once the way ahead has been open for `passage_confirm_s` after the
-//! displacement settled ([`crate::vision::passage`]: the vehicle's cross-section grown by
-//! a margin clear of every surface nearer than a look-ahead depth, from each point's
-//! parallax). A slide's passage needs no clearance (the margin is in the cross-section,
+//! stays a side wall's; so a slide or a climb also ends once the way ahead has been open
+//! for `passage_confirm_s` after the displacement settled ([`crate::vision::passage`]: the
+//! vehicle's cross-section grown by a margin clear of every surface nearer than a
+//! look-ahead depth, from each point's parallax). A slide's passage needs no clearance (the margin is in the cross-section,
 //! which `cam_f`'s mesh spans from 0.75 m out); a climb's does, as S3's: the mesh is a
 //! band ±0.3 m tall at 1.3 m, and a wall's top leaves it before it leaves the margin.
 //!
@@ -611,7 +612,12 @@ impl Navigator {
                 open_since,
             } => {
                 let c = self.config;
-                let (open_since, open) = c.passage(t, settled, inputs.passage_open[0], open_since);
+                let (open_since, open) = held(
+                    t,
+                    settled && inputs.passage_open[0],
+                    open_since,
+                    c.passage_confirm_s,
+                );
                 let travel_m = travel_m + lateral_speed_m_s(inputs).unwrap_or(0.0) * dt_s;
                 let settled_now = settled || t >= since + seconds(c.lateral_settle_s);
                 let rim = inputs.rim_flow_px_s.and_then(|r| match side {
@@ -673,7 +679,12 @@ impl Navigator {
                 open_since,
             } => {
                 let c = self.config;
-                let (open_since, open) = c.passage(t, settled, inputs.passage_open[1], open_since);
+                let (open_since, open) = held(
+                    t,
+                    settled && inputs.passage_open[1],
+                    open_since,
+                    c.passage_confirm_s,
+                );
                 let from_m = from_m.or(inputs.altitude_m);
                 let settled_now = settled || t >= since + seconds(c.altitude_settle_s);
                 let rim = inputs.rim_flow_px_s.and_then(|r| r.y[0]);
@@ -785,22 +796,6 @@ impl Navigator {
 }
 
 impl NavigationConfig {
-    /// The way ahead at `t`: since when it has been open, counted once `settled`; and
-    /// whether for `passage_confirm_s`.
-    fn passage(
-        &self,
-        t: SimTime,
-        settled: bool,
-        open: bool,
-        since: Option<SimTime>,
-    ) -> (Option<SimTime>, bool) {
-        let since = (settled && open).then(|| since.unwrap_or(t));
-        (
-            since,
-            since.is_some_and(|s| t >= s + seconds(self.passage_confirm_s)),
-        )
-    }
-
     /// The watch on the side of motion at `t`: since when the leading rim has flowed
     /// `side_flow_ratio` times the reference or more with its surface within
     /// `watch_clearance_m` (at the displacement's `speed_m_s`; unknown speed: the ratio
@@ -818,12 +813,15 @@ impl NavigationConfig {
             nearer(r.flow_px_s, reference, self.side_flow_ratio)
                 && speed_m_s.is_none_or(|v| r.distance_m(v) <= self.watch_clearance_m)
         });
-        let since = (settled && near).then(|| since.unwrap_or(t));
-        (
-            since,
-            since.is_some_and(|s| t >= s + seconds(self.side_confirm_s)),
-        )
+        held(t, settled && near, since, self.side_confirm_s)
     }
+}
+
+/// A condition that must hold for `for_s` at `t`: since when it has held (`None` when it
+/// does not now, `since` the previous answer), and whether for that long.
+fn held(t: SimTime, holding: bool, since: Option<SimTime>, for_s: f64) -> (Option<SimTime>, bool) {
+    let since = holding.then(|| since.unwrap_or(t));
+    (since, since.is_some_and(|s| t >= s + seconds(for_s)))
 }
 
 /// The vehicle's lateral speed |V_y| from `cam_d`'s flow, m/s.

@@ -212,12 +212,12 @@ impl Perception {
         self.nav_time = self.nav_time.max(t);
         let t = self.nav_time;
         let timeout = micros(self.config.frame_timeout_ms);
-        let down_fresh = self.tracks[index(CameraId::Down)]
-            .last_measured
-            .is_some_and(|m| t <= m + timeout + timeout);
-        let front_fresh = self.tracks[index(CameraId::Front)]
-            .last_measured
-            .is_some_and(|m| t <= m + timeout + timeout);
+        let fresh = |camera: CameraId| {
+            self.tracks[index(camera)]
+                .last_measured
+                .is_some_and(|m| t <= m + timeout + timeout)
+        };
+        let (down_fresh, front_fresh) = (fresh(CameraId::Down), fresh(CameraId::Front));
         let inputs = NavInputs {
             vehicle_mode: self.vehicle_mode,
             alarms: self.alarms,
