@@ -68,9 +68,10 @@
 //! stays a side wall's; so a slide or a climb also ends once the way ahead has been open
 //! for `passage_confirm_s` after the displacement settled ([`crate::vision::passage`]: the
 //! vehicle's cross-section grown by a margin clear of every surface nearer than a
-//! look-ahead depth, from each point's parallax). A slide's passage needs no clearance (the margin is in the cross-section,
-//! which `cam_f`'s mesh spans from 0.75 m out); a climb's does, as S3's: the mesh is a
-//! band ±0.3 m tall at 1.3 m, and a wall's top leaves it before it leaves the margin.
+//! look-ahead depth, from each point's parallax). Both are followed by S1's and S3's
+//! clearance: the margin of the cross-section alone (0.15 m over the vehicle's reach) let
+//! box edges be grazed on the way past, and the mesh is a band ±0.3 m tall at 1.3 m, so a
+//! wall's top leaves it before it leaves the margin.
 //!
 //! The side. Chosen when S_o stops the frontal displacement, from the frontal flow: η of
 //! the left and right halves of `cam_f`'s mesh while approaching, each averaged over the
@@ -643,17 +644,13 @@ impl Navigator {
                 };
                 if settled_now && !settled {
                     step.reset_alarms = true;
-                } else if open {
-                    self.half_eta = None;
-                    self.pause(t, NavState::Frontal, Cause::PassageBeside, &mut step);
-                    return step;
-                } else if settled && a.s1 {
-                    self.clear(
-                        t,
-                        Avoidance::Lateral(side),
-                        Cause::CrossedLaterally,
-                        &mut step,
-                    );
+                } else if settled && (a.s1 || open) {
+                    let cause = if a.s1 {
+                        Cause::CrossedLaterally
+                    } else {
+                        Cause::PassageBeside
+                    };
+                    self.clear(t, Avoidance::Lateral(side), cause, &mut step);
                     return step;
                 }
                 let blocked = if settled && a.s2 {

@@ -280,6 +280,7 @@ impl Perception {
                 .and_then(|d| ground_speed_m_s(d.flow_y_px_s, self.altitude_m, self.focal_px));
             self.pipeline
                 .set_avoidance_speeds(lateral, self.climb_rate_m_s);
+            self.pipeline.set_height(self.altitude_m);
         }
         let measured = match self.pipeline.on_frame(frame) {
             // Fused into the Kalman filter this frame; otherwise its prediction, kept but

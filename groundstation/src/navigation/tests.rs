@@ -681,22 +681,25 @@ fn bad_bounds_are_refused() {
 }
 
 #[test]
-fn an_open_way_ahead_ends_the_slide_at_once_and_the_climb_after_its_clearance() {
+fn an_open_way_ahead_ends_the_slide_and_the_climb_after_their_clearance() {
     let open = |axis: usize| NavInputs {
         passage_open: [axis == 0, axis == 1],
         ..moving(Alarms::default())
     };
-    // The slide: once open for passage_confirm_s (0.2 s), its hover, then Frontal; the
-    // climb's passage says nothing during a slide.
-    let (mut n, t) = into(NavState::Lateral);
+    let mut config = navigator().config;
+    config.clearance_s = 0.5;
+    // The slide: once open for passage_confirm_s (0.2 s), its clearance (0.5 s here), its
+    // hover, then Frontal; the climb's passage says nothing during a slide.
+    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Lateral);
     assert!(run(&mut n, t + 10, t + 1000, &open(1)).is_empty());
-    assert!(run(&mut n, t + 1010, t + 1200, &open(0)).is_empty());
-    let transitions = run(&mut n, t + 1210, t + 1300, &open(0));
+    assert!(run(&mut n, t + 1010, t + 1600, &open(0)).is_empty());
+    assert_eq!(n.state(), NavState::Lateral);
+    let transitions = run(&mut n, t + 1610, t + 1800, &moving(Alarms::default()));
     assert_eq!(
         states(&transitions),
         [(NavState::Hover, Cause::PassageBeside)]
     );
-    let transitions = run(&mut n, t + 1310, t + 3300, &stopped(Alarms::default()));
+    let transitions = run(&mut n, t + 1810, t + 3800, &stopped(Alarms::default()));
     assert_eq!(states(&transitions), [(NavState::Frontal, Cause::Stopped)]);
     // An opening that does not last 0.2 s is nothing.
     let (mut n, t) = into(NavState::Lateral);
@@ -705,9 +708,7 @@ fn an_open_way_ahead_ends_the_slide_at_once_and_the_climb_after_its_clearance() 
         assert!(run(&mut n, from, from + 150, &open(0)).is_empty());
         assert!(run(&mut n, from + 160, from + 290, &moving(Alarms::default())).is_empty());
     }
-    // The climb: open for 0.2 s, then its clearance (0.5 s here), then the hover.
-    let mut config = navigator().config;
-    config.clearance_s = 0.5;
+    // The climb: open for 0.2 s, then its clearance, then the hover.
     let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Altitude);
     assert!(run(&mut n, t + 10, t + 1000, &open(0)).is_empty());
     assert!(run(&mut n, t + 1010, t + 1600, &open(1)).is_empty());
@@ -721,7 +722,8 @@ fn an_open_way_ahead_ends_the_slide_at_once_and_the_climb_after_its_clearance() 
 
 #[test]
 fn the_way_ahead_counts_only_once_the_displacement_has_settled() {
-    let config = navigator().config;
+    let mut config = navigator().config;
+    config.clearance_s = 0.01;
     let mut n = Navigator::new(config).unwrap();
     n.update(at(0), &moving(Alarms::default()));
     n.update(at(10), &moving(s_o()));
@@ -734,7 +736,7 @@ fn the_way_ahead_counts_only_once_the_displacement_has_settled() {
         ..moving(Alarms::default())
     };
     assert!(run(&mut n, 2010, since_ms + 1000, &open).is_empty());
-    let transitions = run(&mut n, since_ms + 1010, since_ms + 1300, &open);
+    let transitions = run(&mut n, since_ms + 1010, since_ms + 1320, &open);
     assert_eq!(
         states(&transitions),
         [(NavState::Hover, Cause::PassageBeside)]

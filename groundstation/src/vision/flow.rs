@@ -25,6 +25,7 @@ use protocol::link::CameraFrame;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::texture::min_gradient_grey_px;
 use super::{ConfigError, positive, within};
 
 /// How the tracked points are chosen.
@@ -71,6 +72,10 @@ pub struct FlowConfig {
     /// Mesh only: the longest baseline, frames (1: consecutive frames). Corners always
     /// track consecutive frames.
     pub max_baseline_frames: usize,
+    /// Mesh only: a point whose window on the pair's first frame has a smaller gradient
+    /// than this (√λ_min, grey levels per pixel, [`super::texture`]) is blank: not
+    /// tracked, reported in [`FlowField::blank_px`]. 0 tracks every point.
+    pub min_texture_grey_px: f64,
 }
 
 impl Default for FlowConfig {
@@ -90,6 +95,7 @@ impl Default for FlowConfig {
             max_error: 30.0,
             target_displacement_px: 2.0,
             max_baseline_frames: 1,
+            min_texture_grey_px: 0.0,
         }
     }
 }
@@ -98,12 +104,15 @@ impl FlowConfig {
     /// The settings for `cam_f`: a mesh over the middle 60 % of the width and 30 % of the
     /// height, where a frontal obstacle shows before the floor does (at 1 m above the floor
     /// and 4 m from a wall, the wall's foot is 14° below the optical axis), tracked over up
-    /// to 8 frames (0.27 s at 30 Hz) when its flow is small.
+    /// to 8 frames (0.27 s at 30 Hz) when its flow is small; points with a gradient under
+    /// 3 grey levels a pixel are blank (twice the sensor's noise on the rendered sky, below
+    /// every textured wall nearer than 30 m).
     pub fn front() -> Self {
         Self {
             points: PointSource::Mesh,
             mesh_extent: [0.6, 0.3],
             max_baseline_frames: 8,
+            min_texture_grey_px: 3.0,
             ..Self::default()
         }
     }
@@ -128,6 +137,7 @@ impl FlowConfig {
             ),
             ("quality_level", self.quality_level, f64::MIN_POSITIVE, 1.0),
             ("min_distance_px", self.min_distance_px, 0.0, 1000.0),
+            ("min_texture_grey_px", self.min_texture_grey_px, 0.0, 255.0),
             (
                 "mesh_extent[0]",
                 self.mesh_extent[0],
@@ -205,12 +215,18 @@ pub struct FlowField {
     pub points_px: Vec<[f64; 2]>,
     /// Their flow, px/s.
     pub flow_px_s: Vec<[f64; 2]>,
+    /// Mesh points left untracked as blank on the pair's first frame (a surface without
+    /// texture, or the sky), relative to the principal point, px: seen, with no flow to
+    /// measure.
+    pub blank_px: Vec<[f64; 2]>,
 }
 
 /// A frame kept for the pairs that follow.
 struct Kept {
     pyramid: Vector<Mat>,
     t: SimTime,
+    /// Mesh: whether each mesh point has texture on this frame. Corners: empty.
+    textured: Vec<bool>,
 }
 
 /// Tracks one camera's frames.
@@ -335,9 +351,11 @@ impl FlowTracker {
         if self.frames.is_empty() {
             self.points = self.choose_points(&image, frame.width, frame.height)?;
             self.size = size;
+            let textured = self.textured(frame);
             self.frames.push_back(Kept {
                 pyramid,
                 t: frame.capture,
+                textured,
             });
             return Ok(None);
         }
@@ -355,10 +373,24 @@ impl FlowTracker {
         };
         let start = &self.frames[self.frames.len() - k];
         let dt_s = frame.capture.saturating_since(start.t).as_secs_f64();
+        let (cx, cy) = (
+            f64::from(frame.intrinsics.cx_px),
+            f64::from(frame.intrinsics.cy_px),
+        );
+        // The mesh's blank points on the pair's first frame are seen, not tracked.
+        let mut blank_px = Vec::new();
+        let mut tracked = Vector::<Point2f>::new();
+        for (i, p) in self.points.iter().enumerate() {
+            if start.textured.get(i).copied().unwrap_or(true) {
+                tracked.push(p);
+            } else {
+                blank_px.push([f64::from(p.x) - cx, f64::from(p.y) - cy]);
+            }
+        }
         let mut next = Vector::<Point2f>::new();
         let mut status = Vector::<u8>::new();
         let mut error = Vector::<f32>::new();
-        if !self.points.is_empty() {
+        if !tracked.is_empty() {
             let criteria = TermCriteria::new(
                 TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32,
                 self.config.iterations,
@@ -367,7 +399,7 @@ impl FlowTracker {
             opencv::video::calc_optical_flow_pyr_lk(
                 &start.pyramid,
                 &pyramid,
-                &self.points,
+                &tracked,
                 &mut next,
                 &mut status,
                 &mut error,
@@ -378,21 +410,18 @@ impl FlowTracker {
                 1e-4,
             )?;
         }
-        let (cx, cy) = (
-            f64::from(frame.intrinsics.cx_px),
-            f64::from(frame.intrinsics.cy_px),
-        );
         let mut field = FlowField {
             t: frame.capture,
             dt_s,
             points_px: Vec::new(),
             flow_px_s: Vec::new(),
+            blank_px,
         };
         let mut survivors = Vector::<Point2f>::new();
         let mut moved_px = Vec::new();
-        for i in 0..self.points.len() {
+        for i in 0..tracked.len() {
             let (Ok(ok), Ok(err), Ok(p0), Ok(p1)) =
-                (status.get(i), error.get(i), self.points.get(i), next.get(i))
+                (status.get(i), error.get(i), tracked.get(i), next.get(i))
             else {
                 continue;
             };
@@ -424,14 +453,33 @@ impl FlowTracker {
         } else {
             self.points = self.choose_points(&image, frame.width, frame.height)?;
         }
+        let textured = self.textured(frame);
         self.frames.push_back(Kept {
             pyramid,
             t: frame.capture,
+            textured,
         });
         while self.frames.len() > self.config.max_baseline_frames.max(1) {
             self.frames.pop_front();
         }
         Ok(Some(field))
+    }
+
+    /// Mesh: whether each mesh point has texture on `frame` ([`super::texture`]); corners
+    /// (found where there is texture) and a test of 0: empty, every point tracked.
+    fn textured(&self, frame: &CameraFrame) -> Vec<bool> {
+        if self.config.points != PointSource::Mesh || self.config.min_texture_grey_px <= 0.0 {
+            return Vec::new();
+        }
+        let window = self.config.window_px.max(1) as usize;
+        self.points
+            .iter()
+            .map(|p| {
+                let (x, y) = (p.x.round().max(0.0) as usize, p.y.round().max(0.0) as usize);
+                min_gradient_grey_px(&frame.pixels, usize::from(frame.width), x, y, window)
+                    >= self.config.min_texture_grey_px
+            })
+            .collect()
     }
 
     /// The frames the median point needs to move `target_displacement_px`, given how far
@@ -545,6 +593,52 @@ mod tests {
             "{y0} {y1}"
         );
         assert!((mean(&b)[0] - 20.0).abs() < 0.5, "{:?}", mean(&b));
+    }
+
+    #[test]
+    fn blank_mesh_points_are_seen_not_tracked() {
+        // The right of the image blank (mid-grey, as the rendered sky): its mesh points give
+        // no flow and are reported blank; with the test off, they are tracked (and drift).
+        let blank_right = |f: CameraFrame| CameraFrame {
+            pixels: f
+                .pixels
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| if i % 160 >= 90 { 128 } else { v })
+                .collect(),
+            ..f
+        };
+        let mut t = FlowTracker::new(FlowConfig {
+            max_baseline_frames: 1,
+            ..FlowConfig::front()
+        });
+        t.track(&blank_right(frame(0, 0.0, 0.0))).unwrap();
+        let field = t
+            .track(&blank_right(frame(50_000, 1.0, 0.0)))
+            .unwrap()
+            .unwrap();
+        assert!(!field.blank_px.is_empty());
+        assert_eq!(field.points_px.len() + field.blank_px.len(), 12 * 9);
+        // The blank begins at x = 90, 10.5 px right of the principal point (79.5): points
+        // whose 15 px window reaches texture are tracked.
+        assert!(
+            field.blank_px.iter().all(|p| p[0] > 10.5),
+            "{:?}",
+            field.blank_px
+        );
+        assert!(field.points_px.iter().all(|p| p[0] < 10.5 + 8.0));
+        assert!(field.blank_px.iter().any(|p| p[0] > 40.0));
+        let mut all = FlowTracker::new(FlowConfig {
+            max_baseline_frames: 1,
+            min_texture_grey_px: 0.0,
+            ..FlowConfig::front()
+        });
+        all.track(&blank_right(frame(0, 0.0, 0.0))).unwrap();
+        let field = all
+            .track(&blank_right(frame(50_000, 1.0, 0.0)))
+            .unwrap()
+            .unwrap();
+        assert!(field.blank_px.is_empty());
     }
 
     #[test]

@@ -34,6 +34,7 @@ pub mod pipeline;
 pub mod rim;
 pub mod rotation;
 pub mod speed_compensation;
+pub mod texture;
 pub mod ttc;
 pub mod wma;
 
@@ -329,6 +330,20 @@ pub(crate) mod testing {
             let (u1, u2) = (self.uniform(), self.uniform());
             std * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
         }
+    }
+
+    /// `cam_f`'s mesh as the pipeline tracks it at 320 × 240 px (12 × 9 points over ±96 ×
+    /// ±36 px from the principal point), each point's flow `flow_px_s(x, y)`.
+    pub fn front_mesh(flow_px_s: impl Fn(f64, f64) -> [f64; 2]) -> Vec<super::FlowSample> {
+        let mut samples = Vec::with_capacity(12 * 9);
+        for row in 0..9 {
+            for col in 0..12 {
+                let x = -96.0 + 192.0 * f64::from(col) / 11.0;
+                let y = -36.0 + 72.0 * f64::from(row) / 8.0;
+                samples.push(super::FlowSample::new([x, y], flow_px_s(x, y)));
+            }
+        }
+        samples
     }
 
     /// A `cols × rows` mesh with `step_px` spacing centred on `centre_px`.

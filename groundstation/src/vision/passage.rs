@@ -14,15 +14,22 @@
 //! How. In a translation at speed V along one image axis every point's flow along it is
 //! f V / Z, Z its depth, whatever surface it lies on (motion parallax); so each tracked
 //! point has its depth Z_i = f |V| / |OF_i| and its place across the way,
-//! (x_i, y_i) Z_i / f = (x_i, y_i) |V| / |OF_i|. A point nearer than `max_depth_m` within
+//! (x_i, y_i) Z_i / f = (x_i, y_i) |V| / |OF_i|. A point nearer than the look-ahead D within
 //! the cross-section (`half_width_m` either side, `half_height_m` above and below the
 //! optical axis) is in the way. The way is open when at most `max_blocking` points are in
-//! it, and unknown (never open) unless at least `min_seen` points were tracked in the
-//! middle of the view, where every ray runs inside the cross-section out to `max_depth_m`
-//! (|x| ≤ f `half_width_m` / `max_depth_m`, the same for y): what lies straight ahead must
-//! have been seen, far, not merely missed. A point flowing against the motion is a
-//! tracking error (as at an occluding edge): it is neither seen nor in the way. Below
-//! `min_speed_m_s` the depths are not told from the noise: unknown.
+//! it, and unknown (never open) unless at least `min_seen` points were seen in the middle
+//! of the view, where every ray runs inside the cross-section out to D (|x| ≤ f
+//! `half_width_m` / D, the same for y): what lies straight ahead must have been seen, far,
+//! or seen blank ([`super::texture`]: a surface with no texture, or the sky, which the
+//! frontal displacement's S_o cannot see either), not merely lost. A point flowing against
+//! the motion is a tracking error (as at an occluding edge): it is neither seen nor in the
+//! way. Below `min_speed_m_s` the depths are not told from the noise: unknown.
+//!
+//! The look-ahead grows with the height: D = `look_ahead_per_height` × the height above the
+//! surface below. The frontal displacement's cruise is a flow (eq. 40), so its speed, and
+//! the distance at which S_o stops it before an obstacle, grow with the height too: after a
+//! climb to 2.5 m, S_o stopped the vehicle 4-5 m from a full wall, beyond a fixed 3 m
+//! look-ahead, and every slide read the way open at once (evaluation world 1003).
 
 use serde::{Deserialize, Serialize};
 
@@ -46,16 +53,17 @@ pub struct PassageConfig {
     pub half_width_m: f64,
     /// Half its height, m (the same reach: the score's collision radius is a sphere).
     pub half_height_m: f64,
-    /// How far ahead the way must be open, m: past the farthest stop before an obstacle
-    /// (1.8 m at the frontal displacement's speed), so that the obstacle being avoided is
-    /// always within it; what lies beyond is the next frontal displacement's S_o.
-    pub max_depth_m: f64,
+    /// How far ahead the way must be open, per metre of height above the surface below:
+    /// past the farthest stop before an obstacle (1.8 m at 1 m high), so that the obstacle
+    /// being avoided is always within it; what lies beyond is the next frontal
+    /// displacement's S_o.
+    pub look_ahead_per_height: f64,
     /// Points in the middle of the view needed for an answer.
     pub min_seen: usize,
-    /// Points in the way still read as open: a few bad tracks are not a surface (the mesh
-    /// points on a blank sky beyond a gap flowed ±10-35 px/s from frame to frame, two or
-    /// three of them in the way on most frames, where a pillar 0.3 m wide 1.5 m ahead
-    /// holds 18).
+    /// Points in the way still read as open: a few bad tracks are not a surface (before
+    /// blank points were left untracked, the sky beyond a gap put two or three in the way
+    /// on most frames; at an occluding edge a track can still slip), where a pillar 0.3 m
+    /// wide 1.5 m ahead holds 18.
     pub max_blocking: usize,
     /// Below this speed the way is unknown, m/s.
     pub min_speed_m_s: f64,
@@ -67,7 +75,7 @@ impl Default for PassageConfig {
             enabled: false,
             half_width_m: 0.45,
             half_height_m: 0.45,
-            max_depth_m: 3.0,
+            look_ahead_per_height: 3.0,
             min_seen: 4,
             max_blocking: 3,
             min_speed_m_s: 0.05,
@@ -80,7 +88,7 @@ impl PassageConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive(SECTION, "half_width_m", self.half_width_m)?;
         positive(SECTION, "half_height_m", self.half_height_m)?;
-        positive(SECTION, "max_depth_m", self.max_depth_m)?;
+        positive(SECTION, "look_ahead_per_height", self.look_ahead_per_height)?;
         at_least(SECTION, "min_seen", self.min_seen, 1)?;
         positive(SECTION, "min_speed_m_s", self.min_speed_m_s)
     }
@@ -99,7 +107,7 @@ pub enum Motion {
 /// What the way ahead looks like on one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Passage {
-    /// Points tracked in the middle of the view.
+    /// Points tracked, or seen blank, in the middle of the view.
     pub seen: usize,
     /// Points in the way.
     pub blocking: usize,
@@ -112,27 +120,36 @@ impl Passage {
     }
 }
 
-/// The way ahead from the derotated flows `samples` (positions from the principal point)
-/// in a `motion` at `speed_m_s`, with `cam_f`'s focal length; `None` below
-/// `min_speed_m_s`.
+/// The way ahead from the derotated flows `samples` and the mesh's `blank_px` points
+/// (positions from the principal point) in a `motion` at `speed_m_s`, `height_m` above the
+/// surface below, with `cam_f`'s focal length; `None` below `min_speed_m_s` or with no
+/// height.
 pub fn passage(
     samples: &[FlowSample],
+    blank_px: &[[f64; 2]],
     focal_px: f64,
     motion: Motion,
     speed_m_s: f64,
+    height_m: f64,
     config: &PassageConfig,
 ) -> Option<Passage> {
-    if !(speed_m_s.is_finite() && speed_m_s.abs() >= config.min_speed_m_s && focal_px > 0.0) {
+    let look_ahead_m = config.look_ahead_per_height * height_m;
+    if !(speed_m_s.is_finite()
+        && speed_m_s.abs() >= config.min_speed_m_s
+        && focal_px > 0.0
+        && look_ahead_m.is_finite()
+        && look_ahead_m > 0.0)
+    {
         return None;
     }
     let (axis, sign) = match motion {
         Motion::Lateral => (0, -speed_m_s.signum()),
         Motion::Climb => (1, speed_m_s.signum()),
     };
-    let middle =
-        [config.half_width_m, config.half_height_m].map(|h| focal_px * h / config.max_depth_m);
+    let middle = [config.half_width_m, config.half_height_m].map(|h| focal_px * h / look_ahead_m);
+    let in_middle = |x: f64, y: f64| x.abs() <= middle[0] && y.abs() <= middle[1];
     let mut result = Passage {
-        seen: 0,
+        seen: blank_px.iter().filter(|p| in_middle(p[0], p[1])).count(),
         blocking: 0,
     };
     for s in samples {
@@ -141,13 +158,13 @@ pub fn passage(
             continue;
         }
         let [x, y] = [s.position_px.x, s.position_px.y];
-        if x.abs() <= middle[0] && y.abs() <= middle[1] {
+        if in_middle(x, y) {
             result.seen += 1;
         }
         // Depth and place across, with a flow of zero at infinity.
         let scale_m_per_px = speed_m_s.abs() / flow;
         let depth_m = focal_px * scale_m_per_px;
-        if depth_m <= config.max_depth_m
+        if depth_m <= look_ahead_m
             && (x * scale_m_per_px).abs() <= config.half_width_m
             && (y * scale_m_per_px).abs() <= config.half_height_m
         {
@@ -159,9 +176,8 @@ pub fn passage(
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::Vector2;
-
     use super::*;
+    use crate::vision::testing::front_mesh;
 
     const FOCAL_PX: f64 = 160.0;
 
@@ -176,30 +192,35 @@ mod tests {
         far_m: f64,
         side_m: f64,
     ) -> Vec<FlowSample> {
-        let mut samples = Vec::new();
-        for row in 0..9 {
-            for col in 0..12 {
-                let x = -96.0 + 192.0 * f64::from(col) / 11.0;
-                let y = -36.0 + 72.0 * f64::from(row) / 8.0;
-                // Where the ray meets each surface: the box plane, if right of its edge;
-                // the side wall, if to the left; the background.
-                let on_box = x * ahead_m / FOCAL_PX >= -edge_m;
-                let mut depth = if on_box { ahead_m } else { far_m };
-                if x < 0.0 {
-                    depth = depth.min(FOCAL_PX * side_m / -x);
-                }
-                samples.push(FlowSample {
-                    position_px: Vector2::new(x, y),
-                    flow_px_s: Vector2::new(-FOCAL_PX * speed_m_s / depth, 0.0),
-                });
+        front_mesh(|x, _| {
+            // Where the ray meets each surface: the box plane, if right of its edge; the
+            // side wall, if to the left; the background.
+            let on_box = x * ahead_m / FOCAL_PX >= -edge_m;
+            let mut depth = if on_box { ahead_m } else { far_m };
+            if x < 0.0 {
+                depth = depth.min(FOCAL_PX * side_m / -x);
             }
-        }
-        samples
+            [-FOCAL_PX * speed_m_s / depth, 0.0]
+        })
     }
 
+    /// At 1 m above the floor: a look-ahead of 3 m.
     fn open(samples: &[FlowSample], motion: Motion, speed_m_s: f64) -> Option<bool> {
+        open_at(samples, &[], motion, speed_m_s, 1.0)
+    }
+
+    fn open_at(
+        samples: &[FlowSample],
+        blank_px: &[[f64; 2]],
+        motion: Motion,
+        speed_m_s: f64,
+        height_m: f64,
+    ) -> Option<bool> {
         let config = PassageConfig::default();
-        passage(samples, FOCAL_PX, motion, speed_m_s, &config).map(|p| p.is_open(&config))
+        passage(
+            samples, blank_px, FOCAL_PX, motion, speed_m_s, height_m, &config,
+        )
+        .map(|p| p.is_open(&config))
     }
 
     #[test]
@@ -244,16 +265,41 @@ mod tests {
     }
 
     #[test]
+    fn the_look_ahead_grows_with_the_height() {
+        // A wall 4.5 m ahead, as S_o leaves it after a climb to 2.5 m: beyond 3 m, within
+        // 7.5 m (the flow of the slide, 25 px/s at 1 m, is 0.39 m/s at 2.5 m).
+        let samples = sliding(0.39, 4.5, 10.0, 30.0, 10.0);
+        assert_eq!(
+            open_at(&samples, &[], Motion::Lateral, 0.39, 1.0),
+            Some(true)
+        );
+        assert_eq!(
+            open_at(&samples, &[], Motion::Lateral, 0.39, 2.5),
+            Some(false)
+        );
+        assert_eq!(
+            open_at(&samples, &[], Motion::Lateral, 0.39, f64::NAN),
+            None
+        );
+    }
+
+    #[test]
     fn unknown_when_slow_or_when_the_middle_of_the_view_is_not_seen() {
         let samples = sliding(0.156, 3.5, 10.0, 30.0, 10.0);
         assert_eq!(open(&samples, Motion::Lateral, 0.02), None);
-        // The middle untracked (a blank sky ahead): not open, however far the rest.
-        let rim: Vec<FlowSample> = samples
-            .iter()
-            .copied()
-            .filter(|s| s.position_px.x.abs() > 30.0)
-            .collect();
+        // The middle lost (tracks failed): not open, however far the rest.
+        let (middle, rim): (Vec<FlowSample>, Vec<FlowSample>) =
+            samples.iter().partition(|s| s.position_px.x.abs() <= 30.0);
         assert_eq!(open(&rim, Motion::Lateral, 0.156), Some(false));
+        // The middle seen blank (the sky beyond a gap): as open as the rest says.
+        let blank: Vec<[f64; 2]> = middle
+            .iter()
+            .map(|s| [s.position_px.x, s.position_px.y])
+            .collect();
+        assert_eq!(
+            open_at(&rim, &blank, Motion::Lateral, 0.156, 1.0),
+            Some(true)
+        );
         // Flows against the motion are tracking errors: not seen.
         let backwards: Vec<FlowSample> = samples
             .iter()
@@ -264,9 +310,11 @@ mod tests {
             .collect();
         let p = passage(
             &backwards,
+            &[],
             FOCAL_PX,
             Motion::Lateral,
             0.156,
+            1.0,
             &PassageConfig::default(),
         )
         .unwrap();
@@ -277,21 +325,12 @@ mod tests {
     fn a_climb_clears_a_wall_once_its_top_is_below_the_cross_section() {
         // Climbing at 0.3 m/s before a wall 1.3 m ahead whose top is `below_m` under the
         // optical axis (negative: above it); the flow along y is +f V / Z.
-        let climb = |below_m: f64| -> Vec<FlowSample> {
-            let mut samples = Vec::new();
-            for row in 0..9 {
-                for col in 0..12 {
-                    let x = -96.0 + 192.0 * f64::from(col) / 11.0;
-                    let y = -36.0 + 72.0 * f64::from(row) / 8.0;
-                    let on_wall = y * 1.3 / FOCAL_PX >= below_m;
-                    let depth = if on_wall { 1.3 } else { 20.0 };
-                    samples.push(FlowSample {
-                        position_px: Vector2::new(x, y),
-                        flow_px_s: Vector2::new(0.0, FOCAL_PX * 0.3 / depth),
-                    });
-                }
-            }
-            samples
+        let climb = |below_m: f64| {
+            front_mesh(|_, y| {
+                let on_wall = y * 1.3 / FOCAL_PX >= below_m;
+                let depth = if on_wall { 1.3 } else { 20.0 };
+                [0.0, FOCAL_PX * 0.3 / depth]
+            })
         };
         assert_eq!(open(&climb(-0.2), Motion::Climb, 0.3), Some(false));
         assert_eq!(open(&climb(0.2), Motion::Climb, 0.3), Some(false));
@@ -301,14 +340,14 @@ mod tests {
     #[test]
     fn the_config_is_checked() {
         let bad = PassageConfig {
-            max_depth_m: 0.0,
+            look_ahead_per_height: 0.0,
             ..PassageConfig::default()
         };
         assert!(
             bad.validate()
                 .unwrap_err()
                 .to_string()
-                .contains("max_depth_m")
+                .contains("look_ahead_per_height")
         );
         let bad = PassageConfig {
             min_seen: 0,

@@ -175,6 +175,9 @@ pub struct Pipeline {
     avoidance_speeds_m_s: [Option<f64>; 2],
     /// The average of each, to take the flow at ([`super::speed_compensation`]).
     speed_compensation: [SpeedCompensation; 2],
+    /// The height above the surface below, for the way ahead's look-ahead
+    /// ([`super::passage`]), m.
+    height_m: Option<f64>,
 }
 
 impl std::fmt::Debug for Pipeline {
@@ -226,6 +229,7 @@ impl Pipeline {
             forward_speed_m_s: None,
             avoidance_speeds_m_s: [None, None],
             speed_compensation: Default::default(),
+            height_m: None,
         })
     }
 
@@ -250,6 +254,12 @@ impl Pipeline {
     /// climb rate, for S1–S4's flows at the manoeuvre's average speed; `None` when unknown.
     pub fn set_avoidance_speeds(&mut self, lateral_m_s: Option<f64>, climb_m_s: Option<f64>) {
         self.avoidance_speeds_m_s = [lateral_m_s, climb_m_s].map(|v| v.filter(|v| v.is_finite()));
+    }
+
+    /// Takes the vehicle's height above the surface below (from telemetry), for the way
+    /// ahead's look-ahead; `None` when unknown.
+    pub fn set_height(&mut self, height_m: Option<f64>) {
+        self.height_m = height_m.filter(|h| h.is_finite());
     }
 
     /// Takes the vehicle's body rates stamped `t` (from telemetry).
@@ -398,9 +408,21 @@ impl Pipeline {
             rim_flow_px_s: rim_flows(&derotated),
             passage_open: [0, 1].map(|axis| {
                 let (config, motion) = (&self.config.passage, [Motion::Lateral, Motion::Climb]);
-                self.avoidance_speeds_m_s[axis]
+                let (speed, height) = (self.avoidance_speeds_m_s[axis], self.height_m);
+                speed
+                    .zip(height)
                     .filter(|_| config.enabled)
-                    .and_then(|v| passage(&derotated, focal, motion[axis], v, config))
+                    .and_then(|(v, h)| {
+                        passage(
+                            &derotated,
+                            &field.blank_px,
+                            focal,
+                            motion[axis],
+                            v,
+                            h,
+                            config,
+                        )
+                    })
                     .is_some_and(|p| p.is_open(config))
             }),
             baseline_s: field.dt_s,

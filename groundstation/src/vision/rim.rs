@@ -97,6 +97,7 @@ pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vision::testing::front_mesh;
 
     const FOCAL_PX: f64 = 160.0;
 
@@ -104,24 +105,14 @@ mod tests {
     /// wall `side_m` away, in front of a wall across the way `ahead_m` away: each point's
     /// flow is −f V / Z at the nearer of the two surfaces along its ray.
     fn sliding(speed_m_s: f64, ahead_m: f64, side_m: f64) -> Vec<FlowSample> {
-        let mut samples = Vec::new();
-        for row in 0..9 {
-            for col in 0..12 {
-                let x = -96.0 + 192.0 * f64::from(col) / 11.0;
-                let y = -36.0 + 72.0 * f64::from(row) / 8.0;
-                let side_depth_m = if x > 0.0 {
-                    FOCAL_PX * side_m / x
-                } else {
-                    f64::INFINITY
-                };
-                let depth_m = ahead_m.min(side_depth_m);
-                samples.push(FlowSample::new(
-                    [x, y],
-                    [-FOCAL_PX * speed_m_s / depth_m, 0.0],
-                ));
-            }
-        }
-        samples
+        front_mesh(|x, _| {
+            let side_depth_m = if x > 0.0 {
+                FOCAL_PX * side_m / x
+            } else {
+                f64::INFINITY
+            };
+            [-FOCAL_PX * speed_m_s / ahead_m.min(side_depth_m), 0.0]
+        })
     }
 
     #[test]
