@@ -63,7 +63,7 @@
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
 //!
-//! The way ahead (not in the paper either; with `[vision.passage] enabled`, off by default).
+//! The way ahead (not in the paper either; `[vision.passage] enabled`, on by default).
 //! S1 and S3 read the crossing from the dominant surface's flow, which through a narrow gap
 //! stays a side wall's; so a slide or a climb also ends once the way ahead has been open
 //! for `passage_confirm_s` after the displacement settled ([`crate::vision::passage`]: the

@@ -41,12 +41,8 @@ const SECTION: &str = "vision.passage";
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PassageConfig {
-    /// Whether a slide or a climb ends on the way ahead seen open. Off by default: on the
-    /// first 30 evaluation worlds it fixed one and broke three (20 of 30 passed against 21,
-    /// 23 crash-free against 26): after a climb S_o stopped the vehicle 4-5 m from a full
-    /// wall, beyond the look-ahead, and the way read open again and again (the cruise is a
-    /// flow, so speed and stop distance grow with the height: the look-ahead should too);
-    /// and box edges were grazed after slides it ended with no clearance.
+    /// Whether a slide or a climb ends on the way ahead seen open (`false`: S1-S4, the
+    /// watches and the bounds alone, for a study of the paper's method).
     pub enabled: bool,
     /// Half the width of the cross-section the way must leave open: the vehicle's reach
     /// (0.3 m, its arm and a propeller) and a margin, m.
@@ -72,7 +68,7 @@ pub struct PassageConfig {
 impl Default for PassageConfig {
     fn default() -> Self {
         Self {
-            enabled: false,
+            enabled: true,
             half_width_m: 0.45,
             half_height_m: 0.45,
             look_ahead_per_height: 3.0,
