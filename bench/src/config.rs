@@ -139,7 +139,10 @@ mod tests {
 
     #[test]
     fn the_shipped_config_is_the_defaults() {
-        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/bench.toml");
+        let shipped = Path::new(
+            &std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"),
+        )
+        .join("../config/bench.toml");
         assert_eq!(BenchConfig::load(&shipped).unwrap(), BenchConfig::default());
     }
 

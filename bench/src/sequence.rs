@@ -546,7 +546,10 @@ mod tests {
 
     #[test]
     fn the_shipped_scenes_are_valid() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+        let dir = Path::new(
+            &std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"),
+        )
+        .join("../scenes");
         for name in ["oscillating-forward.toml", "wall-approach.toml"] {
             SceneConfig::load(&dir.join(name)).unwrap();
         }

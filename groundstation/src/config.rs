@@ -52,7 +52,10 @@ mod tests {
 
     #[test]
     fn the_shipped_config_is_the_defaults() {
-        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/groundstation.toml");
+        let shipped = Path::new(
+            &std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"),
+        )
+        .join("../config/groundstation.toml");
         assert_eq!(GcsConfig::load(&shipped).unwrap(), GcsConfig::default());
     }
 

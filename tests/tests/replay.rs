@@ -6,12 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use tests::{binary, python, run_bounded};
+use tests::{binary, package_dir, python, run_bounded};
 
 fn scene(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenes")
-        .join(name)
+    package_dir().join("../scenes").join(name)
 }
 
 /// Runs `command`, panicking with its output if it fails.

@@ -517,7 +517,10 @@ mod tests {
 
     #[test]
     fn generated_worlds_become_the_sweeps_scenarios() {
-        let family = concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/corridors.toml");
+        let family = format!(
+            "{}/../worlds/corridors.toml",
+            std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR")
+        );
         let text = format!(
             "name = \"g\"\nseeds = [1]\n[[worlds]]\nfamily = \"{family}\"\nseeds = [1000, 1002]\n\
              [link]\nlatency_ms = [0]\n"
@@ -530,7 +533,7 @@ mod tests {
             names,
             ["corridors-1000", "corridors-1001", "corridors-1002"]
         );
-        let family = Family::load(Path::new(family)).unwrap();
+        let family = Family::load(Path::new(&family)).unwrap();
         for p in &prepared {
             let seed = p.name["corridors-".len()..].parse().unwrap();
             let world = generate(&family, seed);

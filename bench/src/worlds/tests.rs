@@ -5,7 +5,9 @@ use super::*;
 use crate::scenario::Scenario;
 
 fn shipped() -> Family {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/corridors.toml");
+    let path =
+        Path::new(&std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"))
+            .join("../worlds/corridors.toml");
     Family::load(&path).unwrap()
 }
 
@@ -154,7 +156,8 @@ fn the_shipped_family_draws_every_kind_open_and_closed_worlds_and_empty_ones() {
 #[test]
 fn bad_families_are_refused_with_the_field() {
     let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/corridors.toml"),
+        Path::new(&std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"))
+            .join("../worlds/corridors.toml"),
     )
     .unwrap();
     for (from, to, field) in [

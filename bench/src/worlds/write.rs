@@ -78,9 +78,13 @@ mod tests {
 
     #[test]
     fn the_worlds_and_their_index_are_written_and_read_back() {
-        let family =
-            Family::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/corridors.toml"))
-                .unwrap();
+        let family = Family::load(
+            &Path::new(
+                &std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"),
+            )
+            .join("../worlds/corridors.toml"),
+        )
+        .unwrap();
         let dir = tempfile::tempdir().unwrap();
         let written = write_worlds(&family, [98, 101], dir.path()).unwrap();
         assert_eq!(written.len(), 5);

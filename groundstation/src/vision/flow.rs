@@ -608,15 +608,18 @@ mod tests {
                 .collect(),
             ..f
         };
-        let mut t = FlowTracker::new(FlowConfig {
-            max_baseline_frames: 1,
-            ..FlowConfig::front()
-        });
-        t.track(&blank_right(frame(0, 0.0, 0.0))).unwrap();
-        let field = t
-            .track(&blank_right(frame(50_000, 1.0, 0.0)))
-            .unwrap()
-            .unwrap();
+        let field_with = |min_texture_grey_px: f64| {
+            let mut t = FlowTracker::new(FlowConfig {
+                max_baseline_frames: 1,
+                min_texture_grey_px,
+                ..FlowConfig::front()
+            });
+            t.track(&blank_right(frame(0, 0.0, 0.0))).unwrap();
+            t.track(&blank_right(frame(50_000, 1.0, 0.0)))
+                .unwrap()
+                .unwrap()
+        };
+        let field = field_with(FlowConfig::front().min_texture_grey_px);
         assert!(!field.blank_px.is_empty());
         assert_eq!(field.points_px.len() + field.blank_px.len(), 12 * 9);
         // The blank begins at x = 90, 10.5 px right of the principal point (79.5): points
@@ -628,16 +631,7 @@ mod tests {
         );
         assert!(field.points_px.iter().all(|p| p[0] < 10.5 + 8.0));
         assert!(field.blank_px.iter().any(|p| p[0] > 40.0));
-        let mut all = FlowTracker::new(FlowConfig {
-            max_baseline_frames: 1,
-            min_texture_grey_px: 0.0,
-            ..FlowConfig::front()
-        });
-        all.track(&blank_right(frame(0, 0.0, 0.0))).unwrap();
-        let field = all
-            .track(&blank_right(frame(50_000, 1.0, 0.0)))
-            .unwrap()
-            .unwrap();
+        let field = field_with(0.0);
         assert!(field.blank_px.is_empty());
     }
 
