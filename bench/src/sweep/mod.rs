@@ -27,6 +27,9 @@
 //! family = "../worlds/corridors.toml"
 //! set = "evaluation"             # the family's "evaluation" or "tuning" seeds,
 //! # seeds = [1000, 1019]         # or these world seeds instead
+//! [[worlds.variants]]            # optional: each world runs each (a scenario's [[variants]])
+//! name = "path"
+//! groundstation = { vision = { path = { enabled = true } } }
 //!
 //! [link]                         # both directions; every run gets each value explicitly
 //! latency_ms = [0, 100, 200]
@@ -159,6 +162,10 @@ pub struct WorldsEntry {
     pub set: Option<WorldSet>,
     /// Or these world seeds, [first, last].
     pub seeds: Option<[u64; 2]>,
+    /// Settings each world runs with, one run each, as a scenario's `[[variants]]`; none:
+    /// the world as drawn (the defaults). The rates are grouped by variant.
+    #[serde(default)]
+    pub variants: Vec<crate::scenario::Variant>,
 }
 
 impl WorldsEntry {
