@@ -75,5 +75,10 @@ fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
     // The bench ends by itself; the vehicle never crashed.
     bench.wait_bounded(Duration::from_secs(30));
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
-    assert_eq!(s["crashed"], false, "{s}");
+    assert_eq!(
+        s["crashed"],
+        false,
+        "{s}\nvehicle:\n{}",
+        std::fs::read_to_string(&vehicle_log).unwrap_or_default()
+    );
 }
