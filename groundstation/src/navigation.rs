@@ -46,6 +46,11 @@
 //! - Altitude: both flows zero, and a climb rate `climb_rate_m_s` decelerated the same way by
 //!   k_av^z ‖V̄_OFz^f − WMA‖ (m/s per px/s), floored at zero.
 //!
+//! Speed at height (not in the paper, which flies at one height). A flow is a speed over the
+//! height, so after a climb over a low wall the same references would fly 2.6 times as fast,
+//! and stop 2.6² times as far; above `speed_height_m` the frontal and lateral references
+//! shrink by `speed_height_m` / altitude, so the speeds stay those of that height.
+//!
 //! Unknown η. Where the vision is unsure the vehicle slows and holds: once η has been unknown
 //! (the fit of eq. 16 failed or is unsure, or no `cam_f` frame came) for longer than
 //! `eta_unknown_hold_s`, the frontal displacement stops (its brief hover, cause
@@ -59,7 +64,8 @@
 //! flowing `side_flow_ratio` times the reference, the WMA of eq. 21, its surface within
 //! `watch_clearance_m` across, for `side_confirm_s`);
 //! each as S2 would (the altitude displacement follows). An altitude displacement ends
-//! after `max_climb_m` of climb or `max_altitude_s`, and when the top rim sees a surface
+//! after `max_climb_m` of climb or `max_altitude_s`, at `ceiling_m` (the climb, or S3's
+//! clearance, goes no higher than the vehicle can), and when the top rim sees a surface
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
 //!
@@ -146,6 +152,10 @@ pub struct NavigationConfig {
     pub max_climb_m: f64,
     /// Or after this long, s.
     pub max_altitude_s: f64,
+    /// The highest altitude a climb may reach: under the vehicle's own ceiling (its `[modes]
+    /// max_altitude_m`, 3.5 m, where its altitude reference stops), so that a climb the
+    /// vehicle cannot continue, or a clearance it cannot fly, ends in a dead end, m.
+    pub ceiling_m: f64,
     /// The watch on the side of motion: the leading rim's flow over the reference that
     /// means a nearer surface is coming.
     pub side_flow_ratio: f64,
@@ -156,6 +166,10 @@ pub struct NavigationConfig {
     pub watch_clearance_m: f64,
     /// The way ahead must stay open this long to end a slide or a climb, s.
     pub passage_confirm_s: f64,
+    /// The height at which the frontal and lateral flows give their speeds: higher, the
+    /// references shrink by this over the altitude, so that a climb does not speed the
+    /// vehicle up (a flow is a speed over the height), m.
+    pub speed_height_m: f64,
 }
 
 impl Default for NavigationConfig {
@@ -180,10 +194,12 @@ impl Default for NavigationConfig {
             max_lateral_s: 30.0,
             max_climb_m: 2.0,
             max_altitude_s: 20.0,
+            ceiling_m: 3.4,
             side_flow_ratio: 1.3,
             side_confirm_s: 0.3,
             watch_clearance_m: 0.6,
             passage_confirm_s: 0.2,
+            speed_height_m: 1.0,
         }
     }
 }
@@ -211,7 +227,9 @@ impl NavigationConfig {
         positive("max_lateral_s", self.max_lateral_s)?;
         positive("max_climb_m", self.max_climb_m)?;
         positive("max_altitude_s", self.max_altitude_s)?;
+        positive("ceiling_m", self.ceiling_m)?;
         positive("watch_clearance_m", self.watch_clearance_m)?;
+        positive("speed_height_m", self.speed_height_m)?;
         if !(self.side_flow_ratio.is_finite() && self.side_flow_ratio > 1.0) {
             return Err(ConfigError::OutOfRange {
                 section: SECTION,
@@ -281,6 +299,8 @@ pub enum Cause {
     ClimbBound,
     /// The altitude displacement lasted `max_altitude_s`.
     AltitudeTimeBound,
+    /// The climb, or the clearance after S3, reached `ceiling_m`.
+    Ceiling,
     /// The watch above saw a surface coming.
     ObstacleAbove,
     /// The way ahead opened during the slide ([`crate::vision::passage`]).
@@ -413,6 +433,9 @@ pub struct Navigator {
     deviation: [f64; 2],
     displacement_since: SimTime,
     ramp: f64,
+    /// The references' factor at the vehicle's height (`speed_height_m` over the altitude,
+    /// at most 1).
+    height_scale: f64,
     /// The time of the last step.
     last_step: Option<SimTime>,
 }
@@ -438,6 +461,7 @@ impl Navigator {
             deviation: [0.0; 2],
             displacement_since: SimTime::ZERO,
             ramp: 1.0,
+            height_scale: 1.0,
             last_step: None,
         })
     }
@@ -471,7 +495,7 @@ impl Navigator {
         let c = &self.config;
         match self.phase {
             Phase::Frontal => References {
-                flow_x_px_s: -c.cruise_flow_px_s * self.ramp,
+                flow_x_px_s: -c.cruise_flow_px_s * self.ramp * self.height_scale,
                 ..References::default()
             },
             Phase::Lateral { side, .. }
@@ -479,7 +503,7 @@ impl Navigator {
                 of: Avoidance::Lateral(side),
                 ..
             } => {
-                let decelerated = (c.lateral_flow_px_s * self.ramp
+                let decelerated = (c.lateral_flow_px_s * self.ramp * self.height_scale
                     - c.k_av_lateral * self.deviation[0].abs())
                 .max(0.0);
                 References {
@@ -511,6 +535,9 @@ impl Navigator {
             self.deviation = d;
         }
         self.track_stop(t, inputs.down_flow_px_s);
+        if let Some(h) = inputs.altitude_m.filter(|h| h.is_finite() && *h > 0.0) {
+            self.height_scale = (self.config.speed_height_m / h).min(1.0);
+        }
         let dt_s = self
             .last_step
             .map_or(0.0, |last| t.saturating_since(last).as_secs_f64());
@@ -720,6 +747,8 @@ impl Navigator {
                     Some(Cause::DeadEnd)
                 } else if watched {
                     Some(Cause::ObstacleAbove)
+                } else if inputs.altitude_m.is_some_and(|h| h >= c.ceiling_m) {
+                    Some(Cause::Ceiling)
                 } else if climbed_m >= c.max_climb_m {
                     Some(Cause::ClimbBound)
                 } else if t >= since + seconds(c.max_altitude_s) {
@@ -730,6 +759,15 @@ impl Navigator {
                 if let Some(cause) = dead_end {
                     self.go(t, Phase::DeadEnd, cause, &mut step);
                 }
+            }
+            Phase::Clearing {
+                of: Avoidance::Altitude,
+                ..
+            } if inputs
+                .altitude_m
+                .is_some_and(|h| h >= self.config.ceiling_m) =>
+            {
+                self.go(t, Phase::DeadEnd, Cause::Ceiling, &mut step);
             }
             Phase::Clearing { .. } => self.end_clearance(t, &mut step),
             Phase::DeadEnd => {}

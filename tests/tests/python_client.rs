@@ -1,11 +1,30 @@
 //! A Python eclipse-zenoh client, written from the documented schema alone, is the ground
 //! station: it reads telemetry through the emulated link and sends a start and a stop that
 //! the real vehicle obeys (bench in real time).
+//!
+//! No ground station sends flow here, so nothing holds the vehicle's position: the drawn
+//! IMU's bias and misalignment tilt it into a drift of metres over the test's seven seconds
+//! of flight, and once in five runs it touched down faster than the crash limit. The test is
+//! of the protocol, so the bench flies the ideal IMU and the vehicle's own airframe.
 
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use tests::{ChildGuard, binary, free_tcp_endpoint, oracle, python, run_bounded, test_bus};
+
+/// The bench's IMU without its per-seed errors (white noise kept), and the plant unchanged.
+const IDEAL_IMU_AND_PLANT: &str = "\
+[imu]
+gyro_bias_sigma_rad_s = 0.0
+gyro_bias_random_walk_rad_s2_sqrt_hz = 0.0
+accel_bias_sigma_m_s2 = 0.0
+accel_bias_random_walk_m_s3_sqrt_hz = 0.0
+gyro_scale_sigma = 0.0
+accel_scale_sigma = 0.0
+misalignment_sigma_rad = 0.0
+[plant]
+randomize = false
+";
 
 #[test]
 fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
@@ -13,6 +32,8 @@ fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
     let bus = test_bus("python_client");
     let dir = tempfile::tempdir().unwrap();
     let summary = dir.path().join("summary.json");
+    let bench_config = dir.path().join("bench.toml");
+    std::fs::write(&bench_config, IDEAL_IMU_AND_PLANT).unwrap();
     let mut bench = ChildGuard::spawn(
         Command::new(binary("bench"))
             .args([
@@ -25,6 +46,8 @@ fn a_python_client_reads_telemetry_and_sends_start_and_stop() {
                 "15",
             ])
             .args(["--zenoh-listen", &endpoint, "--latency-ms", "50"])
+            .arg("--config")
+            .arg(&bench_config)
             .arg("--summary")
             .arg(&summary)
             .stdout(Stdio::null())

@@ -351,8 +351,8 @@ pub fn check(expect: &Expectations, score: &RunScore) -> Vec<String> {
                 ..
             }) if *t <= limit => {}
             Some(s) => failures.push(format!(
-                "the frontal flow settled in {:?} s (at most {limit} s)",
-                s.settle_time_s
+                "the frontal flow settled in {} (at most {limit} s)",
+                measured(s.settle_time_s, "s")
             )),
             None => failures.push("no frontal displacement".into()),
         }
@@ -361,7 +361,8 @@ pub fn check(expect: &Expectations, score: &RunScore) -> Vec<String> {
         match score.stop_distance_m {
             Some(d) if d >= min => {}
             other => failures.push(format!(
-                "stopped {other:?} m from the obstacle (at least {min} m)"
+                "stopped {} from the obstacle (at least {min:.2} m)",
+                measured(other, "m")
             )),
         }
     }
@@ -369,7 +370,8 @@ pub fn check(expect: &Expectations, score: &RunScore) -> Vec<String> {
         match score.stop_distance_m {
             Some(d) if d <= max => {}
             other => failures.push(format!(
-                "stopped {other:?} m from the obstacle (at most {max})"
+                "stopped {} from the obstacle (at most {max:.2} m)",
+                measured(other, "m")
             )),
         }
     }
@@ -387,7 +389,8 @@ pub fn check(expect: &Expectations, score: &RunScore) -> Vec<String> {
         match score.hover_drift_m {
             Some(d) if d <= max => {}
             other => failures.push(format!(
-                "drifted {other:?} m while hovering (at most {max} m)"
+                "drifted {} while hovering (at most {max:.2} m)",
+                measured(other, "m")
             )),
         }
     }
@@ -395,7 +398,11 @@ pub fn check(expect: &Expectations, score: &RunScore) -> Vec<String> {
         match score.final_position_m {
             Some([x, ..]) if x >= min => {}
             other => failures.push(format!(
-                "ended at {other:?} (x at least {min} m: past the obstacles)"
+                "ended at {} (x at least {min:.2} m: past the obstacles)",
+                match other {
+                    Some([x, y, z]) => format!("({x:.2}, {y:.2}, {z:.2}) m"),
+                    None => "an unknown position".into(),
+                }
             )),
         }
     }
@@ -440,6 +447,11 @@ pub fn check(expect: &Expectations, score: &RunScore) -> Vec<String> {
         failures.push(format!("{} failsafes (at most {max})", score.failsafes));
     }
     failures
+}
+
+/// A measurement in a message: two decimals and its unit, or that there was none.
+fn measured(value: Option<f64>, unit: &str) -> String {
+    value.map_or_else(|| "unmeasured".into(), |v| format!("{v:.2} {unit}"))
 }
 
 /// Across variants (in file order, one seed): the stop distances must grow.

@@ -405,6 +405,28 @@ fn the_frontal_reference_ramps_up_from_zero() {
 }
 
 #[test]
+fn above_speed_height_the_flows_shrink_so_that_the_speeds_stay() {
+    let at_height = |h: f64| NavInputs {
+        altitude_m: Some(h),
+        ..moving(Alarms::default())
+    };
+    // Frontal: 60 px/s at 1 m or lower, 60 / 2.5 px/s at 2.5 m (the same speed).
+    let mut n = navigator();
+    for (ms, h, flow_px_s) in [(0, 1.0, 60.0), (10, 0.6, 60.0), (20, 2.5, 24.0)] {
+        n.update(at(ms), &at_height(h));
+        let x = n.references().flow_x_px_s;
+        assert!((x + flow_px_s).abs() < 1e-9, "{h} m: {x}");
+    }
+    // Lateral, after a climb to 2 m: half the flow.
+    let (mut n, t) = into(NavState::Lateral);
+    n.update(at(t + 10), &at_height(2.0));
+    assert!((n.references().flow_y_px_s - 25.0).abs() < 1e-9);
+    // No altitude known: the last factor stays.
+    n.update(at(t + 20), &moving(Alarms::default()));
+    assert!((n.references().flow_y_px_s - 25.0).abs() < 1e-9);
+}
+
+#[test]
 fn bad_settings_name_the_field() {
     let config = NavigationConfig {
         cruise_flow_px_s: 0.0,
@@ -634,6 +656,61 @@ fn an_altitude_displacement_ends_in_a_dead_end_at_its_climb_bound_or_under_a_sur
         states(&transitions),
         [(NavState::DeadEnd, Cause::ObstacleAbove)]
     );
+}
+
+#[test]
+fn a_climb_or_its_clearance_at_the_ceiling_is_a_dead_end() {
+    let at_altitude = |altitude_m: f64, alarms: Alarms| NavInputs {
+        altitude_m: Some(altitude_m),
+        ..moving(alarms)
+    };
+    // Climbing from 2.5 m: under the 3.4 m ceiling nothing, at it a dead end.
+    let (mut n, t) = into(NavState::Altitude);
+    assert!(
+        run(
+            &mut n,
+            t + 10,
+            t + 100,
+            &at_altitude(2.5, Alarms::default())
+        )
+        .is_empty()
+    );
+    assert!(
+        run(
+            &mut n,
+            t + 110,
+            t + 200,
+            &at_altitude(3.39, Alarms::default())
+        )
+        .is_empty()
+    );
+    let step = n.update(at(t + 210), &at_altitude(3.4, Alarms::default()));
+    assert_eq!(
+        states(&step.transitions),
+        [(NavState::DeadEnd, Cause::Ceiling)]
+    );
+
+    // S3 just under it: the clearance would climb on, and ends at the ceiling.
+    let config = NavigationConfig {
+        clearance_s: 2.0,
+        ..navigator().config
+    };
+    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Altitude);
+    assert!(
+        n.update(at(t + 10), &at_altitude(3.3, alarm(3)))
+            .transitions
+            .is_empty()
+    );
+    assert_eq!(n.state(), NavState::Altitude, "clearing");
+    assert!(n.references().climb_rate_m_s > 0.0);
+    let transitions = run(
+        &mut n,
+        t + 20,
+        t + 500,
+        &at_altitude(3.45, Alarms::default()),
+    );
+    assert_eq!(states(&transitions), [(NavState::DeadEnd, Cause::Ceiling)]);
+    assert_eq!(n.references(), References::default());
 }
 
 #[test]

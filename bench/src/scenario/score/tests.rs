@@ -322,7 +322,7 @@ fn hover_drift_final_position_and_sides_come_from_the_truth() {
                 final_x_min_m: Some(1.5),
                 ..Expectations::default()
             },
-            "x at least 1.5",
+            "x at least 1.50 m",
         ),
         (
             Expectations {
@@ -343,7 +343,7 @@ fn hover_drift_final_position_and_sides_come_from_the_truth() {
                 stop_distance_max_m: Some(1.0),
                 ..Expectations::default()
             },
-            "at most 1",
+            "at most 1.00 m",
         ),
         (
             Expectations {
