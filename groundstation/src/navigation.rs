@@ -61,7 +61,8 @@
 //! after `max_lateral_m` of travel (integrated from `cam_d`'s flow and the vehicle's
 //! altitude, V = −flow Z / f) or `max_lateral_s`, and when the watch on the side of motion
 //! sees a nearer surface coming ([`crate::vision::rim`]: the leading rim of `cam_f`'s mesh
-//! flowing `side_flow_ratio` times the reference, the WMA of eq. 21, its surface within
+//! flowing `side_flow_ratio` times the reference, the WMA of eq. 21, and times the band of
+//! the mesh inside it (a surface along the motion, not a face across it), its surface within
 //! `watch_clearance_m` across, for `side_confirm_s`);
 //! each as S2 would (the altitude displacement follows). An altitude displacement ends
 //! after `max_climb_m` of climb or `max_altitude_s`, at `ceiling_m` (the climb, or S3's
@@ -832,7 +833,9 @@ impl Navigator {
 
 impl NavigationConfig {
     /// The watch on the side of motion at `t`: since when the leading rim has flowed
-    /// `side_flow_ratio` times the reference or more with its surface within
+    /// `side_flow_ratio` times the reference, and the band inside it, or more (a surface
+    /// along the motion, not a face across the way: [`crate::vision::rim`]) with its surface
+    /// within
     /// `watch_clearance_m` (at the displacement's `speed_m_s`; unknown speed: the ratio
     /// alone), counted once `settled` from `since`; and whether for `side_confirm_s`.
     fn watch(
@@ -845,7 +848,8 @@ impl NavigationConfig {
         since: Option<SimTime>,
     ) -> (Option<SimTime>, bool) {
         let near = rim.is_some_and(|r| {
-            nearer(r.flow_px_s, reference, self.side_flow_ratio)
+            nearer(r.flow_px_s(), reference, self.side_flow_ratio)
+                && r.outflows_inside(self.side_flow_ratio)
                 && speed_m_s.is_none_or(|v| r.distance_m(v) <= self.watch_clearance_m)
         });
         held(t, settled && near, since, self.side_confirm_s)

@@ -290,7 +290,7 @@ impl Perception {
                 m.staleness_s == 0.0
             }
             Ok(FrameOutput::Front(Some(m))) => {
-                self.front = Some(m);
+                self.front = Some(*m);
                 self.alarms = alarms_of(&m);
                 m.eta_per_s.is_some()
             }

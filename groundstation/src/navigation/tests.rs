@@ -1,4 +1,5 @@
 use super::*;
+use crate::vision::rim::Band;
 
 const DISPLACING: Option<FlightMode> = Some(FlightMode::Displacement);
 
@@ -549,8 +550,11 @@ fn a_lateral_displacement_with_no_measure_of_its_travel_ends_at_its_time_bound()
 fn watching(reference: [f64; 2], rims: [f64; 4], inputs: NavInputs) -> NavInputs {
     let rim = |flow_px_s: f64| {
         Some(Rim {
-            offset_px: 88.0,
-            flow_px_s,
+            outer: Band {
+                offset_px: 88.0,
+                flow_px_s,
+            },
+            inner: None,
         })
     };
     NavInputs {
@@ -583,6 +587,38 @@ fn a_nearer_surface_on_the_side_of_motion_ends_the_slide() {
     );
     assert!(run(&mut n, t + 2010, t + 2250, &near).is_empty());
     let transitions = run(&mut n, t + 2260, t + 2400, &near);
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::SideObstacle)]
+    );
+}
+
+#[test]
+fn a_face_that_flows_at_the_rim_as_inside_it_does_not_end_the_slide() {
+    // The leading rim at 1.5 times the reference, as in the test above, but the band inside
+    // it flowing as fast: a face across the way, not a side wall.
+    let (mut n, t) = into(NavState::Lateral);
+    let mut face = watching(
+        [20.0, 0.0],
+        [30.0, 20.0, 0.0, 0.0],
+        moving(Alarms::default()),
+    );
+    let with_inner = |flow_px_s: f64, mut inputs: NavInputs| {
+        if let Some(rims) = inputs.rim_flow_px_s.as_mut()
+            && let Some(rim) = rims.x[0].as_mut()
+        {
+            rim.inner = Some(Band {
+                offset_px: 52.0,
+                flow_px_s,
+            });
+        }
+        inputs
+    };
+    face = with_inner(28.0, face);
+    assert!(run(&mut n, t + 10, t + 2000, &face).is_empty());
+    // The band inside flowing slower by the offsets' ratio: a side wall.
+    let wall = with_inner(30.0 * 52.0 / 88.0, face);
+    let transitions = run(&mut n, t + 2010, t + 2400, &wall);
     assert_eq!(
         states(&transitions),
         [(NavState::Hover, Cause::SideObstacle)]

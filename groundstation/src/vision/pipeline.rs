@@ -441,7 +441,7 @@ impl Pipeline {
         self.fields[camera_index(frame.camera)] = None;
         Ok(match frame.camera {
             CameraId::Down => FrameOutput::Down(self.on_down(frame)?),
-            CameraId::Front => FrameOutput::Front(self.on_front(frame)?),
+            CameraId::Front => FrameOutput::Front(self.on_front(frame)?.map(Box::new)),
         })
     }
 
@@ -457,12 +457,12 @@ impl Pipeline {
 }
 
 /// The output of one frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum FrameOutput {
     /// From `cam_d` (none for its first frame).
     Down(Option<DownMeasurement>),
-    /// From `cam_f` (none for its first frame).
-    Front(Option<FrontMeasurement>),
+    /// From `cam_f` (none for its first frame); boxed, as it is four times the size.
+    Front(Option<Box<FrontMeasurement>>),
 }
 
 #[cfg(test)]

@@ -19,9 +19,20 @@
 //! the altitude, or the climb rate) the rim's surface lies offset × V / flow across
 //! ([`Rim::distance_m`]): a side wall's own distance; the watch also asks that it be near.
 //!
+//! A face, not a wall beside. The rim's flow over the reference says that the rim sees a
+//! nearer surface than the dominant one, not which: a face across the way nearer than the
+//! dominant surface (a box beside the gap the vehicle climbs in, 0.9 m ahead) flows as fast
+//! at the rim as in the band inside it, and its rim "lies" o Z / f = 0.2 m across; the climb
+//! ended in a false dead end (evaluation world `corridors-1021`). A surface along the motion
+//! (a side wall in a slide, a ceiling in a climb) flows V o / d, faster at the rim than
+//! inside it by the offsets' ratio (1.7 here), and more when only the rim sees it. So the
+//! band inside the rim (the next sixth) is measured too, and the watch asks the rim to
+//! outflow it as it asks it to outflow the reference.
+//!
 //! What. The median flow component along each axis over the points in the outer sixth of
 //! the mesh's extent on each side (two columns of the default 12), derotated, and their
-//! median offset; `None` for a rim with fewer than [`MIN_RIM_POINTS`] tracked points.
+//! median offset, and the same over the next sixth inwards; `None` for a band with fewer
+//! than [`MIN_RIM_POINTS`] tracked points.
 
 use super::{FlowSample, median};
 
@@ -31,19 +42,19 @@ pub const MIN_RIM_POINTS: usize = 3;
 /// The share of the mesh's extent on each side that is its rim.
 const RIM_SHARE: f64 = 1.0 / 6.0;
 
-/// One rim: where it is and how fast it flows along its axis.
+/// A band of the mesh along one axis: where it is and how fast it flows along the axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rim {
+pub struct Band {
     /// The median distance of its points from the principal point along the axis, px.
     pub offset_px: f64,
     /// The median flow along the axis, px/s.
     pub flow_px_s: f64,
 }
 
-impl Rim {
-    /// How far across (along the axis) the surface the rim sees lies, in a translation at
+impl Band {
+    /// How far across (along the axis) the surface the band sees lies, in a translation at
     /// `speed_m_s` along the axis: at depth Z = f V / flow, offset Z / f = offset V / flow, m
-    /// (a side wall's distance itself). Infinite when the rim does not flow.
+    /// (a side wall's distance itself). Infinite when the band does not flow.
     pub fn distance_m(&self, speed_m_s: f64) -> f64 {
         let distance = self.offset_px * speed_m_s.abs() / self.flow_px_s.abs();
         if distance.is_nan() {
@@ -51,6 +62,35 @@ impl Rim {
         } else {
             distance
         }
+    }
+}
+
+/// One rim: the outer band, and the band inside it when it has enough points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rim {
+    /// The outer sixth.
+    pub outer: Band,
+    /// The next sixth inwards.
+    pub inner: Option<Band>,
+}
+
+impl Rim {
+    /// The rim's flow, px/s.
+    pub fn flow_px_s(&self) -> f64 {
+        self.outer.flow_px_s
+    }
+
+    /// How far across the surface the rim sees lies, at `speed_m_s` ([`Band::distance_m`]).
+    pub fn distance_m(&self, speed_m_s: f64) -> f64 {
+        self.outer.distance_m(speed_m_s)
+    }
+
+    /// Whether the rim flows `ratio` times as fast as the band inside it, or more: a surface
+    /// along the motion, not a face across it. True when the band inside is unknown (the
+    /// watch then goes by the reference alone).
+    pub fn outflows_inside(&self, ratio: f64) -> bool {
+        self.inner
+            .is_none_or(|inner| self.outer.flow_px_s.abs() >= ratio * inner.flow_px_s.abs())
     }
 }
 
@@ -75,18 +115,29 @@ pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
                 (lo.min(p), hi.max(p))
             });
         let depth = (high - low) * RIM_SHARE;
-        let rim = |inside: &dyn Fn(f64) -> bool| {
+        let band = |inside: &dyn Fn(f64) -> bool| {
             let (offsets, flows): (Vec<f64>, Vec<f64>) = samples
                 .iter()
                 .filter(|s| inside(s.position_px[axis]))
                 .map(|s| (s.position_px[axis].abs(), s.flow_px_s[axis]))
                 .unzip();
-            (flows.len() >= MIN_RIM_POINTS).then(|| Rim {
+            (flows.len() >= MIN_RIM_POINTS).then(|| Band {
                 offset_px: median(offsets),
                 flow_px_s: median(flows),
             })
         };
-        [rim(&|p| p <= low + depth), rim(&|p| p >= high - depth)]
+        let rim =
+            |outer: Option<Band>, inner: Option<Band>| outer.map(|outer| Rim { outer, inner });
+        [
+            rim(
+                band(&|p| p <= low + depth),
+                band(&|p| p > low + depth && p <= low + 2.0 * depth),
+            ),
+            rim(
+                band(&|p| p >= high - depth),
+                band(&|p| p < high - depth && p >= high - 2.0 * depth),
+            ),
+        ]
     };
     (!samples.is_empty()).then(|| RimFlows {
         x: along(0),
@@ -121,17 +172,20 @@ mod tests {
         // Far: the rims see the wall ahead, as the middle does.
         let far = rim_flows(&sliding(0.2, 1.5, 2.0)).unwrap();
         for rim in far.x {
-            assert!((rim.unwrap().flow_px_s - reference).abs() < 1e-9, "{rim:?}");
+            assert!(
+                (rim.unwrap().flow_px_s() - reference).abs() < 1e-9,
+                "{rim:?}"
+            );
         }
         // 0.5 m away: the right rim (two columns at 79 and 96 px) sees the side wall at
         // depths 1.02 and 0.83 m, the median 1.64 times the reference.
         let near = rim_flows(&sliding(0.2, 1.5, 0.5)).unwrap();
         let right = near.x[1].unwrap();
-        let ratio = right.flow_px_s / reference;
+        let ratio = right.flow_px_s() / reference;
         let expected = ((-96.0 + 192.0 * 10.0 / 11.0) + 96.0) / 2.0 * 1.5 / (FOCAL_PX * 0.5);
         assert!((ratio - expected).abs() < 1e-9, "{ratio} vs {expected}");
         assert!(ratio > 1.6, "{ratio}");
-        assert!((near.x[0].unwrap().flow_px_s - reference).abs() < 1e-9);
+        assert!((near.x[0].unwrap().flow_px_s() - reference).abs() < 1e-9);
         // Seen at the rim, the side wall is about as far as it is (the median's two columns
         // give 0.5 m exactly); the wall ahead, seen at the left rim, 0.82 m across.
         assert!(
@@ -142,8 +196,33 @@ mod tests {
         let left = near.x[0].unwrap().distance_m(0.2);
         assert!((left - 87.27 * 1.5 / FOCAL_PX).abs() < 1e-3, "{left}");
         // Nothing moves along y: nothing seen there.
-        assert_eq!(near.y[0].unwrap().flow_px_s, 0.0);
+        assert_eq!(near.y[0].unwrap().flow_px_s(), 0.0);
         assert_eq!(near.y[0].unwrap().distance_m(0.2), f64::INFINITY);
+    }
+
+    #[test]
+    fn a_side_wall_outflows_the_band_inside_the_rim_and_a_face_does_not() {
+        // The side wall 0.5 m away covers the right rim and half the band inside it (columns
+        // at 44 and 61 px): the rim flows 1.3 times that band or more.
+        let near = rim_flows(&sliding(0.2, 1.5, 0.5)).unwrap().x[1].unwrap();
+        let inner = near.inner.unwrap();
+        assert!(
+            (inner.offset_px - (43.64 + 61.09) / 2.0).abs() < 0.01,
+            "{inner:?}"
+        );
+        assert!(near.outflows_inside(1.3), "{near:?}");
+        // A face 0.9 m ahead, nearer than the wall ahead, filling the right half of the view:
+        // rim and band flow alike, however near its rim "lies" across.
+        let face = front_mesh(|x, _| [-FOCAL_PX * 0.2 / if x > 0.0 { 0.9 } else { 3.0 }, 0.0]);
+        let right = rim_flows(&face).unwrap().x[1].unwrap();
+        assert!(right.distance_m(0.2) < 0.6, "{}", right.distance_m(0.2));
+        assert!(!right.outflows_inside(1.3), "{right:?}");
+        // No band inside known: the watch goes by the reference alone.
+        let alone = Rim {
+            inner: None,
+            ..right
+        };
+        assert!(alone.outflows_inside(1.3));
     }
 
     #[test]
@@ -155,7 +234,7 @@ mod tests {
             .collect();
         samples.push(FlowSample::new([90.0, 2.0], [7.0, 2.0]));
         let rims = rim_flows(&samples).unwrap();
-        assert_eq!(rims.x[0].map(|r| r.flow_px_s), Some(1.0));
+        assert_eq!(rims.x[0].map(|r| r.flow_px_s()), Some(1.0));
         assert_eq!(rims.x[1], None);
         assert!(rim_flows(&[]).is_none());
     }
