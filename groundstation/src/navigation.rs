@@ -748,7 +748,7 @@ impl Navigator {
                     Some(Cause::DeadEnd)
                 } else if watched {
                     Some(Cause::ObstacleAbove)
-                } else if inputs.altitude_m.is_some_and(|h| h >= c.ceiling_m) {
+                } else if c.at_ceiling(inputs.altitude_m) {
                     Some(Cause::Ceiling)
                 } else if climbed_m >= c.max_climb_m {
                     Some(Cause::ClimbBound)
@@ -764,10 +764,7 @@ impl Navigator {
             Phase::Clearing {
                 of: Avoidance::Altitude,
                 ..
-            } if inputs
-                .altitude_m
-                .is_some_and(|h| h >= self.config.ceiling_m) =>
-            {
+            } if self.config.at_ceiling(inputs.altitude_m) => {
                 self.go(t, Phase::DeadEnd, Cause::Ceiling, &mut step);
             }
             Phase::Clearing { .. } => self.end_clearance(t, &mut step),
@@ -832,12 +829,16 @@ impl Navigator {
 }
 
 impl NavigationConfig {
+    /// Whether `altitude_m` is at or above `ceiling_m` (unknown: not).
+    fn at_ceiling(&self, altitude_m: Option<f64>) -> bool {
+        altitude_m.is_some_and(|h| h >= self.ceiling_m)
+    }
+
     /// The watch on the side of motion at `t`: since when the leading rim has flowed
     /// `side_flow_ratio` times the reference, and the band inside it, or more (a surface
     /// along the motion, not a face across the way: [`crate::vision::rim`]) with its surface
-    /// within
-    /// `watch_clearance_m` (at the displacement's `speed_m_s`; unknown speed: the ratio
-    /// alone), counted once `settled` from `since`; and whether for `side_confirm_s`.
+    /// within `watch_clearance_m` (at the displacement's `speed_m_s`; unknown speed: the
+    /// ratio alone), counted once `settled` from `since`; and whether for `side_confirm_s`.
     fn watch(
         &self,
         t: SimTime,
