@@ -17,8 +17,10 @@
 //! never 0; the navigation holds once η has been unknown for `eta_unknown_hold_s`. When
 //! frames stop coming (link loss), a report goes out once no frame of that camera has
 //! arrived for `frame_timeout_ms` of station time, and again every such period, with the
-//! last values and their age (`staleness_us`, up to the report's time), so the vehicle
-//! knows the flow it holds is old.
+//! last values, the last frame named and its `staleness_us` (to that frame's capture, as
+//! for the frame itself): the vehicle counts the age from there on its own clock. (Counted
+//! to the report's time instead, the vehicle took the report's age as older than the frame
+//! and the flow of a 0.1 s outage as 0.2 s old.)
 
 use std::time::Duration;
 
@@ -313,7 +315,7 @@ impl Perception {
             self.eta_known_at = Some(t);
         }
         self.navigate(t);
-        Ok(self.guidance(frame.camera, frame.seq, frame.capture, t, frame.capture))
+        Ok(self.guidance(frame.camera, frame.seq, frame.capture, t))
     }
 
     /// What the vision saw in `frame`, which gave `guidance`: its flow field in image pixels
@@ -370,25 +372,18 @@ impl Perception {
             }
             track.next_report = Some(now + timeout);
             self.stats.stale_reports += 1;
-            out.push(self.guidance(camera, seq, capture, now, now));
+            out.push(self.guidance(camera, seq, capture, now));
         }
         out
     }
 
     /// The guidance for `camera`'s frame `seq` captured at `capture`, stamped `t`, its
-    /// staleness counted up to `at`.
-    fn guidance(
-        &self,
-        camera: CameraId,
-        seq: u32,
-        capture: SimTime,
-        t: SimTime,
-        at: SimTime,
-    ) -> Guidance {
+    /// staleness counted up to the capture.
+    fn guidance(&self, camera: CameraId, seq: u32, capture: SimTime, t: SimTime) -> Guidance {
         let staleness_us = self.tracks[index(camera)]
             .last_measured
-            .map_or(at.as_micros(), |m| {
-                at.as_micros().saturating_sub(m.as_micros())
+            .map_or(capture.as_micros(), |m| {
+                capture.as_micros().saturating_sub(m.as_micros())
             });
         let down = self.down.as_ref();
         let front = self.front.as_ref();
@@ -528,16 +523,17 @@ mod tests {
         assert!(p.tick(SimTime::from_micros(100_000)).is_empty());
         let reports = p.tick(SimTime::from_micros(133_333));
         assert_eq!(reports.len(), 1);
-        assert_eq!(reports[0].staleness_us, 100_000);
+        // Frame 1 gave a measurement: the age runs from its capture.
+        assert_eq!(reports[0].staleness_us, 0);
+        assert_eq!(reports[0].capture_us, SimTime::from_micros(33_333));
         assert_eq!(reports[0].frame_seq, 1);
         assert_eq!(reports[0].t_us, SimTime::from_micros(133_333));
         assert!(reports[0].flow_x_px_s.is_some());
         // Then once per timeout, not at every tick.
         assert!(p.tick(SimTime::from_micros(200_000)).is_empty());
-        assert_eq!(
-            p.tick(SimTime::from_micros(233_333))[0].staleness_us,
-            200_000
-        );
+        let again = &p.tick(SimTime::from_micros(233_333))[0];
+        assert_eq!(again.t_us, SimTime::from_micros(233_333));
+        assert_eq!(again.staleness_us, 0);
         // A frame ends the silence; a lost one in between is counted.
         let g = p
             .on_frame(

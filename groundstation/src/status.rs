@@ -21,6 +21,8 @@ pub fn failsafe_name(failsafe: Failsafe) -> &'static str {
         Failsafe::ImuLost => "imu_lost",
         Failsafe::LinkLostHover => "link_lost_hover",
         Failsafe::LinkLostLand => "link_lost_land",
+        Failsafe::GuidanceLostHover => "guidance_lost_hover",
+        Failsafe::GuidanceLostLand => "guidance_lost_land",
         Failsafe::Killed => "killed",
     }
 }

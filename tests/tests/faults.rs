@@ -271,12 +271,18 @@ fn corrupted_can_datagrams_and_malformed_link_messages_are_counted_and_ignored()
 }
 
 /// A bench configuration whose link goes dark in both directions from `from_s` for
-/// `for_s` (the `[[link_schedule]]` of bench/src/link/schedule.rs).
-fn blackout(f: &Flight, from_s: f64, for_s: f64) -> String {
+/// `for_s` (the `[[link_schedule]]` of bench/src/link/schedule.rs); the downlink alone when
+/// not `uplink`.
+fn blackout(f: &Flight, from_s: f64, for_s: f64, uplink: bool) -> String {
     let path = f.dir().join("bench.toml");
+    let (dark, back) = if uplink {
+        ("\nuplink = { loss = 1.0 }", "\nuplink = { loss = 0.0 }")
+    } else {
+        ("", "")
+    };
     let text = format!(
-        "[[link_schedule]]\nat_s = {from_s}\ndownlink = {{ loss = 1.0 }}\nuplink = {{ loss = 1.0 }}\n\n\
-         [[link_schedule]]\nat_s = {}\ndownlink = {{ loss = 0.0 }}\nuplink = {{ loss = 0.0 }}\n",
+        "[[link_schedule]]\nat_s = {from_s}\ndownlink = {{ loss = 1.0 }}{dark}\n\n\
+         [[link_schedule]]\nat_s = {}\ndownlink = {{ loss = 0.0 }}{back}\n",
         from_s + for_s
     );
     std::fs::write(&path, text).unwrap();
@@ -296,10 +302,11 @@ fn assert_flying_at(f: &Flight, t_s: f64) {
     assert!(-at.position_m[2] > 0.8, "not flying at {t_s} s: {at:?}");
 }
 
-/// Flies out and, from [`BLACKOUT_AT_S`], through a blackout of `for_s`, with `script`.
-fn fly_through_blackout(name: &str, for_s: f64, script: &str) -> Flight {
+/// Flies out and, from [`BLACKOUT_AT_S`], through a blackout of `for_s` (of the downlink
+/// alone when not `uplink`), with `script`.
+fn fly_through_blackout(name: &str, for_s: f64, uplink: bool, script: &str) -> Flight {
     let mut f = Flight::new(name);
-    let config = blackout(&f, BLACKOUT_AT_S, for_s);
+    let config = blackout(&f, BLACKOUT_AT_S, for_s, uplink);
     f.start_bench(30, &["--config", &config]);
     f.start_vehicle(&[]);
     f.start_gcs(script, true, &[]);
@@ -314,6 +321,7 @@ fn a_3_s_link_blackout_makes_the_vehicle_hover_then_fly_on() {
     let f = fly_through_blackout(
         "fault_blackout_3",
         3.0,
+        true,
         "arm; take_off 1.0; wait hover; start; wait displacement; wait 8s; stop; wait disarmed",
     );
     let vehicle = f.read("vehicle-1.log");
@@ -359,6 +367,7 @@ fn a_10_s_link_blackout_makes_the_vehicle_land() {
     let f = fly_through_blackout(
         "fault_blackout_10",
         10.0,
+        true,
         "arm; take_off 1.0; wait hover; start; wait displacement; wait disarmed",
     );
     let vehicle = f.read("vehicle-1.log");
@@ -373,6 +382,55 @@ fn a_10_s_link_blackout_makes_the_vehicle_land() {
         .find(|s| s.t_us.as_secs_f64() >= BLACKOUT_AT_S + 10.0)
         .unwrap();
     assert!(-back.position_m[2] < 0.02, "still in the air: {back:?}");
+    f.assert_landed();
+}
+
+#[test]
+fn a_4_s_downlink_blackout_ends_the_displacement_in_a_guidance_hover() {
+    // The ground station still heard (its heartbeats go up), but no frame comes down, so no
+    // flow goes up: 2 s later the vehicle leaves its displacement and hovers; the frames
+    // back, the failsafe clears and the operator's stop lands it.
+    let f = fly_through_blackout(
+        "fault_downlink_4",
+        4.0,
+        false,
+        "arm; take_off 1.0; wait hover; start; wait displacement; wait 10s; stop; wait disarmed",
+    );
+    let vehicle = f.read("vehicle-1.log");
+    assert!(!vehicle.contains("LinkLost"), "{vehicle}");
+    let lost = vehicle
+        .find("failsafe=GuidanceLostHover")
+        .expect("no guidance failsafe");
+    assert!(!vehicle.contains("GuidanceLostLand"), "{vehicle}");
+    // 2 s after the last frame's capture, and a frame or two.
+    let line = &vehicle[vehicle[..lost].rfind('\n').map_or(0, |i| i + 1)..];
+    let at_s: f64 = line
+        .split("t=")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .expect("the failsafe's time");
+    assert!(
+        (BLACKOUT_AT_S + 1.9..BLACKOUT_AT_S + 2.3).contains(&at_s),
+        "GuidanceLostHover at {at_s} s for a blackout from {BLACKOUT_AT_S} s"
+    );
+    // The displacement ended with it (the mode's line comes just before the failsafe's).
+    let ended = vehicle[..lost]
+        .rfind("from=Displacement to=Hovering")
+        .expect("the displacement did not end");
+    assert!(
+        !vehicle[ended..lost].contains("mode t="),
+        "another mode change between: {vehicle}"
+    );
+    let back = vehicle[lost..]
+        .find("fresh flow from the ground station again")
+        .expect("the failsafe did not clear");
+    assert!(
+        vehicle[lost + back..].contains("to=Landing"),
+        "the operator's stop did not land it: {vehicle}"
+    );
+    let gcs = f.read("gcs-1.log");
+    assert!(gcs.contains("VehicleLeftDisplacement"), "{gcs}");
     f.assert_landed();
 }
 

@@ -148,7 +148,7 @@ fn the_vision_runs_through_150_ms_latency_and_10_percent_loss_and_reports_stalen
         );
     }
     // Staleness reports: only after 100 ms without a frame of that camera (the blackout,
-    // or three frames lost in a row), then every 100 ms, ageing.
+    // or three frames lost in a row), then every 100 ms.
     for r in &reports {
         let last_arrival = per_frame
             .iter()
@@ -166,16 +166,32 @@ fn the_vision_runs_through_150_ms_latency_and_10_percent_loss_and_reports_stalen
         let t = g.t_us.as_secs_f64();
         t > BLACKOUT_S.0 && t < BLACKOUT_S.1 + 0.3
     };
+    // They name the last frame that came, its measurement's age counted to its capture
+    // (the receiver counts on from there), at later and later times.
     for camera in [CameraId::Front, CameraId::Down] {
-        let ages: Vec<u64> = reports
+        let named: Vec<&&Guidance> = reports
             .iter()
             .filter(in_blackout)
             .filter(|g| g.camera == camera)
-            .map(|g| g.staleness_us)
             .collect();
-        assert!(ages.len() >= 3, "{camera:?}: {ages:?}");
-        assert!(ages.windows(2).all(|w| w[1] > w[0]), "{camera:?}: {ages:?}");
-        assert!(*ages.last().unwrap() >= 500_000, "{camera:?}: {ages:?}");
+        assert!(named.len() >= 3, "{camera:?}: {named:?}");
+        assert!(
+            named.windows(2).all(|w| w[1].t_us > w[0].t_us
+                && w[1].capture_us == w[0].capture_us
+                && w[1].staleness_us == w[0].staleness_us),
+            "{camera:?}: {named:?}"
+        );
+        let age_us = named.last().unwrap().t_us.as_micros()
+            - (named[0].capture_us.as_micros() - named[0].staleness_us);
+        assert!(age_us >= 500_000, "{camera:?}: {named:?}");
+        let frame = per_frame
+            .iter()
+            .find(|g| g.camera == camera && g.frame_seq == named[0].frame_seq)
+            .expect("the frame the reports name");
+        assert_eq!(
+            (frame.capture_us, frame.staleness_us),
+            (named[0].capture_us, named[0].staleness_us)
+        );
     }
     // After it, frames measure again.
     assert!(

@@ -7,6 +7,14 @@
 //! Link: once the ground station has been heard, no valid uplink message for
 //! `link_hover_after_s` of vehicle time while flying → hover in place; none for
 //! `link_land_after_s` → land and disarm. A valid message again → hover and wait.
+//!
+//! Guidance: a ground station that is heard but sends no flow (its vision stalled, its
+//! cameras gone, a client that only commands) leaves the speed loop with nothing to hold
+//! position on: the vehicle levels and drifts. Once a flow has been held, none fresh for
+//! `guidance_hover_after_s` while hovering or in displacement → hover (the displacement
+//! ends); none for `guidance_land_after_s` → land. A fresh flow again → hover and wait.
+//! The silence is counted from the later of the last flow's capture and the uplink's
+//! return after a loss (the link failsafe has the loss itself).
 
 use protocol::SimTime;
 use serde::{Deserialize, Serialize};
@@ -27,6 +35,11 @@ pub struct FailsafeConfig {
     pub link_land_after_s: f64,
     /// An operator command older than this (by its own stamp) is out of date, s.
     pub max_command_age_s: f64,
+    /// No fresh flow from the ground station, hovering or in displacement, for this long:
+    /// hover, s.
+    pub guidance_hover_after_s: f64,
+    /// For this long: land, s.
+    pub guidance_land_after_s: f64,
 }
 
 impl Default for FailsafeConfig {
@@ -37,6 +50,8 @@ impl Default for FailsafeConfig {
             link_hover_after_s: 1.0,
             link_land_after_s: 5.0,
             max_command_age_s: 3.0,
+            guidance_hover_after_s: 2.0,
+            guidance_land_after_s: 10.0,
         }
     }
 }
@@ -49,17 +64,41 @@ impl FailsafeConfig {
         positive("failsafe", "link_hover_after_s", self.link_hover_after_s)?;
         positive("failsafe", "link_land_after_s", self.link_land_after_s)?;
         positive("failsafe", "max_command_age_s", self.max_command_age_s)?;
-        if self.link_land_after_s <= self.link_hover_after_s {
-            return Err(ConfigError::OutOfRange {
-                section: "failsafe",
-                field: "link_land_after_s".into(),
-                value: self.link_land_after_s,
-                min: self.link_hover_after_s,
-                max: f64::INFINITY,
-            });
-        }
-        Ok(())
+        positive(
+            "failsafe",
+            "guidance_hover_after_s",
+            self.guidance_hover_after_s,
+        )?;
+        positive(
+            "failsafe",
+            "guidance_land_after_s",
+            self.guidance_land_after_s,
+        )?;
+        later(
+            "link_land_after_s",
+            self.link_land_after_s,
+            self.link_hover_after_s,
+        )?;
+        later(
+            "guidance_land_after_s",
+            self.guidance_land_after_s,
+            self.guidance_hover_after_s,
+        )
     }
+}
+
+/// A landing bound must come after its hover bound.
+fn later(field: &str, land_s: f64, hover_s: f64) -> Result<(), ConfigError> {
+    if land_s <= hover_s {
+        return Err(ConfigError::OutOfRange {
+            section: "failsafe",
+            field: field.into(),
+            value: land_s,
+            min: hover_s,
+            max: f64::INFINITY,
+        });
+    }
+    Ok(())
 }
 
 /// Watches the IMU's timestamps for gaps.
@@ -163,6 +202,74 @@ impl LinkLossWatch {
     }
 }
 
+/// The state of the ground station's flow as the guidance watch sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GuidanceState {
+    /// No flow held yet: the watch is not armed.
+    Unarmed,
+    /// Fresh.
+    Fresh,
+    /// None fresh past the first bound.
+    LostHover,
+    /// None fresh past the second bound.
+    LostLand,
+}
+
+/// Watches the ground station's flow on the vehicle's clock.
+#[derive(Debug, Clone)]
+pub struct GuidanceLossWatch {
+    hover_after_us: u64,
+    land_after_us: u64,
+    state: GuidanceState,
+}
+
+impl GuidanceLossWatch {
+    /// A watch with the configured bounds.
+    pub fn new(config: &FailsafeConfig) -> Self {
+        Self {
+            hover_after_us: (config.guidance_hover_after_s * 1e6) as u64,
+            land_after_us: (config.guidance_land_after_s * 1e6) as u64,
+            state: GuidanceState::Unarmed,
+        }
+    }
+
+    /// The state.
+    pub fn state(&self) -> GuidanceState {
+        self.state
+    }
+
+    /// Checks at `t` the silence since `fresh_since` (the last flow's capture, or the
+    /// uplink's return if later; `None`: no flow held yet), acting only while `watching`
+    /// (hovering or in displacement, the link alive); an action when the state changes
+    /// ([`LinkAction`]'s: hover, land, recovered).
+    pub fn check(
+        &mut self,
+        t: SimTime,
+        fresh_since: Option<SimTime>,
+        watching: bool,
+    ) -> Option<LinkAction> {
+        let since = fresh_since?;
+        let silent_us = t.as_micros().saturating_sub(since.as_micros());
+        let was = self.state;
+        match was {
+            _ if silent_us <= self.hover_after_us => {
+                self.state = GuidanceState::Fresh;
+                matches!(was, GuidanceState::LostHover | GuidanceState::LostLand)
+                    .then_some(LinkAction::Recovered)
+            }
+            GuidanceState::Unarmed | GuidanceState::Fresh if watching => {
+                self.state = GuidanceState::LostHover;
+                Some(LinkAction::Hover)
+            }
+            GuidanceState::LostHover if watching && silent_us > self.land_after_us => {
+                self.state = GuidanceState::LostLand;
+                Some(LinkAction::Land)
+            }
+            _ => None,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -193,6 +300,32 @@ mod tests {
     }
 
     #[test]
+    fn no_fresh_flow_hovers_then_lands_and_recovers() {
+        let mut w = GuidanceLossWatch::new(&FailsafeConfig::default());
+        let t = SimTime::from_micros;
+        // No flow held yet: nothing, however long.
+        assert_eq!(w.check(t(60_000_000), None, true), None);
+        assert_eq!(w.state(), GuidanceState::Unarmed);
+        // A flow captured at 60 s: fresh for 2 s.
+        let flow = Some(t(60_000_000));
+        assert_eq!(w.check(t(62_000_000), flow, true), None);
+        assert_eq!(w.state(), GuidanceState::Fresh);
+        // Past 2 s but not watching (landing, taking off, the link lost): nothing yet.
+        assert_eq!(w.check(t(62_000_001), flow, false), None);
+        assert_eq!(w.check(t(62_500_000), flow, true), Some(LinkAction::Hover));
+        assert_eq!(w.check(t(65_000_000), flow, true), None);
+        assert_eq!(w.check(t(70_000_001), flow, true), Some(LinkAction::Land));
+        assert_eq!(w.state(), GuidanceState::LostLand);
+        assert_eq!(w.check(t(80_000_000), flow, true), None);
+        // A fresh flow again.
+        assert_eq!(
+            w.check(t(80_000_000), Some(t(79_950_000)), true),
+            Some(LinkAction::Recovered)
+        );
+        assert_eq!(w.state(), GuidanceState::Fresh);
+    }
+
+    #[test]
     fn bad_bounds_name_the_field() {
         let c = FailsafeConfig {
             imu_timeout_s: 0.0,
@@ -203,6 +336,16 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("imu_timeout_s")
+        );
+        let c = FailsafeConfig {
+            guidance_land_after_s: 1.0,
+            ..Default::default()
+        };
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("guidance_land_after_s")
         );
     }
 }

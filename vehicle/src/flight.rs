@@ -27,7 +27,7 @@ use crate::control::flow_prediction::{TiltIntegral, drag_per_s};
 use crate::control::flow_speed::FlowSpeedController;
 use crate::control::mixer::{Mixer, Wrench};
 use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
-use crate::failsafe::{ImuGapWatch, LinkAction, LinkLossWatch};
+use crate::failsafe::{GuidanceLossWatch, ImuGapWatch, LinkAction, LinkLossWatch, LinkState};
 use crate::guidance::GuidanceHold;
 use crate::modes::{ModeRequest, Modes};
 
@@ -100,6 +100,9 @@ pub struct FlightController {
     modes: Modes,
     gaps: ImuGapWatch,
     link: LinkLossWatch,
+    guidance_watch: GuidanceLossWatch,
+    /// When the uplink came back after a loss: the guidance watch counts from then.
+    link_back_at: Option<SimTime>,
     commands_gate: CommandGate,
     attitude: AttitudeEstimate,
     yaw_ref_rad: f64,
@@ -131,6 +134,8 @@ impl FlightController {
             modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
             gaps: ImuGapWatch::new(&config.failsafe),
             link: LinkLossWatch::new(&config.failsafe),
+            guidance_watch: GuidanceLossWatch::new(&config.failsafe),
+            link_back_at: None,
             commands_gate: CommandGate::default(),
             attitude: AttitudeEstimate::default(),
             yaw_ref_rad: 0.0,
@@ -229,6 +234,7 @@ impl FlightController {
     pub fn uplink_heard(&mut self) {
         let now = self.clock;
         if self.link.heard(now) == Some(LinkAction::Recovered) {
+            self.link_back_at = Some(now);
             let altitude_m = self.altitude_estimator.estimate().altitude_m;
             let from = self.modes.mode();
             if matches!(
@@ -281,6 +287,64 @@ impl FlightController {
         };
         if self.modes.request(request, altitude_m).is_ok() {
             self.note_mode_at(t, from, self.modes.mode());
+        }
+        self.set_failsafe(failsafe, reason);
+    }
+
+    fn check_guidance(&mut self, t: SimTime) {
+        let mode = self.modes.mode();
+        let watching = matches!(mode, FlightMode::Hovering | FlightMode::Displacement)
+            && !matches!(
+                self.link.state(),
+                LinkState::LostHover | LinkState::LostLand
+            );
+        let fresh_since = self
+            .guidance
+            .flow_captured()
+            .map(|c| self.link_back_at.map_or(c, |back| back.max(c)));
+        let Some(action) = self.guidance_watch.check(t, fresh_since, watching) else {
+            return;
+        };
+        let ours = matches!(
+            self.failsafe,
+            Failsafe::GuidanceLostHover | Failsafe::GuidanceLostLand
+        );
+        let altitude_m = self.altitude_estimator.estimate().altitude_m;
+        let c = self.config.failsafe;
+        let (request, failsafe, reason) = match action {
+            LinkAction::Hover if self.failsafe == Failsafe::None => (
+                ModeRequest::Hold,
+                Failsafe::GuidanceLostHover,
+                format!(
+                    "no fresh flow from the ground station for {:.1} s: hovering",
+                    c.guidance_hover_after_s
+                ),
+            ),
+            LinkAction::Land if ours => (
+                ModeRequest::Land,
+                Failsafe::GuidanceLostLand,
+                format!(
+                    "no fresh flow from the ground station for {:.1} s: landing",
+                    c.guidance_land_after_s
+                ),
+            ),
+            LinkAction::Recovered if ours => {
+                // Only a landing this watch started is called off; the operator's stands.
+                if mode == FlightMode::Landing && self.failsafe == Failsafe::GuidanceLostLand {
+                    let _ = self.modes.request(ModeRequest::Hold, altitude_m);
+                    self.note_mode_at(t, mode, self.modes.mode());
+                }
+                self.set_failsafe(
+                    Failsafe::None,
+                    "fresh flow from the ground station again: hovering, waiting for the operator"
+                        .into(),
+                );
+                return;
+            }
+            _ => return,
+        };
+        if self.modes.request(request, altitude_m).is_ok() {
+            self.note_mode_at(t, mode, self.modes.mode());
         }
         self.set_failsafe(failsafe, reason);
     }
@@ -362,6 +426,7 @@ impl FlightController {
         }
 
         self.check_link(t);
+        self.check_guidance(t);
         let accel_up =
             vertical_accel_up_m_s2(attitude.accel_m_s2, attitude.roll_rad, attitude.pitch_rad);
         if self
@@ -720,6 +785,15 @@ mod tests {
         }
     }
 
+    /// The same for `cam_d`'s frame captured at `t_us`: the flow's frames.
+    fn down_guidance(t_us: u64) -> Guidance {
+        Guidance {
+            camera: protocol::link::CameraId::Down,
+            eta_per_s: None,
+            ..frontal_guidance(t_us, false)
+        }
+    }
+
     fn frontal_holds(f: &mut FlightController) -> Vec<bool> {
         f.take_events()
             .into_iter()
@@ -743,6 +817,7 @@ mod tests {
         let mut step = |f: &mut FlightController, until_us: u64, eta: bool| {
             while t_us < until_us {
                 f.on_guidance(&frontal_guidance(t_us, eta));
+                f.on_guidance(&down_guidance(t_us + 1000));
                 fly(f, t_us, t_us + 34_000);
                 t_us += 34_000;
             }
@@ -758,6 +833,86 @@ mod tests {
         // η back: on again.
         step(&mut f, 8_200_000, true);
         assert_eq!(frontal_holds(&mut f), [false]);
+    }
+
+    #[test]
+    fn a_station_heard_without_fresh_flow_makes_the_vehicle_hover_then_land() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.request(ModeRequest::Arm).unwrap();
+        f.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
+        fly(&mut f, 2000, 6_000_000);
+        assert_eq!(f.request(ModeRequest::Start), Ok(FlightMode::Displacement));
+        // Frames every 34 ms, heard; with the flow of cam_d, or without it (the vision
+        // stalled, the station still sending).
+        let mut t_us = 6_000_000;
+        let mut step = |f: &mut FlightController, until_us: u64, flow: bool| {
+            while t_us < until_us {
+                f.on_guidance(&frontal_guidance(t_us, true));
+                let mut g = down_guidance(t_us + 1000);
+                if !flow {
+                    (g.flow_x_px_s, g.flow_y_px_s) = (None, None);
+                }
+                f.on_guidance(&g);
+                f.uplink_heard();
+                fly(f, t_us, t_us + 34_000);
+                t_us += 34_000;
+            }
+        };
+        step(&mut f, 7_000_000, true);
+        step(&mut f, 8_900_000, false);
+        assert_eq!(f.status().failsafe, Failsafe::None);
+        assert_eq!(f.status().mode, FlightMode::Displacement);
+        // 2 s after the last flow's capture: the displacement ends in a hover.
+        step(&mut f, 9_100_000, false);
+        assert_eq!(f.status().failsafe, Failsafe::GuidanceLostHover);
+        assert_eq!(f.status().mode, FlightMode::Hovering);
+        // 10 s after: landing.
+        step(&mut f, 16_900_000, false);
+        assert_eq!(f.status().mode, FlightMode::Hovering);
+        step(&mut f, 17_100_000, false);
+        assert_eq!(f.status().failsafe, Failsafe::GuidanceLostLand);
+        assert_eq!(f.status().mode, FlightMode::Landing);
+        // The flow back: the landing is called off, the vehicle hovers and waits.
+        step(&mut f, 17_200_000, true);
+        assert_eq!(f.status().failsafe, Failsafe::None);
+        assert_eq!(f.status().mode, FlightMode::Hovering);
+        let failsafes: Vec<Failsafe> = f
+            .take_events()
+            .into_iter()
+            .filter_map(|e| match e {
+                FlightEvent::Failsafe { failsafe, .. } => Some(failsafe),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            failsafes,
+            [
+                Failsafe::GuidanceLostHover,
+                Failsafe::GuidanceLostLand,
+                Failsafe::None
+            ]
+        );
+    }
+
+    #[test]
+    fn the_guidance_watch_counts_from_the_uplinks_return_after_a_loss() {
+        let mut f = controller();
+        f.on_imu(&level_imu(0));
+        f.on_command(&command(1, 0, Command::Arm));
+        f.uplink_heard();
+        f.on_command(&command(2, 0, Command::TakeOff { altitude_m: 1.0 }));
+        f.on_guidance(&down_guidance(2000));
+        fly(&mut f, 2000, 3_000_000);
+        assert_eq!(f.status().failsafe, Failsafe::LinkLostHover);
+        // The link back at 3 s, the first flow 0.5 s later: no guidance failsafe between.
+        f.uplink_heard();
+        assert_eq!(f.status().failsafe, Failsafe::None);
+        fly(&mut f, 3_000_000, 3_500_000);
+        f.on_guidance(&down_guidance(3_450_000));
+        f.uplink_heard();
+        fly(&mut f, 3_500_000, 4_000_000);
+        assert_eq!(f.status().failsafe, Failsafe::None);
     }
 
     #[test]

@@ -177,6 +177,11 @@ impl GuidanceHold {
         }
     }
 
+    /// The capture time of the flow held, fresh or not; `None` before the first.
+    pub fn flow_captured(&self) -> Option<SimTime> {
+        self.flow.map(|f| f.capture)
+    }
+
     /// η at `now` when fresh.
     pub fn eta_per_s(&self, now: SimTime) -> Option<f64> {
         self.fresh(self.eta, now).map(|s| s.value)

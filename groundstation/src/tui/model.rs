@@ -198,6 +198,8 @@ pub struct ConsoleModel {
     log: VecDeque<LogLine>,
     bench_link: Option<String>,
     histories: Histories,
+    /// The capture of the last frame plotted, per camera (`cam_f`, `cam_d`).
+    last_capture: [Option<SimTime>; 2],
 }
 
 impl ConsoleModel {
@@ -217,6 +219,7 @@ impl ConsoleModel {
             log: VecDeque::new(),
             bench_link: None,
             histories: Histories::default(),
+            last_capture: [None; 2],
         }
     }
 
@@ -255,14 +258,21 @@ impl ConsoleModel {
     }
 
     /// Takes a guidance message the station sent: the navigation state, the alarms, η and
-    /// the flows. Plots only fresh measurements (`staleness_us` 0), η from `cam_f`'s and the
+    /// the flows. Plots only fresh measurements (`staleness_us` 0, of a frame not plotted
+    /// before: a staleness report names the last frame again), η from `cam_f`'s and the
     /// flows from `cam_d`'s; the references from every message.
     pub fn on_guidance(&mut self, guidance: &Guidance) {
         let t_s = guidance.t_us.as_secs_f64();
         let h = &mut self.histories;
         h.flow_ref_x_px_s.push(t_s, guidance.flow_ref_x_px_s);
         h.flow_ref_y_px_s.push(t_s, guidance.flow_ref_y_px_s);
-        if guidance.staleness_us == 0 {
+        let camera = match guidance.camera {
+            CameraId::Front => 0,
+            CameraId::Down => 1,
+        };
+        let new_frame = self.last_capture[camera].is_none_or(|c| guidance.capture_us > c);
+        if guidance.staleness_us == 0 && new_frame {
+            self.last_capture[camera] = Some(guidance.capture_us);
             match guidance.camera {
                 CameraId::Front => {
                     if let Some(eta) = guidance.eta_per_s {
@@ -516,6 +526,10 @@ mod tests {
         let mut stale = guidance(120_000, CameraId::Down);
         stale.staleness_us = 100_000;
         m.on_guidance(&stale);
+        // A staleness report: the last frame named again, later.
+        let mut report = guidance(210_000, CameraId::Down);
+        report.capture_us = SimTime::from_micros(108_000);
+        m.on_guidance(&report);
         let h = m.histories();
         let one_point = |h: &History, t_s: f64, value: f64| match h.points()[..] {
             [(t, v)] => (t - t_s).abs() < 1e-9 && v == value,
@@ -528,8 +542,8 @@ mod tests {
             h.flow_x_px_s
         );
         assert!(one_point(&h.flow_y_px_s, 0.11, 1.5), "{:?}", h.flow_y_px_s);
-        assert_eq!(h.flow_ref_x_px_s.len(), 3);
-        assert_eq!(m.guidance().map(|g| g.t_us.as_micros()), Some(120_000));
+        assert_eq!(h.flow_ref_x_px_s.len(), 4);
+        assert_eq!(m.guidance().map(|g| g.t_us.as_micros()), Some(210_000));
         for k in 0..20 {
             m.on_transition(NavTransition {
                 t_us: SimTime::from_micros(k),

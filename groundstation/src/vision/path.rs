@@ -34,8 +34,12 @@ const SECTION: &str = "vision.path";
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PathConfig {
-    /// Whether η takes the path into account; off by default: with it on, the `lateral`
-    /// scenario through 100 ms and 5 % loss still raised a false S_o beside its box.
+    /// Whether η takes the path into account; off by default: on the 60 evaluation worlds
+    /// it passes the pillar and the low wall that the dominant surface misses
+    /// (`corridors-1006`, `-1012`) and fails as many others (slides that creep along a box
+    /// in a gap, `-1031`; a box edge grazed, `-1056`): success 53/60 and crash-free 56/60
+    /// either way (and the `lateral` scenario through 100 ms and 5 % loss raised a false
+    /// S_o beside its box).
     pub enabled: bool,
     /// Half the width of the way the vehicle sweeps, its reach and a margin, m.
     pub half_width_m: f64,
@@ -47,6 +51,12 @@ pub struct PathConfig {
     pub min_offset_px: f64,
     /// Below this forward speed the path is not judged, m/s.
     pub min_speed_m_s: f64,
+    /// The path is judged only while the vehicle flies ahead: its speed across the optical
+    /// axis (the slide and the climb together) at most this share of its forward speed. A
+    /// take-off climbs at 0.5 m/s with a forward speed of a few cm/s from the floor's
+    /// noise: every point's η_i then measures the climb, not a depth ahead (tuning worlds
+    /// `corridors-14`, `-15`, `-17`: S_o during the take-off).
+    pub max_crossing_ratio: f64,
     /// A point whose flow turns more than this from the radial is left out, rad.
     pub max_flow_angle_rad: f64,
     /// The path's η replaces the dominant surface's when it is this many times larger:
@@ -65,6 +75,7 @@ impl Default for PathConfig {
             min_points: 4,
             min_offset_px: 10.0,
             min_speed_m_s: 0.1,
+            max_crossing_ratio: 0.5,
             max_flow_angle_rad: 0.35,
             nearer_ratio: 1.5,
         }
@@ -81,6 +92,13 @@ impl PathConfig {
         positive(SECTION, "min_speed_m_s", self.min_speed_m_s)?;
         within(
             SECTION,
+            "max_crossing_ratio",
+            self.max_crossing_ratio,
+            0.0,
+            10.0,
+        )?;
+        within(
+            SECTION,
             "max_flow_angle_rad",
             self.max_flow_angle_rad,
             0.0,
@@ -90,19 +108,42 @@ impl PathConfig {
     }
 }
 
+/// The vehicle's speed in `cam_f`'s frame: ahead along the optical axis, and across it
+/// (the slide and the climb), m/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Velocity {
+    /// Along the optical axis, m/s.
+    pub forward_m_s: f64,
+    /// Across it, m/s (its sign does not matter).
+    pub crossing_m_s: [f64; 2],
+}
+
+impl Velocity {
+    /// Whether the vehicle flies ahead, fast enough and straight enough to judge its path.
+    fn ahead(&self, config: &PathConfig) -> bool {
+        let [a, b] = self.crossing_m_s;
+        let crossing = a.hypot(b);
+        self.forward_m_s.is_finite()
+            && crossing.is_finite()
+            && self.forward_m_s >= config.min_speed_m_s
+            && crossing <= config.max_crossing_ratio * self.forward_m_s
+    }
+}
+
 /// The path's η, 1/s, from the derotated flows `samples` (positions from the principal
-/// point), the focus of expansion `focus_px`, the focal length and the forward speed;
+/// point), the focus of expansion `focus_px`, the focal length and the vehicle's velocity;
 /// `None` when too few points lie in the path or the vehicle is not flying ahead.
 pub fn path_eta(
     samples: &[FlowSample],
     focus_px: Vector2<f64>,
     focal_px: f64,
-    speed_m_s: f64,
+    velocity: Velocity,
     config: &PathConfig,
 ) -> Option<f64> {
-    if !(speed_m_s.is_finite() && speed_m_s >= config.min_speed_m_s && focal_px > 0.0) {
+    if !(velocity.ahead(config) && focal_px > 0.0) {
         return None;
     }
+    let speed_m_s = velocity.forward_m_s;
     let in_path: Vec<f64> = samples
         .iter()
         .filter_map(|s| {
@@ -137,6 +178,11 @@ mod tests {
 
     const FOCAL_PX: f64 = 160.0;
     const SPEED_M_S: f64 = 0.4;
+    /// Flying straight ahead at `SPEED_M_S`.
+    const AHEAD: Velocity = Velocity {
+        forward_m_s: SPEED_M_S,
+        crossing_m_s: [0.0, 0.0],
+    };
 
     /// `cam_f`'s mesh (12 × 9 over ±96 × ±36 px) flying ahead at 1 m, the floor below, a far
     /// wall `far_m` ahead, and a pillar `pillar_m` ahead spanning `pillar_y_m` across.
@@ -178,7 +224,7 @@ mod tests {
             &samples,
             Vector2::zeros(),
             FOCAL_PX,
-            SPEED_M_S,
+            AHEAD,
             &PathConfig::default(),
         )
         .unwrap();
@@ -192,12 +238,12 @@ mod tests {
         let samples = mesh(12.0, 2.0, [0.9, 1.2]);
         let config = PathConfig::default();
         assert_eq!(
-            path_eta(&samples, Vector2::zeros(), FOCAL_PX, SPEED_M_S, &config),
+            path_eta(&samples, Vector2::zeros(), FOCAL_PX, AHEAD, &config),
             None
         );
         // The far wall at 3 m is seen.
         let samples = mesh(3.0, 2.0, [0.9, 1.2]);
-        let eta = path_eta(&samples, Vector2::zeros(), FOCAL_PX, SPEED_M_S, &config).unwrap();
+        let eta = path_eta(&samples, Vector2::zeros(), FOCAL_PX, AHEAD, &config).unwrap();
         assert!((eta - SPEED_M_S / 3.0).abs() < 1e-9, "{eta}");
         // The floor (1 m below) never counts, however near.
         let floor_only = mesh(f64::INFINITY, f64::INFINITY, [0.0, 0.0]);
@@ -206,7 +252,7 @@ mod tests {
                 &floor_only,
                 Vector2::zeros(),
                 FOCAL_PX,
-                SPEED_M_S,
+                AHEAD,
                 &PathConfig::default()
             ),
             None
@@ -224,7 +270,7 @@ mod tests {
         }
         let config = PathConfig::default();
         assert_eq!(
-            path_eta(&samples, Vector2::zeros(), FOCAL_PX, SPEED_M_S, &config),
+            path_eta(&samples, Vector2::zeros(), FOCAL_PX, AHEAD, &config),
             None
         );
     }
@@ -234,15 +280,43 @@ mod tests {
         let samples = mesh(12.0, 2.0, [-0.1, 0.2]);
         let config = PathConfig::default();
         assert_eq!(
-            path_eta(&samples, Vector2::zeros(), FOCAL_PX, 0.05, &config),
+            path_eta(
+                &samples,
+                Vector2::zeros(),
+                FOCAL_PX,
+                Velocity {
+                    forward_m_s: 0.05,
+                    ..AHEAD
+                },
+                &config
+            ),
             None
         );
+        // A take-off: climbing at 0.5 m/s with a forward speed of the floor's noise, or a
+        // slide with some forward drift, is not flying ahead.
+        for crossing_m_s in [[0.0, 0.5], [0.3, 0.0]] {
+            let motion = Velocity {
+                crossing_m_s,
+                ..AHEAD
+            };
+            assert_eq!(
+                path_eta(&samples, Vector2::zeros(), FOCAL_PX, motion, &config),
+                None,
+                "{crossing_m_s:?}"
+            );
+        }
+        // Within the share, the path is judged.
+        let motion = Velocity {
+            crossing_m_s: [0.1, 0.1],
+            ..AHEAD
+        };
+        assert!(path_eta(&samples, Vector2::zeros(), FOCAL_PX, motion, &config).is_some());
         let few = PathConfig {
             min_points: 1000,
             ..config
         };
         assert_eq!(
-            path_eta(&samples, Vector2::zeros(), FOCAL_PX, SPEED_M_S, &few),
+            path_eta(&samples, Vector2::zeros(), FOCAL_PX, AHEAD, &few),
             None
         );
     }

@@ -29,7 +29,7 @@ use super::flow::{FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
 use super::passage::{Motion, passage};
-use super::path::path_eta;
+use super::path::{Velocity, path_eta};
 use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
 use super::speed_compensation::SpeedCompensation;
@@ -359,13 +359,12 @@ impl Pipeline {
         // η of the dominant surface (eq. 19), or of a nearer one in the vehicle's path.
         let path = sure.filter(|_| self.config.path.enabled).and_then(|f| {
             let focus = f.focus_px.unwrap_or_else(Vector2::zeros);
-            path_eta(
-                &derotated,
-                focus,
-                focal,
-                self.forward_speed_m_s?,
-                &self.config.path,
-            )
+            let [lateral, climb] = self.avoidance_speeds_m_s;
+            let velocity = Velocity {
+                forward_m_s: self.forward_speed_m_s?,
+                crossing_m_s: [lateral?, climb?],
+            };
+            path_eta(&derotated, focus, focal, velocity, &self.config.path)
         });
         let eta = sure.map(|f| {
             let nearer = self.config.path.nearer_ratio;

@@ -34,6 +34,10 @@ pub enum Failsafe {
     LinkLostHover,
     /// No uplink for the second bound: landing.
     LinkLostLand,
+    /// The ground station heard, but no fresh flow from it for the first bound: hovering.
+    GuidanceLostHover,
+    /// No fresh flow for the second bound: landing.
+    GuidanceLostLand,
     /// The operator's kill.
     Killed,
 }
