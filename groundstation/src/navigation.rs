@@ -6,19 +6,26 @@
 //!   Hover ──(vehicle in displacement: the operator's start)──▶ Frontal
 //!   Frontal ──S_o──▶ hover ──stopped──▶ Lateral
 //!   Lateral ──S1──▶ hover ──▶ Frontal          Lateral ──S2──▶ hover ──▶ Altitude
-//!   Altitude ──S3──▶ hover ──▶ Frontal         Altitude ──S4──▶ DeadEnd (hover)
+//!   Altitude ──S3──▶ hover ──▶ Frontal         Altitude ──S4──▶ DeadEnd (back down, hover)
 //!   Frontal ──η unknown──▶ hover ──η known, stopped──▶ Frontal
 //!   Lateral ──bound or side watch──▶ hover ──▶ Altitude
 //!   Lateral ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──way ahead open──▶ hover ──▶ Frontal
-//!   Altitude ──bound or watch above──▶ DeadEnd (hover)
+//!   Altitude ──bound or watch above──▶ DeadEnd (back down, hover)
 //!   any ──(vehicle leaves displacement: stop, kill, link-loss hover)──▶ Hover
 //! ```
 //!
 //! Who decides. The operator's start and stop go to the vehicle, whose mode is the
 //! authority: the machine leaves Hover when the vehicle reports `displacement` and returns
 //! to it whenever the vehicle reports anything else, so a link-loss hover or the operator's
-//! stop end the manoeuvre however they arrive. A dead end stays (references zero) until then.
+//! stop end the manoeuvre however they arrive. A dead end stays until then.
+//!
+//! After a dead end (not in the paper). A climb that ends in a dead end comes back down to
+//! the altitude it started from (at `climb_rate_m_s`, slowing over the last metre), then
+//! hovers with references zero. A flow is a speed over the height, so the same flow error
+//! is three times the drift at 3 m: hovering there for the operator, a vehicle 0.47 m from a
+//! side wall drifted 0.3 m in 110 s and touched the wall on the way down (evaluation world
+//! `corridors-1029`). It came up through that space, so the way down is clear.
 //!
 //! The brief hovers of the paper ("smooth transitions by brief instants of hovering
 //! flight"): between two displacement modes the references are zero for at least
@@ -412,7 +419,11 @@ enum Phase {
         until: SimTime,
         cause: Cause,
     },
-    DeadEnd,
+    /// A dead end: hover, back down at the altitude the climb started from (`return_to_m`,
+    /// when known) first.
+    DeadEnd {
+        return_to_m: Option<f64>,
+    },
 }
 
 /// Which avoidance a clearance continues.
@@ -437,6 +448,8 @@ pub struct Navigator {
     /// The references' factor at the vehicle's height (`speed_height_m` over the altitude,
     /// at most 1).
     height_scale: f64,
+    /// The vehicle's altitude at the last step, m.
+    altitude_m: Option<f64>,
     /// The time of the last step.
     last_step: Option<SimTime>,
 }
@@ -463,6 +476,7 @@ impl Navigator {
             displacement_since: SimTime::ZERO,
             ramp: 1.0,
             height_scale: 1.0,
+            altitude_m: None,
             last_step: None,
         })
     }
@@ -482,7 +496,7 @@ impl Navigator {
                 of: Avoidance::Altitude,
                 ..
             } => NavState::Altitude,
-            Phase::DeadEnd => NavState::DeadEnd,
+            Phase::DeadEnd { .. } => NavState::DeadEnd,
         }
     }
 
@@ -525,7 +539,13 @@ impl Navigator {
                 .max(0.0),
                 ..References::default()
             },
-            Phase::Idle | Phase::Pause { .. } | Phase::DeadEnd => References::default(),
+            Phase::DeadEnd {
+                return_to_m: Some(to),
+            } => References {
+                climb_rate_m_s: -return_rate_m_s(c.climb_rate_m_s, self.altitude_m, to),
+                ..References::default()
+            },
+            Phase::Idle | Phase::Pause { .. } | Phase::DeadEnd { .. } => References::default(),
         }
     }
 
@@ -538,6 +558,7 @@ impl Navigator {
         self.track_stop(t, inputs.down_flow_px_s);
         if let Some(h) = inputs.altitude_m.filter(|h| h.is_finite() && *h > 0.0) {
             self.height_scale = (self.config.speed_height_m / h).min(1.0);
+            self.altitude_m = Some(h);
         }
         let dt_s = self
             .last_step
@@ -758,17 +779,21 @@ impl Navigator {
                     None
                 };
                 if let Some(cause) = dead_end {
-                    self.go(t, Phase::DeadEnd, cause, &mut step);
+                    let phase = Phase::DeadEnd {
+                        return_to_m: from_m,
+                    };
+                    self.go(t, phase, cause, &mut step);
                 }
             }
             Phase::Clearing {
                 of: Avoidance::Altitude,
                 ..
             } if self.config.at_ceiling(inputs.altitude_m) => {
-                self.go(t, Phase::DeadEnd, Cause::Ceiling, &mut step);
+                let phase = Phase::DeadEnd { return_to_m: None };
+                self.go(t, phase, Cause::Ceiling, &mut step);
             }
             Phase::Clearing { .. } => self.end_clearance(t, &mut step),
-            Phase::DeadEnd => {}
+            Phase::DeadEnd { .. } => {}
         }
         step
     }
@@ -862,6 +887,19 @@ impl NavigationConfig {
 fn held(t: SimTime, holding: bool, since: Option<SimTime>, for_s: f64) -> (Option<SimTime>, bool) {
     let since = holding.then(|| since.unwrap_or(t));
     (since, since.is_some_and(|s| t >= s + seconds(for_s)))
+}
+
+/// Within this of the altitude a dead end returns to, the return is over, m.
+const RETURN_TOLERANCE_M: f64 = 0.05;
+
+/// The rate down, m/s, from `altitude_m` back to `to_m` after a dead end: `rate_m_s`, slowing
+/// over the last metre (1/s of the altitude left), and none within [`RETURN_TOLERANCE_M`]
+/// or before the altitude is known.
+fn return_rate_m_s(rate_m_s: f64, altitude_m: Option<f64>, to_m: f64) -> f64 {
+    match altitude_m {
+        Some(h) if h - to_m > RETURN_TOLERANCE_M => (h - to_m).min(rate_m_s),
+        _ => 0.0,
+    }
 }
 
 /// The vehicle's lateral speed |V_y| from `cam_d`'s flow, m/s.

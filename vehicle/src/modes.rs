@@ -25,6 +25,9 @@ pub struct ModeConfig {
     pub landed_speed_m_s: f64,
     /// Highest take-off altitude accepted, m (the sonar's useful range).
     pub max_altitude_m: f64,
+    /// Lowest altitude the altitude displacement descends to (the ground station's return
+    /// to its flight altitude after a dead end), m.
+    pub min_displacement_altitude_m: f64,
 }
 
 impl Default for ModeConfig {
@@ -36,6 +39,7 @@ impl Default for ModeConfig {
             landed_altitude_m: 0.1,
             landed_speed_m_s: 0.1,
             max_altitude_m: 3.5,
+            min_displacement_altitude_m: 0.5,
         }
     }
 }
@@ -49,6 +53,11 @@ impl ModeConfig {
         positive("modes", "landed_altitude_m", self.landed_altitude_m)?;
         positive("modes", "landed_speed_m_s", self.landed_speed_m_s)?;
         positive("modes", "max_altitude_m", self.max_altitude_m)?;
+        positive(
+            "modes",
+            "min_displacement_altitude_m",
+            self.min_displacement_altitude_m,
+        )?;
         Ok(())
     }
 }
@@ -158,17 +167,23 @@ impl Modes {
         Ok(next)
     }
 
-    /// In displacement only: raises the altitude reference at `rate_m_s` for `dt_s` (the
-    /// ground station's altitude displacement, eq. 42 on the z axis), at most at the take-off
-    /// climb rate and up to `max_altitude_m`; nothing otherwise.
+    /// In displacement only: moves the altitude reference at `rate_m_s` (up positive) for
+    /// `dt_s` (the ground station's altitude displacement, eq. 42 on the z axis, and its
+    /// return down after a dead end), at most at the take-off climb rate up and the landing
+    /// rate down, within [`min_displacement_altitude_m`, `max_altitude_m`]; nothing
+    /// otherwise.
     pub fn climb(&mut self, rate_m_s: f64, dt_s: f64) {
         self.climb_rate_m_s = 0.0;
         if self.mode != FlightMode::Displacement || !(rate_m_s.is_finite() && dt_s.is_finite()) {
             return;
         }
-        let rate = rate_m_s.clamp(0.0, self.config.climb_rate_m_s);
-        let next = (self.altitude_ref_m + rate * dt_s.max(0.0)).min(self.config.max_altitude_m);
-        if next > self.altitude_ref_m {
+        let c = &self.config;
+        let rate = rate_m_s.clamp(-c.descent_rate_m_s, c.climb_rate_m_s);
+        let here = self.altitude_ref_m;
+        let next = (here + rate * dt_s.max(0.0))
+            .min(c.max_altitude_m.max(here))
+            .max(c.min_displacement_altitude_m.min(here));
+        if next != here {
             self.climb_rate_m_s = rate;
         }
         self.altitude_ref_m = next;
@@ -252,14 +267,14 @@ mod climb_tests {
         m.request(ModeRequest::Start, 1.0).unwrap();
         m.climb(0.3, 1.0);
         assert!((m.update(0.0, 1.0, 1.0, 0.0).altitude_ref_m - 1.3).abs() < 1e-12);
-        // Never faster than the take-off climb rate, never down, never above the ceiling.
+        // Never faster than the take-off climb rate up, the landing rate down; never above
+        // the ceiling, never below the displacement's floor.
         let max = ModeConfig::default();
         m.climb(10.0, 1.0);
         assert!(
             (m.update(0.0, 1.3, 1.3, 0.0).altitude_ref_m - (1.3 + max.climb_rate_m_s)).abs()
                 < 1e-12
         );
-        m.climb(-1.0, 1.0);
         m.climb(f64::NAN, 1.0);
         assert!(
             (m.update(0.0, 1.8, 1.8, 0.0).altitude_ref_m - (1.3 + max.climb_rate_m_s)).abs()
@@ -270,6 +285,19 @@ mod climb_tests {
             m.update(0.0, 1.8, 1.8, 0.0).altitude_ref_m,
             max.max_altitude_m
         );
+        m.climb(-10.0, 1.0);
+        let out = m.update(0.0, 3.5, 3.5, 0.0);
+        assert!((out.altitude_ref_m - (max.max_altitude_m - max.descent_rate_m_s)).abs() < 1e-12);
+        assert_eq!(out.climb_rate_ref_m_s, -max.descent_rate_m_s);
+        m.climb(-0.3, 100.0);
+        assert_eq!(
+            m.update(0.0, 1.0, 1.0, 0.0).altitude_ref_m,
+            max.min_displacement_altitude_m
+        );
+        m.climb(-0.3, 1.0);
+        let out = m.update(0.0, 0.5, 0.5, 0.0);
+        assert_eq!(out.altitude_ref_m, max.min_displacement_altitude_m);
+        assert_eq!(out.climb_rate_ref_m_s, 0.0, "no rate once at the floor");
     }
 }
 

@@ -750,6 +750,47 @@ fn a_climb_or_its_clearance_at_the_ceiling_is_a_dead_end() {
 }
 
 #[test]
+fn a_dead_end_comes_back_down_to_the_altitude_the_climb_started_from() {
+    let at_altitude = |altitude_m: f64, alarms: Alarms| NavInputs {
+        altitude_m: Some(altitude_m),
+        ..moving(alarms)
+    };
+    // The climb starts at 1 m; S4 at 2.2 m, once settled.
+    let (mut n, t) = into(NavState::Altitude);
+    assert!(
+        run(
+            &mut n,
+            t + 10,
+            t + 100,
+            &at_altitude(1.0, Alarms::default())
+        )
+        .is_empty()
+    );
+    let transitions = run(&mut n, t + 2100, t + 2200, &at_altitude(2.2, alarm(4)));
+    assert_eq!(states(&transitions), [(NavState::DeadEnd, Cause::DeadEnd)]);
+    // Down at the climb rate, slowing over the last metre, then a hover at 1 m; the state
+    // stays a dead end throughout.
+    let rate = navigator().config.climb_rate_m_s;
+    for (altitude_m, down_m_s) in [(2.2, rate), (1.2, 0.2), (1.1, 0.1), (1.04, 0.0), (0.9, 0.0)] {
+        assert!(
+            run(
+                &mut n,
+                t + 2300,
+                t + 2310,
+                &at_altitude(altitude_m, Alarms::default())
+            )
+            .is_empty()
+        );
+        let climb = n.references().climb_rate_m_s;
+        assert!(
+            (climb + down_m_s).abs() < 1e-9,
+            "{climb} m/s at {altitude_m} m"
+        );
+        assert_eq!(n.state(), NavState::DeadEnd);
+    }
+}
+
+#[test]
 fn an_altitude_displacement_that_never_ends_is_bounded_in_time() {
     let (mut n, t) = into(NavState::Altitude);
     // into() entered Altitude at 4.52 s (S2 at 3.52 s, then the 1 s pause), t = 7.01 s; the

@@ -105,7 +105,8 @@ pub struct Guidance {
     /// Lateral flow reference V̄_OFy^d ref (eq. 40, decelerated by eq. 42), px/s.
     pub flow_ref_y_px_s: f64,
     /// Climb rate reference of the altitude displacement (eq. 42 on the z axis), m/s,
-    /// positive up; 0 outside it.
+    /// positive up; negative on the way back down to the flight altitude after a dead end;
+    /// 0 otherwise.
     pub climb_rate_ref_m_s: f64,
     /// `cam_d`'s focal length, px (from its frames' intrinsics): the scale between its flows
     /// and speeds over depth.
