@@ -14,6 +14,7 @@ use crate::control::anti_collision::AntiCollisionGains;
 use crate::control::attitude::AttitudeGains;
 use crate::control::attitude_trim::TrimConfig;
 use crate::control::flow_speed::FlowSpeedGains;
+use crate::control::level_observer::LevelObserverConfig;
 use crate::estimator::EstimatorConfig;
 use crate::failsafe::FailsafeConfig;
 use crate::guidance::GuidanceConfig;
@@ -46,6 +47,8 @@ pub struct VehicleConfig {
     pub anti_collision: AntiCollisionGains,
     /// `[guidance]`: which of the ground station's measurements the loops use.
     pub guidance: GuidanceConfig,
+    /// `[level_observer]`: the level the delay prediction learns in flight.
+    pub level_observer: LevelObserverConfig,
     /// `[modes]`: take-off and landing.
     pub modes: ModeConfig,
     /// `[failsafe]`: the IMU bounds.
@@ -66,6 +69,7 @@ impl VehicleConfig {
             self.flow_speed.validate(),
             self.anti_collision.validate(),
             self.guidance.validate(),
+            self.level_observer.validate(),
             self.modes.validate(),
             self.failsafe.validate(),
         ];

@@ -12,6 +12,7 @@
 
 use protocol::SimTime;
 use protocol::dronecan::msg::{RangeMeasurement, RawImu};
+use protocol::link::CameraId;
 use protocol::link::gcs_to_vehicle::{Command, Guidance, NavState, OperatorCommand};
 use protocol::link::vehicle_to_gcs::{CommandAck, Failsafe, FlightMode, LoopStats, Telemetry};
 
@@ -25,6 +26,7 @@ use crate::control::attitude::{AttitudeReference, angle_errors_rad, torques_nm};
 use crate::control::attitude_trim::AttitudeTrim;
 use crate::control::flow_prediction::{TiltIntegral, drag_per_s};
 use crate::control::flow_speed::FlowSpeedController;
+use crate::control::level_observer::LevelObserver;
 use crate::control::mixer::{Mixer, Wrench};
 use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
 use crate::failsafe::{GuidanceLossWatch, ImuGapWatch, LinkAction, LinkLossWatch, LinkState};
@@ -96,6 +98,7 @@ pub struct FlightController {
     altitude_trim: AltitudeTrim,
     guidance: GuidanceHold,
     tilt: TiltIntegral,
+    level: LevelObserver,
     mixer: Mixer,
     modes: Modes,
     gaps: ImuGapWatch,
@@ -130,6 +133,7 @@ impl FlightController {
             altitude_trim: AltitudeTrim::default(),
             guidance: GuidanceHold::new(config.guidance, drag_per_s(&config.airframe)),
             tilt: TiltIntegral::new(config.guidance.max_age_s),
+            level: LevelObserver::new(config.level_observer),
             mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
             modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
             gaps: ImuGapWatch::new(&config.failsafe),
@@ -221,7 +225,26 @@ impl FlightController {
     /// Takes the ground station's guidance (applied at the current step); false when it is
     /// older than the guidance held and was ignored.
     pub fn on_guidance(&mut self, guidance: &Guidance) -> bool {
-        self.guidance.on_guidance(guidance)
+        let applied = self.guidance.on_guidance(guidance);
+        // A flow measured in this frame (not the Kalman filter's prediction), in flight where
+        // the loop uses it: the level observer compares it with the last.
+        let depth_m = self.altitude_estimator.estimate().height_above_surface_m();
+        let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
+        if let (true, true, CameraId::Down, 0, Some(x), Some(y), Some(f)) = (
+            applied && flying,
+            depth_m >= self.config.guidance.min_altitude_m,
+            guidance.camera,
+            guidance.staleness_us,
+            guidance.flow_x_px_s,
+            guidance.flow_y_px_s,
+            guidance.down_focal_px,
+        ) {
+            let drag = drag_per_s(&self.config.airframe);
+            let capture = guidance.capture_us;
+            self.level
+                .on_flow(capture, (x, y), &self.tilt, f, depth_m, drag);
+        }
+        applied
     }
 
     /// A malformed or unusable uplink message was dropped.
@@ -464,9 +487,13 @@ impl FlightController {
             let depth_m = altitude.height_above_surface_m();
             // In every airborne mode, taking off and landing too: the attitude estimate
             // drifts after a hard braking, and with no flow to hold on, so would the vehicle.
-            let input = self
-                .guidance
-                .flow_input(t, depth_m, !displacing || held, &self.tilt);
+            let input = self.guidance.flow_input(
+                t,
+                depth_m,
+                !displacing || held,
+                &self.tilt,
+                self.level.level(),
+            );
             let tilt = self.flow_speed.update(&input, attitude.dt_s, depth_m);
             let pitch_rad = if frontal {
                 prevented_pitch_rad(
@@ -524,6 +551,7 @@ impl FlightController {
             self.flow_speed.reset();
             self.trim.reset();
             self.altitude_trim.reset();
+            self.level.reset();
             [0; 4]
         };
         self.commands

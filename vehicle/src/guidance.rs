@@ -145,7 +145,8 @@ impl GuidanceHold {
     }
 
     /// The speed loop's input at `now` and `altitude_m`: the fresh flows (carried to now with
-    /// `tilt` when `predict_delay`) and the ground station's references, or zero references
+    /// `tilt`, less the learnt `level`, when `predict_delay`) and the ground station's
+    /// references, or zero references
     /// when `hold_position` (the vehicle's own hover: before the operator's start, during a
     /// link-loss hover).
     pub fn flow_input(
@@ -154,14 +155,21 @@ impl GuidanceHold {
         altitude_m: f64,
         hold_position: bool,
         tilt: &TiltIntegral,
+        level: [f64; 2],
     ) -> FlowInput {
         let flow = self
             .fresh(self.flow, now)
             .filter(|_| altitude_m >= self.config.min_altitude_m)
             .map(|s| match self.focal_px {
-                Some(f) if self.config.predict_delay => {
-                    predicted_flow_px_s(s.value, s.capture, tilt, f, altitude_m, self.drag_per_s)
-                }
+                Some(f) if self.config.predict_delay => predicted_flow_px_s(
+                    s.value,
+                    s.capture,
+                    tilt,
+                    f,
+                    altitude_m,
+                    self.drag_per_s,
+                    level,
+                ),
                 _ => s.value,
             });
         let (ref_x_px_s, ref_y_px_s) = if hold_position {
@@ -228,17 +236,18 @@ mod tests {
     fn fresh_guidance_feeds_the_loop_with_its_references() {
         let mut h = GuidanceHold::new(GuidanceConfig::default(), [0.0; 2]);
         assert_eq!(
-            h.flow_input(at_ms(0), 1.0, false, &level()).flow_x_px_s,
+            h.flow_input(at_ms(0), 1.0, false, &level(), [0.0; 2])
+                .flow_x_px_s,
             None
         );
         assert!(h.on_guidance(&guidance(CameraId::Down, 100, 0)));
-        let input = h.flow_input(at_ms(300), 1.0, false, &level());
+        let input = h.flow_input(at_ms(300), 1.0, false, &level(), [0.0; 2]);
         assert_eq!(input.flow_x_px_s, Some(-40.0));
         assert_eq!(input.flow_y_px_s, Some(2.0));
         assert_eq!((input.ref_x_px_s, input.ref_y_px_s), (-50.0, 0.0));
         assert_eq!(h.state(), Some(NavState::Frontal));
         // The vehicle's own hover zeroes the references but keeps the measurement.
-        let hold = h.flow_input(at_ms(300), 1.0, true, &level());
+        let hold = h.flow_input(at_ms(300), 1.0, true, &level(), [0.0; 2]);
         assert_eq!((hold.ref_x_px_s, hold.flow_x_px_s), (0.0, Some(-40.0)));
         assert_eq!(h.eta_per_s(at_ms(300)), Some(0.3));
     }
@@ -249,19 +258,19 @@ mod tests {
         h.on_guidance(&guidance(CameraId::Down, 100, 0));
         // 0.5 s after its capture: still used; after: not.
         assert!(
-            h.flow_input(at_ms(600), 1.0, false, &level())
+            h.flow_input(at_ms(600), 1.0, false, &level(), [0.0; 2])
                 .flow_x_px_s
                 .is_some()
         );
         assert!(
-            h.flow_input(at_ms(601), 1.0, false, &level())
+            h.flow_input(at_ms(601), 1.0, false, &level(), [0.0; 2])
                 .flow_x_px_s
                 .is_none()
         );
         assert!(h.eta_per_s(at_ms(601)).is_none());
         // Below the altitude floor.
         assert!(
-            h.flow_input(at_ms(200), 0.2, false, &level())
+            h.flow_input(at_ms(200), 0.2, false, &level(), [0.0; 2])
                 .flow_x_px_s
                 .is_none()
         );
@@ -269,7 +278,7 @@ mod tests {
         let mut h = GuidanceHold::new(GuidanceConfig::default(), [0.0; 2]);
         h.on_guidance(&guidance(CameraId::Down, 1000, 600));
         assert!(
-            h.flow_input(at_ms(1050), 1.0, false, &level())
+            h.flow_input(at_ms(1050), 1.0, false, &level(), [0.0; 2])
                 .flow_x_px_s
                 .is_none()
         );
@@ -286,7 +295,7 @@ mod tests {
             tilt.push(at_ms(2 * k), 0.0, 0.1);
         }
         // 200 ms nose up since the capture at 100 ms, f = 160 px, 1 m up.
-        let input = h.flow_input(at_ms(300), 1.0, false, &tilt);
+        let input = h.flow_input(at_ms(300), 1.0, false, &tilt, [0.0; 2]);
         let expected = -40.0 + 160.0 * 9.80665 * 0.1f64.tan() * 0.2;
         assert!(
             (input.flow_x_px_s.unwrap() - expected).abs() < 0.1,
@@ -300,7 +309,8 @@ mod tests {
             ..h.clone()
         };
         assert_eq!(
-            off.flow_input(at_ms(300), 1.0, false, &tilt).flow_x_px_s,
+            off.flow_input(at_ms(300), 1.0, false, &tilt, [0.0; 2])
+                .flow_x_px_s,
             Some(-40.0)
         );
         assert_eq!(h.climb_rate_m_s(at_ms(500)), 0.3);
@@ -319,7 +329,8 @@ mod tests {
         old.flow_x_px_s = Some(99.0);
         assert!(!h.on_guidance(&old));
         assert_eq!(
-            h.flow_input(at_ms(250), 1.0, false, &level()).flow_x_px_s,
+            h.flow_input(at_ms(250), 1.0, false, &level(), [0.0; 2])
+                .flow_x_px_s,
             Some(-40.0)
         );
     }

@@ -22,6 +22,16 @@
 //! from the noise), and so are points whose flow is not radial within `max_flow_angle_rad`
 //! (tracking errors, as at an occluding edge: beside the `lateral` box, through 100 ms and
 //! 5 % loss, such points read η 0.4–0.9 /s in single frames, a false S_o).
+//!
+//! Beside the path. The other way round, the dominant surface may lie beside the path: in a
+//! gap 1.4 m wide between a box and a side wall, the fit settled on the surfaces at the
+//! mesh's sides (η 0.27 /s, 1.9 m at 0.5 m/s) while nothing lay ahead (η 0.02 /s in truth),
+//! and S_o stopped the vehicle in the gap, twice, until it climbed the box instead
+//! (evaluation world `corridors-1049`). The fit's own points tell: at its depth V / η each
+//! lies (x_i, y_i) V / (η f) across; when fewer than `min_points` of them are within the
+//! cross-section, the surface is beside the path ([`surface_in_path`]), and S_o takes the
+//! path's η alone (none: S_o keeps its state). The η sent for eq. 41 stays the dominant
+//! surface's, so the vehicle still slows between the two.
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -172,6 +182,34 @@ pub fn path_eta(
     Some(median(in_path))
 }
 
+/// Whether the dominant surface (η `eta_per_s`, its points `inliers` of `samples`) lies in
+/// the vehicle's path: `min_points` of its points or more within the cross-section at its
+/// depth V / η; `None` when the vehicle is not flying ahead or the surface is not closing.
+pub fn surface_in_path(
+    samples: &[FlowSample],
+    inliers: &[bool],
+    eta_per_s: f64,
+    focal_px: f64,
+    velocity: Velocity,
+    config: &PathConfig,
+) -> Option<bool> {
+    if !(velocity.ahead(config) && focal_px > 0.0 && eta_per_s.is_finite() && eta_per_s > 0.0) {
+        return None;
+    }
+    let metres_per_px = velocity.forward_m_s / eta_per_s / focal_px;
+    let inside = samples
+        .iter()
+        .zip(inliers)
+        .filter(|(s, kept)| {
+            let across = s.position_px * metres_per_px;
+            **kept
+                && across.x.abs() <= config.half_width_m
+                && across.y.abs() <= config.half_height_m
+        })
+        .count();
+    Some(inside >= config.min_points)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -255,6 +293,45 @@ mod tests {
                 AHEAD,
                 &PathConfig::default()
             ),
+            None
+        );
+    }
+
+    #[test]
+    fn a_surface_ahead_is_in_the_path_and_one_beside_it_is_not() {
+        let config = PathConfig::default();
+        let all = |samples: &[FlowSample]| vec![true; samples.len()];
+        // A wall across the way 2 m ahead: its points in the middle are in the path.
+        let wall = mesh(2.0, f64::INFINITY, [0.0, 0.0]);
+        let eta = SPEED_M_S / 2.0;
+        let inliers = all(&wall);
+        assert_eq!(
+            surface_in_path(&wall, &inliers, eta, FOCAL_PX, AHEAD, &config),
+            Some(true)
+        );
+        // The same surface, its points only those more than 60 px to the side (a side wall
+        // and a box's face at the mesh's rims, the middle far): beside the path.
+        let inliers: Vec<bool> = wall.iter().map(|s| s.position_px.x.abs() > 60.0).collect();
+        assert_eq!(
+            surface_in_path(&wall, &inliers, eta, FOCAL_PX, AHEAD, &config),
+            Some(false)
+        );
+        // Nearer, the same columns are within the cross-section (0.45 m at 1 m is 72 px).
+        assert_eq!(
+            surface_in_path(&wall, &inliers, SPEED_M_S / 0.7, FOCAL_PX, AHEAD, &config),
+            Some(true)
+        );
+        // Not flying ahead, or a surface that is not closing: not judged.
+        let climbing = Velocity {
+            crossing_m_s: [0.0, 0.5],
+            ..AHEAD
+        };
+        assert_eq!(
+            surface_in_path(&wall, &inliers, eta, FOCAL_PX, climbing, &config),
+            None
+        );
+        assert_eq!(
+            surface_in_path(&wall, &inliers, 0.0, FOCAL_PX, AHEAD, &config),
             None
         );
     }

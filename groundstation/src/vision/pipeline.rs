@@ -29,7 +29,7 @@ use super::flow::{FlowError, FlowField, FlowTracker};
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
 use super::passage::{Motion, passage};
-use super::path::{Velocity, path_eta};
+use super::path::{Velocity, path_eta, surface_in_path};
 use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
 use super::speed_compensation::SpeedCompensation;
@@ -356,15 +356,29 @@ impl Pipeline {
         let sure = fit
             .as_ref()
             .filter(|f| f.eta_std_per_s <= max_eta_std_per_s);
-        // η of the dominant surface (eq. 19), or of a nearer one in the vehicle's path.
-        let path = sure.filter(|_| self.config.path.enabled).and_then(|f| {
+        // η of the dominant surface (eq. 19), or of a nearer one in the vehicle's path; for
+        // S_o, the path's alone when the dominant surface lies beside it.
+        let [lateral, climb] = self.avoidance_speeds_m_s;
+        let velocity = self.forward_speed_m_s.zip(lateral).zip(climb).map(
+            |((forward_m_s, lateral), climb)| Velocity {
+                forward_m_s,
+                crossing_m_s: [lateral, climb],
+            },
+        );
+        let judged = sure.filter(|_| self.config.path.enabled).zip(velocity);
+        let path = judged.and_then(|(f, velocity)| {
             let focus = f.focus_px.unwrap_or_else(Vector2::zeros);
-            let [lateral, climb] = self.avoidance_speeds_m_s;
-            let velocity = Velocity {
-                forward_m_s: self.forward_speed_m_s?,
-                crossing_m_s: [lateral?, climb?],
-            };
             path_eta(&derotated, focus, focal, velocity, &self.config.path)
+        });
+        let beside = judged.is_some_and(|(f, velocity)| {
+            surface_in_path(
+                &derotated,
+                &f.inliers,
+                f.eta_per_s,
+                focal,
+                velocity,
+                &self.config.path,
+            ) == Some(false)
         });
         let eta = sure.map(|f| {
             let nearer = self.config.path.nearer_ratio;
@@ -373,7 +387,12 @@ impl Pipeline {
                 .unwrap_or(f.eta_per_s);
             eta_ahead(nearest, field.dt_s / 2.0)
         });
-        let obstacle = match eta {
+        let alarm_eta = if beside {
+            path.map(|p| eta_ahead(p, field.dt_s / 2.0))
+        } else {
+            eta
+        };
+        let obstacle = match alarm_eta {
             Some(eta) => self
                 .obstacle
                 .update(t_s, eta)

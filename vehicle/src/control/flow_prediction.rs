@@ -63,16 +63,27 @@ impl TiltIntegral {
     /// ∫(tan θ, −tan φ) dt from `since` to the last step, s, and that span, s; `None` when
     /// `since` is older than the history kept.
     pub fn since(&self, since: SimTime) -> Option<(f64, f64, f64)> {
-        let &(now, ix_now, iy_now) = self.steps.back()?;
+        let &(now, ..) = self.steps.back()?;
+        self.between(since, now)
+    }
+
+    /// ∫(tan θ, −tan φ) dt from `from` to `to`, s, and that span, s; `None` when `from` is
+    /// older than the history kept or after `to`.
+    pub fn between(&self, from: SimTime, to: SimTime) -> Option<(f64, f64, f64)> {
         let first = self.steps.front()?.0;
-        if since < first {
+        if from < first || to < from {
             return None;
         }
-        // The last step at or before `since` (the attitude is held between steps).
-        let k = self.steps.partition_point(|(t, ..)| *t <= since);
-        let &(_, ix, iy) = self.steps.get(k.saturating_sub(1))?;
-        let span_s = now.as_micros().saturating_sub(since.as_micros()) as f64 * 1e-6;
-        Some((ix_now - ix, iy_now - iy, span_s))
+        // The last step at or before each (the attitude is held between steps).
+        let at = |t: SimTime| {
+            let k = self.steps.partition_point(|(s, ..)| *s <= t);
+            self.steps
+                .get(k.saturating_sub(1))
+                .map(|&(_, ix, iy)| (ix, iy))
+        };
+        let ((ix_from, iy_from), (ix_to, iy_to)) = (at(from)?, at(to)?);
+        let span_s = to.as_micros().saturating_sub(from.as_micros()) as f64 * 1e-6;
+        Some((ix_to - ix_from, iy_to - iy_from, span_s))
     }
 }
 
@@ -85,8 +96,10 @@ pub fn drag_per_s(airframe: &Airframe) -> [f64; 2] {
 }
 
 /// The flows `measured_px_s` of the frame captured at `capture`, carried to the last step of
-/// `tilt` at height `depth_m` with focal length `focal_px` and drag `drag_per_s`; unchanged
-/// when the history does not reach back to the capture or the depth is not positive.
+/// `tilt` at height `depth_m` with focal length `focal_px` and drag `drag_per_s`, the tilt
+/// taken less `level` (the [`super::level_observer`]'s, in the integral's (tan θ, −tan φ));
+/// unchanged when the history does not reach back to the capture or the depth is not
+/// positive.
 pub fn predicted_flow_px_s(
     measured_px_s: (f64, f64),
     capture: SimTime,
@@ -94,12 +107,13 @@ pub fn predicted_flow_px_s(
     focal_px: f64,
     depth_m: f64,
     drag_per_s: [f64; 2],
+    level: [f64; 2],
 ) -> (f64, f64) {
     let gain = focal_px * Airframe::GRAVITY_M_S2 / depth_m;
     match tilt.since(capture) {
         Some((ix, iy, span_s)) if gain.is_finite() && depth_m > 0.0 => (
-            measured_px_s.0 * (1.0 - drag_per_s[0] * span_s) + gain * ix,
-            measured_px_s.1 * (1.0 - drag_per_s[1] * span_s) + gain * iy,
+            measured_px_s.0 * (1.0 - drag_per_s[0] * span_s) + gain * (ix - level[0] * span_s),
+            measured_px_s.1 * (1.0 - drag_per_s[1] * span_s) + gain * (iy - level[1] * span_s),
         ),
         _ => measured_px_s,
     }
@@ -120,7 +134,15 @@ mod tests {
         for k in 0..=100 {
             tilt.push(at_ms(2 * k), 0.0, 0.1);
         }
-        let (x, y) = predicted_flow_px_s((-40.0, 5.0), at_ms(50), &tilt, 160.0, 1.0, [0.0; 2]);
+        let (x, y) = predicted_flow_px_s(
+            (-40.0, 5.0),
+            at_ms(50),
+            &tilt,
+            160.0,
+            1.0,
+            [0.0; 2],
+            [0.0; 2],
+        );
         let expected = -40.0 + 160.0 * Airframe::GRAVITY_M_S2 * 0.1f64.tan() * 0.15;
         assert!((x - expected).abs() < 1e-9, "{x} vs {expected}");
         assert_eq!(y, 5.0);
@@ -136,7 +158,8 @@ mod tests {
         for k in 0..=100 {
             tilt.push(at_ms(2 * k), 0.0, pitch);
         }
-        let (x, _) = predicted_flow_px_s((-40.0, 0.0), at_ms(50), &tilt, 160.0, 1.0, drag);
+        let (x, _) =
+            predicted_flow_px_s((-40.0, 0.0), at_ms(50), &tilt, 160.0, 1.0, drag, [0.0; 2]);
         assert!((x + 40.0).abs() < 1e-9, "{x}");
     }
 
@@ -146,7 +169,8 @@ mod tests {
         for k in 0..=50 {
             tilt.push(at_ms(2 * k), 0.05, 0.0);
         }
-        let (x, y) = predicted_flow_px_s((0.0, 0.0), at_ms(0), &tilt, 160.0, 2.0, [0.3; 2]);
+        let (x, y) =
+            predicted_flow_px_s((0.0, 0.0), at_ms(0), &tilt, 160.0, 2.0, [0.3; 2], [0.0; 2]);
         let expected = -80.0 * Airframe::GRAVITY_M_S2 * 0.05f64.tan() * 0.1;
         assert!(x.abs() < 1e-12 && (y - expected).abs() < 1e-9, "{y}");
     }
@@ -161,13 +185,39 @@ mod tests {
         assert!(tilt.since(at_ms(50)).is_none());
         assert!(tilt.since(at_ms(150)).is_some());
         assert_eq!(
-            predicted_flow_px_s((1.0, 2.0), at_ms(50), &tilt, 160.0, 1.0, [0.3; 2]),
+            predicted_flow_px_s((1.0, 2.0), at_ms(50), &tilt, 160.0, 1.0, [0.3; 2], [0.0; 2]),
             (1.0, 2.0)
         );
         assert_eq!(
-            predicted_flow_px_s((1.0, 2.0), at_ms(150), &tilt, 160.0, 0.0, [0.3; 2]),
+            predicted_flow_px_s(
+                (1.0, 2.0),
+                at_ms(150),
+                &tilt,
+                160.0,
+                0.0,
+                [0.3; 2],
+                [0.0; 2]
+            ),
             (1.0, 2.0)
         );
         assert_eq!(TiltIntegral::new(1.0).since(at_ms(0)), None);
+        assert_eq!(tilt.between(at_ms(180), at_ms(150)), None);
+    }
+
+    #[test]
+    fn a_level_taken_off_the_tilt_predicts_no_change_where_it_is_the_tilt_held() {
+        // Held 0.01 rad nose down where that is the vehicle's level (the estimator's).
+        let mut tilt = TiltIntegral::new(1.0);
+        for k in 0..=100 {
+            tilt.push(at_ms(2 * k), 0.0, 0.01);
+        }
+        let level = [0.01f64.tan(), 0.0];
+        let (x, y) = predicted_flow_px_s((0.0, 0.0), at_ms(50), &tilt, 160.0, 1.0, [0.3; 2], level);
+        assert!(x.abs() < 1e-9 && y == 0.0, "{x} {y}");
+        // Between two steps: 0.01 rad for 60 ms.
+        let (ix, iy, span) = tilt.between(at_ms(100), at_ms(160)).unwrap();
+        assert!(
+            (ix - 0.01f64.tan() * 0.06).abs() < 1e-12 && iy == 0.0 && (span - 0.06).abs() < 1e-12
+        );
     }
 }
