@@ -48,8 +48,8 @@ pub struct PathConfig {
     /// it passes the pillar and the low wall that the dominant surface misses
     /// (`corridors-1006`, `-1012`) and fails as many others (slides that creep along a box
     /// in a gap, `-1031`; a box edge grazed, `-1056`): success 53/60 and crash-free 56/60
-    /// either way (and the `lateral` scenario through 100 ms and 5 % loss raised a false
-    /// S_o beside its box).
+    /// either way, 53/60 and 55/60 with S_o on the path alone beside it (README; and the
+    /// `lateral` scenario through 100 ms and 5 % loss raised a false S_o beside its box).
     pub enabled: bool,
     /// Half the width of the way the vehicle sweeps, its reach and a margin, m.
     pub half_width_m: f64,

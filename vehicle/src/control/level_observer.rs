@@ -32,7 +32,11 @@ const SECTION: &str = "level_observer";
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LevelObserverConfig {
-    /// Whether the prediction learns the level (`false`: the estimator's level, as before).
+    /// Whether the prediction learns the level; off by default: over the 60 evaluation
+    /// worlds it took the hover's lateral flow in `corridors-1029` from 0.77 to 0.44 px/s
+    /// and the hover drift after take-off down in 37 of 44 worlds (median 0.304 to 0.297
+    /// m), but changed no outcome for the better (the level there ramps at 0.1 mrad/s,
+    /// which the flow loop's PI follows with a steady error; see the README).
     pub enabled: bool,
     /// τ, s: long against a manoeuvre's transients, short against the level's wander.
     pub time_constant_s: f64,
@@ -45,7 +49,7 @@ pub struct LevelObserverConfig {
 impl Default for LevelObserverConfig {
     fn default() -> Self {
         Self {
-            enabled: true,
+            enabled: false,
             time_constant_s: 10.0,
             max_level_rad: 0.05,
             max_interval_s: 0.2,
@@ -169,9 +173,16 @@ mod tests {
         }
     }
 
+    fn on() -> LevelObserverConfig {
+        LevelObserverConfig {
+            enabled: true,
+            ..LevelObserverConfig::default()
+        }
+    }
+
     #[test]
     fn it_learns_the_tilt_the_vehicle_holds_still_at() {
-        let mut o = LevelObserver::new(LevelObserverConfig::default());
+        let mut o = LevelObserver::new(on());
         let mut tilt = TiltIntegral::new(1.0);
         let (mut flow, mut t_ms) = ((0.0, 0.0), 0);
         // The estimator reads level where the vehicle is tilted 3 mrad nose down and 2 mrad
@@ -220,17 +231,14 @@ mod tests {
             tilt.push(at_ms(k), 0.0, 0.01);
         }
         // A gap wider than max_interval_s.
-        let mut o = LevelObserver::new(LevelObserverConfig::default());
+        let mut o = LevelObserver::new(on());
         o.on_flow(at_ms(100), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
         o.on_flow(at_ms(400), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
         assert_eq!(o.level(), [0.0; 2]);
         // Consecutive: learnt.
         o.on_flow(at_ms(433), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
         assert!(o.level()[0] > 0.0);
-        let mut off = LevelObserver::new(LevelObserverConfig {
-            enabled: false,
-            ..LevelObserverConfig::default()
-        });
+        let mut off = LevelObserver::new(LevelObserverConfig::default());
         off.on_flow(at_ms(100), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
         off.on_flow(at_ms(133), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
         assert_eq!(off.level(), [0.0; 2]);
