@@ -832,60 +832,59 @@ mod tests {
             .collect()
     }
 
-    #[test]
-    fn a_frontal_displacement_without_a_fresh_eta_holds_until_eta_is_back() {
+    /// Taken off to 1 m and started: in displacement at 6 s.
+    fn displacing() -> FlightController {
         let mut f = controller();
         f.on_imu(&level_imu(0));
         f.request(ModeRequest::Arm).unwrap();
         f.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
         fly(&mut f, 2000, 6_000_000);
         assert_eq!(f.request(ModeRequest::Start), Ok(FlightMode::Displacement));
-        // Frames every 33 ms with η: flying ahead.
-        let mut t_us = 6_000_000;
-        let mut step = |f: &mut FlightController, until_us: u64, eta: bool| {
-            while t_us < until_us {
-                f.on_guidance(&frontal_guidance(t_us, eta));
-                f.on_guidance(&down_guidance(t_us + 1000));
-                fly(f, t_us, t_us + 34_000);
-                t_us += 34_000;
+        f
+    }
+
+    /// A frame of each camera every 34 ms from `t_us` to `until_us`, heard, flying between:
+    /// `cam_f`'s with η when `eta`, `cam_d`'s with its flow when `flow`.
+    fn frames(f: &mut FlightController, t_us: &mut u64, until_us: u64, eta: bool, flow: bool) {
+        while *t_us < until_us {
+            f.on_guidance(&frontal_guidance(*t_us, eta));
+            let mut g = down_guidance(*t_us + 1000);
+            if !flow {
+                (g.flow_x_px_s, g.flow_y_px_s) = (None, None);
             }
-        };
-        step(&mut f, 7_000_000, true);
+            f.on_guidance(&g);
+            f.uplink_heard();
+            fly(f, *t_us, *t_us + 34_000);
+            *t_us += 34_000;
+        }
+    }
+
+    #[test]
+    fn a_frontal_displacement_without_a_fresh_eta_holds_until_eta_is_back() {
+        let mut f = displacing();
+        // Frames with η: flying ahead.
+        let mut t_us = 6_000_000;
+        frames(&mut f, &mut t_us, 7_000_000, true, true);
         assert!(frontal_holds(&mut f).is_empty());
         // η unknown from now on: once the last η is older than max_age_s (0.5 s), hold.
-        step(&mut f, 7_400_000, false);
+        frames(&mut f, &mut t_us, 7_400_000, false, true);
         assert!(frontal_holds(&mut f).is_empty(), "held before η went stale");
-        step(&mut f, 8_000_000, false);
+        frames(&mut f, &mut t_us, 8_000_000, false, true);
         assert_eq!(frontal_holds(&mut f), [true]);
         assert_eq!(f.status().mode, FlightMode::Displacement);
         // η back: on again.
-        step(&mut f, 8_200_000, true);
+        frames(&mut f, &mut t_us, 8_200_000, true, true);
         assert_eq!(frontal_holds(&mut f), [false]);
     }
 
     #[test]
     fn a_station_heard_without_fresh_flow_makes_the_vehicle_hover_then_land() {
-        let mut f = controller();
-        f.on_imu(&level_imu(0));
-        f.request(ModeRequest::Arm).unwrap();
-        f.request(ModeRequest::TakeOff { altitude_m: 1.0 }).unwrap();
-        fly(&mut f, 2000, 6_000_000);
-        assert_eq!(f.request(ModeRequest::Start), Ok(FlightMode::Displacement));
-        // Frames every 34 ms, heard; with the flow of cam_d, or without it (the vision
-        // stalled, the station still sending).
+        let mut f = displacing();
+        // Frames heard with the flow of cam_d, then without it (the vision stalled, the
+        // station still sending).
         let mut t_us = 6_000_000;
         let mut step = |f: &mut FlightController, until_us: u64, flow: bool| {
-            while t_us < until_us {
-                f.on_guidance(&frontal_guidance(t_us, true));
-                let mut g = down_guidance(t_us + 1000);
-                if !flow {
-                    (g.flow_x_px_s, g.flow_y_px_s) = (None, None);
-                }
-                f.on_guidance(&g);
-                f.uplink_heard();
-                fly(f, t_us, t_us + 34_000);
-                t_us += 34_000;
-            }
+            frames(f, &mut t_us, until_us, true, flow);
         };
         step(&mut f, 7_000_000, true);
         step(&mut f, 8_900_000, false);

@@ -37,6 +37,14 @@ fn moving(alarms: Alarms) -> NavInputs {
     }
 }
 
+/// Moving at `altitude_m`.
+fn at_altitude(altitude_m: f64, alarms: Alarms) -> NavInputs {
+    NavInputs {
+        altitude_m: Some(altitude_m),
+        ..moving(alarms)
+    }
+}
+
 fn s_o() -> Alarms {
     Alarms {
         s_o: true,
@@ -696,10 +704,6 @@ fn an_altitude_displacement_ends_in_a_dead_end_at_its_climb_bound_or_under_a_sur
 
 #[test]
 fn a_climb_or_its_clearance_at_the_ceiling_is_a_dead_end() {
-    let at_altitude = |altitude_m: f64, alarms: Alarms| NavInputs {
-        altitude_m: Some(altitude_m),
-        ..moving(alarms)
-    };
     // Climbing from 2.5 m: under the 3.4 m ceiling nothing, at it a dead end.
     let (mut n, t) = into(NavState::Altitude);
     assert!(
@@ -751,10 +755,6 @@ fn a_climb_or_its_clearance_at_the_ceiling_is_a_dead_end() {
 
 #[test]
 fn a_dead_end_comes_back_down_to_the_altitude_the_climb_started_from() {
-    let at_altitude = |altitude_m: f64, alarms: Alarms| NavInputs {
-        altitude_m: Some(altitude_m),
-        ..moving(alarms)
-    };
     // The climb starts at 1 m; S4 at 2.2 m, once settled.
     let (mut n, t) = into(NavState::Altitude);
     assert!(

@@ -189,33 +189,16 @@ mod tests {
         // right: holding its level drifts; held still at 3 mrad (the loop's integral), the
         // observer learns it within a few τ, through a cruise and a stop.
         let true_level = [0.003f64.tan(), -(0.002f64.tan())];
-        fly(
-            &mut o,
-            &mut tilt,
-            &mut flow,
-            &mut t_ms,
-            5.0,
-            (-0.02, 0.0),
-            true_level,
-        );
-        fly(
-            &mut o,
-            &mut tilt,
-            &mut flow,
-            &mut t_ms,
-            5.0,
-            (0.03, 0.0),
-            true_level,
-        );
-        fly(
-            &mut o,
-            &mut tilt,
-            &mut flow,
-            &mut t_ms,
-            40.0,
-            (0.003, 0.002),
-            true_level,
-        );
+        let legs = [
+            (5.0, (-0.02, 0.0)),
+            (5.0, (0.03, 0.0)),
+            (40.0, (0.003, 0.002)),
+        ];
+        for (seconds, attitude) in legs {
+            fly(
+                &mut o, &mut tilt, &mut flow, &mut t_ms, seconds, attitude, true_level,
+            );
+        }
         let level = o.level();
         assert!((level[0] - true_level[0]).abs() < 2e-4, "{level:?}");
         assert!((level[1] - true_level[1]).abs() < 2e-4, "{level:?}");
