@@ -30,8 +30,9 @@
 //! (evaluation world `corridors-1049`). The fit's own points tell: at its depth V / η each
 //! lies (x_i, y_i) V / (η f) across; when fewer than `min_points` of them are within the
 //! cross-section, the surface is beside the path ([`surface_in_path`]), and S_o takes the
-//! path's η alone (none: S_o keeps its state). The η sent for eq. 41 stays the dominant
-//! surface's, so the vehicle still slows between the two.
+//! path's η alone (none: S_o keeps its state). Only points whose own η_i is the surface's
+//! count: near the focus every fit keeps a far surface's small flows. The η sent for eq. 41
+//! stays the dominant surface's, so the vehicle still slows between the two.
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -182,13 +183,19 @@ pub fn path_eta(
     Some(median(in_path))
 }
 
-/// Whether the dominant surface (η `eta_per_s`, its points `inliers` of `samples`) lies in
-/// the vehicle's path: `min_points` of its points or more within the cross-section at its
-/// depth V / η; `None` when the vehicle is not flying ahead or the surface is not closing.
+/// Whether the dominant surface (η `eta_per_s`, its points `inliers` of `samples`, the focus
+/// `focus_px`) lies in the vehicle's path: `min_points` of its points or more within the
+/// cross-section at its depth V / η; `None` when the vehicle is not flying ahead or the
+/// surface is not closing. A point counts as the surface's only where its own η_i (as in
+/// [`path_eta`]) is within `nearer_ratio` of the surface's: near the focus a far surface's
+/// flows are as small as any fit expects there, and so are kept by every fit (in
+/// `corridors-1049` the far end wall's points in the middle of the view were kept by the
+/// fit of the surfaces at the sides, and the surface read as in the path).
 pub fn surface_in_path(
     samples: &[FlowSample],
     inliers: &[bool],
     eta_per_s: f64,
+    focus_px: Vector2<f64>,
     focal_px: f64,
     velocity: Velocity,
     config: &PathConfig,
@@ -201,8 +208,13 @@ pub fn surface_in_path(
         .iter()
         .zip(inliers)
         .filter(|(s, kept)| {
+            let offset = s.position_px - focus_px;
+            let distance2 = offset.norm_squared();
+            let own_eta = s.flow_px_s.dot(&offset) / distance2;
             let across = s.position_px * metres_per_px;
             **kept
+                && distance2 >= config.min_offset_px * config.min_offset_px
+                && own_eta * config.nearer_ratio >= eta_per_s
                 && across.x.abs() <= config.half_width_m
                 && across.y.abs() <= config.half_height_m
         })
@@ -306,20 +318,65 @@ mod tests {
         let eta = SPEED_M_S / 2.0;
         let inliers = all(&wall);
         assert_eq!(
-            surface_in_path(&wall, &inliers, eta, FOCAL_PX, AHEAD, &config),
+            surface_in_path(
+                &wall,
+                &inliers,
+                eta,
+                Vector2::zeros(),
+                FOCAL_PX,
+                AHEAD,
+                &config
+            ),
             Some(true)
         );
         // The same surface, its points only those more than 60 px to the side (a side wall
         // and a box's face at the mesh's rims, the middle far): beside the path.
         let inliers: Vec<bool> = wall.iter().map(|s| s.position_px.x.abs() > 60.0).collect();
         assert_eq!(
-            surface_in_path(&wall, &inliers, eta, FOCAL_PX, AHEAD, &config),
+            surface_in_path(
+                &wall,
+                &inliers,
+                eta,
+                Vector2::zeros(),
+                FOCAL_PX,
+                AHEAD,
+                &config
+            ),
             Some(false)
         );
-        // Nearer, the same columns are within the cross-section (0.45 m at 1 m is 72 px).
+        // Nearer, the same columns are within the cross-section (0.45 m at 0.7 m is 103 px).
+        let near = mesh(0.7, f64::INFINITY, [0.0, 0.0]);
         assert_eq!(
-            surface_in_path(&wall, &inliers, SPEED_M_S / 0.7, FOCAL_PX, AHEAD, &config),
+            surface_in_path(
+                &near,
+                &inliers,
+                SPEED_M_S / 0.7,
+                Vector2::zeros(),
+                FOCAL_PX,
+                AHEAD,
+                &config
+            ),
             Some(true)
+        );
+        // A pillar 2 m ahead beside the path, the far wall at 12 m behind: a fit of the
+        // pillar that also keeps the middle's points (their flows are small, as any fit
+        // expects near the focus) is still beside the path.
+        let pillar = mesh(12.0, 2.0, [0.9, 1.2]);
+        let kept: Vec<bool> = pillar
+            .iter()
+            .map(|s| s.position_px.x > 60.0 || s.position_px.norm() < 40.0)
+            .collect();
+        assert_eq!(
+            surface_in_path(
+                &pillar,
+                &kept,
+                eta,
+                Vector2::zeros(),
+                FOCAL_PX,
+                AHEAD,
+                &config
+            ),
+            Some(false)
         );
         // Not flying ahead, or a surface that is not closing: not judged.
         let climbing = Velocity {
@@ -327,11 +384,27 @@ mod tests {
             ..AHEAD
         };
         assert_eq!(
-            surface_in_path(&wall, &inliers, eta, FOCAL_PX, climbing, &config),
+            surface_in_path(
+                &wall,
+                &inliers,
+                eta,
+                Vector2::zeros(),
+                FOCAL_PX,
+                climbing,
+                &config
+            ),
             None
         );
         assert_eq!(
-            surface_in_path(&wall, &inliers, 0.0, FOCAL_PX, AHEAD, &config),
+            surface_in_path(
+                &wall,
+                &inliers,
+                0.0,
+                Vector2::zeros(),
+                FOCAL_PX,
+                AHEAD,
+                &config
+            ),
             None
         );
     }

@@ -375,6 +375,7 @@ impl Pipeline {
                 &derotated,
                 &f.inliers,
                 f.eta_per_s,
+                f.focus_px.unwrap_or_else(Vector2::zeros),
                 focal,
                 velocity,
                 &self.config.path,
