@@ -445,9 +445,6 @@ pub struct Navigator {
     deviation: [f64; 2],
     displacement_since: SimTime,
     ramp: f64,
-    /// The references' factor at the vehicle's height (`speed_height_m` over the altitude,
-    /// at most 1).
-    height_scale: f64,
     /// The vehicle's altitude at the last step, m.
     altitude_m: Option<f64>,
     /// The time of the last step.
@@ -475,7 +472,6 @@ impl Navigator {
             deviation: [0.0; 2],
             displacement_since: SimTime::ZERO,
             ramp: 1.0,
-            height_scale: 1.0,
             altitude_m: None,
             last_step: None,
         })
@@ -510,7 +506,7 @@ impl Navigator {
         let c = &self.config;
         match self.phase {
             Phase::Frontal => References {
-                flow_x_px_s: -c.cruise_flow_px_s * self.ramp * self.height_scale,
+                flow_x_px_s: -c.cruise_flow_px_s * self.ramp * self.height_scale(),
                 ..References::default()
             },
             Phase::Lateral { side, .. }
@@ -518,7 +514,7 @@ impl Navigator {
                 of: Avoidance::Lateral(side),
                 ..
             } => {
-                let decelerated = (c.lateral_flow_px_s * self.ramp * self.height_scale
+                let decelerated = (c.lateral_flow_px_s * self.ramp * self.height_scale()
                     - c.k_av_lateral * self.deviation[0].abs())
                 .max(0.0);
                 References {
@@ -549,6 +545,13 @@ impl Navigator {
         }
     }
 
+    /// The references' factor at the vehicle's height: `speed_height_m` over the altitude,
+    /// at most 1 (1 before the altitude is known).
+    fn height_scale(&self) -> f64 {
+        self.altitude_m
+            .map_or(1.0, |h| (self.config.speed_height_m / h).min(1.0))
+    }
+
     /// One step at station time `t`.
     pub fn update(&mut self, t: SimTime, inputs: &NavInputs) -> Step {
         let mut step = Step::default();
@@ -557,7 +560,6 @@ impl Navigator {
         }
         self.track_stop(t, inputs.down_flow_px_s);
         if let Some(h) = inputs.altitude_m.filter(|h| h.is_finite() && *h > 0.0) {
-            self.height_scale = (self.config.speed_height_m / h).min(1.0);
             self.altitude_m = Some(h);
         }
         let dt_s = self

@@ -135,13 +135,6 @@ pub struct Perception {
     eta_known_at: Option<SimTime>,
 }
 
-fn index(camera: CameraId) -> usize {
-    match camera {
-        CameraId::Front => 0,
-        CameraId::Down => 1,
-    }
-}
-
 fn micros(ms: f64) -> Duration {
     Duration::from_micros((ms * 1e3).round() as u64)
 }
@@ -215,7 +208,7 @@ impl Perception {
         let t = self.nav_time;
         let timeout = micros(self.config.frame_timeout_ms);
         let fresh = |camera: CameraId| {
-            self.tracks[index(camera)]
+            self.tracks[camera.index()]
                 .last_measured
                 .is_some_and(|m| t <= m + timeout + timeout)
         };
@@ -260,7 +253,7 @@ impl Perception {
         frame: &CameraFrame,
         arrival: SimTime,
     ) -> Result<Guidance, FrameRejected> {
-        let track = &mut self.tracks[index(frame.camera)];
+        let track = &mut self.tracks[frame.camera.index()];
         if let Some((seq, capture, _)) = track.last_frame {
             if frame.capture <= capture {
                 self.stats.out_of_order += 1;
@@ -302,7 +295,7 @@ impl Perception {
                 return Err(FrameRejected::Pipeline(e));
             }
         };
-        let track = &mut self.tracks[index(frame.camera)];
+        let track = &mut self.tracks[frame.camera.index()];
         if measured {
             self.stats.measured += 1;
             track.last_measured = Some(frame.capture);
@@ -362,7 +355,7 @@ impl Perception {
         let timeout = micros(self.config.frame_timeout_ms);
         let mut out = Vec::new();
         for camera in [CameraId::Front, CameraId::Down] {
-            let track = &mut self.tracks[index(camera)];
+            let track = &mut self.tracks[camera.index()];
             let Some((seq, capture, arrival)) = track.last_frame else {
                 continue;
             };
@@ -380,7 +373,7 @@ impl Perception {
     /// The guidance for `camera`'s frame `seq` captured at `capture`, stamped `t`, its
     /// staleness counted up to the capture.
     fn guidance(&self, camera: CameraId, seq: u32, capture: SimTime, t: SimTime) -> Guidance {
-        let staleness_us = self.tracks[index(camera)]
+        let staleness_us = self.tracks[camera.index()]
             .last_measured
             .map_or(capture.as_micros(), |m| {
                 capture.as_micros().saturating_sub(m.as_micros())

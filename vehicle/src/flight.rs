@@ -133,7 +133,7 @@ impl FlightController {
             altitude_trim: AltitudeTrim::default(),
             guidance: GuidanceHold::new(config.guidance, drag_per_s(&config.airframe)),
             tilt: TiltIntegral::new(config.guidance.max_age_s),
-            level: LevelObserver::new(config.level_observer),
+            level: LevelObserver::new(config.level_observer, drag_per_s(&config.airframe)),
             mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
             modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
             gaps: ImuGapWatch::new(&config.failsafe),
@@ -230,19 +230,19 @@ impl FlightController {
         // the loop uses it: the level observer compares it with the last.
         let depth_m = self.altitude_estimator.estimate().height_above_surface_m();
         let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
-        if let (true, true, CameraId::Down, 0, Some(x), Some(y), Some(f)) = (
-            applied && flying,
-            depth_m >= self.config.guidance.min_altitude_m,
-            guidance.camera,
-            guidance.staleness_us,
-            guidance.flow_x_px_s,
-            guidance.flow_y_px_s,
-            guidance.down_focal_px,
-        ) {
-            let drag = drag_per_s(&self.config.airframe);
-            let capture = guidance.capture_us;
+        if applied
+            && flying
+            && depth_m >= self.config.guidance.min_altitude_m
+            && guidance.camera == CameraId::Down
+            && guidance.staleness_us == 0
+            && let (Some(x), Some(y), Some(f)) = (
+                guidance.flow_x_px_s,
+                guidance.flow_y_px_s,
+                guidance.down_focal_px,
+            )
+        {
             self.level
-                .on_flow(capture, (x, y), &self.tilt, f, depth_m, drag);
+                .on_flow(guidance.capture_us, (x, y), &self.tilt, f, depth_m);
         }
         applied
     }

@@ -266,10 +266,7 @@ impl ConsoleModel {
         let h = &mut self.histories;
         h.flow_ref_x_px_s.push(t_s, guidance.flow_ref_x_px_s);
         h.flow_ref_y_px_s.push(t_s, guidance.flow_ref_y_px_s);
-        let camera = match guidance.camera {
-            CameraId::Front => 0,
-            CameraId::Down => 1,
-        };
+        let camera = guidance.camera.index();
         let new_frame = self.last_capture[camera].is_none_or(|c| guidance.capture_us > c);
         if guidance.staleness_us == 0 && new_frame {
             self.last_capture[camera] = Some(guidance.capture_us);

@@ -188,13 +188,6 @@ impl std::fmt::Debug for Pipeline {
     }
 }
 
-fn camera_index(camera: CameraId) -> usize {
-    match camera {
-        CameraId::Front => 0,
-        CameraId::Down => 1,
-    }
-}
-
 fn samples(field: &FlowField) -> Vec<FlowSample> {
     field
         .points_px
@@ -241,7 +234,7 @@ impl Pipeline {
     /// The flow field of `camera`'s last frame (`None` when that frame gave none: the first
     /// one, a lost track).
     pub fn last_field(&self, camera: CameraId) -> Option<&FlowField> {
-        self.fields[camera_index(camera)].as_ref()
+        self.fields[camera.index()].as_ref()
     }
 
     /// Takes the vehicle's forward speed (from `cam_d`'s flow and the altitude), for the
@@ -283,7 +276,7 @@ impl Pipeline {
         let Some(field) = self.down.track(frame)? else {
             return Ok(None);
         };
-        self.fields[camera_index(CameraId::Down)] = Some(field.clone());
+        self.fields[CameraId::Down.index()] = Some(field.clone());
         let focal = f64::from(frame.intrinsics.fx_px);
         let rates = self.rates(&field);
         let all = samples(&field);
@@ -336,7 +329,7 @@ impl Pipeline {
         let Some(field) = self.front.track(frame)? else {
             return Ok(None);
         };
-        self.fields[camera_index(CameraId::Front)] = Some(field.clone());
+        self.fields[CameraId::Front.index()] = Some(field.clone());
         let focal = f64::from(frame.intrinsics.fx_px);
         let body = self.rates(&field);
         let rates = Vector3::new(body.y, body.z, body.x);
@@ -365,17 +358,19 @@ impl Pipeline {
                 crossing_m_s: [lateral, climb],
             },
         );
-        let judged = sure.filter(|_| self.config.path.enabled).zip(velocity);
-        let path = judged.and_then(|(f, velocity)| {
-            let focus = f.focus_px.unwrap_or_else(Vector2::zeros);
+        let judged = sure
+            .filter(|_| self.config.path.enabled)
+            .zip(velocity)
+            .map(|(f, velocity)| (f, f.focus_px.unwrap_or_else(Vector2::zeros), velocity));
+        let path = judged.and_then(|(_, focus, velocity)| {
             path_eta(&derotated, focus, focal, velocity, &self.config.path)
         });
-        let beside = judged.is_some_and(|(f, velocity)| {
+        let beside = judged.is_some_and(|(f, focus, velocity)| {
             surface_in_path(
                 &derotated,
                 &f.inliers,
                 f.eta_per_s,
-                f.focus_px.unwrap_or_else(Vector2::zeros),
+                focus,
                 focal,
                 velocity,
                 &self.config.path,
@@ -457,7 +452,7 @@ impl Pipeline {
 
     /// A frame of either camera.
     pub fn on_frame(&mut self, frame: &CameraFrame) -> Result<FrameOutput, PipelineError> {
-        self.fields[camera_index(frame.camera)] = None;
+        self.fields[frame.camera.index()] = None;
         Ok(match frame.camera {
             CameraId::Down => FrameOutput::Down(self.on_down(frame)?),
             CameraId::Front => FrameOutput::Front(self.on_front(frame)?.map(Box::new)),

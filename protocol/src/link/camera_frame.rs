@@ -48,6 +48,11 @@ impl CameraId {
         }
     }
 
+    /// Its place in per-camera arrays: 0 for `front`, 1 for `down`.
+    pub fn index(self) -> usize {
+        usize::from(self.code())
+    }
+
     fn code(self) -> u8 {
         match self {
             CameraId::Front => 0,

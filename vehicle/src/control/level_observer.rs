@@ -74,13 +74,17 @@ pub struct LevelObserver {
     level: [f64; 2],
     /// The last measured flow and its capture.
     last: Option<(SimTime, (f64, f64))>,
+    /// The drag per unit mass along body X and Y, 1/s.
+    drag_per_s: [f64; 2],
 }
 
 impl LevelObserver {
-    /// Level as the estimator has it.
-    pub fn new(config: LevelObserverConfig) -> Self {
+    /// Level as the estimator has it; the model's drag per unit mass `drag_per_s`
+    /// ([`super::flow_prediction::drag_per_s`]).
+    pub fn new(config: LevelObserverConfig, drag_per_s: [f64; 2]) -> Self {
         Self {
             config,
+            drag_per_s,
             ..Self::default()
         }
     }
@@ -97,8 +101,8 @@ impl LevelObserver {
     }
 
     /// A measured flow `flow_px_s` of `cam_d` captured at `capture`, at height `depth_m`,
-    /// focal length `focal_px`, drag per unit mass `drag_per_s`, with the attitude's history
-    /// `tilt`: compares it with the previous one carried over by the model.
+    /// focal length `focal_px`, with the attitude's history `tilt`: compares it with the
+    /// previous one carried over by the model.
     pub fn on_flow(
         &mut self,
         capture: SimTime,
@@ -106,7 +110,6 @@ impl LevelObserver {
         tilt: &TiltIntegral,
         focal_px: f64,
         depth_m: f64,
-        drag_per_s: [f64; 2],
     ) {
         if !(self.config.enabled && flow_px_s.0.is_finite() && flow_px_s.1.is_finite()) {
             return;
@@ -126,7 +129,7 @@ impl LevelObserver {
         let integral = [ix, iy];
         let pairs = [(before.0, flow_px_s.0), (before.1, flow_px_s.1)];
         for (axis, (then, now)) in pairs.into_iter().enumerate() {
-            let predicted = then * (1.0 - drag_per_s[axis] * span_s)
+            let predicted = then * (1.0 - self.drag_per_s[axis] * span_s)
                 + gain * (integral[axis] - self.level[axis] * span_s);
             let missed = now - predicted;
             let bound = c.max_level_rad.tan();
@@ -168,7 +171,7 @@ mod tests {
             flow.0 += (gain * (pitch_rad.tan() - true_level[0]) - DRAG_PER_S[0] * flow.0) * dt;
             flow.1 += (gain * (-roll_rad.tan() - true_level[1]) - DRAG_PER_S[1] * flow.1) * dt;
             if t_ms.is_multiple_of(33) {
-                o.on_flow(at_ms(*t_ms), *flow, tilt, FOCAL_PX, 1.0, DRAG_PER_S);
+                o.on_flow(at_ms(*t_ms), *flow, tilt, FOCAL_PX, 1.0);
             }
         }
     }
@@ -182,7 +185,7 @@ mod tests {
 
     #[test]
     fn it_learns_the_tilt_the_vehicle_holds_still_at() {
-        let mut o = LevelObserver::new(on());
+        let mut o = LevelObserver::new(on(), DRAG_PER_S);
         let mut tilt = TiltIntegral::new(1.0);
         let (mut flow, mut t_ms) = ((0.0, 0.0), 0);
         // The estimator reads level where the vehicle is tilted 3 mrad nose down and 2 mrad
@@ -214,16 +217,16 @@ mod tests {
             tilt.push(at_ms(k), 0.0, 0.01);
         }
         // A gap wider than max_interval_s.
-        let mut o = LevelObserver::new(on());
-        o.on_flow(at_ms(100), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
-        o.on_flow(at_ms(400), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
+        let mut o = LevelObserver::new(on(), DRAG_PER_S);
+        o.on_flow(at_ms(100), (0.0, 0.0), &tilt, FOCAL_PX, 1.0);
+        o.on_flow(at_ms(400), (0.0, 0.0), &tilt, FOCAL_PX, 1.0);
         assert_eq!(o.level(), [0.0; 2]);
         // Consecutive: learnt.
-        o.on_flow(at_ms(433), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
+        o.on_flow(at_ms(433), (0.0, 0.0), &tilt, FOCAL_PX, 1.0);
         assert!(o.level()[0] > 0.0);
-        let mut off = LevelObserver::new(LevelObserverConfig::default());
-        off.on_flow(at_ms(100), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
-        off.on_flow(at_ms(133), (0.0, 0.0), &tilt, FOCAL_PX, 1.0, DRAG_PER_S);
+        let mut off = LevelObserver::new(LevelObserverConfig::default(), DRAG_PER_S);
+        off.on_flow(at_ms(100), (0.0, 0.0), &tilt, FOCAL_PX, 1.0);
+        off.on_flow(at_ms(133), (0.0, 0.0), &tilt, FOCAL_PX, 1.0);
         assert_eq!(off.level(), [0.0; 2]);
     }
 }
