@@ -15,6 +15,7 @@ use crate::control::attitude::AttitudeGains;
 use crate::control::attitude_trim::TrimConfig;
 use crate::control::flow_speed::FlowSpeedGains;
 use crate::control::level_observer::LevelObserverConfig;
+use crate::control::position_hold::PositionHoldConfig;
 use crate::estimator::EstimatorConfig;
 use crate::failsafe::FailsafeConfig;
 use crate::guidance::GuidanceConfig;
@@ -43,6 +44,8 @@ pub struct VehicleConfig {
     pub altitude_trim: AltitudeTrimConfig,
     /// `[flow_speed]`: eq. 40.
     pub flow_speed: FlowSpeedGains,
+    /// `[position_hold]`: the place held around eq. 40 on a zero reference.
+    pub position_hold: PositionHoldConfig,
     /// `[anti_collision]`: eq. 41.
     pub anti_collision: AntiCollisionGains,
     /// `[guidance]`: which of the ground station's measurements the loops use.
@@ -67,6 +70,7 @@ impl VehicleConfig {
             self.altitude.validate(),
             self.altitude_trim.validate(),
             self.flow_speed.validate(),
+            self.position_hold.validate(),
             self.anti_collision.validate(),
             self.guidance.validate(),
             self.level_observer.validate(),

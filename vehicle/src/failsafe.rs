@@ -15,6 +15,9 @@
 //! ends); none for `guidance_land_after_s` → land. A fresh flow again → hover and wait.
 //! The silence is counted from the later of the last flow's capture and the uplink's
 //! return after a loss (the link failsafe has the loss itself).
+//!
+//! Each of the two is a [`SilenceWatch`]: armed once something was heard, a hover bound,
+//! then a landing bound.
 
 use protocol::SimTime;
 use serde::{Deserialize, Serialize};
@@ -127,11 +130,11 @@ impl ImuGapWatch {
     }
 }
 
-/// The state of the uplink as the link failsafe sees it.
+/// A silence as a watch sees it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LinkState {
-    /// No ground station heard yet: the failsafe is not armed.
-    Unheard,
+pub enum Silence {
+    /// Nothing heard yet: the watch is not armed.
+    Unarmed,
     /// Heard recently.
     Alive,
     /// Silent past the first bound.
@@ -140,130 +143,80 @@ pub enum LinkState {
     LostLand,
 }
 
-/// What the link watch asks for at a step.
+impl Silence {
+    /// Past either bound.
+    pub fn lost(self) -> bool {
+        matches!(self, Self::LostHover | Self::LostLand)
+    }
+}
+
+/// What a watch asks for at a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LinkAction {
+pub enum SilenceAction {
     /// Hover in place.
     Hover,
     /// Land and disarm.
     Land,
-    /// The link is back: hover and wait for the operator.
+    /// Heard again: hover and wait for the operator.
     Recovered,
 }
 
-/// Watches the uplink on the vehicle's clock.
+/// Watches a silence on the vehicle's clock against a hover bound and a landing bound: the
+/// uplink's (since the last valid message) and the guidance's (since the last fresh flow).
 #[derive(Debug, Clone)]
-pub struct LinkLossWatch {
+pub struct SilenceWatch {
     hover_after_us: u64,
     land_after_us: u64,
-    last_heard: Option<SimTime>,
-    state: LinkState,
+    state: Silence,
 }
 
-impl LinkLossWatch {
-    /// A watch with the configured bounds.
-    pub fn new(config: &FailsafeConfig) -> Self {
+impl SilenceWatch {
+    /// The link watch, with the configured bounds.
+    pub fn link(config: &FailsafeConfig) -> Self {
+        Self::new(config.link_hover_after_s, config.link_land_after_s)
+    }
+
+    /// The guidance watch, with the configured bounds.
+    pub fn guidance(config: &FailsafeConfig) -> Self {
+        Self::new(config.guidance_hover_after_s, config.guidance_land_after_s)
+    }
+
+    fn new(hover_after_s: f64, land_after_s: f64) -> Self {
         Self {
-            hover_after_us: (config.link_hover_after_s * 1e6) as u64,
-            land_after_us: (config.link_land_after_s * 1e6) as u64,
-            last_heard: None,
-            state: LinkState::Unheard,
+            hover_after_us: (hover_after_s * 1e6) as u64,
+            land_after_us: (land_after_s * 1e6) as u64,
+            state: Silence::Unarmed,
         }
     }
 
     /// The state.
-    pub fn state(&self) -> LinkState {
+    pub fn state(&self) -> Silence {
         self.state
     }
 
-    /// A valid uplink message was applied at `t`.
-    pub fn heard(&mut self, t: SimTime) -> Option<LinkAction> {
-        self.last_heard = Some(t);
-        let was = self.state;
-        self.state = LinkState::Alive;
-        matches!(was, LinkState::LostHover | LinkState::LostLand).then_some(LinkAction::Recovered)
-    }
-
-    /// Checks the silence at `t`; returns an action when the state changes.
-    pub fn check(&mut self, t: SimTime) -> Option<LinkAction> {
-        let last = self.last_heard?;
-        let silent_us = t.as_micros().saturating_sub(last.as_micros());
-        match self.state {
-            LinkState::Alive if silent_us > self.hover_after_us => {
-                self.state = LinkState::LostHover;
-                Some(LinkAction::Hover)
-            }
-            LinkState::LostHover if silent_us > self.land_after_us => {
-                self.state = LinkState::LostLand;
-                Some(LinkAction::Land)
-            }
-            _ => None,
-        }
-    }
-}
-
-/// The state of the ground station's flow as the guidance watch sees it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum GuidanceState {
-    /// No flow held yet: the watch is not armed.
-    Unarmed,
-    /// Fresh.
-    Fresh,
-    /// None fresh past the first bound.
-    LostHover,
-    /// None fresh past the second bound.
-    LostLand,
-}
-
-/// Watches the ground station's flow on the vehicle's clock.
-#[derive(Debug, Clone)]
-pub struct GuidanceLossWatch {
-    hover_after_us: u64,
-    land_after_us: u64,
-    state: GuidanceState,
-}
-
-impl GuidanceLossWatch {
-    /// A watch with the configured bounds.
-    pub fn new(config: &FailsafeConfig) -> Self {
-        Self {
-            hover_after_us: (config.guidance_hover_after_s * 1e6) as u64,
-            land_after_us: (config.guidance_land_after_s * 1e6) as u64,
-            state: GuidanceState::Unarmed,
-        }
-    }
-
-    /// The state.
-    pub fn state(&self) -> GuidanceState {
-        self.state
-    }
-
-    /// Checks at `t` the silence since `fresh_since` (the last flow's capture, or the
-    /// uplink's return if later; `None`: no flow held yet), acting only while `watching`
-    /// (hovering or in displacement, the link alive); an action when the state changes
-    /// ([`LinkAction`]'s: hover, land, recovered).
+    /// Checks at `t` the silence since `heard` (`None`: nothing yet, unarmed), passing a
+    /// bound only while `watching`; an action when the state changes.
     pub fn check(
         &mut self,
         t: SimTime,
-        fresh_since: Option<SimTime>,
+        heard: Option<SimTime>,
         watching: bool,
-    ) -> Option<LinkAction> {
-        let since = fresh_since?;
+    ) -> Option<SilenceAction> {
+        let since = heard?;
         let silent_us = t.as_micros().saturating_sub(since.as_micros());
         let was = self.state;
         match was {
             _ if silent_us <= self.hover_after_us => {
-                self.state = GuidanceState::Fresh;
-                matches!(was, GuidanceState::LostHover | GuidanceState::LostLand)
-                    .then_some(LinkAction::Recovered)
+                self.state = Silence::Alive;
+                was.lost().then_some(SilenceAction::Recovered)
             }
-            GuidanceState::Unarmed | GuidanceState::Fresh if watching => {
-                self.state = GuidanceState::LostHover;
-                Some(LinkAction::Hover)
+            Silence::Unarmed | Silence::Alive if watching => {
+                self.state = Silence::LostHover;
+                Some(SilenceAction::Hover)
             }
-            GuidanceState::LostHover if watching && silent_us > self.land_after_us => {
-                self.state = GuidanceState::LostLand;
-                Some(LinkAction::Land)
+            Silence::LostHover if watching && silent_us > self.land_after_us => {
+                self.state = Silence::LostLand;
+                Some(SilenceAction::Land)
             }
             _ => None,
         }
@@ -284,45 +237,62 @@ mod tests {
     }
 
     #[test]
-    fn link_loss_hovers_then_lands_and_recovers() {
-        let mut w = LinkLossWatch::new(&FailsafeConfig::default());
+    fn link_silence_hovers_then_lands_and_recovers() {
+        let mut w = SilenceWatch::link(&FailsafeConfig::default());
         let t = SimTime::from_micros;
         // Never heard: nothing happens however long the silence.
-        assert_eq!(w.check(t(60_000_000)), None);
-        assert_eq!(w.heard(t(60_000_000)), None);
-        assert_eq!(w.check(t(60_900_000)), None);
-        assert_eq!(w.check(t(61_000_001)), Some(LinkAction::Hover));
-        assert_eq!(w.check(t(62_000_000)), None);
-        assert_eq!(w.check(t(65_000_001)), Some(LinkAction::Land));
-        assert_eq!(w.state(), LinkState::LostLand);
-        assert_eq!(w.heard(t(66_000_000)), Some(LinkAction::Recovered));
-        assert_eq!(w.state(), LinkState::Alive);
+        assert_eq!(w.check(t(60_000_000), None, true), None);
+        let heard = Some(t(60_000_000));
+        assert_eq!(w.check(t(60_000_000), heard, true), None);
+        assert_eq!(w.check(t(60_900_000), heard, true), None);
+        assert_eq!(
+            w.check(t(61_000_001), heard, true),
+            Some(SilenceAction::Hover)
+        );
+        assert_eq!(w.check(t(62_000_000), heard, true), None);
+        assert_eq!(
+            w.check(t(65_000_001), heard, true),
+            Some(SilenceAction::Land)
+        );
+        assert_eq!(w.state(), Silence::LostLand);
+        let again = Some(t(66_000_000));
+        assert_eq!(
+            w.check(t(66_000_000), again, true),
+            Some(SilenceAction::Recovered)
+        );
+        assert_eq!(w.state(), Silence::Alive);
     }
 
     #[test]
     fn no_fresh_flow_hovers_then_lands_and_recovers() {
-        let mut w = GuidanceLossWatch::new(&FailsafeConfig::default());
+        let mut w = SilenceWatch::guidance(&FailsafeConfig::default());
         let t = SimTime::from_micros;
         // No flow held yet: nothing, however long.
         assert_eq!(w.check(t(60_000_000), None, true), None);
-        assert_eq!(w.state(), GuidanceState::Unarmed);
+        assert_eq!(w.state(), Silence::Unarmed);
         // A flow captured at 60 s: fresh for 2 s.
         let flow = Some(t(60_000_000));
         assert_eq!(w.check(t(62_000_000), flow, true), None);
-        assert_eq!(w.state(), GuidanceState::Fresh);
+        assert_eq!(w.state(), Silence::Alive);
         // Past 2 s but not watching (landing, taking off, the link lost): nothing yet.
         assert_eq!(w.check(t(62_000_001), flow, false), None);
-        assert_eq!(w.check(t(62_500_000), flow, true), Some(LinkAction::Hover));
+        assert_eq!(
+            w.check(t(62_500_000), flow, true),
+            Some(SilenceAction::Hover)
+        );
         assert_eq!(w.check(t(65_000_000), flow, true), None);
-        assert_eq!(w.check(t(70_000_001), flow, true), Some(LinkAction::Land));
-        assert_eq!(w.state(), GuidanceState::LostLand);
+        assert_eq!(
+            w.check(t(70_000_001), flow, true),
+            Some(SilenceAction::Land)
+        );
+        assert_eq!(w.state(), Silence::LostLand);
         assert_eq!(w.check(t(80_000_000), flow, true), None);
         // A fresh flow again.
         assert_eq!(
             w.check(t(80_000_000), Some(t(79_950_000)), true),
-            Some(LinkAction::Recovered)
+            Some(SilenceAction::Recovered)
         );
-        assert_eq!(w.state(), GuidanceState::Fresh);
+        assert_eq!(w.state(), Silence::Alive);
     }
 
     #[test]

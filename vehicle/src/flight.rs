@@ -28,8 +28,9 @@ use crate::control::flow_prediction::{TiltIntegral, drag_per_s};
 use crate::control::flow_speed::FlowSpeedController;
 use crate::control::level_observer::LevelObserver;
 use crate::control::mixer::{Mixer, Wrench};
+use crate::control::position_hold::PositionHold;
 use crate::estimator::{AttitudeEstimate, AttitudeEstimator, ImuSample};
-use crate::failsafe::{GuidanceLossWatch, ImuGapWatch, LinkAction, LinkLossWatch, LinkState};
+use crate::failsafe::{ImuGapWatch, SilenceAction, SilenceWatch};
 use crate::guidance::GuidanceHold;
 use crate::modes::{ModeRequest, Modes};
 
@@ -99,11 +100,14 @@ pub struct FlightController {
     guidance: GuidanceHold,
     tilt: TiltIntegral,
     level: LevelObserver,
+    position_hold: PositionHold,
     mixer: Mixer,
     modes: Modes,
     gaps: ImuGapWatch,
-    link: LinkLossWatch,
-    guidance_watch: GuidanceLossWatch,
+    link: SilenceWatch,
+    /// When the last valid uplink message was applied.
+    link_heard_at: Option<SimTime>,
+    guidance_watch: SilenceWatch,
     /// When the uplink came back after a loss: the guidance watch counts from then.
     link_back_at: Option<SimTime>,
     commands_gate: CommandGate,
@@ -134,11 +138,13 @@ impl FlightController {
             guidance: GuidanceHold::new(config.guidance, drag_per_s(&config.airframe)),
             tilt: TiltIntegral::new(config.guidance.max_age_s),
             level: LevelObserver::new(config.level_observer, drag_per_s(&config.airframe)),
+            position_hold: PositionHold::new(config.position_hold),
             mixer: Mixer::new(&config.airframe).map_err(|e| e.to_string())?,
             modes: Modes::new(config.modes).map_err(|e| e.to_string())?,
             gaps: ImuGapWatch::new(&config.failsafe),
-            link: LinkLossWatch::new(&config.failsafe),
-            guidance_watch: GuidanceLossWatch::new(&config.failsafe),
+            link: SilenceWatch::link(&config.failsafe),
+            link_heard_at: None,
+            guidance_watch: SilenceWatch::guidance(&config.failsafe),
             link_back_at: None,
             commands_gate: CommandGate::default(),
             attitude: AttitudeEstimate::default(),
@@ -227,7 +233,8 @@ impl FlightController {
     pub fn on_guidance(&mut self, guidance: &Guidance) -> bool {
         let applied = self.guidance.on_guidance(guidance);
         // A flow measured in this frame (not the Kalman filter's prediction), in flight where
-        // the loop uses it: the level observer compares it with the last.
+        // the loop uses it: the level observer compares it with the last, the position hold
+        // integrates it.
         let depth_m = self.altitude_estimator.estimate().height_above_surface_m();
         let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
         if applied
@@ -243,6 +250,8 @@ impl FlightController {
         {
             self.level
                 .on_flow(guidance.capture_us, (x, y), &self.tilt, f, depth_m);
+            self.position_hold
+                .on_flow(guidance.capture_us, (x, y), f, depth_m);
         }
         applied
     }
@@ -256,7 +265,8 @@ impl FlightController {
     /// the ground station is alive.
     pub fn uplink_heard(&mut self) {
         let now = self.clock;
-        if self.link.heard(now) == Some(LinkAction::Recovered) {
+        self.link_heard_at = Some(now);
+        if self.link.check(now, self.link_heard_at, true) == Some(SilenceAction::Recovered) {
             self.link_back_at = Some(now);
             let altitude_m = self.altitude_estimator.estimate().altitude_m;
             let from = self.modes.mode();
@@ -281,7 +291,7 @@ impl FlightController {
 
     fn check_link(&mut self, t: SimTime) {
         let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
-        let Some(action) = self.link.check(t) else {
+        let Some(action) = self.link.check(t, self.link_heard_at, true) else {
             return;
         };
         if !flying {
@@ -290,7 +300,7 @@ impl FlightController {
         let altitude_m = self.altitude_estimator.estimate().altitude_m;
         let from = self.modes.mode();
         let (request, failsafe, reason) = match action {
-            LinkAction::Hover => (
+            SilenceAction::Hover => (
                 ModeRequest::Hold,
                 Failsafe::LinkLostHover,
                 format!(
@@ -298,7 +308,7 @@ impl FlightController {
                     self.config.failsafe.link_hover_after_s
                 ),
             ),
-            LinkAction::Land => (
+            SilenceAction::Land => (
                 ModeRequest::Land,
                 Failsafe::LinkLostLand,
                 format!(
@@ -306,7 +316,7 @@ impl FlightController {
                     self.config.failsafe.link_land_after_s
                 ),
             ),
-            LinkAction::Recovered => return,
+            SilenceAction::Recovered => return,
         };
         if self.modes.request(request, altitude_m).is_ok() {
             self.note_mode_at(t, from, self.modes.mode());
@@ -317,10 +327,7 @@ impl FlightController {
     fn check_guidance(&mut self, t: SimTime) {
         let mode = self.modes.mode();
         let watching = matches!(mode, FlightMode::Hovering | FlightMode::Displacement)
-            && !matches!(
-                self.link.state(),
-                LinkState::LostHover | LinkState::LostLand
-            );
+            && !self.link.state().lost();
         let fresh_since = self
             .guidance
             .flow_captured()
@@ -335,7 +342,7 @@ impl FlightController {
         let altitude_m = self.altitude_estimator.estimate().altitude_m;
         let c = self.config.failsafe;
         let (request, failsafe, reason) = match action {
-            LinkAction::Hover if self.failsafe == Failsafe::None => (
+            SilenceAction::Hover if self.failsafe == Failsafe::None => (
                 ModeRequest::Hold,
                 Failsafe::GuidanceLostHover,
                 format!(
@@ -343,7 +350,7 @@ impl FlightController {
                     c.guidance_hover_after_s
                 ),
             ),
-            LinkAction::Land if ours => (
+            SilenceAction::Land if ours => (
                 ModeRequest::Land,
                 Failsafe::GuidanceLostLand,
                 format!(
@@ -351,7 +358,7 @@ impl FlightController {
                     c.guidance_land_after_s
                 ),
             ),
-            LinkAction::Recovered if ours => {
+            SilenceAction::Recovered if ours => {
                 // Only a landing this watch started is called off; the operator's stands.
                 if mode == FlightMode::Landing && self.failsafe == Failsafe::GuidanceLostLand {
                     let _ = self.modes.request(ModeRequest::Hold, altitude_m);
@@ -494,6 +501,9 @@ impl FlightController {
                 &self.tilt,
                 self.level.level(),
             );
+            let input = self
+                .position_hold
+                .apply(input, self.guidance.focal_px(), depth_m);
             let tilt = self.flow_speed.update(&input, attitude.dt_s, depth_m);
             let pitch_rad = if frontal {
                 prevented_pitch_rad(
@@ -552,6 +562,7 @@ impl FlightController {
             self.trim.reset();
             self.altitude_trim.reset();
             self.level.reset();
+            self.position_hold.reset();
             [0; 4]
         };
         self.commands

@@ -190,6 +190,11 @@ impl GuidanceHold {
         self.flow.map(|f| f.capture)
     }
 
+    /// The downward camera's focal length, px, once the ground station has sent it.
+    pub fn focal_px(&self) -> Option<f64> {
+        self.focal_px
+    }
+
     /// η at `now` when fresh.
     pub fn eta_per_s(&self, now: SimTime) -> Option<f64> {
         self.fresh(self.eta, now).map(|s| s.value)
