@@ -141,6 +141,28 @@ impl Velocity {
     }
 }
 
+/// A point's own η_i = (F · d) / |d|² (eq. 18: each flow radial from the focus, d the
+/// point's offset from it) and the angle of its flow F from d, rad; `None` within
+/// `min_offset_px` of the focus or when not finite.
+fn radial_eta(s: &FlowSample, focus_px: Vector2<f64>, config: &PathConfig) -> Option<(f64, f64)> {
+    let offset = s.position_px - focus_px;
+    let distance2 = offset.norm_squared();
+    if distance2 < config.min_offset_px * config.min_offset_px {
+        return None;
+    }
+    let radial = s.flow_px_s.dot(&offset);
+    let eta = radial / distance2;
+    eta.is_finite()
+        .then(|| (eta, s.flow_px_s.perp(&offset).abs().atan2(radial)))
+}
+
+/// Whether a point lies within the path's cross-section, its position scaled to metres at
+/// its depth by `metres_per_px` (V / η / f).
+fn in_cross_section(s: &FlowSample, metres_per_px: f64, config: &PathConfig) -> bool {
+    let across = s.position_px * metres_per_px;
+    across.x.abs() <= config.half_width_m && across.y.abs() <= config.half_height_m
+}
+
 /// The path's η, 1/s, from the derotated flows `samples` (positions from the principal
 /// point), the focus of expansion `focus_px`, the focal length and the vehicle's velocity;
 /// `None` when too few points lie in the path or the vehicle is not flying ahead.
@@ -158,23 +180,11 @@ pub fn path_eta(
     let in_path: Vec<f64> = samples
         .iter()
         .filter_map(|s| {
-            let offset = s.position_px - focus_px;
-            let distance2 = offset.norm_squared();
-            if distance2 < config.min_offset_px * config.min_offset_px {
-                return None;
-            }
-            let radial = s.flow_px_s.dot(&offset);
-            let eta = radial / distance2;
+            let (eta, angle_rad) = radial_eta(s, focus_px, config)?;
             // Eq. 18 makes each flow radial from the focus; one that is not (by more than
             // `max_flow_angle_rad`) is a tracking error, as at an occluding edge.
-            let across = s.flow_px_s.perp(&offset).abs();
-            if !(eta.is_finite() && eta > 0.0 && across <= radial * config.max_flow_angle_rad.tan())
-            {
-                return None;
-            }
-            let across = s.position_px * (speed_m_s / eta / focal_px);
-            (across.x.abs() <= config.half_width_m && across.y.abs() <= config.half_height_m)
-                .then_some(eta)
+            let radial = eta > 0.0 && angle_rad <= config.max_flow_angle_rad;
+            (radial && in_cross_section(s, speed_m_s / eta / focal_px, config)).then_some(eta)
         })
         .collect();
     if in_path.len() < config.min_points {
@@ -208,15 +218,10 @@ pub fn surface_in_path(
         .iter()
         .zip(inliers)
         .filter(|(s, kept)| {
-            let offset = s.position_px - focus_px;
-            let distance2 = offset.norm_squared();
-            let own_eta = s.flow_px_s.dot(&offset) / distance2;
-            let across = s.position_px * metres_per_px;
             **kept
-                && distance2 >= config.min_offset_px * config.min_offset_px
-                && own_eta * config.nearer_ratio >= eta_per_s
-                && across.x.abs() <= config.half_width_m
-                && across.y.abs() <= config.half_height_m
+                && radial_eta(s, focus_px, config)
+                    .is_some_and(|(own_eta, _)| own_eta * config.nearer_ratio >= eta_per_s)
+                && in_cross_section(s, metres_per_px, config)
         })
         .count();
     Some(inside >= config.min_points)
@@ -312,52 +317,30 @@ mod tests {
     #[test]
     fn a_surface_ahead_is_in_the_path_and_one_beside_it_is_not() {
         let config = PathConfig::default();
+        let judge = |samples: &[FlowSample], inliers: &[bool], eta: f64, velocity: Velocity| {
+            surface_in_path(
+                samples,
+                inliers,
+                eta,
+                Vector2::zeros(),
+                FOCAL_PX,
+                velocity,
+                &config,
+            )
+        };
         let all = |samples: &[FlowSample]| vec![true; samples.len()];
         // A wall across the way 2 m ahead: its points in the middle are in the path.
         let wall = mesh(2.0, f64::INFINITY, [0.0, 0.0]);
         let eta = SPEED_M_S / 2.0;
         let inliers = all(&wall);
-        assert_eq!(
-            surface_in_path(
-                &wall,
-                &inliers,
-                eta,
-                Vector2::zeros(),
-                FOCAL_PX,
-                AHEAD,
-                &config
-            ),
-            Some(true)
-        );
+        assert_eq!(judge(&wall, &inliers, eta, AHEAD), Some(true));
         // The same surface, its points only those more than 60 px to the side (a side wall
         // and a box's face at the mesh's rims, the middle far): beside the path.
         let inliers: Vec<bool> = wall.iter().map(|s| s.position_px.x.abs() > 60.0).collect();
-        assert_eq!(
-            surface_in_path(
-                &wall,
-                &inliers,
-                eta,
-                Vector2::zeros(),
-                FOCAL_PX,
-                AHEAD,
-                &config
-            ),
-            Some(false)
-        );
+        assert_eq!(judge(&wall, &inliers, eta, AHEAD), Some(false));
         // Nearer, the same columns are within the cross-section (0.45 m at 0.7 m is 103 px).
         let near = mesh(0.7, f64::INFINITY, [0.0, 0.0]);
-        assert_eq!(
-            surface_in_path(
-                &near,
-                &inliers,
-                SPEED_M_S / 0.7,
-                Vector2::zeros(),
-                FOCAL_PX,
-                AHEAD,
-                &config
-            ),
-            Some(true)
-        );
+        assert_eq!(judge(&near, &inliers, SPEED_M_S / 0.7, AHEAD), Some(true));
         // A pillar 2 m ahead beside the path, the far wall at 12 m behind: a fit of the
         // pillar that also keeps the middle's points (their flows are small, as any fit
         // expects near the focus) is still beside the path.
@@ -366,47 +349,14 @@ mod tests {
             .iter()
             .map(|s| s.position_px.x > 60.0 || s.position_px.norm() < 40.0)
             .collect();
-        assert_eq!(
-            surface_in_path(
-                &pillar,
-                &kept,
-                eta,
-                Vector2::zeros(),
-                FOCAL_PX,
-                AHEAD,
-                &config
-            ),
-            Some(false)
-        );
+        assert_eq!(judge(&pillar, &kept, eta, AHEAD), Some(false));
         // Not flying ahead, or a surface that is not closing: not judged.
         let climbing = Velocity {
             crossing_m_s: [0.0, 0.5],
             ..AHEAD
         };
-        assert_eq!(
-            surface_in_path(
-                &wall,
-                &inliers,
-                eta,
-                Vector2::zeros(),
-                FOCAL_PX,
-                climbing,
-                &config
-            ),
-            None
-        );
-        assert_eq!(
-            surface_in_path(
-                &wall,
-                &inliers,
-                0.0,
-                Vector2::zeros(),
-                FOCAL_PX,
-                AHEAD,
-                &config
-            ),
-            None
-        );
+        assert_eq!(judge(&wall, &inliers, eta, climbing), None);
+        assert_eq!(judge(&wall, &inliers, 0.0, AHEAD), None);
     }
 
     #[test]
