@@ -37,16 +37,31 @@ pub enum ConfigFileError {
     },
 }
 
+impl ConfigFileError {
+    /// A field of the file `path` that cannot be used, and why.
+    pub fn invalid(path: &str, message: impl Into<String>) -> Self {
+        Self::Invalid {
+            path: path.to_owned(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Reads `path` as text; the error names the file.
+pub fn read(path: &Path) -> Result<String, ConfigFileError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
 /// Reads `path` as a `T` and checks it with `validate`.
 pub fn load<T: DeserializeOwned>(
     path: &Path,
     validate: impl FnOnce(&T) -> Result<(), String>,
 ) -> Result<T, ConfigFileError> {
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
-        path: name.clone(),
-        source,
-    })?;
+    let text = read(path)?;
     let value: T = toml::from_str(&text).map_err(|e| ConfigFileError::Parse {
         path: name.clone(),
         message: e.to_string(),

@@ -34,8 +34,8 @@ pub mod score;
 
 use std::path::Path;
 
+use protocol::config_file::ConfigFileError;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 use crate::config::BenchConfig;
 
@@ -51,27 +51,6 @@ const SCENARIO_KEYS: [&str; 9] = [
     "variants",
     "expect",
 ];
-
-/// A scenario that cannot be used; the message names the file and the field.
-#[derive(Debug, Error)]
-pub enum ScenarioError {
-    /// The file cannot be read.
-    #[error("cannot read {path}: {source}")]
-    Read {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// A field does not parse or is out of range.
-    #[error("{path}: {message}")]
-    Invalid {
-        /// The file.
-        path: String,
-        /// Which field and why.
-        message: String,
-    },
-}
 
 /// The operator's side of the mission.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -203,11 +182,8 @@ pub fn merge(base: &toml::Table, over: &toml::Table) -> toml::Table {
 
 impl Scenario {
     /// Parses a scenario from `text`; `path` names it in errors.
-    pub fn parse(text: &str, path: &str) -> Result<Self, ScenarioError> {
-        let invalid = |message: String| ScenarioError::Invalid {
-            path: path.to_owned(),
-            message,
-        };
+    pub fn parse(text: &str, path: &str) -> Result<Self, ConfigFileError> {
+        let invalid = |message: String| ConfigFileError::invalid(path, message);
         let table: toml::Table = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
         let (own, bench): (toml::Table, toml::Table) = table
             .into_iter()
@@ -265,13 +241,9 @@ impl Scenario {
     }
 
     /// Reads a scenario file.
-    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-            path: name.clone(),
-            source,
-        })?;
-        Self::parse(&text, &name)
+    pub fn load(path: &Path) -> Result<Self, ConfigFileError> {
+        let text = protocol::config_file::read(path)?;
+        Self::parse(&text, &path.display().to_string())
     }
 
     /// The runs: (variant name, its vehicle table, its ground-station table) for each

@@ -55,34 +55,14 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use thiserror::Error;
 
-use crate::scenario::ScenarioError;
-use crate::worlds::FamilyError;
+use protocol::config_file::ConfigFileError;
 
 /// A sweep that cannot be run or summed up; the message names the file and the field.
 #[derive(Debug, Error)]
 pub enum SweepError {
-    /// The sweep file cannot be read.
-    #[error("cannot read {path}: {source}")]
-    Read {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// A field of the sweep file does not parse or is out of range.
-    #[error("{path}: {message}")]
-    Invalid {
-        /// The file.
-        path: String,
-        /// Which field and why.
-        message: String,
-    },
-    /// A scenario of the sweep cannot be used.
+    /// The sweep file, one of its scenarios or one of its families cannot be read or used.
     #[error(transparent)]
-    Scenario(#[from] ScenarioError),
-    /// A family of worlds of the sweep cannot be used.
-    #[error(transparent)]
-    Family(#[from] FamilyError),
+    Config(#[from] ConfigFileError),
     /// A file or directory cannot be written or read.
     #[error("{}: {source}", path.display())]
     File {
@@ -268,10 +248,7 @@ fn check_list(field: &str, values: &[f64], min: f64, max: f64) -> Result<(), Str
 impl SweepConfig {
     /// Parses a sweep from `text`; `path` names it in errors.
     pub fn parse(text: &str, path: &str) -> Result<Self, SweepError> {
-        let invalid = |message: String| SweepError::Invalid {
-            path: path.to_owned(),
-            message,
-        };
+        let invalid = |message: String| ConfigFileError::invalid(path, message);
         let config: Self = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
         config.validate().map_err(invalid)?;
         Ok(config)
@@ -280,10 +257,7 @@ impl SweepConfig {
     /// Reads a sweep file; the scenarios' paths become relative to the working directory.
     pub fn load(path: &Path) -> Result<Self, SweepError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SweepError::Read {
-            path: name.clone(),
-            source,
-        })?;
+        let text = protocol::config_file::read(path)?;
         let mut config = Self::parse(&text, &name)?;
         let dir = path.parent().unwrap_or(Path::new(""));
         for entry in &mut config.scenarios {
@@ -379,10 +353,7 @@ pub fn select_variants(text: &str, wanted: &[String], path: &str) -> Result<Stri
     if wanted.is_empty() {
         return Ok(text.to_owned());
     }
-    let invalid = |message: String| SweepError::Invalid {
-        path: path.to_owned(),
-        message,
-    };
+    let invalid = |message: String| SweepError::from(ConfigFileError::invalid(path, message));
     let mut table: toml::Table = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
     let variants = match table.remove("variants") {
         Some(toml::Value::Array(variants)) => variants,

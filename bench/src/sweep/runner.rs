@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 use indicatif::{ProgressBar, ProgressStyle};
 use nix::sys::signal::{Signal, killpg};
 use nix::unistd::Pid;
+use protocol::config_file::ConfigFileError;
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
 use tokio::task::JoinSet;
@@ -141,10 +142,7 @@ fn prepare(config: &SweepConfig, dir: &Path) -> Result<Vec<Prepared>, SweepError
     let mut sources: Vec<(String, String, Option<WorldTag>)> = Vec::new();
     for entry in &config.scenarios {
         let name = entry.path.display().to_string();
-        let text = std::fs::read_to_string(&entry.path).map_err(|source| SweepError::Read {
-            path: name.clone(),
-            source,
-        })?;
+        let text = protocol::config_file::read(&entry.path)?;
         let text = select_variants(&text, &entry.variants, &name)?;
         sources.push((name, text, None));
     }
@@ -163,10 +161,8 @@ fn prepare(config: &SweepConfig, dir: &Path) -> Result<Vec<Prepared>, SweepError
     for (name, text, world) in sources {
         let scenario = Scenario::parse(&text, &name)?;
         if prepared.iter().any(|p| p.name == scenario.name) {
-            return Err(SweepError::Invalid {
-                path: name,
-                message: format!("a second scenario named `{}` in the sweep", scenario.name),
-            });
+            let message = format!("a second scenario named `{}` in the sweep", scenario.name);
+            return Err(ConfigFileError::invalid(&name, message).into());
         }
         let path = dir.join(format!("{}.toml", scenario.name));
         std::fs::write(&path, &text).map_err(file_error(&path))?;
@@ -191,10 +187,7 @@ fn with_variants(text: String, variants: &[Variant], name: &str) -> Result<Strin
         .take_while(|l| l.starts_with('#'))
         .map(|l| format!("{l}\n"))
         .collect();
-    let invalid = |message: String| SweepError::Invalid {
-        path: name.to_owned(),
-        message,
-    };
+    let invalid = |message: String| ConfigFileError::invalid(name, message);
     let mut table: toml::Table = toml::from_str(&text).map_err(|e| invalid(e.to_string()))?;
     let variants = toml::Value::try_from(variants).map_err(|e| invalid(e.to_string()))?;
     table.insert("variants".into(), variants);

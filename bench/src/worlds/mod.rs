@@ -48,8 +48,8 @@ pub mod write;
 
 use std::path::Path;
 
+use protocol::config_file::ConfigFileError;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 pub use generate::{GeneratedWorld, Obstacle, ObstacleKind, generate};
 pub use write::write_worlds;
@@ -62,27 +62,6 @@ pub const MIN_GAP_M: f64 = 1.2;
 /// m: a low wall is passable when its top is below the flight altitude plus this, less the
 /// margin.
 pub const MAX_CLIMB_M: f64 = 2.0;
-
-/// A family that cannot be used; the message names the field.
-#[derive(Debug, Error)]
-pub enum FamilyError {
-    /// The file cannot be read.
-    #[error("cannot read {path}: {source}")]
-    Read {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// A field does not parse or is out of range.
-    #[error("{path}: {message}")]
-    Invalid {
-        /// The file.
-        path: String,
-        /// Which field and why.
-        message: String,
-    },
-}
 
 /// `[corridor]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -160,24 +139,17 @@ pub struct Family {
 
 impl Family {
     /// Parses a family from `text`; `path` names it in errors.
-    pub fn parse(text: &str, path: &str) -> Result<Self, FamilyError> {
-        let invalid = |message: String| FamilyError::Invalid {
-            path: path.to_owned(),
-            message,
-        };
+    pub fn parse(text: &str, path: &str) -> Result<Self, ConfigFileError> {
+        let invalid = |message: String| ConfigFileError::invalid(path, message);
         let family: Family = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
         family.validate().map_err(invalid)?;
         Ok(family)
     }
 
     /// Reads a family file.
-    pub fn load(path: &Path) -> Result<Self, FamilyError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| FamilyError::Read {
-            path: name.clone(),
-            source,
-        })?;
-        Self::parse(&text, &name)
+    pub fn load(path: &Path) -> Result<Self, ConfigFileError> {
+        let text = protocol::config_file::read(path)?;
+        Self::parse(&text, &path.display().to_string())
     }
 
     /// Checks every field; the message names the bad one.

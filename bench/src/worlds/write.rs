@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::{Family, FamilyError, Obstacle, generate};
+use super::{Family, Obstacle, generate};
 
 /// One world in `worlds.json`.
 #[derive(Debug, Serialize)]
@@ -34,15 +34,26 @@ fn set_of(family: &Family, seed: u64) -> &'static str {
     }
 }
 
+/// A world or the index that cannot be written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {}: {source}", path.display())]
+pub struct WriteError {
+    /// The file or directory.
+    pub path: PathBuf,
+    /// The OS error.
+    #[source]
+    pub source: std::io::Error,
+}
+
 /// Writes the worlds of `family` for the seeds `first..=last` into `out` (made if need be);
 /// the files written, the index last.
 pub fn write_worlds(
     family: &Family,
     [first, last]: [u64; 2],
     out: &Path,
-) -> Result<Vec<PathBuf>, FamilyError> {
-    let failed = |path: &Path, source: std::io::Error| FamilyError::Read {
-        path: path.display().to_string(),
+) -> Result<Vec<PathBuf>, WriteError> {
+    let failed = |path: &Path, source: std::io::Error| WriteError {
+        path: path.to_owned(),
         source,
     };
     std::fs::create_dir_all(out).map_err(|e| failed(out, e))?;
