@@ -17,6 +17,16 @@
 //! and turns every sample by the rotation from the one to the other (without yaw). It
 //! assumes the floor it rests on is level; `level_at_rest = false` keeps the IMU's frame.
 //!
+//! In the air. A multirotor's accelerometer reads the thrust and the drag, not gravity:
+//! accelerating, it shows the thrust axis as vertical whatever the tilt (Leishman, Macdonald,
+//! Beard and McLain, "Quadrotors and accelerometers", IEEE CSM 2014), and only once the drag
+//! balances the tilt does it show the tilt again. Taking off on rotors that differ, the
+//! vehicle leans 25–45 mrad for a second while the trim integrates, and a filter that trusts
+//! the accelerometer at 1/s levels its estimate in that second: the attitude law then holds
+//! the wrong tilt and the vehicle slides away before the flow loop can see the floor. So
+//! while airborne both gains are scaled, k_p by `airborne_gain_ratio` and k_i by its
+//! square (the same damping), and the gyro carries the tilt through the transients.
+//!
 //! Time comes from the samples' timestamps: dt is the difference, clamped.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -59,6 +69,8 @@ pub struct EstimatorConfig {
     /// At rest, take the mean gravity direction for the body's vertical (the floor is
     /// level).
     pub level_at_rest: bool,
+    /// While airborne, k_p is scaled by this and k_i by its square (1: the same gains).
+    pub airborne_gain_ratio: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -75,6 +87,7 @@ impl Default for EstimatorConfig {
             min_dt_s: 1e-4,
             max_dt_s: 0.02,
             level_at_rest: true,
+            airborne_gain_ratio: 1.0,
         }
     }
 }
@@ -97,6 +110,13 @@ impl EstimatorConfig {
         positive(SECTION, "accel_limit_m_s2", self.accel_limit_m_s2)?;
         positive(SECTION, "rest_max_rate_rad_s", self.rest_max_rate_rad_s)?;
         positive(SECTION, "min_dt_s", self.min_dt_s)?;
+        crate::error::within(
+            SECTION,
+            "airborne_gain_ratio",
+            self.airborne_gain_ratio,
+            1e-3,
+            1.0,
+        )?;
         crate::error::within(
             SECTION,
             "max_dt_s",
@@ -180,6 +200,8 @@ pub struct AttitudeEstimator {
     rest: Option<RestMean>,
     /// IMU to body: the levelling found at rest.
     level: UnitQuaternion<f64>,
+    /// Airborne: the gains are scaled.
+    airborne: bool,
     last_t: Option<SimTime>,
     rejected: u64,
 }
@@ -196,6 +218,7 @@ impl AttitudeEstimator {
             bias_correction_rad_s: Vector3::zeros(),
             rest: None,
             level: UnitQuaternion::identity(),
+            airborne: false,
             last_t: None,
             rejected: 0,
         })
@@ -209,6 +232,12 @@ impl AttitudeEstimator {
             (false, Some(_)) => self.rest = None,
             _ => {}
         }
+    }
+
+    /// Whether the vehicle is airborne (off the floor): from the next sample on, the gains
+    /// are scaled by `airborne_gain_ratio`.
+    pub fn set_airborne(&mut self, airborne: bool) {
+        self.airborne = airborne;
     }
 
     /// How many samples were rejected so far.
@@ -311,8 +340,14 @@ impl AttitudeEstimator {
 
     /// One Mahony step: q ← q ⊗ exp((gyro + b̂) dt), then with e = measured × estimated
     /// gravity direction at that same instant, q ← q ⊗ exp(k_p e dt) and, while |e| is
-    /// small enough for the error to be mostly bias, b̂ += k_i e dt.
+    /// small enough for the error to be mostly bias, b̂ += k_i e dt (airborne, k_p r and
+    /// k_i r²).
     fn step(&mut self, gyro: &Vector3<f64>, gravity_dir: Option<&Vector3<f64>>, dt_s: f64) {
+        let ratio = if self.airborne {
+            self.config.airborne_gain_ratio
+        } else {
+            1.0
+        };
         self.attitude *=
             UnitQuaternion::from_scaled_axis((gyro + self.bias_correction_rad_s) * dt_s);
         if let Some(measured) = gravity_dir {
@@ -321,11 +356,11 @@ impl AttitudeEstimator {
             if error.norm() <= self.config.bias_learning_max_error_rad.sin() {
                 let max_bias = self.config.max_bias_rad_s;
                 self.bias_correction_rad_s = (self.bias_correction_rad_s
-                    + error * (self.config.ki_per_s2 * dt_s))
+                    + error * (self.config.ki_per_s2 * ratio * ratio * dt_s))
                     .map(|b| b.clamp(-max_bias, max_bias));
             }
             self.attitude *=
-                UnitQuaternion::from_scaled_axis(error * (self.config.kp_per_s * dt_s));
+                UnitQuaternion::from_scaled_axis(error * (self.config.kp_per_s * ratio * dt_s));
         }
         self.attitude.renormalize();
     }
@@ -407,6 +442,38 @@ mod tests {
         assert!((e.roll_rad - roll).abs() < 0.25f64.to_radians(), "{e:?}");
         assert!((e.pitch_rad - pitch).abs() < 0.25f64.to_radians(), "{e:?}");
         assert!((e.dt_s - 0.004).abs() < 1e-12);
+    }
+
+    /// Level, then rolled by the gyro to 40 mrad and held there for a second while the
+    /// vehicle accelerates sideways: its accelerometer reads the thrust axis as vertical.
+    /// The roll the estimate keeps at the end, rad.
+    fn roll_kept_accelerating(airborne_gain_ratio: f64) -> f64 {
+        let mut est = AttitudeEstimator::new(EstimatorConfig {
+            airborne_gain_ratio,
+            ..EstimatorConfig::default()
+        })
+        .unwrap();
+        est.update(&sample(0, [0.0; 3], resting_accel(0.0, 0.0)))
+            .unwrap();
+        est.set_airborne(true);
+        let thrust_axis = [0.0, 0.0, -G / 0.04f64.cos()];
+        // 0.04 rad in 0.1 s (25 samples of 4 ms), then held for 1 s.
+        let mut e = AttitudeEstimate::default();
+        for k in 1..=275 {
+            let gyro = if k <= 25 { [0.4, 0.0, 0.0] } else { [0.0; 3] };
+            e = est.update(&sample(k, gyro, thrust_axis)).unwrap();
+        }
+        e.roll_rad
+    }
+
+    #[test]
+    fn airborne_it_keeps_a_tilt_the_accelerometer_cannot_see() {
+        // With the ground's gains the estimate loses two thirds of the tilt in a second
+        // (k_p = 1/s); with a tenth of them it keeps about nine tenths.
+        let ground = roll_kept_accelerating(1.0);
+        let airborne = roll_kept_accelerating(0.1);
+        assert!(ground < 0.5 * 0.04, "{ground}");
+        assert!(airborne > 0.85 * 0.04, "{airborne}");
     }
 
     #[test]

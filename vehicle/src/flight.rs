@@ -430,6 +430,13 @@ impl FlightController {
         };
         self.attitude_estimator
             .set_resting(self.modes.mode() == FlightMode::Disarmed);
+        // Off the floor as the trim reckons it (the last step's altitude).
+        let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
+        self.attitude_estimator.set_airborne(
+            flying
+                && self.altitude_estimator.estimate().altitude_m
+                    > self.config.attitude_trim.min_altitude_m,
+        );
         let attitude = match self.attitude_estimator.update(&sample) {
             Ok(a) => a,
             Err(_) => {
