@@ -12,9 +12,12 @@
 //! How. Each measured flow of `cam_d` (as measured at its frame's capture, never the one
 //! carried over the delay, which the level's error biases) moves the dead-reckoned
 //! position by V Δt, V = −V̄_OF Z / f (eq. 5–6), Δt the time between the two frames'
-//! captures. An axis whose reference is zero engages once its measured speed is below
-//! `engage_speed_m_s` (after a manoeuvre's braking, so it holds where the vehicle stopped,
-//! not where the reference fell to zero) and then asks for the flow of the speed
+//! captures. An axis whose reference is zero engages once its measured speed has stayed
+//! below `engage_speed_m_s` for `settle_s` (after a manoeuvre's braking and the speed
+//! loop's swing back, so it holds where the vehicle came to rest, not where the reference
+//! fell to zero nor the nearest point of the braking: held there, a vehicle stopped by S_o
+//! kept the few centimetres eq. 40 alone gives back, and crept into a wall from stop to
+//! stop in evaluation world `corridors-1003`) and then asks for the flow of the speed
 //! −(x − x_hold) / τ, bounded by `max_speed_m_s`. A nonzero reference or a lost flow
 //! releases the axis. The axes are the body's, which the constant yaw keeps on the world's.
 
@@ -37,8 +40,10 @@ pub struct PositionHoldConfig {
     pub time_constant_s: f64,
     /// The fastest return to the held place, m/s.
     pub max_speed_m_s: f64,
-    /// An axis engages once its measured speed is below this, m/s.
+    /// An axis engages once its measured speed has been below this, m/s, ...
     pub engage_speed_m_s: f64,
+    /// ... for this long, s.
+    pub settle_s: f64,
     /// Two frames farther apart than this are not integrated (a gap in the flow), s.
     pub max_interval_s: f64,
 }
@@ -50,6 +55,7 @@ impl Default for PositionHoldConfig {
             time_constant_s: 4.0,
             max_speed_m_s: 0.2,
             engage_speed_m_s: 0.05,
+            settle_s: 1.0,
             max_interval_s: 0.2,
         }
     }
@@ -61,15 +67,18 @@ impl PositionHoldConfig {
         positive(SECTION, "time_constant_s", self.time_constant_s)?;
         positive(SECTION, "max_speed_m_s", self.max_speed_m_s)?;
         positive(SECTION, "engage_speed_m_s", self.engage_speed_m_s)?;
+        positive(SECTION, "settle_s", self.settle_s)?;
         positive(SECTION, "max_interval_s", self.max_interval_s)
     }
 }
 
-/// One axis: the dead-reckoned position, its last measured speed and the place held.
+/// One axis: the dead-reckoned position, its last measured speed, how long that speed has
+/// been slow and the place held.
 #[derive(Debug, Clone, Copy, Default)]
 struct HoldAxis {
     position_m: f64,
     speed_m_s: f64,
+    slow_us: u64,
     held_m: Option<f64>,
 }
 
@@ -86,7 +95,7 @@ impl HoldAxis {
             self.held_m = None;
             return reference_px_s;
         }
-        if self.held_m.is_none() && self.speed_m_s.abs() < config.engage_speed_m_s {
+        if self.held_m.is_none() && self.slow_us as f64 >= config.settle_s * 1e6 {
             self.held_m = Some(self.position_m);
         }
         let Some(held_m) = self.held_m else {
@@ -132,15 +141,22 @@ impl PositionHold {
         if !m_per_px.is_finite() {
             return;
         }
-        let interval_s = self
+        let interval_us = self
             .last_capture
-            .map(|last| (capture.as_micros() - last.as_micros()) as f64 * 1e-6)
-            .filter(|dt| *dt <= self.config.max_interval_s)
-            .unwrap_or(0.0);
+            .map(|last| capture.as_micros() - last.as_micros())
+            .filter(|dt| *dt as f64 <= self.config.max_interval_s * 1e6)
+            .unwrap_or(0);
+        let interval_s = interval_us as f64 * 1e-6;
         self.last_capture = Some(capture);
+        let engage_speed_m_s = self.config.engage_speed_m_s;
         for (axis, flow) in self.axes.iter_mut().zip([flow_px_s.0, flow_px_s.1]) {
             axis.speed_m_s = -flow * m_per_px;
             axis.position_m += axis.speed_m_s * interval_s;
+            axis.slow_us = if axis.speed_m_s.abs() < engage_speed_m_s {
+                axis.slow_us + interval_us
+            } else {
+                0
+            };
         }
     }
 
@@ -229,15 +245,17 @@ mod tests {
     #[test]
     fn it_engages_once_slow_and_asks_back_to_the_place() {
         let mut hold = PositionHold::new(on());
-        // Braking at 0.5 m/s (80 px/s at 1 m): no hold yet, a zero reference.
+        // Braking at 0.5 m/s (80 px/s at 1 m): no hold, a zero reference.
         hold.on_flow(at(0.0), (-80.0, 0.0), FOCAL_PX, 1.0);
         let out = hold.apply(hovering(-80.0, 0.0), Some(FOCAL_PX), 1.0);
-        assert_eq!((out.ref_x_px_s, hold.holding()), (0.0, [false, true]));
-        // Stopped: it holds here; then 0.4 m further on it asks for 0.1 m/s back, which
-        // is a positive flow (V̄_OF = −f V / Z).
-        hold.on_flow(at(0.1), (-1.0, 0.0), FOCAL_PX, 1.0);
-        hold.apply(hovering(-1.0, 0.0), Some(FOCAL_PX), 1.0);
-        assert_eq!(hold.holding(), [true, true]);
+        assert_eq!((out.ref_x_px_s, hold.holding()), (0.0, [false, false]));
+        // Slow, but not yet for a second: still free. Then it holds there; 0.4 m further
+        // on it asks for 0.1 m/s back, which is a positive flow (V̄_OF = −f V / Z).
+        for k in 1..=10 {
+            hold.on_flow(at(0.1 * k as f64), (-1.0, 0.0), FOCAL_PX, 1.0);
+            hold.apply(hovering(-1.0, 0.0), Some(FOCAL_PX), 1.0);
+            assert_eq!(hold.holding(), [k == 10; 2], "{k}");
+        }
         hold.axes[0].position_m += 0.4;
         let out = hold.apply(hovering(0.0, 0.0), Some(FOCAL_PX), 1.0);
         assert!((out.ref_x_px_s - 16.0).abs() < 1e-9, "{out:?}");
