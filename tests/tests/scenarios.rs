@@ -182,11 +182,10 @@ fn dead_end_hovers_before_a_wall_across_the_whole_way() {
     }
 }
 
-/// The course's states on seed 1 through the ideal link and seed 3 through the degraded
-/// one, and every run finished. Seed 2 is left out for now, a known failure: during the
-/// climb along the low wall beside its recess it declares a false dead end (issue 24).
+/// The course's states on seeds 1 and 2 through the ideal link and seed 3 through the
+/// degraded one, and every run finished.
 fn check_course(name: &str) {
-    for summary in [run(name, &["--seeds", "1"]), run(name, &DEGRADED)] {
+    for summary in both(name) {
         check_modes(
             &summary,
             &[
