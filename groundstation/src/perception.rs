@@ -25,7 +25,7 @@
 use std::time::Duration;
 
 use protocol::SimTime;
-use protocol::link::diagnostics::FrameDiagnostics;
+use protocol::link::diagnostics::{FrameDiagnostics, FrontDiagnostics, RimDiagnostics};
 use protocol::link::gcs_to_vehicle::{Alarms, Guidance};
 use protocol::link::vehicle_to_gcs::{FlightMode, Telemetry};
 use protocol::link::{CameraFrame, CameraId};
@@ -36,6 +36,7 @@ use crate::vision::alarms::{AvoidanceSignal, deviation_px_s};
 use crate::vision::pipeline::{
     DownMeasurement, FrameOutput, FrontMeasurement, Pipeline, PipelineError,
 };
+use crate::vision::rim::Rim;
 use crate::vision::{ConfigError, VisionConfig, ground_speed_m_s};
 
 /// The `[perception]` section.
@@ -341,6 +342,7 @@ impl Perception {
             eta_per_s: front.and_then(|m| m.eta_per_s),
             eta_threshold_per_s: self.pipeline.config().obstacle.eta_threshold_per_s,
             foe_px: front.and_then(|m| m.foe_px).map(image),
+            front: front.map(front_diagnostics),
         }
     }
 
@@ -404,6 +406,31 @@ impl Perception {
 }
 
 /// The alarms S_o and S1–S4 of a `cam_f` measurement.
+/// What `m` holds beyond η, for the recording.
+fn front_diagnostics(m: &FrontMeasurement) -> FrontDiagnostics {
+    let rim = |r: Option<Rim>| {
+        r.map(|r| RimDiagnostics {
+            offset_px: r.outer.offset_px,
+            flow_px_s: r.outer.flow_px_s,
+            inner_offset_px: r.inner.map(|b| b.offset_px),
+            inner_flow_px_s: r.inner.map(|b| b.flow_px_s),
+        })
+    };
+    let rims = m.rim_flow_px_s.unwrap_or_default();
+    FrontDiagnostics {
+        dominant_eta_per_s: m.dominant_eta_per_s,
+        path_eta_per_s: m.path_eta_per_s,
+        beside_path: m.beside_path,
+        alarm_eta_per_s: m.alarm_eta_per_s,
+        obstacle: m.obstacle,
+        flow_px_s: m.flow_px_s,
+        wma_px_s: m.wma_px_s,
+        rims: [rims.x[0], rims.x[1], rims.y[0], rims.y[1]].map(rim),
+        passage_open: m.passage_open,
+        points: [m.points.0, m.points.1],
+    }
+}
+
 fn alarms_of(m: &FrontMeasurement) -> Alarms {
     Alarms {
         s_o: m.obstacle,
@@ -643,6 +670,39 @@ mod tests {
         );
         // The held η's frames count as unmeasured.
         assert_eq!(p.stats().measured, 9);
+    }
+
+    #[test]
+    fn a_front_frames_diagnostics_hold_the_alarms_inputs_and_the_rims() {
+        let mut p = perception();
+        let mut last = None;
+        for seq in 0..10u32 {
+            let t_us = u64::from(seq) * 33_333;
+            p.on_telemetry(&crate::testing::telemetry(t_us, FlightMode::Hovering));
+            let f = frame(CameraId::Front, seq, t_us, seq as usize);
+            let g = p.on_frame(&f, SimTime::from_micros(t_us)).unwrap();
+            last = Some((f, g));
+        }
+        let (f, g) = last.unwrap();
+        let front = p.diagnostics(&f, &g).front.expect("a measured cam_f frame");
+        // Hovering: the path is not judged, and S_o was given the guidance's η.
+        assert!(front.dominant_eta_per_s.is_some());
+        assert_eq!((front.path_eta_per_s, front.beside_path), (None, false));
+        assert_eq!(front.alarm_eta_per_s, g.eta_per_s);
+        assert_eq!(front.obstacle, g.alarms.s_o);
+        assert_eq!(Some(front.wma_px_s), g.front_wma_px_s);
+        // The texture slides one column a frame to the left: the side rims flow as the
+        // mean does, about −30 px/s.
+        let flow_x = front.flow_px_s.unwrap()[0];
+        for rim in &front.rims[..2] {
+            let rim = rim.expect("both side rims tracked");
+            assert!((rim.flow_px_s - flow_x).abs() < 3.0, "{rim:?} vs {flow_x}");
+        }
+        assert!(front.points[1] > 0 && front.points[1] <= front.points[0]);
+        // A `cam_d` frame has none.
+        let down = frame(CameraId::Down, 0, 400_000, 0);
+        let g = p.on_frame(&down, SimTime::from_micros(400_000)).unwrap();
+        assert_eq!(p.diagnostics(&down, &g).front, None);
     }
 
     #[test]

@@ -377,6 +377,7 @@ mod tests {
             eta_per_s: Some(0.3),
             eta_threshold_per_s: 0.25,
             foe_px: Some([2.0, 1.0]),
+            front: None,
         };
         let a = flow_annotations(&diag);
         assert_eq!(a.points[0].points.len(), 2);

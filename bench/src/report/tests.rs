@@ -205,6 +205,7 @@ fn write_capture(run: &mut Run, seq: u32, t_us: u64, x_m: f64) {
             eta_per_s: Some(eta_per_s),
             eta_threshold_per_s: 0.25,
             foe_px: None,
+            front: None,
         };
         let key = match camera {
             CameraId::Front => channel::DIAG_FRONT,

@@ -117,6 +117,14 @@ pub struct FrontMeasurement {
     pub eta_per_s: Option<f64>,
     /// The focus of expansion, px from the principal point.
     pub foe_px: Option<[f64; 2]>,
+    /// η of the dominant surface's sure fit, 1/s, whatever the path's.
+    pub dominant_eta_per_s: Option<f64>,
+    /// η of what lies in the vehicle's path ([`super::path::path_eta`]), 1/s.
+    pub path_eta_per_s: Option<f64>,
+    /// The dominant surface lies beside the path: S_o takes the path's η alone.
+    pub beside_path: bool,
+    /// The η S_o was given, 1/s.
+    pub alarm_eta_per_s: Option<f64>,
     /// S_o (eq. 20).
     pub obstacle: bool,
     /// V̄_OFy^f and V̄_OFz^f: the translational flow along the image axes, px/s, the mean
@@ -414,6 +422,10 @@ impl Pipeline {
             t: field.t,
             eta_per_s: eta,
             foe_px: sure.and_then(|f| f.focus_px).map(|p| [p.x, p.y]),
+            dominant_eta_per_s: sure.map(|f| f.eta_per_s),
+            path_eta_per_s: path,
+            beside_path: beside,
+            alarm_eta_per_s: alarm_eta,
             obstacle,
             flow_px_s: translation,
             wma_px_s: [0, 1].map(|axis| self.wma[axis].value().unwrap_or(0.0)),

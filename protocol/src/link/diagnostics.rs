@@ -69,6 +69,58 @@ pub struct FrameDiagnostics {
     pub eta_threshold_per_s: f64,
     /// The focus of expansion, px (`cam_f` only, when fitted).
     pub foe_px: Option<[f64; 2]>,
+    /// What else `cam_f`'s frame gave (`cam_f` only, when it was measured; absent from the
+    /// recordings of earlier versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub front: Option<FrontDiagnostics>,
+}
+
+/// What a `cam_f` frame gave beyond η, for studying S_o and the watches of a run after it:
+/// `{"dominant_eta_per_s": 0.1, "path_eta_per_s": 0.31, "beside_path": true,
+/// "alarm_eta_per_s": 0.31, "obstacle": true, "flow_px_s": [2.0, -0.5],
+/// "wma_px_s": [1.8, -0.4], "rims": [{"offset_px": 87.3, "flow_px_s": 4.1,
+/// "inner_offset_px": 52.4, "inner_flow_px_s": 2.2}, null, null, null],
+/// "passage_open": [false, false], "points": [108, 90]}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct FrontDiagnostics {
+    /// η of the dominant surface's fit (eq. 16, 19), 1/s; `None` when the fit failed or
+    /// was unsure.
+    pub dominant_eta_per_s: Option<f64>,
+    /// η of what lies in the vehicle's path (`[vision.path]`), 1/s; `None` when not judged
+    /// or too few points lie in the path.
+    pub path_eta_per_s: Option<f64>,
+    /// The dominant surface's points lie beside the path: S_o took the path's η alone.
+    pub beside_path: bool,
+    /// The η S_o (eq. 20) was given, 1/s.
+    pub alarm_eta_per_s: Option<f64>,
+    /// S_o after this frame.
+    pub obstacle: bool,
+    /// The translational flow along the image's x and y, the mean over the baseline, px/s.
+    pub flow_px_s: Option<[f64; 2]>,
+    /// Its weighted moving average (eq. 21–22), px/s.
+    pub wma_px_s: [f64; 2],
+    /// The mesh's rims for the watches on the side of motion, derotated: left, right, top,
+    /// bottom; `None` for a rim with too few points.
+    pub rims: [Option<RimDiagnostics>; 4],
+    /// The way ahead seen open during a slide, during a climb.
+    pub passage_open: [bool; 2],
+    /// Mesh points tracked, and kept by the dominant surface's fit.
+    pub points: [usize; 2],
+}
+
+/// One rim of `cam_f`'s mesh: its outer band and the band inside it, each the median
+/// distance of its points from the principal point along the rim's axis and their median
+/// flow along it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct RimDiagnostics {
+    /// The outer band's offset, px.
+    pub offset_px: f64,
+    /// The outer band's flow, px/s.
+    pub flow_px_s: f64,
+    /// The band inside it: offset, px (`None` with too few points).
+    pub inner_offset_px: Option<f64>,
+    /// Its flow, px/s.
+    pub inner_flow_px_s: Option<f64>,
 }
 
 /// A change of the navigation state (Fig. 3), on `gcs/diag/transition`:
@@ -112,11 +164,30 @@ mod tests {
             eta_per_s: Some(0.12),
             eta_threshold_per_s: 0.25,
             foe_px: None,
+            front: None,
         };
         assert_eq!(
             decode_json::<FrameDiagnostics>(&encode_json(&frame).unwrap()).unwrap(),
             frame
         );
+        // The documented front diagnostics read; a frame from an earlier version has none.
+        let doc = r#"{"dominant_eta_per_s": 0.1, "path_eta_per_s": 0.31, "beside_path": true,
+            "alarm_eta_per_s": 0.31, "obstacle": true, "flow_px_s": [2.0, -0.5],
+            "wma_px_s": [1.8, -0.4], "rims": [{"offset_px": 87.3, "flow_px_s": 4.1,
+            "inner_offset_px": 52.4, "inner_flow_px_s": 2.2}, null, null, null],
+            "passage_open": [false, false], "points": [108, 90]}"#;
+        let front: FrontDiagnostics = decode_json(doc.as_bytes()).unwrap();
+        assert_eq!(front.rims[0].unwrap().inner_flow_px_s, Some(2.2));
+        let with_front = FrameDiagnostics {
+            front: Some(front),
+            ..frame.clone()
+        };
+        assert_eq!(
+            decode_json::<FrameDiagnostics>(&encode_json(&with_front).unwrap()).unwrap(),
+            with_front
+        );
+        let without = String::from_utf8(encode_json(&frame).unwrap()).unwrap();
+        assert!(!without.contains("\"front\":"), "{without}");
         let transition: NavTransition = decode_json(
             br#"{"t_us": 12000000, "from": "frontal", "to": "lateral", "cause": "ObstacleAhead"}"#,
         )
