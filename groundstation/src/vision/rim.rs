@@ -29,10 +29,19 @@
 //! band inside the rim (the next sixth) is measured too, and the watch asks the rim to
 //! outflow it as it asks it to outflow the reference.
 //!
+//! Across the whole rim. A surface above (a ceiling, an overhang) spans the top rows from
+//! side to side; a side wall seen above a low wall fills only the half of the top rows on
+//! its side, the far background the other half too far to be tracked. Climbing 0.42 m from
+//! a side wall over the plain low wall of `course-plain`, the top rows' median was the side
+//! wall's (39 px/s against a reference of 30, "0.17 m above"), and the watch above declared
+//! a false dead end. So a top or bottom band's flow is that of the slower of its two halves
+//! (left and right of the principal point), each over enough points: a surface that does
+//! not span the rim is not the rim's.
+//!
 //! What. The median flow component along each axis over the points in the outer sixth of
 //! the mesh's extent on each side (two columns of the default 12), derotated, and their
-//! median offset, and the same over the next sixth inwards; `None` for a band with fewer
-//! than [`MIN_RIM_POINTS`] tracked points.
+//! median offset, and the same over the next sixth inwards (along y, of the slower half);
+//! `None` for a band (along y, a half) with fewer than [`MIN_RIM_POINTS`] tracked points.
 
 use super::{FlowSample, median};
 
@@ -115,16 +124,34 @@ pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
                 (lo.min(p), hi.max(p))
             });
         let depth = (high - low) * RIM_SHARE;
-        let band = |inside: &dyn Fn(f64) -> bool| {
+        let median_band = |keep: &dyn Fn(&FlowSample) -> bool| {
             let (offsets, flows): (Vec<f64>, Vec<f64>) = samples
                 .iter()
-                .filter(|s| inside(s.position_px[axis]))
+                .filter(|s| keep(s))
                 .map(|s| (s.position_px[axis].abs(), s.flow_px_s[axis]))
                 .unzip();
             (flows.len() >= MIN_RIM_POINTS).then(|| Band {
                 offset_px: median(offsets),
                 flow_px_s: median(flows),
             })
+        };
+        let band = |inside: &dyn Fn(f64) -> bool| {
+            let in_band = |s: &FlowSample| inside(s.position_px[axis]);
+            if axis == 0 {
+                return median_band(&in_band);
+            }
+            let halves = [
+                median_band(&|s| in_band(s) && s.position_px.x < 0.0),
+                median_band(&|s| in_band(s) && s.position_px.x >= 0.0),
+            ];
+            match halves {
+                [Some(a), Some(b)] => Some(if a.flow_px_s.abs() <= b.flow_px_s.abs() {
+                    a
+                } else {
+                    b
+                }),
+                _ => None,
+            }
         };
         let rim =
             |outer: Option<Band>, inner: Option<Band>| outer.map(|outer| Rim { outer, inner });
@@ -223,6 +250,42 @@ mod tests {
             ..right
         };
         assert!(alone.outflows_inside(1.3));
+    }
+
+    #[test]
+    fn above_a_low_wall_a_side_wall_is_not_the_top_rims_surface_and_a_ceiling_is() {
+        // Climbing at 0.25 m/s, 0.42 m from a side wall on the left, above a low wall: the
+        // top rows see the side wall on the left and the far background, untracked, on the
+        // right. The top rim has no surface across it: unknown, not the side wall's flow.
+        let climbing: Vec<FlowSample> = front_mesh(|x, _| {
+            let depth_m = if x < 0.0 { FOCAL_PX * 0.42 / -x } else { 30.0 };
+            [0.0, FOCAL_PX * 0.25 / depth_m]
+        })
+        .into_iter()
+        .filter(|s| s.position_px.x < 0.0 || s.position_px.y > 20.0)
+        .collect();
+        let rims = rim_flows(&climbing).unwrap();
+        assert_eq!(rims.y[0], None, "{:?}", rims.y[0]);
+        // Tracked, the far background is the slower half: the top rim's flow is its own.
+        let tracked = front_mesh(|x, _| {
+            let depth_m = if x < 0.0 { FOCAL_PX * 0.42 / -x } else { 30.0 };
+            [0.0, FOCAL_PX * 0.25 / depth_m]
+        });
+        let top = rim_flows(&tracked).unwrap().y[0].unwrap();
+        assert!(
+            (top.flow_px_s() - FOCAL_PX * 0.25 / 30.0).abs() < 1e-9,
+            "{top:?}"
+        );
+        // A ceiling 0.5 m above the top rows spans them: the top rim sees it.
+        let ceiling = front_mesh(|_, y| {
+            let depth_m = if y < -20.0 { 0.5 } else { 3.0 };
+            [0.0, FOCAL_PX * 0.25 / depth_m]
+        });
+        let top = rim_flows(&ceiling).unwrap().y[0].unwrap();
+        assert!(
+            (top.flow_px_s() - FOCAL_PX * 0.25 / 0.5).abs() < 1e-9,
+            "{top:?}"
+        );
     }
 
     #[test]
