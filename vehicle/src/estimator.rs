@@ -69,7 +69,10 @@ pub struct EstimatorConfig {
     /// At rest, take the mean gravity direction for the body's vertical (the floor is
     /// level).
     pub level_at_rest: bool,
-    /// While airborne, k_p is scaled by this and k_i by its square (1: the same gains).
+    /// While airborne, k_p is scaled by this and k_i by its square (1: the same gains, the
+    /// default). With 0.1 (and the position hold) over 60 evaluation worlds the take-off's
+    /// drift halved at the median (0.30 to 0.15 m) but its tail grew (90th percentile 0.33
+    /// to 0.54 m, the most 0.37 to 0.97 m), and no rate improved (README).
     pub airborne_gain_ratio: f64,
 }
 

@@ -33,8 +33,10 @@ const SECTION: &str = "position_hold";
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PositionHoldConfig {
-    /// Hold the place on a zero reference (false: eq. 40 alone holds the speed). Off until
-    /// measured over the evaluation worlds.
+    /// Hold the place on a zero reference (false: eq. 40 alone holds the speed). Off by
+    /// default: measured with `[estimator] airborne_gain_ratio = 0.1` over 60 evaluation
+    /// worlds (1060–1119) it changed no rate (53/60 and 57/60 with the path's η, 46/60 and
+    /// 51/60 without it against 49 and 52; README).
     pub enabled: bool,
     /// τ, s: the outer loop's time constant, slow against the speed loop's settling.
     pub time_constant_s: f64,
