@@ -236,9 +236,8 @@ impl FlightController {
         // the loop uses it: the level observer compares it with the last, the position hold
         // integrates it.
         let depth_m = self.altitude_estimator.estimate().height_above_surface_m();
-        let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
         if applied
-            && flying
+            && self.flying()
             && depth_m >= self.config.guidance.min_altitude_m
             && guidance.camera == CameraId::Down
             && guidance.staleness_us == 0
@@ -289,8 +288,13 @@ impl FlightController {
         }
     }
 
+    /// In an airborne mode (taking off, hovering, in displacement, landing).
+    fn flying(&self) -> bool {
+        !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed)
+    }
+
     fn check_link(&mut self, t: SimTime) {
-        let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
+        let flying = self.flying();
         let Some(action) = self.link.check(t, self.link_heard_at, true) else {
             return;
         };
@@ -431,9 +435,8 @@ impl FlightController {
         self.attitude_estimator
             .set_resting(self.modes.mode() == FlightMode::Disarmed);
         // Off the floor as the trim reckons it (the last step's altitude).
-        let flying = !matches!(self.modes.mode(), FlightMode::Disarmed | FlightMode::Armed);
         self.attitude_estimator.set_airborne(
-            flying
+            self.flying()
                 && self.altitude_estimator.estimate().altitude_m
                     > self.config.attitude_trim.min_altitude_m,
         );
