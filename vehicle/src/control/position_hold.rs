@@ -33,10 +33,9 @@ const SECTION: &str = "position_hold";
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PositionHoldConfig {
-    /// Hold the place on a zero reference (false: eq. 40 alone holds the speed). Off by
-    /// default: measured with `[estimator] airborne_gain_ratio = 0.1` over 60 evaluation
-    /// worlds (1060–1119) it changed no rate (53/60 and 57/60 with the path's η, 46/60 and
-    /// 51/60 without it against 49 and 52; README).
+    /// Hold the place on a zero reference (false: eq. 40 alone holds the speed). On by
+    /// default: over 60 evaluation worlds (1060–1119) on two noise seeds it took success
+    /// from 53 and 51 to 54 and 53 of 60, crash-free from 57 and 54 to 59 and 59 (README).
     pub enabled: bool,
     /// τ, s: the outer loop's time constant, slow against the speed loop's settling.
     pub time_constant_s: f64,
@@ -53,7 +52,7 @@ pub struct PositionHoldConfig {
 impl Default for PositionHoldConfig {
     fn default() -> Self {
         Self {
-            enabled: false,
+            enabled: true,
             time_constant_s: 4.0,
             max_speed_m_s: 0.2,
             engage_speed_m_s: 0.05,
@@ -275,7 +274,10 @@ mod tests {
         let out = hold.apply(flying, Some(FOCAL_PX), 1.0);
         assert_eq!((out.ref_x_px_s, out.ref_y_px_s), (-60.0, 0.0));
         assert_eq!(hold.holding(), [false, false]);
-        let mut off = PositionHold::new(PositionHoldConfig::default());
+        let mut off = PositionHold::new(PositionHoldConfig {
+            enabled: false,
+            ..PositionHoldConfig::default()
+        });
         off.axes[0].position_m = 1.0;
         assert_eq!(
             off.apply(hovering(0.0, 0.0), Some(FOCAL_PX), 1.0),
