@@ -9,6 +9,7 @@
 //!   Altitude ──S3──▶ hover ──▶ Frontal         Altitude ──S4──▶ DeadEnd (back down, hover)
 //!   Frontal ──η unknown──▶ hover ──η known, stopped──▶ Frontal
 //!   Lateral ──bound or side watch──▶ hover ──▶ Altitude
+//!   Lateral ──side watch, nearer than its clearance──▶ hover ──▶ Lateral back ──▶ hover ──▶ Altitude
 //!   Lateral ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──bound or watch above──▶ DeadEnd (back down, hover)
@@ -77,6 +78,21 @@
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
 //!
+//! The slide back (not in the paper). The side watch sees a side wall only once the wall is
+//! nearer than the surface ahead along the rim's line of sight: a wall ahead at Z_w shows a
+//! side wall at d in the rim (offset o) only for d < o Z_w / f, at 1.3 times the reference
+//! for d < o Z_w / (1.3 f). With the wall ahead 1.3 m away that is 0.49 m, less than
+//! `watch_clearance_m`, and the confirmation and the braking add 0.1 m more: the slide of
+//! `course-plain` ended 0.42 m from the side wall, evaluation world `corridors-1127` 0.35 m,
+//! inside the path's cross-section (reach and margin, 0.45 m: [`crate::vision::path`]), so
+//! that after the climb the frontal displacement read the side wall as an obstacle ahead.
+//! So while the watch holds it places the surface it sees (the vehicle's lateral position,
+//! integrated from `cam_d`'s flow and the altitude, plus the rim's distance across,
+//! [`Rim::distance_m`], the nearest so far); when the watch ends the slide and the vehicle
+//! has stopped nearer than `watch_clearance_m` to that place, it slides back the other way
+//! (through the space it came through) until it is that far, then hovers (cause
+//! `BackedOff`) before the climb. The slide back ends at `max_lateral_s` too.
+//!
 //! The way ahead (not in the paper either; `[vision.passage] enabled`, on by default).
 //! S1 and S3 read the crossing from the dominant surface's flow, which through a narrow gap
 //! stays a side wall's; so a slide or a climb also ends once the way ahead has been open
@@ -113,6 +129,24 @@ pub enum Side {
     Left,
     /// Towards body +Y.
     Right,
+}
+
+impl Side {
+    /// The sign of body Y on this side.
+    fn sign(self) -> f64 {
+        match self {
+            Side::Left => -1.0,
+            Side::Right => 1.0,
+        }
+    }
+
+    /// The side opposite.
+    fn other(self) -> Side {
+        match self {
+            Side::Left => Side::Right,
+            Side::Right => Side::Left,
+        }
+    }
 }
 
 /// The `[navigation]` section.
@@ -170,7 +204,8 @@ pub struct NavigationConfig {
     /// For this long, s.
     pub side_confirm_s: f64,
     /// And the surface the rim sees within this distance across (the vehicle's reach, 0.3
-    /// m, and a margin), m.
+    /// m, and a margin), m; a slide the watch ends nearer than this to its surface slides
+    /// back to it before the climb.
     pub watch_clearance_m: f64,
     /// The way ahead must stay open this long to end a slide or a climb, s.
     pub passage_confirm_s: f64,
@@ -303,6 +338,8 @@ pub enum Cause {
     LateralTimeBound,
     /// The watch on the side of motion saw a nearer surface coming.
     SideObstacle,
+    /// The slide back after the side watch is `watch_clearance_m` from the surface it saw.
+    BackedOff,
     /// The altitude displacement climbed `max_climb_m`.
     ClimbBound,
     /// The altitude displacement lasted `max_altitude_s`.
@@ -399,8 +436,16 @@ enum Phase {
         travel_m: f64,
         /// Since when the watch on the side of motion has seen a nearer surface.
         watch_since: Option<SimTime>,
+        /// Where, while it has: the nearest lateral position of the surface, m.
+        surface_at_m: Option<f64>,
         /// Since when the way ahead has been open.
         open_since: Option<SimTime>,
+    },
+    /// After the side watch, back `towards` the other side, to the lateral position `to_m`.
+    Back {
+        towards: Side,
+        to_m: f64,
+        since: SimTime,
     },
     Altitude {
         since: SimTime,
@@ -447,6 +492,12 @@ pub struct Navigator {
     ramp: f64,
     /// The vehicle's altitude at the last step, m.
     altitude_m: Option<f64>,
+    /// The vehicle's lateral position along body +Y since the start, m, integrated from
+    /// `cam_d`'s flow and the altitude.
+    lateral_m: f64,
+    /// Where the slide back after the side watch ends, when the vehicle is nearer than
+    /// `watch_clearance_m` to the surface it saw (lateral position, m, and the side back).
+    back_to: Option<(Side, f64)>,
     /// The time of the last step.
     last_step: Option<SimTime>,
 }
@@ -473,6 +524,8 @@ impl Navigator {
             displacement_since: SimTime::ZERO,
             ramp: 1.0,
             altitude_m: None,
+            lateral_m: 0.0,
+            back_to: None,
             last_step: None,
         })
     }
@@ -483,6 +536,7 @@ impl Navigator {
             Phase::Idle | Phase::Pause { .. } => NavState::Hover,
             Phase::Frontal => NavState::Frontal,
             Phase::Lateral { .. }
+            | Phase::Back { .. }
             | Phase::Clearing {
                 of: Avoidance::Lateral(_),
                 ..
@@ -513,18 +567,9 @@ impl Navigator {
             | Phase::Clearing {
                 of: Avoidance::Lateral(side),
                 ..
-            } => {
-                let decelerated = (c.lateral_flow_px_s * self.ramp * self.height_scale()
-                    - c.k_av_lateral * self.deviation[0].abs())
-                .max(0.0);
-                References {
-                    flow_y_px_s: match side {
-                        Side::Right => -decelerated,
-                        Side::Left => decelerated,
-                    },
-                    ..References::default()
-                }
-            }
+            } => self.slide(side, c.k_av_lateral * self.deviation[0].abs()),
+            // Back through the space it came through: no deceleration.
+            Phase::Back { towards, .. } => self.slide(towards, 0.0),
             Phase::Altitude { .. }
             | Phase::Clearing {
                 of: Avoidance::Altitude,
@@ -542,6 +587,18 @@ impl Navigator {
                 ..References::default()
             },
             Phase::Idle | Phase::Pause { .. } | Phase::DeadEnd { .. } => References::default(),
+        }
+    }
+
+    /// A slide's references towards `side`: `lateral_flow_px_s` (ramped, at height) less
+    /// `deceleration_px_s` (eq. 42), floored at zero speed.
+    fn slide(&self, side: Side, deceleration_px_s: f64) -> References {
+        let flow_px_s = (self.config.lateral_flow_px_s * self.ramp * self.height_scale()
+            - deceleration_px_s)
+            .max(0.0);
+        References {
+            flow_y_px_s: -side.sign() * flow_px_s,
+            ..References::default()
         }
     }
 
@@ -566,6 +623,7 @@ impl Navigator {
             .last_step
             .map_or(0.0, |last| t.saturating_since(last).as_secs_f64());
         self.last_step = Some(t);
+        self.lateral_m += lateral_velocity_m_s(inputs).unwrap_or(0.0) * dt_s;
         let displacing = inputs.vehicle_mode == Some(FlightMode::Displacement);
         if !displacing {
             if self.phase != Phase::Idle {
@@ -575,7 +633,10 @@ impl Navigator {
         }
         let a = inputs.alarms;
         let step = self.transition(t, dt_s, inputs, a, step);
-        if matches!(self.phase, Phase::Frontal | Phase::Lateral { .. }) {
+        if matches!(
+            self.phase,
+            Phase::Frontal | Phase::Lateral { .. } | Phase::Back { .. }
+        ) {
             if step
                 .transitions
                 .last()
@@ -633,6 +694,18 @@ impl Navigator {
                     .stopped_since
                     .is_some_and(|s| t >= s + seconds(self.config.stopped_for_s));
                 if t >= until && stopped && (next != NavState::Frontal || eta_known) {
+                    if next == NavState::Altitude
+                        && let Some((towards, to_m)) = self.back_to.take()
+                        && (to_m - self.lateral_m) * towards.sign() > 0.0
+                    {
+                        let phase = Phase::Back {
+                            towards,
+                            to_m,
+                            since: t,
+                        };
+                        self.go(t, phase, Cause::Stopped, &mut step);
+                        return step;
+                    }
                     let phase = match next {
                         NavState::Lateral => Phase::Lateral {
                             side: self.side,
@@ -640,6 +713,7 @@ impl Navigator {
                             settled: false,
                             travel_m: 0.0,
                             watch_since: None,
+                            surface_at_m: None,
                             open_since: None,
                         },
                         NavState::Altitude => Phase::Altitude {
@@ -661,6 +735,7 @@ impl Navigator {
                 settled,
                 travel_m,
                 watch_since,
+                surface_at_m,
                 open_since,
             } => {
                 let c = self.config;
@@ -677,20 +752,27 @@ impl Navigator {
                     Side::Right => r.x[1],
                 });
                 let reference = inputs.front_wma_px_s.map(|w| w[0]);
-                let (watch_since, watched) = c.watch(
-                    t,
-                    settled_now,
-                    rim,
-                    reference,
-                    lateral_speed_m_s(inputs),
-                    watch_since,
-                );
+                let speed_m_s = lateral_speed_m_s(inputs);
+                let (watch_since, watched) =
+                    c.watch(t, settled_now, rim, reference, speed_m_s, watch_since);
+                // Where the watch's surface lies, the nearest placing while it holds.
+                let surface_at_m = watch_since.and_then(|_| {
+                    let here = rim
+                        .zip(speed_m_s)
+                        .map(|(r, v)| self.lateral_m + side.sign() * r.distance_m(v));
+                    match (surface_at_m, here.filter(|s| s.is_finite())) {
+                        (Some(a), Some(b)) if (b - a) * side.sign() < 0.0 => Some(b),
+                        (Some(a), _) => Some(a),
+                        (None, b) => b,
+                    }
+                });
                 self.phase = Phase::Lateral {
                     side,
                     since,
                     settled: settled_now,
                     travel_m,
                     watch_since,
+                    surface_at_m,
                     open_since,
                 };
                 if settled_now && !settled {
@@ -716,7 +798,21 @@ impl Navigator {
                     None
                 };
                 if let Some(cause) = blocked {
+                    self.back_to = (cause == Cause::SideObstacle)
+                        .then_some(surface_at_m)
+                        .flatten()
+                        .map(|s| (side.other(), s - side.sign() * c.watch_clearance_m));
                     self.pause(t, NavState::Altitude, cause, &mut step);
+                }
+            }
+            Phase::Back {
+                towards,
+                to_m,
+                since,
+            } => {
+                let there = (self.lateral_m - to_m) * towards.sign() >= 0.0;
+                if there || t >= since + seconds(self.config.max_lateral_s) {
+                    self.pause(t, NavState::Altitude, Cause::BackedOff, &mut step);
                 }
             }
             Phase::Altitude {
@@ -904,10 +1000,15 @@ fn return_rate_m_s(rate_m_s: f64, altitude_m: Option<f64>, to_m: f64) -> f64 {
     }
 }
 
-/// The vehicle's lateral speed |V_y| from `cam_d`'s flow, m/s.
-fn lateral_speed_m_s(inputs: &NavInputs) -> Option<f64> {
+/// The vehicle's lateral velocity V_y (body +Y, rightwards) from `cam_d`'s flow, m/s.
+fn lateral_velocity_m_s(inputs: &NavInputs) -> Option<f64> {
     let [_, flow_y] = inputs.down_flow_px_s?;
-    ground_speed_m_s(flow_y, inputs.altitude_m, inputs.down_focal_px).map(f64::abs)
+    ground_speed_m_s(flow_y, inputs.altitude_m, inputs.down_focal_px)
+}
+
+/// Its speed |V_y|, m/s.
+fn lateral_speed_m_s(inputs: &NavInputs) -> Option<f64> {
+    lateral_velocity_m_s(inputs).map(f64::abs)
 }
 
 /// The watch on the side of motion: whether the leading rim's flow is `ratio` times the

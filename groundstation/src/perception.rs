@@ -21,6 +21,25 @@
 //! for the frame itself): the vehicle counts the age from there on its own clock. (Counted
 //! to the report's time instead, the vehicle took the report's age as older than the frame
 //! and the flow of a 0.1 s outage as 0.2 s old.)
+//!
+//! Steps of the surface below. The vehicle's altitude is the height above the surface under
+//! it ([`Telemetry::altitude_m`], the depth of what `cam_d` sees), and the speeds over the
+//! floor are `cam_d`'s flows times it (eq. 5–6). At a step's edge the two part: the sonar's
+//! cone reaches a low wall's top before `cam_d`'s view is mostly of it, and leaves it after.
+//! Flying at 2.66 m towards the low wall of `course-plain`, the altitude fell to 0.87 m 0.1 m
+//! before the wall while `cam_d` still saw the floor; the forward speed read a third of the
+//! truth, the path's cross-section ([`crate::vision::path`]) three times too wide in the
+//! image, and a side wall 0.6 m away read as ahead (a false S_o); and the navigation, its
+//! references scaled to the height ("speed at height"), asked for 60 px/s of a floor 2.7 m
+//! below, 1 m/s. Over the top it is no better: `cam_d`'s view (±45°) of a wall 0.8 m thick
+//! 0.87 m below is mostly of the floor beyond it, and the speed read a third of the truth
+//! again. So when the altitude changes by more than `step_m` from one telemetry message to
+//! the next (faster than the vehicle can climb), the surface below has stepped by that
+//! much; while the steps since the take-off do not add up to the floor again (within
+//! `step_m`), and for `step_settle_s` after the step back down, the depth of what `cam_d`
+//! sees is unknown: no speeds over the floor (the path and the way ahead are not judged;
+//! S_o goes by the dominant surface, as in the paper), and the navigation keeps the
+//! altitude it had.
 
 use std::time::Duration;
 
@@ -53,6 +72,11 @@ pub struct PerceptionConfig {
     pub frame_timeout_ms: f64,
     /// Compensate the rotation with the gyro (eq. 3–11); off only for comparison.
     pub rotation_compensation: bool,
+    /// A change of the altitude by more than this between two telemetry messages is a step
+    /// of the surface below, m.
+    pub step_m: f64,
+    /// For this long after a step the speeds over the floor from `cam_d` are unknown, s.
+    pub step_settle_s: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -61,6 +85,8 @@ impl Default for PerceptionConfig {
             processing_latency_ms: 2.0,
             frame_timeout_ms: 100.0,
             rotation_compensation: true,
+            step_m: 0.3,
+            step_settle_s: 1.0,
         }
     }
 }
@@ -75,11 +101,23 @@ impl PerceptionConfig {
                 value: self.processing_latency_ms,
             });
         }
-        if !(self.frame_timeout_ms.is_finite() && self.frame_timeout_ms > 0.0) {
+        for (field, value) in [
+            ("frame_timeout_ms", self.frame_timeout_ms),
+            ("step_m", self.step_m),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError::NotPositive {
+                    section: "perception",
+                    field,
+                    value,
+                });
+            }
+        }
+        if !(self.step_settle_s.is_finite() && self.step_settle_s >= 0.0) {
             return Err(ConfigError::NotPositive {
                 section: "perception",
-                field: "frame_timeout_ms",
-                value: self.frame_timeout_ms,
+                field: "step_settle_s",
+                value: self.step_settle_s,
             });
         }
         Ok(())
@@ -132,6 +170,10 @@ pub struct Perception {
     /// The vehicle's altitude and climb rate from its last telemetry, m and m/s.
     altitude_m: Option<f64>,
     climb_rate_m_s: Option<f64>,
+    /// When (telemetry time) the surface below last stepped.
+    surface_step_at: Option<SimTime>,
+    /// The height of the surface below over the floor, the steps added up, m.
+    surface_m: f64,
     /// When (station time) the last `cam_f` frame with a known η was processed.
     eta_known_at: Option<SimTime>,
 }
@@ -156,6 +198,8 @@ impl Perception {
             focal_px: None,
             altitude_m: None,
             climb_rate_m_s: None,
+            surface_step_at: None,
+            surface_m: 0.0,
             eta_known_at: None,
             pipeline: Pipeline::new(vision, config.rotation_compensation)?,
             config,
@@ -198,7 +242,14 @@ impl Perception {
         self.pipeline
             .on_rates(telemetry.t_us, telemetry.body_rates_rad_s);
         self.vehicle_mode = Some(telemetry.mode);
-        self.altitude_m = Some(telemetry.altitude_m).filter(|a| a.is_finite());
+        let altitude_m = Some(telemetry.altitude_m).filter(|a| a.is_finite());
+        if let (Some(before), Some(now)) = (self.altitude_m, altitude_m)
+            && (now - before).abs() > self.config.step_m
+        {
+            self.surface_step_at = Some(telemetry.t_us);
+            self.surface_m += before - now;
+        }
+        self.altitude_m = altitude_m;
         self.climb_rate_m_s = Some(telemetry.vertical_speed_m_s).filter(|v| v.is_finite());
         self.navigate(telemetry.t_us);
     }
@@ -235,7 +286,7 @@ impl Perception {
             eta_unknown_s: self
                 .eta_known_at
                 .map_or(f64::INFINITY, |k| t.saturating_since(k).as_secs_f64()),
-            altitude_m: self.altitude_m,
+            altitude_m: self.down_depth_m(t),
             down_focal_px: self.focal_px,
             climb_rate_m_s: self.climb_rate_m_s,
         };
@@ -270,13 +321,17 @@ impl Perception {
         track.next_report = None;
         self.stats.frames += 1;
         if frame.camera == CameraId::Front {
-            self.pipeline.set_forward_speed(self.forward_speed_m_s());
+            let depth_m = self.down_depth_m(frame.capture);
+            self.pipeline.set_forward_speed(
+                self.down
+                    .and_then(|d| ground_speed_m_s(d.flow_x_px_s, depth_m, self.focal_px)),
+            );
             let lateral = self
                 .down
-                .and_then(|d| ground_speed_m_s(d.flow_y_px_s, self.altitude_m, self.focal_px));
+                .and_then(|d| ground_speed_m_s(d.flow_y_px_s, depth_m, self.focal_px));
             self.pipeline
                 .set_avoidance_speeds(lateral, self.climb_rate_m_s);
-            self.pipeline.set_height(self.altitude_m);
+            self.pipeline.set_height(depth_m);
         }
         let measured = match self.pipeline.on_frame(frame) {
             // Fused into the Kalman filter this frame; otherwise its prediction, kept but
@@ -346,9 +401,13 @@ impl Perception {
         }
     }
 
-    /// The vehicle's forward speed from `cam_d`'s last flow and its altitude, m/s.
-    fn forward_speed_m_s(&self) -> Option<f64> {
-        ground_speed_m_s(self.down?.flow_x_px_s, self.altitude_m, self.focal_px)
+    /// The depth of what `cam_d` sees at `t`: the altitude over the floor; unknown over a
+    /// raised surface and within `step_settle_s` after a step, m.
+    fn down_depth_m(&self, t: SimTime) -> Option<f64> {
+        let settle = Duration::from_secs_f64(self.config.step_settle_s);
+        let settling = self.surface_step_at.is_some_and(|step| t < step + settle);
+        let raised = self.surface_m.abs() >= self.config.step_m;
+        self.altitude_m.filter(|_| !(settling || raised))
     }
 
     /// Staleness reports due at `now` for cameras that have gone silent.
@@ -703,6 +762,32 @@ mod tests {
         let down = frame(CameraId::Down, 0, 400_000, 0);
         let g = p.on_frame(&down, SimTime::from_micros(400_000)).unwrap();
         assert_eq!(p.diagnostics(&down, &g).front, None);
+    }
+
+    #[test]
+    fn a_step_of_the_surface_below_leaves_the_depth_of_cam_d_unknown_while_it_settles() {
+        let mut p = perception();
+        let at = |p: &mut Perception, t_us: u64, altitude_m: f64| {
+            let mut t = crate::testing::telemetry(t_us, FlightMode::Displacement);
+            t.altitude_m = altitude_m;
+            p.on_telemetry(&t);
+        };
+        // Climbing at 0.5 m/s, 20 ms apart: no step.
+        for k in 0..50 {
+            at(&mut p, k * 20_000, 1.0 + 0.01 * k as f64);
+        }
+        assert_eq!(p.down_depth_m(SimTime::from_micros(980_000)), Some(1.49));
+        // Over a low wall's top, 1.49 m to 0.5 m in one message: unknown while over it.
+        for t_us in (1_000_000..4_000_000).step_by(20_000) {
+            at(&mut p, t_us, 0.5);
+            assert_eq!(p.down_depth_m(SimTime::from_micros(t_us)), None, "{t_us}");
+        }
+        // Off it, back to the floor: known again 1 s after.
+        at(&mut p, 4_000_000, 1.5);
+        for t_us in [4_000_000, 4_500_000, 4_999_999] {
+            assert_eq!(p.down_depth_m(SimTime::from_micros(t_us)), None, "{t_us}");
+        }
+        assert_eq!(p.down_depth_m(SimTime::from_micros(5_000_000)), Some(1.5));
     }
 
     #[test]

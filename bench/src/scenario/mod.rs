@@ -82,8 +82,9 @@ pub struct Expectations {
     pub collisions: Option<u64>,
     /// Never nearer any obstacle than this, m.
     pub min_obstacle_distance_m: Option<f64>,
-    /// The navigation states visited, in order, the brief hovers between modes left out
-    /// (`hover`, `frontal`, `lateral`, `altitude`, `dead_end`).
+    /// The navigation states visited, in order, the brief hovers between modes left out and
+    /// a mode resumed after one counted once (`hover`, `frontal`, `lateral`, `altitude`,
+    /// `dead_end`).
     pub states: Option<Vec<String>>,
     /// The frontal flow within `speed_tolerance` of its reference within this long of the
     /// start of the frontal displacement, and held there, s.

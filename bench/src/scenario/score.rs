@@ -133,9 +133,11 @@ fn position(t: &VehicleTruth) -> Vector3<f64> {
     Vector3::from(t.position_m)
 }
 
-/// The states with the hovers between two displacement modes left out.
+/// The states with the hovers between two displacement modes left out, and a mode resumed
+/// after such a hover counted once (a slide back after the side watch, a frontal
+/// displacement held while η was unknown: one avoidance, one displacement).
 pub fn modes(states: &[NavState]) -> Vec<NavState> {
-    states
+    let mut modes: Vec<NavState> = states
         .iter()
         .enumerate()
         .filter(|&(i, s)| {
@@ -145,7 +147,9 @@ pub fn modes(states: &[NavState]) -> Vec<NavState> {
                 || states[i + 1] == NavState::Hover
         })
         .map(|(_, s)| *s)
-        .collect()
+        .collect();
+    modes.dedup();
+    modes
 }
 
 fn speed_score(r: &Recorded<'_>, tolerance: f64) -> Option<SpeedScore> {

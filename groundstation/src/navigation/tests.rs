@@ -649,6 +649,59 @@ fn the_side_watch_asks_the_surface_to_be_near_when_the_speed_is_known() {
 }
 
 #[test]
+fn a_slide_the_side_watch_ends_too_near_goes_back_to_its_clearance_before_the_climb() {
+    // Sliding left at 0.1 m/s (16 px/s of cam_d at 1 m), the leading rim at 1.5 times the
+    // reference: its surface 88 × 0.1 / 30 = 0.29 m to the left, placed when first seen.
+    let (mut n, t) = into(NavState::Lateral);
+    let near = watching([20.0, 0.0], [30.0, 20.0, 0.0, 0.0], sliding(16.0));
+    let transitions = run(&mut n, t + 10, t + 400, &near);
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::SideObstacle)]
+    );
+    // Stopped 0.04 m further left, 0.25 m from the surface: after the pause, back to the
+    // right until 0.6 m from it, 0.35 m at 0.1 m/s.
+    let transitions = run(&mut n, t + 410, t + 1500, &sliding(0.0));
+    assert_eq!(states(&transitions), [(NavState::Lateral, Cause::Stopped)]);
+    assert!(n.references().flow_y_px_s < 0.0, "{:?}", n.references());
+    let transitions = run(&mut n, t + 1510, t + 6000, &sliding(-16.0));
+    assert_eq!(states(&transitions), [(NavState::Hover, Cause::BackedOff)]);
+    let back_s = transitions[0].t_us.as_secs_f64() - at(t + 1500).as_secs_f64();
+    assert!((3.3..3.6).contains(&back_s), "{back_s} s back");
+    // Then the climb.
+    let transitions = run(&mut n, t + 6010, t + 8000, &sliding(0.0));
+    assert_eq!(states(&transitions), [(NavState::Altitude, Cause::Stopped)]);
+}
+
+#[test]
+fn a_slide_ended_by_a_bound_or_a_side_watch_that_cannot_place_its_surface_climbs_at_once() {
+    // The watch at an unknown speed (no altitude): the ratio alone, no place for the surface.
+    let (mut n, t) = into(NavState::Lateral);
+    let near = watching(
+        [20.0, 0.0],
+        [30.0, 20.0, 0.0, 0.0],
+        moving(Alarms::default()),
+    );
+    let transitions = run(&mut n, t + 10, t + 400, &near);
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::SideObstacle)]
+    );
+    let transitions = run(&mut n, t + 410, t + 2000, &stopped(Alarms::default()));
+    assert_eq!(states(&transitions), [(NavState::Altitude, Cause::Stopped)]);
+    // The distance bound, where no surface was seen at all.
+    let (mut n, t) = into(NavState::Lateral);
+    let transitions = run(&mut n, t + 10, t + 12_000, &sliding(-50.0));
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::LateralDistanceBound)]
+    );
+    let end = transitions[0].t_us.as_micros() / 1000;
+    let transitions = run(&mut n, end + 10, end + 2000, &sliding(0.0));
+    assert_eq!(states(&transitions), [(NavState::Altitude, Cause::Stopped)]);
+}
+
+#[test]
 fn the_side_watch_waits_for_the_slide_to_settle() {
     let mut n = navigator();
     n.update(at(0), &moving(Alarms::default()));

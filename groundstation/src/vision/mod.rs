@@ -124,8 +124,6 @@ fn check_samples(samples: &[FlowSample], needed: usize) -> Result<(), InputError
     }
 }
 
-/// The median of finite values, at least one (the mean of the middle two for an even
-/// count).
 /// A speed over the floor from `cam_d`'s flow along one axis, eq. 5–6 solved for it:
 /// V = −flow Z / f, with Z the altitude; `None` without a positive altitude and focal length.
 pub fn ground_speed_m_s(
@@ -138,6 +136,8 @@ pub fn ground_speed_m_s(
     Some(-flow_px_s * altitude / focal)
 }
 
+/// The median of finite values, at least one (the mean of the middle two for an even
+/// count).
 fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
     let mid = values.len() / 2;

@@ -136,6 +136,13 @@ fn hovers_between_modes_are_left_out() {
         [Hover, Frontal, Lateral, Altitude, DeadEnd, Hover]
     );
     assert_eq!(modes(&[Hover]), [Hover]);
+    // A slide, its slide back, the climb.
+    assert_eq!(
+        modes(&[
+            Hover, Frontal, Hover, Lateral, Hover, Lateral, Hover, Altitude, Hover
+        ]),
+        [Hover, Frontal, Lateral, Altitude, Hover]
+    );
 }
 
 #[test]
