@@ -78,7 +78,7 @@
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
 //!
-//! The slide back (not in the paper). The side watch sees a side wall only once the wall is
+//! The slide back (not in the paper; `slide_back`, off by default). The side watch sees a side wall only once the wall is
 //! nearer than the surface ahead along the rim's line of sight: a wall ahead at Z_w shows a
 //! side wall at d in the rim (offset o) only for d < o Z_w / f, at 1.3 times the reference
 //! for d < o Z_w / (1.3 f). With the wall ahead 1.3 m away that is 0.49 m, less than
@@ -91,7 +91,11 @@
 //! [`Rim::distance_m`], the nearest so far); when the watch ends the slide and the vehicle
 //! has stopped nearer than `watch_clearance_m` to that place, it slides back the other way
 //! (through the space it came through) until it is that far, then hovers (cause
-//! `BackedOff`) before the climb. The slide back ends at `max_lateral_s` too.
+//! `BackedOff`) before the climb. The slide back ends at `max_lateral_s` too. Off by
+//! default: over the evaluation worlds 1060–1179 it let `course-plain` and two worlds pass,
+//! and turned five false dead ends in the 1.3 m gaps between a box and a side wall into
+//! contacts (README): back in the gap, the climb found the way ahead open at once, and the
+//! vehicle went on, through false S_o in the gap, to climb the box with 0.1 m to spare.
 //!
 //! The way ahead (not in the paper either; `[vision.passage] enabled`, on by default).
 //! S1 and S3 read the crossing from the dominant surface's flow, which through a narrow gap
@@ -204,9 +208,11 @@ pub struct NavigationConfig {
     /// For this long, s.
     pub side_confirm_s: f64,
     /// And the surface the rim sees within this distance across (the vehicle's reach, 0.3
-    /// m, and a margin), m; a slide the watch ends nearer than this to its surface slides
-    /// back to it before the climb.
+    /// m, and a margin), m.
     pub watch_clearance_m: f64,
+    /// A slide the side watch ends nearer than `watch_clearance_m` to its surface slides back
+    /// to that distance before the climb (off: the climb starts where the slide stopped).
+    pub slide_back: bool,
     /// The way ahead must stay open this long to end a slide or a climb, s.
     pub passage_confirm_s: f64,
     /// The height at which the frontal and lateral flows give their speeds: higher, the
@@ -241,6 +247,7 @@ impl Default for NavigationConfig {
             side_flow_ratio: 1.3,
             side_confirm_s: 0.3,
             watch_clearance_m: 0.6,
+            slide_back: false,
             passage_confirm_s: 0.2,
             speed_height_m: 1.0,
         }
@@ -798,7 +805,7 @@ impl Navigator {
                     None
                 };
                 if let Some(cause) = blocked {
-                    self.back_to = (cause == Cause::SideObstacle)
+                    self.back_to = (c.slide_back && cause == Cause::SideObstacle)
                         .then_some(surface_at_m)
                         .flatten()
                         .map(|s| (side.other(), s - side.sign() * c.watch_clearance_m));

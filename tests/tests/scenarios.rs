@@ -203,11 +203,3 @@ fn check_course(name: &str) {
 fn course_passes_a_box_and_a_low_wall_in_a_row() {
     check_course("course");
 }
-
-/// The same with the low wall plain, straight across the hall: the side watch ends the
-/// slide (no S2), the slide back keeps the side wall at its clearance, and the climb
-/// crosses the wall (issue 24).
-#[test]
-fn course_plain_passes_a_box_and_a_plain_low_wall_in_a_row() {
-    check_course("course-plain");
-}
