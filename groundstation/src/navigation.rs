@@ -9,7 +9,7 @@
 //!   Altitude ──S3──▶ hover ──▶ Frontal         Altitude ──S4──▶ DeadEnd (back down, hover)
 //!   Frontal ──η unknown──▶ hover ──η known, stopped──▶ Frontal
 //!   Lateral ──bound or side watch──▶ hover ──▶ Altitude
-//!   Lateral ──side watch, nearer than its clearance──▶ hover ──▶ Lateral back ──▶ hover ──▶ Altitude
+//!   Lateral ──side watch, too near (slide_back)──▶ hover ──▶ Lateral back ──▶ hover ──▶ Altitude
 //!   Lateral ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──bound or watch above──▶ DeadEnd (back down, hover)
@@ -78,8 +78,9 @@
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
 //!
-//! The slide back (not in the paper; `slide_back`, off by default). The side watch sees a side wall only once the wall is
-//! nearer than the surface ahead along the rim's line of sight: a wall ahead at Z_w shows a
+//! The slide back (not in the paper; `slide_back`, off by default). The side watch sees a
+//! side wall only once the wall is nearer than the surface ahead along the rim's line of
+//! sight: a wall ahead at Z_w shows a
 //! side wall at d in the rim (offset o) only for d < o Z_w / f, at 1.3 times the reference
 //! for d < o Z_w / (1.3 f). With the wall ahead 1.3 m away that is 0.49 m, less than
 //! `watch_clearance_m`, and the confirmation and the braking add 0.1 m more: the slide of
@@ -609,6 +610,11 @@ impl Navigator {
         }
     }
 
+    /// Whether the lateral position has reached `to_m`, going `towards` a side.
+    fn reached(&self, towards: Side, to_m: f64) -> bool {
+        (self.lateral_m - to_m) * towards.sign() >= 0.0
+    }
+
     /// The references' factor at the vehicle's height: `speed_height_m` over the altitude,
     /// at most 1 (1 before the altitude is known).
     fn height_scale(&self) -> f64 {
@@ -703,7 +709,7 @@ impl Navigator {
                 if t >= until && stopped && (next != NavState::Frontal || eta_known) {
                     if next == NavState::Altitude
                         && let Some((towards, to_m)) = self.back_to.take()
-                        && (to_m - self.lateral_m) * towards.sign() > 0.0
+                        && !self.reached(towards, to_m)
                     {
                         let phase = Phase::Back {
                             towards,
@@ -805,9 +811,8 @@ impl Navigator {
                     None
                 };
                 if let Some(cause) = blocked {
-                    self.back_to = (c.slide_back && cause == Cause::SideObstacle)
-                        .then_some(surface_at_m)
-                        .flatten()
+                    self.back_to = surface_at_m
+                        .filter(|_| c.slide_back && cause == Cause::SideObstacle)
                         .map(|s| (side.other(), s - side.sign() * c.watch_clearance_m));
                     self.pause(t, NavState::Altitude, cause, &mut step);
                 }
@@ -817,8 +822,7 @@ impl Navigator {
                 to_m,
                 since,
             } => {
-                let there = (self.lateral_m - to_m) * towards.sign() >= 0.0;
-                if there || t >= since + seconds(self.config.max_lateral_s) {
+                if self.reached(towards, to_m) || t >= since + seconds(self.config.max_lateral_s) {
                     self.pause(t, NavState::Altitude, Cause::BackedOff, &mut step);
                 }
             }

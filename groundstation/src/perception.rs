@@ -56,7 +56,9 @@ use crate::vision::pipeline::{
     DownMeasurement, FrameOutput, FrontMeasurement, Pipeline, PipelineError,
 };
 use crate::vision::rim::Rim;
-use crate::vision::{ConfigError, VisionConfig, ground_speed_m_s};
+use crate::vision::{ConfigError, VisionConfig, ground_speed_m_s, positive};
+
+const SECTION: &str = "perception";
 
 /// The `[perception]` section.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -94,32 +96,21 @@ impl Default for PerceptionConfig {
 impl PerceptionConfig {
     /// Checks every field; the error names it.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if !(self.processing_latency_ms.is_finite() && self.processing_latency_ms >= 0.0) {
-            return Err(ConfigError::NotPositive {
-                section: "perception",
-                field: "processing_latency_ms",
-                value: self.processing_latency_ms,
-            });
-        }
+        // Zero allowed: no processing time, no settling after a step.
         for (field, value) in [
-            ("frame_timeout_ms", self.frame_timeout_ms),
-            ("step_m", self.step_m),
+            ("processing_latency_ms", self.processing_latency_ms),
+            ("step_settle_s", self.step_settle_s),
         ] {
-            if !(value.is_finite() && value > 0.0) {
+            if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::NotPositive {
-                    section: "perception",
+                    section: SECTION,
                     field,
                     value,
                 });
             }
         }
-        if !(self.step_settle_s.is_finite() && self.step_settle_s >= 0.0) {
-            return Err(ConfigError::NotPositive {
-                section: "perception",
-                field: "step_settle_s",
-                value: self.step_settle_s,
-            });
-        }
+        positive(SECTION, "frame_timeout_ms", self.frame_timeout_ms)?;
+        positive(SECTION, "step_m", self.step_m)?;
         Ok(())
     }
 }

@@ -648,21 +648,32 @@ fn the_side_watch_asks_the_surface_to_be_near_when_the_speed_is_known() {
     );
 }
 
-#[test]
-fn a_slide_the_side_watch_ends_too_near_goes_back_to_its_clearance_before_the_climb() {
-    // Sliding left at 0.1 m/s (16 px/s of cam_d at 1 m), the leading rim at 1.5 times the
-    // reference: its surface 88 × 0.1 / 30 = 0.29 m to the left, placed when first seen.
-    let config = NavigationConfig {
+/// A navigator with the slide back after the side watch.
+fn sliding_back() -> Navigator {
+    Navigator::new(NavigationConfig {
         slide_back: true,
         ..navigator().config
-    };
-    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Lateral);
-    let near = watching([20.0, 0.0], [30.0, 20.0, 0.0, 0.0], sliding(16.0));
-    let transitions = run(&mut n, t + 10, t + 400, &near);
+    })
+    .unwrap()
+}
+
+/// Runs `n`, in a settled slide at `t`, on `inputs` whose leading rim sees a side wall, until
+/// the watch ends the slide (0.4 s).
+fn end_on_the_side_watch(n: &mut Navigator, t: u64, inputs: &NavInputs) {
+    let transitions = run(n, t + 10, t + 400, inputs);
     assert_eq!(
         states(&transitions),
         [(NavState::Hover, Cause::SideObstacle)]
     );
+}
+
+#[test]
+fn a_slide_the_side_watch_ends_too_near_goes_back_to_its_clearance_before_the_climb() {
+    // Sliding left at 0.1 m/s (16 px/s of cam_d at 1 m), the leading rim at 1.5 times the
+    // reference: its surface 88 × 0.1 / 30 = 0.29 m to the left, placed when first seen.
+    let (mut n, t) = into_with(sliding_back(), NavState::Lateral);
+    let near = watching([20.0, 0.0], [30.0, 20.0, 0.0, 0.0], sliding(16.0));
+    end_on_the_side_watch(&mut n, t, &near);
     // Stopped 0.04 m further left, 0.25 m from the surface: after the pause, back to the
     // right until 0.6 m from it, 0.35 m at 0.1 m/s.
     let transitions = run(&mut n, t + 410, t + 1500, &sliding(0.0));
@@ -679,37 +690,25 @@ fn a_slide_the_side_watch_ends_too_near_goes_back_to_its_clearance_before_the_cl
 
 #[test]
 fn a_slide_climbs_at_once_without_the_slide_back_or_a_surface_placed() {
-    let config = NavigationConfig {
-        slide_back: true,
-        ..navigator().config
-    };
     // Without the slide back, the climb starts where the watch stopped the slide.
     let (mut n, t) = into(NavState::Lateral);
     let near = watching([20.0, 0.0], [30.0, 20.0, 0.0, 0.0], sliding(16.0));
-    let transitions = run(&mut n, t + 10, t + 400, &near);
-    assert_eq!(
-        states(&transitions),
-        [(NavState::Hover, Cause::SideObstacle)]
-    );
+    end_on_the_side_watch(&mut n, t, &near);
     let transitions = run(&mut n, t + 410, t + 2000, &sliding(0.0));
     assert_eq!(states(&transitions), [(NavState::Altitude, Cause::Stopped)]);
     // With it, the watch at an unknown speed (no altitude): the ratio alone, no place for
     // the surface.
-    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Lateral);
+    let (mut n, t) = into_with(sliding_back(), NavState::Lateral);
     let near = watching(
         [20.0, 0.0],
         [30.0, 20.0, 0.0, 0.0],
         moving(Alarms::default()),
     );
-    let transitions = run(&mut n, t + 10, t + 400, &near);
-    assert_eq!(
-        states(&transitions),
-        [(NavState::Hover, Cause::SideObstacle)]
-    );
+    end_on_the_side_watch(&mut n, t, &near);
     let transitions = run(&mut n, t + 410, t + 2000, &stopped(Alarms::default()));
     assert_eq!(states(&transitions), [(NavState::Altitude, Cause::Stopped)]);
     // The distance bound, where no surface was seen at all.
-    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Lateral);
+    let (mut n, t) = into_with(sliding_back(), NavState::Lateral);
     let transitions = run(&mut n, t + 10, t + 12_000, &sliding(-50.0));
     assert_eq!(
         states(&transitions),

@@ -197,7 +197,12 @@ pub enum ConfigError {
     },
 }
 
-fn positive(section: &'static str, field: &'static str, value: f64) -> Result<(), ConfigError> {
+/// `value` positive and finite, or [`ConfigError::NotPositive`] naming `section.field`.
+pub(crate) fn positive(
+    section: &'static str,
+    field: &'static str,
+    value: f64,
+) -> Result<(), ConfigError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {

@@ -257,20 +257,18 @@ mod tests {
         // Climbing at 0.25 m/s, 0.42 m from a side wall on the left, above a low wall: the
         // top rows see the side wall on the left and the far background, untracked, on the
         // right. The top rim has no surface across it: unknown, not the side wall's flow.
-        let climbing: Vec<FlowSample> = front_mesh(|x, _| {
-            let depth_m = if x < 0.0 { FOCAL_PX * 0.42 / -x } else { 30.0 };
-            [0.0, FOCAL_PX * 0.25 / depth_m]
-        })
-        .into_iter()
-        .filter(|s| s.position_px.x < 0.0 || s.position_px.y > 20.0)
-        .collect();
-        let rims = rim_flows(&climbing).unwrap();
-        assert_eq!(rims.y[0], None, "{:?}", rims.y[0]);
-        // Tracked, the far background is the slower half: the top rim's flow is its own.
         let tracked = front_mesh(|x, _| {
             let depth_m = if x < 0.0 { FOCAL_PX * 0.42 / -x } else { 30.0 };
             [0.0, FOCAL_PX * 0.25 / depth_m]
         });
+        let climbing: Vec<FlowSample> = tracked
+            .iter()
+            .copied()
+            .filter(|s| s.position_px.x < 0.0 || s.position_px.y > 20.0)
+            .collect();
+        let rims = rim_flows(&climbing).unwrap();
+        assert_eq!(rims.y[0], None, "{:?}", rims.y[0]);
+        // Tracked, the far background is the slower half: the top rim's flow is its own.
         let top = rim_flows(&tracked).unwrap().y[0].unwrap();
         assert!(
             (top.flow_px_s() - FOCAL_PX * 0.25 / 30.0).abs() < 1e-9,
