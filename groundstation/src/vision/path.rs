@@ -27,11 +27,11 @@
 //! gap 1.4 m wide between a box and a side wall, the fit settled on the surfaces at the
 //! mesh's sides (η 0.27 /s, 1.9 m at 0.5 m/s) while nothing lay ahead (η 0.02 /s in truth),
 //! and S_o stopped the vehicle in the gap, twice, until it climbed the box instead
-//! (evaluation world `corridors-1049`). The fit's own points tell: at its depth V / η each
-//! lies (x_i, y_i) V / (η f) across; when fewer than `min_points` of them are within the
-//! cross-section, the surface is beside the path ([`surface_in_path`]), and S_o takes the
-//! path's η alone (none: S_o keeps its state). Only points whose own η_i is the surface's
-//! count: near the focus every fit keeps a far surface's small flows. The η sent for eq. 41
+//! (evaluation world `corridors-1049`). The fit's own points tell: at its own depth V / η_i
+//! each lies (x_i, y_i) V / (η_i f) across; when fewer than `min_points` of them are within
+//! the cross-section, the surface is beside the path ([`surface_in_path`]), and S_o takes
+//! the path's η alone (none: S_o keeps its state). Only points whose own η_i is the
+//! surface's count: near the focus every fit keeps a far surface's small flows. The η sent for eq. 41
 //! stays the dominant surface's, so the vehicle still slows between the two.
 
 use nalgebra::Vector2;
@@ -194,12 +194,16 @@ pub fn path_eta(
 
 /// Whether the dominant surface (η `eta_per_s`, its points `inliers` of `samples`, the focus
 /// `focus_px`) lies in the vehicle's path: `min_points` of its points or more within the
-/// cross-section at its depth V / η; `None` when the vehicle is not flying ahead or the
-/// surface is not closing. A point counts as the surface's only where its own η_i (as in
-/// [`path_eta`]) is within `nearer_ratio` of the surface's: near the focus a far surface's
-/// flows are as small as any fit expects there, and so are kept by every fit (in
-/// `corridors-1049` the far end wall's points in the middle of the view were kept by the
-/// fit of the surfaces at the sides, and the surface read as in the path).
+/// cross-section, each at its own depth V / η_i (as in [`path_eta`]); `None` when the
+/// vehicle is not flying ahead or the surface is not closing. A point counts as the
+/// surface's only where its own η_i is within `nearer_ratio` of the surface's: near the
+/// focus a far surface's flows are as small as any fit expects there, and so are kept by
+/// every fit (in `corridors-1049` the far end wall's points in the middle of the view were
+/// kept by the fit of the surfaces at the sides, and the surface read as in the path).
+/// Each point at its own depth, not the surface's: a side wall spans depths, and its
+/// points up to `nearer_ratio` farther than the fit's depth, placed at that depth, come
+/// nearer the axis by as much (in `corridors-1132` a side wall 0.53 m aside read 0.44 m
+/// aside, inside the cross-section, and S_o stopped the vehicle in a gap 1.37 m wide).
 pub fn surface_in_path(
     samples: &[FlowSample],
     inliers: &[bool],
@@ -212,15 +216,16 @@ pub fn surface_in_path(
     if !(velocity.ahead(config) && focal_px > 0.0 && eta_per_s.is_finite() && eta_per_s > 0.0) {
         return None;
     }
-    let metres_per_px = velocity.forward_m_s / eta_per_s / focal_px;
+    let speed_m_s = velocity.forward_m_s;
     let inside = samples
         .iter()
         .zip(inliers)
         .filter(|(s, kept)| {
             **kept
-                && radial_eta(s, focus_px, config)
-                    .is_some_and(|(own_eta, _)| own_eta * config.nearer_ratio >= eta_per_s)
-                && in_cross_section(s, metres_per_px, config)
+                && radial_eta(s, focus_px, config).is_some_and(|(own_eta, _)| {
+                    own_eta * config.nearer_ratio >= eta_per_s
+                        && in_cross_section(s, speed_m_s / own_eta / focal_px, config)
+                })
         })
         .count();
     Some(inside >= config.min_points)
@@ -268,6 +273,28 @@ mod tests {
             }
         }
         samples
+    }
+
+    /// `cam_f`'s mesh flying ahead at 1 m between two side walls `walls_y_m` across (left
+    /// negative), the floor below and a far wall `far_m` ahead.
+    fn corridor(far_m: f64, walls_y_m: [f64; 2]) -> Vec<FlowSample> {
+        mesh(far_m, f64::INFINITY, [0.0, 0.0])
+            .into_iter()
+            .map(|s| {
+                let p = s.position_px;
+                let wall_y_m = if p.x < 0.0 {
+                    walls_y_m[0]
+                } else {
+                    walls_y_m[1]
+                };
+                let wall_m = FOCAL_PX * wall_y_m / p.x;
+                let depth = SPEED_M_S / (s.flow_px_s.dot(&p) / p.norm_squared());
+                FlowSample {
+                    position_px: p,
+                    flow_px_s: p * (SPEED_M_S / depth.min(wall_m)),
+                }
+            })
+            .collect()
     }
 
     #[test]
@@ -349,6 +376,21 @@ mod tests {
             .map(|s| s.position_px.x > 60.0 || s.position_px.norm() < 40.0)
             .collect();
         assert_eq!(judge(&pillar, &kept, eta, AHEAD), Some(false));
+        // In a gap between two side walls, 0.5 m to the left and 0.8 m to the right, the far
+        // wall at 12 m: a fit at 1.33 m keeps the walls' points from 0.89 m to 2 m deep
+        // (η_i within 1.5 of its η). At the fit's depth the left wall's column 1.83 m deep
+        // would lie 0.36 m aside; at its own depth it is 0.5 m aside, beside the path.
+        let gap = corridor(12.0, [-0.5, 0.8]);
+        let eta = SPEED_M_S / 1.33;
+        let kept: Vec<bool> = gap
+            .iter()
+            .map(|s| {
+                let own = s.flow_px_s.dot(&s.position_px) / s.position_px.norm_squared();
+                own * config.nearer_ratio >= eta && own <= eta * config.nearer_ratio
+            })
+            .collect();
+        assert!(kept.iter().filter(|k| **k).count() >= 2 * config.min_points);
+        assert_eq!(judge(&gap, &kept, eta, AHEAD), Some(false));
         // Not flying ahead, or a surface that is not closing: not judged.
         let climbing = Velocity {
             crossing_m_s: [0.0, 0.5],
