@@ -108,13 +108,20 @@
 //! box edges be grazed on the way past, and the mesh is a band ±0.3 m tall at 1.3 m, so a
 //! wall's top leaves it before it leaves the margin.
 //!
-//! The side. Chosen when S_o stops the frontal displacement, from the frontal flow: η of
-//! the left and right halves of `cam_f`'s mesh while approaching, each averaged over the
-//! last `side_average_s` (an exponential average); the half with the smaller η sees
-//! farther surfaces and is the way round. Ties, or no measurement, go to `preferred_side`.
-//! (Not the last measurement alone: as the obstacle fills the view both halves see mostly
-//! it, and at S_o their η are within noise of each other; seconds before, the half beside
-//! the nearer edge measured a third of the other's.)
+//! The side. Chosen when S_o stops the frontal displacement, from the frontal flow. First
+//! by the least slide either side that clears what lies ahead, seen from each point's
+//! depth ([`crate::vision::sidestep`]), over the frames of the last `side_average_s`: the
+//! median of each side's, a side beyond the view counting as infinite. The side whose
+//! median is the smaller and within the view is the way round. When neither side's is
+//! (an obstacle wider than the view), by η of the left and right halves of `cam_f`'s mesh
+//! while approaching, each averaged over the last `side_average_s` (an exponential
+//! average); the half with the smaller η sees farther surfaces and is the way round.
+//! Ties, or no measurement, go to `preferred_side`. (Not the last measurement alone: as
+//! the obstacle fills the view both halves see mostly it, and at S_o their η are within
+//! noise of each other; seconds before, the half beside the nearer edge measured a third
+//! of the other's.)
+
+use std::collections::VecDeque;
 
 use protocol::SimTime;
 use protocol::link::gcs_to_vehicle::{Alarms, NavState};
@@ -122,7 +129,7 @@ use protocol::link::vehicle_to_gcs::FlightMode;
 use serde::{Deserialize, Serialize};
 
 use crate::vision::rim::{Rim, RimFlows};
-use crate::vision::{ConfigError, ground_speed_m_s};
+use crate::vision::{ConfigError, ground_speed_m_s, median};
 
 const SECTION: &str = "navigation";
 
@@ -388,6 +395,9 @@ pub struct NavInputs {
     pub front_deviation_px_s: Option<[f64; 2]>,
     /// η of the left and right halves of `cam_f`'s mesh, 1/s.
     pub half_eta_per_s: Option<[f64; 2]>,
+    /// The least slide to the left and to the right that clears what lies ahead, m (each
+    /// `None` beyond the view; [`crate::vision::sidestep`]), from a fresh `cam_f` frame.
+    pub side_clearance_m: Option<[Option<f64>; 2]>,
     /// The WMA of `cam_f`'s flows (eq. 21–22), px/s.
     pub front_wma_px_s: Option<[f64; 2]>,
     /// The flow at the rims of `cam_f`'s mesh.
@@ -494,6 +504,9 @@ pub struct Navigator {
     side: Side,
     /// The half-mesh η's average, and the time of its last sample.
     half_eta: Option<([f64; 2], SimTime)>,
+    /// The slides that clear the way ahead over the last `side_average_s`, m (infinite
+    /// beyond the view), with their times.
+    clearances: VecDeque<(SimTime, [f64; 2])>,
     stopped_since: Option<SimTime>,
     deviation: [f64; 2],
     displacement_since: SimTime,
@@ -527,6 +540,7 @@ impl Navigator {
             config,
             phase: Phase::Idle,
             half_eta: None,
+            clearances: VecDeque::new(),
             stopped_since: None,
             deviation: [0.0; 2],
             displacement_since: SimTime::ZERO,
@@ -694,6 +708,14 @@ impl Navigator {
                         }
                         None => (h, t),
                     });
+                }
+                if let Some(c) = inputs.side_clearance_m {
+                    let span = seconds(self.config.side_average_s);
+                    while self.clearances.front().is_some_and(|(u, _)| *u + span < t) {
+                        self.clearances.pop_front();
+                    }
+                    self.clearances
+                        .push_back((t, c.map(|d| d.unwrap_or(f64::INFINITY))));
                 }
                 if a.s_o {
                     self.side = self.choose_side();
@@ -923,11 +945,21 @@ impl Navigator {
             && t >= until
         {
             self.half_eta = None;
+            self.clearances.clear();
             self.pause(t, NavState::Frontal, cause, step);
         }
     }
 
     fn choose_side(&self) -> Side {
+        let median = |k: usize| {
+            let values: Vec<f64> = self.clearances.iter().map(|(_, c)| c[k]).collect();
+            (!values.is_empty()).then(|| median(values))
+        };
+        match [median(0), median(1)] {
+            [Some(left), Some(right)] if left < right && left.is_finite() => return Side::Left,
+            [Some(left), Some(right)] if right < left && right.is_finite() => return Side::Right,
+            _ => {}
+        }
         match self.half_eta {
             Some(([left, right], _)) if left < right => Side::Left,
             Some(([left, right], _)) if right < left => Side::Right,

@@ -274,6 +274,10 @@ impl Perception {
                 .filter(|_| front_fresh)
                 .map_or([false; 2], |m| m.passage_open),
             half_eta_per_s: self.front.and_then(|m| m.half_eta_per_s),
+            side_clearance_m: self
+                .front
+                .filter(|_| front_fresh)
+                .and_then(|m| m.side_clearance_m),
             eta_unknown_s: self
                 .eta_known_at
                 .map_or(f64::INFINITY, |k| t.saturating_since(k).as_secs_f64()),
@@ -477,6 +481,7 @@ fn front_diagnostics(m: &FrontMeasurement) -> FrontDiagnostics {
         wma_px_s: m.wma_px_s,
         rims: [rims.x[0], rims.x[1], rims.y[0], rims.y[1]].map(rim),
         passage_open: m.passage_open,
+        side_clearance_m: m.side_clearance_m,
         points: [m.points.0, m.points.1],
     }
 }

@@ -215,6 +215,41 @@ fn the_side_comes_from_the_approach_not_from_its_last_frames() {
 }
 
 #[test]
+fn the_side_is_first_the_least_slide_that_clears_the_way_within_the_view() {
+    // The left half expands faster (a near side wall), but what lies ahead is cleared by
+    // 0.24 m to the left, and to the right only beyond the view: left. Known on both sides,
+    // the smaller; beyond the view on both, the halves decide.
+    for (clearance, side) in [
+        ([Some(0.24), None], Side::Left),
+        ([Some(1.1), Some(0.6)], Side::Right),
+        ([None, None], Side::Right),
+    ] {
+        let (mut n, t) = into(NavState::Frontal);
+        for k in 0..60 {
+            // A frame in five is judged blocked the other way, a frame in five not at all.
+            let judged = match k % 5 {
+                0 => Some([clearance[1], clearance[0]]),
+                1 => None,
+                _ => Some(clearance),
+            };
+            let approach = NavInputs {
+                half_eta_per_s: Some([0.13, 0.10]),
+                side_clearance_m: judged,
+                ..moving(Alarms::default())
+            };
+            n.update(at(t + 10 + k * 33), &approach);
+        }
+        n.update(at(t + 2010), &moving(s_o()));
+        run(&mut n, t + 2020, t + 4000, &stopped(Alarms::default()));
+        assert_eq!(
+            (n.state(), n.side()),
+            (NavState::Lateral, side),
+            "{clearance:?}"
+        );
+    }
+}
+
+#[test]
 fn eq_42_decelerates_the_avoidance_with_the_frontal_flow_deviation() {
     let (mut n, t) = into(NavState::Lateral);
     let deviating = |d: [f64; 2]| NavInputs {

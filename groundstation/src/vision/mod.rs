@@ -33,6 +33,7 @@ pub mod path;
 pub mod pipeline;
 pub mod rim;
 pub mod rotation;
+pub mod sidestep;
 pub mod speed_compensation;
 pub mod texture;
 pub mod ttc;
@@ -136,9 +137,9 @@ pub fn ground_speed_m_s(
     Some(-flow_px_s * altitude / focal)
 }
 
-/// The median of finite values, at least one (the mean of the middle two for an even
-/// count).
-fn median(mut values: Vec<f64>) -> f64 {
+/// The median of values, at least one and none NaN (the mean of the middle two for an
+/// even count; infinite values sort last).
+pub(crate) fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
     let mid = values.len() / 2;
     if values.len().is_multiple_of(2) {

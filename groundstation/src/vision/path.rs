@@ -130,7 +130,7 @@ pub struct Velocity {
 
 impl Velocity {
     /// Whether the vehicle flies ahead, fast enough and straight enough to judge its path.
-    fn ahead(&self, config: &PathConfig) -> bool {
+    pub(super) fn ahead(&self, config: &PathConfig) -> bool {
         let [a, b] = self.crossing_m_s;
         let crossing = a.hypot(b);
         self.forward_m_s.is_finite()
@@ -143,7 +143,11 @@ impl Velocity {
 /// A point's own η_i = (F · d) / |d|² (eq. 18: each flow radial from the focus, d the
 /// point's offset from it) and the angle of its flow F from d, rad; `None` within
 /// `min_offset_px` of the focus or when not finite.
-fn radial_eta(s: &FlowSample, focus_px: Vector2<f64>, config: &PathConfig) -> Option<(f64, f64)> {
+pub(super) fn radial_eta(
+    s: &FlowSample,
+    focus_px: Vector2<f64>,
+    config: &PathConfig,
+) -> Option<(f64, f64)> {
     let offset = s.position_px - focus_px;
     let distance2 = offset.norm_squared();
     if distance2 < config.min_offset_px * config.min_offset_px {

@@ -32,6 +32,7 @@ use super::passage::{Motion, passage};
 use super::path::{Velocity, path_eta, surface_in_path};
 use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
+use super::sidestep::side_clearances_m;
 use super::speed_compensation::SpeedCompensation;
 use super::ttc::{ObstacleAlarm, TtcEstimate, estimate_ttc, eta_ahead, half_etas};
 use super::wma::WeightedMovingAverage;
@@ -145,6 +146,9 @@ pub struct FrontMeasurement {
     /// η of the mesh's left and right halves, 1/s ([`super::ttc::half_etas`]): the nearer
     /// side expands faster.
     pub half_eta_per_s: Option<[f64; 2]>,
+    /// The least slide to the left and to the right that clears what lies ahead, m (each
+    /// `None` beyond the view), while flying ahead ([`super::sidestep`]).
+    pub side_clearance_m: Option<[Option<f64>; 2]>,
     /// The baseline the flows were measured over, ending at `t`, s.
     pub baseline_s: f64,
     /// Mesh points tracked and points kept by the fit (on the dominant surface).
@@ -384,13 +388,15 @@ impl Pipeline {
                 &self.config.path,
             ) == Some(false)
         });
-        let eta = sure.map(|f| {
+        let nearest = sure.map(|f| {
             let nearer = self.config.path.nearer_ratio;
-            let nearest = path
-                .filter(|p| *p > nearer * f.eta_per_s.max(0.0))
-                .unwrap_or(f.eta_per_s);
-            eta_ahead(nearest, field.dt_s / 2.0)
+            path.filter(|p| *p > nearer * f.eta_per_s.max(0.0))
+                .unwrap_or(f.eta_per_s)
         });
+        let side_clearance_m = judged.zip(nearest).and_then(|((_, focus, velocity), eta)| {
+            side_clearances_m(&derotated, focus, focal, velocity, eta, &self.config.path)
+        });
+        let eta = nearest.map(|e| eta_ahead(e, field.dt_s / 2.0));
         let alarm_eta = if beside {
             path.map(|p| eta_ahead(p, field.dt_s / 2.0))
         } else {
@@ -457,6 +463,7 @@ impl Pipeline {
                 fit.as_ref().map_or(0, |f| f.inlier_count()),
             ),
             half_eta_per_s: half_etas(&derotated),
+            side_clearance_m,
         };
         self.front_fit = fit;
         Ok(Some(measurement))
