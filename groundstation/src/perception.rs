@@ -265,7 +265,13 @@ impl Perception {
                 .map(|m| [m.flow_x_px_s, m.flow_y_px_s]),
             front_deviation_px_s: self.front.and_then(|m| {
                 let flow = m.flow_px_s?;
-                Some([0, 1].map(|axis| deviation_px_s(flow[axis], m.wma_px_s[axis])))
+                Some([0, 1].map(|axis| {
+                    if m.passing[axis] {
+                        0.0
+                    } else {
+                        deviation_px_s(flow[axis], m.wma_px_s[axis])
+                    }
+                }))
             }),
             front_wma_px_s: self.front.map(|m| m.wma_px_s),
             rim_flow_px_s: self.front.and_then(|m| m.rim_flow_px_s),
@@ -482,6 +488,7 @@ fn front_diagnostics(m: &FrontMeasurement) -> FrontDiagnostics {
         rims: [rims.x[0], rims.x[1], rims.y[0], rims.y[1]].map(rim),
         passage_open: m.passage_open,
         side_clearance_m: m.side_clearance_m,
+        passing: m.passing,
         points: [m.points.0, m.points.1],
     }
 }

@@ -36,6 +36,7 @@ pub mod rotation;
 pub mod sidestep;
 pub mod speed_compensation;
 pub mod texture;
+pub mod trailing;
 pub mod ttc;
 pub mod wma;
 

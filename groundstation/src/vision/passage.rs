@@ -100,6 +100,17 @@ pub enum Motion {
     Climb,
 }
 
+impl Motion {
+    /// The image axis (0: x, 1: y) and the sign of the flow along it at `speed_m_s`: the
+    /// way the view moves, towards the trailing side.
+    pub fn flow_direction(self, speed_m_s: f64) -> (usize, f64) {
+        match self {
+            Motion::Lateral => (0, -speed_m_s.signum()),
+            Motion::Climb => (1, speed_m_s.signum()),
+        }
+    }
+}
+
 /// What the way ahead looks like on one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Passage {
@@ -138,10 +149,7 @@ pub fn passage(
     {
         return None;
     }
-    let (axis, sign) = match motion {
-        Motion::Lateral => (0, -speed_m_s.signum()),
-        Motion::Climb => (1, speed_m_s.signum()),
-    };
+    let (axis, sign) = motion.flow_direction(speed_m_s);
     let middle = [config.half_width_m, config.half_height_m].map(|h| focal_px * h / look_ahead_m);
     let in_middle = |x: f64, y: f64| x.abs() <= middle[0] && y.abs() <= middle[1];
     let mut result = Passage {
