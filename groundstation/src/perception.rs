@@ -266,7 +266,7 @@ impl Perception {
             front_deviation_px_s: self.front.and_then(|m| {
                 let flow = m.flow_px_s?;
                 Some([0, 1].map(|axis| {
-                    if m.passing[axis] {
+                    if m.passing && axis == 0 {
                         0.0
                     } else {
                         deviation_px_s(flow[axis], m.wma_px_s[axis])

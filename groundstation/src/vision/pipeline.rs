@@ -140,10 +140,10 @@ pub struct FrontMeasurement {
     /// Whether the way ahead is open during a slide and during a climb, at the speeds
     /// last given ([`super::passage`]); `false` when unknown or `[vision.passage]` is off.
     pub passage_open: [bool; 2],
-    /// Whether the dominant surface lay on the trailing side of the slide, of the climb,
-    /// being passed: nothing of it went into that axis's WMA and alarm, and it gives eq. 42
-    /// no deviation ([`super::trailing`]).
-    pub passing: [bool; 2],
+    /// Whether the dominant surface lay on the trailing side of the slide, being passed:
+    /// nothing of it went into the lateral WMA and alarm, and it gives eq. 42 no lateral
+    /// deviation ([`super::trailing`]).
+    pub passing: bool,
     /// S1 (crossed) or S2 (blocked) on the lateral axis (eq. 23–24).
     pub lateral: Option<AvoidanceSignal>,
     /// S3 (crossed) or S4 (blocked) on the vertical axis (eq. 25–26).
@@ -415,24 +415,21 @@ impl Pipeline {
             None => self.obstacle.is_raised(),
         };
         let translation = sure.map(|f| [f.translation_px_s.x, f.translation_px_s.y]);
-        // A dominant surface on the trailing side of the slide or the climb is being passed:
-        // nothing of it goes into that axis's WMA and alarm ([`super::trailing`]).
-        let passing = [Motion::Lateral, Motion::Climb].map(|motion| {
-            let axis = motion.flow_direction(1.0).0;
-            sure.zip(self.avoidance_speeds_m_s[axis])
-                .is_some_and(|(f, speed)| {
-                    trailing(
-                        &derotated,
-                        &f.inliers,
-                        motion,
-                        speed,
-                        self.config.passage.min_speed_m_s,
-                    )
-                })
-        });
+        // A dominant surface on the trailing side of the slide is being passed: nothing of it
+        // goes into the lateral axis's WMA and alarm ([`super::trailing`]).
+        let passing = sure
+            .zip(self.avoidance_speeds_m_s[0])
+            .is_some_and(|(f, speed)| {
+                trailing(
+                    &derotated,
+                    &f.inliers,
+                    speed,
+                    self.config.passage.min_speed_m_s,
+                )
+            });
         let mut signals = [0, 1].map(|axis| self.avoidance[axis].signal());
         if let Some(translation) = translation {
-            for axis in (0..2).filter(|axis| !passing[*axis]) {
+            for axis in (0..2).filter(|axis| !(passing && *axis == 0)) {
                 let speed = self.avoidance_speeds_m_s[axis]
                     .filter(|_| self.config.avoidance.speed_compensated);
                 let flow = self.speed_compensation[axis].compensate(t_s, translation[axis], speed);

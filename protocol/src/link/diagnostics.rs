@@ -81,7 +81,7 @@ pub struct FrameDiagnostics {
 /// "wma_px_s": [1.8, -0.4], "rims": [{"offset_px": 87.3, "flow_px_s": 4.1,
 /// "inner_offset_px": 52.4, "inner_flow_px_s": 2.2}, null, null, null],
 /// "passage_open": [false, false], "side_clearance_m": [0.24, null],
-/// "passing": [false, false], "points": [108, 90]}`.
+/// "passing": false, "points": [108, 90]}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct FrontDiagnostics {
     /// η of the dominant surface's fit (eq. 16, 19), 1/s; `None` when the fit failed or
@@ -110,11 +110,11 @@ pub struct FrontDiagnostics {
     /// earlier versions).
     #[serde(default)]
     pub side_clearance_m: Option<[Option<f64>; 2]>,
-    /// The dominant surface lay on the trailing side of the slide, of the climb, being
-    /// passed: nothing of it went into that axis's WMA and alarm (absent from the
-    /// recordings of earlier versions: false).
+    /// The dominant surface lay on the trailing side of the slide, being passed: nothing
+    /// of it went into the lateral WMA and alarm (absent from the recordings of earlier
+    /// versions: false).
     #[serde(default)]
-    pub passing: [bool; 2],
+    pub passing: bool,
     /// Mesh points tracked, and kept by the dominant surface's fit.
     pub points: [usize; 2],
 }
@@ -187,17 +187,17 @@ mod tests {
             "wma_px_s": [1.8, -0.4], "rims": [{"offset_px": 87.3, "flow_px_s": 4.1,
             "inner_offset_px": 52.4, "inner_flow_px_s": 2.2}, null, null, null],
             "passage_open": [false, false], "side_clearance_m": [0.24, null],
-            "passing": [true, false], "points": [108, 90]}"#;
+            "passing": true, "points": [108, 90]}"#;
         let front: FrontDiagnostics = decode_json(doc.as_bytes()).unwrap();
         assert_eq!(front.rims[0].unwrap().inner_flow_px_s, Some(2.2));
         assert_eq!(front.side_clearance_m, Some([Some(0.24), None]));
-        assert_eq!(front.passing, [true, false]);
+        assert!(front.passing);
         let earlier = doc
             .replace(r#""side_clearance_m": [0.24, null],"#, "")
-            .replace(r#""passing": [true, false],"#, "");
+            .replace(r#""passing": true,"#, "");
         let front_before: FrontDiagnostics = decode_json(earlier.as_bytes()).unwrap();
         assert_eq!(front_before.side_clearance_m, None);
-        assert_eq!(front_before.passing, [false, false]);
+        assert!(!front_before.passing);
         let with_front = FrameDiagnostics {
             front: Some(front),
             ..frame.clone()
