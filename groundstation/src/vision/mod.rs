@@ -310,7 +310,37 @@ impl VisionConfig {
 
 #[cfg(test)]
 pub(crate) mod testing {
-    //! A seeded Gaussian source for the tests (no dependency for it).
+    //! A seeded Gaussian source for the tests (no dependency for it), and `cam_f`'s mesh
+    //! flying ahead.
+
+    use super::FlowSample;
+
+    /// [`ahead_mesh`]'s focal length, px.
+    pub const FRONT_FOCAL_PX: f64 = 160.0;
+    /// [`ahead_mesh`]'s forward speed, m/s.
+    pub const FRONT_SPEED_M_S: f64 = 0.4;
+
+    /// [`front_mesh`] flying ahead at [`FRONT_SPEED_M_S`], 1 m above the floor, a far wall
+    /// `far_m` ahead, and a pillar or box `pillar_m` ahead spanning `pillar_y_m` across
+    /// (right positive).
+    pub fn ahead_mesh(far_m: f64, pillar_m: f64, pillar_y_m: [f64; 2]) -> Vec<FlowSample> {
+        front_mesh(|x, y| {
+            // The floor 1 m below (image y > 0 is down).
+            let floor_m = if y > 0.0 {
+                FRONT_FOCAL_PX / y
+            } else {
+                f64::INFINITY
+            };
+            let across_at_pillar = x * pillar_m / FRONT_FOCAL_PX;
+            let pillar = if (pillar_y_m[0]..=pillar_y_m[1]).contains(&across_at_pillar) {
+                pillar_m
+            } else {
+                f64::INFINITY
+            };
+            let rate = FRONT_SPEED_M_S / far_m.min(floor_m).min(pillar);
+            [x * rate, y * rate]
+        })
+    }
 
     /// splitmix64 and Box–Muller: deterministic across platforms.
     pub struct Noise {

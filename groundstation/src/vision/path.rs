@@ -239,45 +239,14 @@ pub fn surface_in_path(
 mod tests {
     use super::*;
 
-    const FOCAL_PX: f64 = 160.0;
-    const SPEED_M_S: f64 = 0.4;
+    use crate::vision::testing::ahead_mesh as mesh;
+    use crate::vision::testing::{FRONT_FOCAL_PX as FOCAL_PX, FRONT_SPEED_M_S as SPEED_M_S};
+
     /// Flying straight ahead at `SPEED_M_S`.
     const AHEAD: Velocity = Velocity {
         forward_m_s: SPEED_M_S,
         crossing_m_s: [0.0, 0.0],
     };
-
-    /// `cam_f`'s mesh (12 × 9 over ±96 × ±36 px) flying ahead at 1 m, the floor below, a far
-    /// wall `far_m` ahead, and a pillar `pillar_m` ahead spanning `pillar_y_m` across.
-    fn mesh(far_m: f64, pillar_m: f64, pillar_y_m: [f64; 2]) -> Vec<FlowSample> {
-        let mut samples = Vec::new();
-        for row in 0..9 {
-            for col in 0..12 {
-                let p = Vector2::new(
-                    -96.0 + 192.0 * f64::from(col) / 11.0,
-                    -36.0 + 72.0 * f64::from(row) / 8.0,
-                );
-                // The floor 1 m below (image y > 0 is down).
-                let floor_m = if p.y > 0.0 {
-                    FOCAL_PX * 1.0 / p.y
-                } else {
-                    f64::INFINITY
-                };
-                let across_at_pillar = p.x * pillar_m / FOCAL_PX;
-                let pillar = if (pillar_y_m[0]..=pillar_y_m[1]).contains(&across_at_pillar) {
-                    pillar_m
-                } else {
-                    f64::INFINITY
-                };
-                let depth = far_m.min(floor_m).min(pillar);
-                samples.push(FlowSample {
-                    position_px: p,
-                    flow_px_s: p * (SPEED_M_S / depth),
-                });
-            }
-        }
-        samples
-    }
 
     /// `cam_f`'s mesh flying ahead at 1 m between two side walls `walls_y_m` across (left
     /// negative), the floor below and a far wall `far_m` ahead.

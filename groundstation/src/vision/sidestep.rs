@@ -92,42 +92,17 @@ pub fn side_clearances_m(
 mod tests {
     use super::*;
 
-    const FOCAL_PX: f64 = 160.0;
-    const SPEED_M_S: f64 = 0.4;
+    use crate::vision::testing::{FRONT_FOCAL_PX as FOCAL_PX, FRONT_SPEED_M_S as SPEED_M_S};
+
     const AHEAD: Velocity = Velocity {
         forward_m_s: SPEED_M_S,
         crossing_m_s: [0.0, 0.0],
     };
 
-    /// `cam_f`'s mesh (12 × 9 over ±96 × ±36 px) flying ahead at 1 m: the floor below, a far
-    /// wall 12 m ahead, and a box `box_m` ahead spanning `box_y_m` across (right positive).
+    /// `cam_f`'s mesh flying ahead, the far wall 12 m ahead and a box `box_m` ahead spanning
+    /// `box_y_m` across (right positive).
     fn mesh(box_m: f64, box_y_m: [f64; 2]) -> Vec<FlowSample> {
-        let mut samples = Vec::new();
-        for row in 0..9 {
-            for col in 0..12 {
-                let p = Vector2::new(
-                    -96.0 + 192.0 * f64::from(col) / 11.0,
-                    -36.0 + 72.0 * f64::from(row) / 8.0,
-                );
-                let floor_m = if p.y > 0.0 {
-                    FOCAL_PX / p.y
-                } else {
-                    f64::INFINITY
-                };
-                let across_m = p.x * box_m / FOCAL_PX;
-                let obstacle_m = if (box_y_m[0]..=box_y_m[1]).contains(&across_m) {
-                    box_m
-                } else {
-                    f64::INFINITY
-                };
-                let depth_m = 12f64.min(floor_m).min(obstacle_m);
-                samples.push(FlowSample {
-                    position_px: p,
-                    flow_px_s: p * (SPEED_M_S / depth_m),
-                });
-            }
-        }
-        samples
+        crate::vision::testing::ahead_mesh(12.0, box_m, box_y_m)
     }
 
     fn clearances(samples: &[FlowSample], box_m: f64) -> Option<[Option<f64>; 2]> {
