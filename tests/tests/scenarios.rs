@@ -203,3 +203,10 @@ fn check_course(name: &str) {
 fn course_passes_a_box_and_a_low_wall_in_a_row() {
     check_course("course");
 }
+
+/// The same with the low wall plain, straight across the hall: no S2 ends the slide (its
+/// bound or the side watch does), and the climb crosses the wall (issue 24).
+#[test]
+fn course_plain_passes_a_box_and_a_plain_low_wall_in_a_row() {
+    check_course("course-plain");
+}
