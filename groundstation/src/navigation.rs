@@ -951,11 +951,11 @@ impl Navigator {
     }
 
     fn choose_side(&self) -> Side {
-        let median = |k: usize| {
+        let clearance_m = |k: usize| {
             let values: Vec<f64> = self.clearances.iter().map(|(_, c)| c[k]).collect();
             (!values.is_empty()).then(|| median(values))
         };
-        match [median(0), median(1)] {
+        match [clearance_m(0), clearance_m(1)] {
             [Some(left), Some(right)] if left < right && left.is_finite() => return Side::Left,
             [Some(left), Some(right)] if right < left && right.is_finite() => return Side::Right,
             _ => {}

@@ -31,8 +31,8 @@
 //! each lies (x_i, y_i) V / (η_i f) across; when fewer than `min_points` of them are within
 //! the cross-section, the surface is beside the path ([`surface_in_path`]), and S_o takes
 //! the path's η alone (none: S_o keeps its state). Only points whose own η_i is the
-//! surface's count: near the focus every fit keeps a far surface's small flows. The η sent for eq. 41
-//! stays the dominant surface's, so the vehicle still slows between the two.
+//! surface's count: near the focus every fit keeps a far surface's small flows. The η sent
+//! for eq. 41 stays the dominant surface's, so the vehicle still slows between the two.
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -143,11 +143,7 @@ impl Velocity {
 /// A point's own η_i = (F · d) / |d|² (eq. 18: each flow radial from the focus, d the
 /// point's offset from it) and the angle of its flow F from d, rad; `None` within
 /// `min_offset_px` of the focus or when not finite.
-pub(super) fn radial_eta(
-    s: &FlowSample,
-    focus_px: Vector2<f64>,
-    config: &PathConfig,
-) -> Option<(f64, f64)> {
+fn radial_eta(s: &FlowSample, focus_px: Vector2<f64>, config: &PathConfig) -> Option<(f64, f64)> {
     let offset = s.position_px - focus_px;
     let distance2 = offset.norm_squared();
     if distance2 < config.min_offset_px * config.min_offset_px {
@@ -159,11 +155,35 @@ pub(super) fn radial_eta(
         .then(|| (eta, s.flow_px_s.perp(&offset).abs().atan2(radial)))
 }
 
-/// Whether a point lies within the path's cross-section, its position scaled to metres at
-/// its depth by `metres_per_px` (V / η / f).
-fn in_cross_section(s: &FlowSample, metres_per_px: f64, config: &PathConfig) -> bool {
-    let across = s.position_px * metres_per_px;
-    across.x.abs() <= config.half_width_m && across.y.abs() <= config.half_height_m
+/// A point seen flying ahead at `speed_m_s`: its own η_i and the angle of its flow from the
+/// radial ([`radial_eta`]), and its place across the way at its own depth V / η_i,
+/// (x_i, y_i) V / (η_i f), m (the image's axes: x right, y down).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Placed {
+    pub eta_per_s: f64,
+    pub angle_rad: f64,
+    pub across_m: Vector2<f64>,
+}
+
+/// `s` placed ([`Placed`]); `None` where [`radial_eta`] is.
+pub(super) fn place(
+    s: &FlowSample,
+    focus_px: Vector2<f64>,
+    focal_px: f64,
+    speed_m_s: f64,
+    config: &PathConfig,
+) -> Option<Placed> {
+    let (eta_per_s, angle_rad) = radial_eta(s, focus_px, config)?;
+    Some(Placed {
+        eta_per_s,
+        angle_rad,
+        across_m: s.position_px * (speed_m_s / eta_per_s / focal_px),
+    })
+}
+
+/// Whether a place across the way lies within the path's cross-section.
+fn in_cross_section(across_m: Vector2<f64>, config: &PathConfig) -> bool {
+    across_m.x.abs() <= config.half_width_m && across_m.y.abs() <= config.half_height_m
 }
 
 /// The path's η, 1/s, from the derotated flows `samples` (positions from the principal
@@ -183,11 +203,11 @@ pub fn path_eta(
     let in_path: Vec<f64> = samples
         .iter()
         .filter_map(|s| {
-            let (eta, angle_rad) = radial_eta(s, focus_px, config)?;
+            let p = place(s, focus_px, focal_px, speed_m_s, config)?;
             // Eq. 18 makes each flow radial from the focus; one that is not (by more than
             // `max_flow_angle_rad`) is a tracking error, as at an occluding edge.
-            let radial = eta > 0.0 && angle_rad <= config.max_flow_angle_rad;
-            (radial && in_cross_section(s, speed_m_s / eta / focal_px, config)).then_some(eta)
+            let radial = p.eta_per_s > 0.0 && p.angle_rad <= config.max_flow_angle_rad;
+            (radial && in_cross_section(p.across_m, config)).then_some(p.eta_per_s)
         })
         .collect();
     if in_path.len() < config.min_points {
@@ -226,9 +246,9 @@ pub fn surface_in_path(
         .zip(inliers)
         .filter(|(s, kept)| {
             **kept
-                && radial_eta(s, focus_px, config).is_some_and(|(own_eta, _)| {
-                    own_eta * config.nearer_ratio >= eta_per_s
-                        && in_cross_section(s, speed_m_s / own_eta / focal_px, config)
+                && place(s, focus_px, focal_px, speed_m_s, config).is_some_and(|p| {
+                    p.eta_per_s * config.nearer_ratio >= eta_per_s
+                        && in_cross_section(p.across_m, config)
                 })
         })
         .count();

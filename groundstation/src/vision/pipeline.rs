@@ -429,7 +429,10 @@ impl Pipeline {
             });
         let mut signals = [0, 1].map(|axis| self.avoidance[axis].signal());
         if let Some(translation) = translation {
-            for axis in (0..2).filter(|axis| !(passing && *axis == 0)) {
+            for axis in 0..2 {
+                if passing && axis == 0 {
+                    continue;
+                }
                 let speed = self.avoidance_speeds_m_s[axis]
                     .filter(|_| self.config.avoidance.speed_compensated);
                 let flow = self.speed_compensation[axis].compensate(t_s, translation[axis], speed);

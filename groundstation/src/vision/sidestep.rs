@@ -25,7 +25,7 @@
 use nalgebra::Vector2;
 
 use super::FlowSample;
-use super::path::{PathConfig, Velocity, radial_eta};
+use super::path::{PathConfig, Velocity, place};
 
 /// The resolution of the slide searched, m.
 pub const STEP_M: f64 = 0.02;
@@ -50,12 +50,11 @@ pub fn side_clearances_m(
     let across_m: Vec<f64> = samples
         .iter()
         .filter_map(|s| {
-            let (own_eta, angle_rad) = radial_eta(s, focus_px, config)?;
-            let metres_per_px = speed_m_s / own_eta / focal_px;
-            let obstacle = own_eta * config.nearer_ratio >= eta_per_s
-                && angle_rad <= config.max_flow_angle_rad
-                && (s.position_px.y * metres_per_px).abs() <= config.half_height_m;
-            obstacle.then_some(s.position_px.x * metres_per_px)
+            let p = place(s, focus_px, focal_px, speed_m_s, config)?;
+            let obstacle = p.eta_per_s * config.nearer_ratio >= eta_per_s
+                && p.angle_rad <= config.max_flow_angle_rad
+                && p.across_m.y.abs() <= config.half_height_m;
+            obstacle.then_some(p.across_m.x)
         })
         .collect();
     let blocked = |s_m: f64| {
