@@ -36,7 +36,10 @@
 //! Clearance. S1 and S3 rise as the optical axis clears the obstacle's edge, when the
 //! vehicle's body has not yet: the displacement goes on for `clearance_s` (references
 //! unchanged, the state still Lateral or Altitude) before its brief hover, so the frontal
-//! displacement that follows passes with room.
+//! displacement that follows passes with room. A slide's clearance ends sooner where the
+//! room across on the side of motion has fallen to the room behind ([`crate::vision::passage`]:
+//! the nearest surface across either side within the look-ahead) for `passage_confirm_s`: in
+//! a gap the vehicle stops in the middle, not by the next surface (not in the paper).
 //!
 //! Alarms. The vision's S_o and S1–S4 are latched until reset ([`crate::vision`]); the
 //! machine asks for a reset ([`Step::reset_alarms`]) when Frontal starts (S_o) and once a
@@ -405,6 +408,9 @@ pub struct NavInputs {
     /// Whether the way ahead is open during a slide and during a climb
     /// ([`crate::vision::passage`]), from a fresh `cam_f` frame; `false` when unknown.
     pub passage_open: [bool; 2],
+    /// The room to the left and to the right in a slide, m ([`crate::vision::passage`]),
+    /// from a fresh `cam_f` frame; `None` when unknown or nothing is seen on that side.
+    pub passage_room_m: [Option<f64>; 2],
     /// How long η has been unknown, s (0: known now; infinite: never known).
     pub eta_unknown_s: f64,
     /// The vehicle's altitude, m.
@@ -481,6 +487,8 @@ enum Phase {
         of: Avoidance,
         until: SimTime,
         cause: Cause,
+        /// Since when a slide's room ahead across has been no more than the room behind.
+        even_since: Option<SimTime>,
     },
     /// A dead end: hover, back down at the altitude the climb started from (`return_to_m`,
     /// when known) first.
@@ -923,6 +931,28 @@ impl Navigator {
                 let phase = Phase::DeadEnd { return_to_m: None };
                 self.go(t, phase, Cause::Ceiling, &mut step);
             }
+            Phase::Clearing {
+                of: Avoidance::Lateral(side),
+                until,
+                cause,
+                even_since,
+            } => {
+                let [left, right] = inputs.passage_room_m;
+                let (ahead, behind) = match side {
+                    Side::Left => (left, right),
+                    Side::Right => (right, left),
+                };
+                let even = ahead.zip(behind).is_some_and(|(a, b)| a <= b);
+                let (even_since, centred) =
+                    held(t, even, even_since, self.config.passage_confirm_s);
+                self.phase = Phase::Clearing {
+                    of: Avoidance::Lateral(side),
+                    until: if centred { until.min(t) } else { until },
+                    cause,
+                    even_since,
+                };
+                self.end_clearance(t, &mut step);
+            }
             Phase::Clearing { .. } => self.end_clearance(t, &mut step),
             Phase::DeadEnd { .. } => {}
         }
@@ -935,6 +965,7 @@ impl Navigator {
             of,
             until: t + seconds(self.config.clearance_s),
             cause,
+            even_since: None,
         };
         self.end_clearance(t, step);
     }

@@ -279,6 +279,10 @@ impl Perception {
                 .front
                 .filter(|_| front_fresh)
                 .map_or([false; 2], |m| m.passage_open),
+            passage_room_m: self
+                .front
+                .filter(|_| front_fresh)
+                .map_or([None; 2], |m| m.passage_room_m),
             half_eta_per_s: self.front.and_then(|m| m.half_eta_per_s),
             side_clearance_m: self
                 .front
@@ -487,6 +491,7 @@ fn front_diagnostics(m: &FrontMeasurement) -> FrontDiagnostics {
         wma_px_s: m.wma_px_s,
         rims: [rims.x[0], rims.x[1], rims.y[0], rims.y[1]].map(rim),
         passage_open: m.passage_open,
+        passage_room_m: m.passage_room_m,
         side_clearance_m: m.side_clearance_m,
         passing: m.passing,
         points: [m.points.0, m.points.1],

@@ -981,6 +981,48 @@ fn an_open_way_ahead_ends_the_slide_and_the_climb_after_their_clearance() {
 }
 
 #[test]
+fn in_a_gap_the_slides_clearance_ends_where_the_room_either_side_is_even() {
+    let mut config = navigator().config;
+    config.clearance_s = 5.0;
+    // Sliding left (the preferred side) past a box, towards a side wall.
+    let rooms = |left: Option<f64>, right: Option<f64>| NavInputs {
+        passage_room_m: [left, right],
+        ..moving(Alarms::default())
+    };
+    let open = NavInputs {
+        passage_open: [true, false],
+        ..rooms(Some(0.8), Some(0.45))
+    };
+    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Lateral);
+    assert!(run(&mut n, t + 10, t + 300, &open).is_empty());
+    assert_eq!(n.state(), NavState::Lateral);
+    // More room ahead than behind: the clearance goes on.
+    assert!(run(&mut n, t + 310, t + 1500, &rooms(Some(0.7), Some(0.55))).is_empty());
+    // Even for less than passage_confirm_s (0.2 s): nothing; the same room behind only
+    // (the wall unseen), or ahead only: nothing either.
+    assert!(run(&mut n, t + 1510, t + 1600, &rooms(Some(0.62), Some(0.63))).is_empty());
+    assert!(run(&mut n, t + 1610, t + 2500, &rooms(None, Some(0.63))).is_empty());
+    assert!(run(&mut n, t + 2510, t + 3500, &rooms(Some(0.3), None)).is_empty());
+    assert_eq!(n.state(), NavState::Lateral);
+    // Even for 0.2 s: the hover, long before the clearance's 5 s.
+    let transitions = run(&mut n, t + 3510, t + 3800, &rooms(Some(0.6), Some(0.64)));
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::PassageBeside)]
+    );
+    assert!(transitions[0].t_us >= at(t + 3700));
+    // With no room seen, the clearance lasts its time.
+    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Lateral);
+    assert!(run(&mut n, t + 10, t + 300, &open).is_empty());
+    assert!(run(&mut n, t + 310, t + 5200, &rooms(None, None)).is_empty());
+    let transitions = run(&mut n, t + 5210, t + 5400, &rooms(None, None));
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::PassageBeside)]
+    );
+}
+
+#[test]
 fn the_way_ahead_counts_only_once_the_displacement_has_settled() {
     let mut config = navigator().config;
     config.clearance_s = 0.01;

@@ -25,6 +25,17 @@
 //! the motion is a tracking error (as at an occluding edge): it is neither seen nor in the
 //! way. Below `min_speed_m_s` the depths are not told from the noise: unknown.
 //!
+//! The room either side (a slide only). Through a gap the clearance after the way opens
+//! must not carry the vehicle into the next surface across: past a box's edge 1.25 m from a
+//! side wall, the two seconds of clearance took the vehicle to 0.39 m of the wall, inside
+//! the cross-section, and every frontal displacement read the wall as an obstacle ahead;
+//! the slides back and forth that followed crept past the box's face and touched it
+//! (evaluation worlds 1183 and 1193). So the same parallax places what lies either side:
+//! the room to the left and to the right is the least distance across, on that side of the
+//! optical axis, of the points nearer than the look-ahead within the cross-section's
+//! height, the `max_blocking` + 1-th least (a few bad tracks are not a surface); `None`
+//! when fewer are seen. The navigation ends the clearance where the two are even.
+//!
 //! The look-ahead grows with the height: D = `look_ahead_per_height` × the height above the
 //! surface below. The frontal displacement's cruise is a flow (eq. 40), so its speed, and
 //! the distance at which S_o stops it before an obstacle, grow with the height too: after a
@@ -112,12 +123,15 @@ impl Motion {
 }
 
 /// What the way ahead looks like on one frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Passage {
     /// Points tracked, or seen blank, in the middle of the view.
     pub seen: usize,
     /// Points in the way.
     pub blocking: usize,
+    /// The room to the left and to the right in a slide, m from the optical axis (`None`:
+    /// nothing seen on that side, or a climb).
+    pub room_m: [Option<f64>; 2],
 }
 
 impl Passage {
@@ -155,7 +169,9 @@ pub fn passage(
     let mut result = Passage {
         seen: blank_px.iter().filter(|p| in_middle(p[0], p[1])).count(),
         blocking: 0,
+        room_m: [None; 2],
     };
+    let mut across_m_by_side = [Vec::new(), Vec::new()];
     for s in samples {
         let flow = s.flow_px_s[axis] * sign;
         if !flow.is_finite() || flow < 0.0 {
@@ -168,11 +184,21 @@ pub fn passage(
         // Depth and place across, with a flow of zero at infinity.
         let scale_m_per_px = speed_m_s.abs() / flow;
         let depth_m = focal_px * scale_m_per_px;
-        if depth_m <= look_ahead_m
-            && (x * scale_m_per_px).abs() <= config.half_width_m
-            && (y * scale_m_per_px).abs() <= config.half_height_m
-        {
+        let (across_m, below_m) = (x * scale_m_per_px, y * scale_m_per_px);
+        if depth_m > look_ahead_m || below_m.abs() > config.half_height_m {
+            continue;
+        }
+        if across_m.abs() <= config.half_width_m {
             result.blocking += 1;
+        }
+        if motion == Motion::Lateral && across_m != 0.0 {
+            across_m_by_side[usize::from(across_m > 0.0)].push(across_m.abs());
+        }
+    }
+    for (room, mut across_m) in result.room_m.iter_mut().zip(across_m_by_side) {
+        if across_m.len() > config.max_blocking {
+            let k = config.max_blocking;
+            *room = Some(*across_m.select_nth_unstable_by(k, f64::total_cmp).1);
         }
     }
     Some(result)
@@ -260,6 +286,39 @@ mod tests {
         assert_eq!(open(&samples, Motion::Lateral, -0.156), Some(false));
     }
 
+    fn room(samples: &[FlowSample], motion: Motion, speed_m_s: f64) -> [Option<f64>; 2] {
+        let config = PassageConfig::default();
+        passage(samples, &[], FOCAL_PX, motion, speed_m_s, 1.0, &config)
+            .unwrap()
+            .room_m
+    }
+
+    #[test]
+    fn the_room_either_side_is_the_nearest_surface_across() {
+        // Sliding left, 0.5 m past a box's edge 1.3 m ahead, a side wall 0.8 m to the left.
+        // Each ray meets the side wall at its distance across; the box's face, only at the
+        // mesh's columns, 17.5 px apart (0.14 m at 1.3 m), the nearest beyond its edge.
+        let near = |room: Option<f64>, want: f64, within: f64| {
+            room.is_some_and(|r| r >= want - 0.01 && r <= want + within)
+        };
+        let column_m = 192.0 / 11.0 * 1.3 / FOCAL_PX;
+        for speed in [-0.156, 0.156] {
+            let [left, right] = room(
+                &sliding(speed, 1.3, -0.5, 30.0, 0.8),
+                Motion::Lateral,
+                speed,
+            );
+            assert!(near(left, 0.8, 0.01), "{left:?}");
+            assert!(near(right, 0.5, column_m), "{right:?}");
+        }
+        // Nothing within the look-ahead: no room is known.
+        let samples = sliding(0.156, 3.5, 10.0, 30.0, 10.0);
+        assert_eq!(room(&samples, Motion::Lateral, 0.156), [None, None]);
+        // A climb has none.
+        let samples = sliding(-0.156, 1.3, -0.5, 30.0, 0.8);
+        assert_eq!(room(&samples, Motion::Climb, 0.3), [None, None]);
+    }
+
     #[test]
     fn what_lies_beyond_the_look_ahead_depth_does_not_block() {
         let samples = sliding(0.156, 3.5, 10.0, 30.0, 10.0);
@@ -322,7 +381,7 @@ mod tests {
             &PassageConfig::default(),
         )
         .unwrap();
-        assert_eq!((p.seen, p.blocking), (0, 0));
+        assert_eq!((p.seen, p.blocking, p.room_m), (0, 0, [None, None]));
     }
 
     #[test]

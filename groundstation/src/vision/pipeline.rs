@@ -140,6 +140,9 @@ pub struct FrontMeasurement {
     /// Whether the way ahead is open during a slide and during a climb, at the speeds
     /// last given ([`super::passage`]); `false` when unknown or `[vision.passage]` is off.
     pub passage_open: [bool; 2],
+    /// The room to the left and to the right in a slide, m ([`super::passage`]; `None`:
+    /// nothing seen on that side, or unknown).
+    pub passage_room_m: [Option<f64>; 2],
     /// Whether the dominant surface lay on the trailing side of the slide, being passed:
     /// nothing of it went into the lateral WMA and alarm, and it gives eq. 42 no lateral
     /// deviation ([`super::trailing`]).
@@ -444,6 +447,16 @@ impl Pipeline {
                     .unwrap_or(signals[axis]);
             }
         }
+        let passages = [Motion::Lateral, Motion::Climb].map(|motion| {
+            let config = &self.config.passage;
+            let axis = usize::from(motion == Motion::Climb);
+            self.avoidance_speeds_m_s[axis]
+                .zip(self.height_m)
+                .filter(|_| config.enabled)
+                .and_then(|(v, h)| {
+                    passage(&derotated, &field.blank_px, focal, motion, v, h, config)
+                })
+        });
         let measurement = FrontMeasurement {
             t: field.t,
             eta_per_s: eta,
@@ -458,25 +471,8 @@ impl Pipeline {
             lateral: signals[0],
             vertical: signals[1],
             rim_flow_px_s: rim_flows(&derotated),
-            passage_open: [0, 1].map(|axis| {
-                let (config, motion) = (&self.config.passage, [Motion::Lateral, Motion::Climb]);
-                let (speed, height) = (self.avoidance_speeds_m_s[axis], self.height_m);
-                speed
-                    .zip(height)
-                    .filter(|_| config.enabled)
-                    .and_then(|(v, h)| {
-                        passage(
-                            &derotated,
-                            &field.blank_px,
-                            focal,
-                            motion[axis],
-                            v,
-                            h,
-                            config,
-                        )
-                    })
-                    .is_some_and(|p| p.is_open(config))
-            }),
+            passage_open: passages.map(|p| p.is_some_and(|p| p.is_open(&self.config.passage))),
+            passage_room_m: passages[0].map_or([None; 2], |p| p.room_m),
             passing,
             baseline_s: field.dt_s,
             points: (

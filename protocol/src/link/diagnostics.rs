@@ -80,8 +80,8 @@ pub struct FrameDiagnostics {
 /// "alarm_eta_per_s": 0.31, "obstacle": true, "flow_px_s": [2.0, -0.5],
 /// "wma_px_s": [1.8, -0.4], "rims": [{"offset_px": 87.3, "flow_px_s": 4.1,
 /// "inner_offset_px": 52.4, "inner_flow_px_s": 2.2}, null, null, null],
-/// "passage_open": [false, false], "side_clearance_m": [0.24, null],
-/// "passing": false, "points": [108, 90]}`.
+/// "passage_open": [false, false], "passage_room_m": [0.8, null],
+/// "side_clearance_m": [0.24, null], "passing": false, "points": [108, 90]}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct FrontDiagnostics {
     /// η of the dominant surface's fit (eq. 16, 19), 1/s; `None` when the fit failed or
@@ -105,6 +105,11 @@ pub struct FrontDiagnostics {
     pub rims: [Option<RimDiagnostics>; 4],
     /// The way ahead seen open during a slide, during a climb.
     pub passage_open: [bool; 2],
+    /// In a slide, the nearest surface across to the left and to the right within the
+    /// way ahead's look-ahead, m from the optical axis (each `None` when nothing is seen
+    /// there, or not sliding; absent from the recordings of earlier versions).
+    #[serde(default)]
+    pub passage_room_m: [Option<f64>; 2],
     /// The least slide to the left and to the right that clears what lies ahead, m (each
     /// `None` beyond the view); `None` when not judged (absent from the recordings of
     /// earlier versions).
@@ -186,18 +191,21 @@ mod tests {
             "alarm_eta_per_s": 0.31, "obstacle": true, "flow_px_s": [2.0, -0.5],
             "wma_px_s": [1.8, -0.4], "rims": [{"offset_px": 87.3, "flow_px_s": 4.1,
             "inner_offset_px": 52.4, "inner_flow_px_s": 2.2}, null, null, null],
-            "passage_open": [false, false], "side_clearance_m": [0.24, null],
-            "passing": true, "points": [108, 90]}"#;
+            "passage_open": [false, false], "passage_room_m": [0.8, null],
+            "side_clearance_m": [0.24, null], "passing": true, "points": [108, 90]}"#;
         let front: FrontDiagnostics = decode_json(doc.as_bytes()).unwrap();
         assert_eq!(front.rims[0].unwrap().inner_flow_px_s, Some(2.2));
         assert_eq!(front.side_clearance_m, Some([Some(0.24), None]));
         assert!(front.passing);
+        assert_eq!(front.passage_room_m, [Some(0.8), None]);
         let earlier = doc
+            .replace(r#""passage_room_m": [0.8, null],"#, "")
             .replace(r#""side_clearance_m": [0.24, null],"#, "")
             .replace(r#""passing": true,"#, "");
         let front_before: FrontDiagnostics = decode_json(earlier.as_bytes()).unwrap();
         assert_eq!(front_before.side_clearance_m, None);
         assert!(!front_before.passing);
+        assert_eq!(front_before.passage_room_m, [None, None]);
         let with_front = FrameDiagnostics {
             front: Some(front),
             ..frame.clone()
