@@ -13,6 +13,8 @@
 //!   Lateral ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──bound or watch above──▶ DeadEnd (back down, hover)
+//!   Altitude ──S4, bound or watch above──▶ back down ──▶ hover ──▶ Lateral, the other way
+//!   Lateral, the other way ──S2, bound or side watch──▶ DeadEnd (hover)
 //!   any ──(vehicle leaves displacement: stop, kill, link-loss hover)──▶ Hover
 //! ```
 //!
@@ -100,6 +102,19 @@
 //! and turned five false dead ends in the 1.3 m gaps between a box and a side wall into
 //! contacts (README): back in the gap, the climb found the way ahead open at once, and the
 //! vehicle went on, through false S_o in the gap, to climb the box with 0.1 m to spare.
+//!
+//! The other side (not in the paper; `search_other_side`, on by default). The side is chosen
+//! from what the view showed while approaching, and an obstacle wider than the view, or a
+//! choice the noise decided, sends the slide the wrong way: in a corridor 9.3 m wide the
+//! slide went 3 m one way, the climb found no way over, and a dead end was declared with an
+//! opening 2.5 m the other side of the start (evaluation world 1065). So a climb that
+//! ends without a way (S4, its bounds, the watch above, the ceiling) comes back down to the
+//! altitude it started from (state Altitude, cause of the climb's end; then `BackDown`), and
+//! slides the other way, once, with the bounds grown by the first slide's travel (so that it
+//! searches as far beyond the start as the first did: `max_lateral_m` plus that travel, and
+//! `max_lateral_s` in proportion); that slide ends as any other does, except that what
+//! blocks it (S2, its bounds, the side watch) is the dead end, at that altitude, with no
+//! second climb.
 //!
 //! The way ahead (not in the paper either; `[vision.passage] enabled`, on by default).
 //! S1 and S3 read the crossing from the dominant surface's flow, which through a narrow gap
@@ -226,6 +241,9 @@ pub struct NavigationConfig {
     pub slide_back: bool,
     /// The way ahead must stay open this long to end a slide or a climb, s.
     pub passage_confirm_s: f64,
+    /// A climb that finds no way comes back down and slides the other way before the dead
+    /// end (off: the dead end at once, the paper's S4).
+    pub search_other_side: bool,
     /// The height at which the frontal and lateral flows give their speeds: higher, the
     /// references shrink by this over the altitude, so that a climb does not speed the
     /// vehicle up (a flow is a speed over the height), m.
@@ -260,6 +278,7 @@ impl Default for NavigationConfig {
             watch_clearance_m: 0.6,
             slide_back: false,
             passage_confirm_s: 0.2,
+            search_other_side: true,
             speed_height_m: 1.0,
         }
     }
@@ -370,6 +389,8 @@ pub enum Cause {
     PassageBeside,
     /// The way ahead opened during the climb.
     PassageAbove,
+    /// Back down after a climb that found no way, before the slide the other way.
+    BackDown,
 }
 
 /// A state change.
@@ -465,6 +486,11 @@ enum Phase {
         /// Since when the way ahead has been open.
         open_since: Option<SimTime>,
     },
+    /// After a climb that found no way, back down to `to_m` (when known) before the slide
+    /// the other way.
+    Descent {
+        to_m: Option<f64>,
+    },
     /// After the side watch, back `towards` the other side, to the lateral position `to_m`.
     Back {
         towards: Side,
@@ -529,6 +555,10 @@ pub struct Navigator {
     back_to: Option<(Side, f64)>,
     /// The time of the last step.
     last_step: Option<SimTime>,
+    /// The avoidance under way: whether its slide is the search of the other side, and the
+    /// travel of its first slide, m.
+    other_side: bool,
+    first_slide_m: f64,
 }
 
 /// Below this reference flow (|WMA|) the watch on the side of motion says nothing: the
@@ -557,6 +587,8 @@ impl Navigator {
             lateral_m: 0.0,
             back_to: None,
             last_step: None,
+            other_side: false,
+            first_slide_m: 0.0,
         })
     }
 
@@ -572,6 +604,7 @@ impl Navigator {
                 ..
             } => NavState::Lateral,
             Phase::Altitude { .. }
+            | Phase::Descent { .. }
             | Phase::Clearing {
                 of: Avoidance::Altitude,
                 ..
@@ -612,11 +645,15 @@ impl Navigator {
             },
             Phase::DeadEnd {
                 return_to_m: Some(to),
-            } => References {
+            }
+            | Phase::Descent { to_m: Some(to) } => References {
                 climb_rate_m_s: -return_rate_m_s(c.climb_rate_m_s, self.altitude_m, to),
                 ..References::default()
             },
-            Phase::Idle | Phase::Pause { .. } | Phase::DeadEnd { .. } => References::default(),
+            Phase::Idle
+            | Phase::Pause { .. }
+            | Phase::Descent { to_m: None }
+            | Phase::DeadEnd { .. } => References::default(),
         }
     }
 
@@ -629,6 +666,16 @@ impl Navigator {
         References {
             flow_y_px_s: -side.sign() * flow_px_s,
             ..References::default()
+        }
+    }
+
+    /// The factor of the lateral bounds: 1, and for the search of the other side 1 plus the
+    /// first slide's travel over `max_lateral_m`.
+    fn bound_scale(&self) -> f64 {
+        if self.other_side {
+            1.0 + self.first_slide_m / self.config.max_lateral_m
+        } else {
+            1.0
         }
     }
 
@@ -727,6 +774,7 @@ impl Navigator {
                 }
                 if a.s_o {
                     self.side = self.choose_side();
+                    self.other_side = false;
                     self.pause(t, NavState::Lateral, Cause::ObstacleAhead, &mut step);
                 } else if !eta_known {
                     self.pause(t, NavState::Frontal, Cause::EtaUnknown, &mut step);
@@ -833,14 +881,19 @@ impl Navigator {
                     Some(Cause::BlockedLaterally)
                 } else if watched {
                     Some(Cause::SideObstacle)
-                } else if travel_m >= c.max_lateral_m {
+                } else if travel_m >= c.max_lateral_m * self.bound_scale() {
                     Some(Cause::LateralDistanceBound)
-                } else if t >= since + seconds(c.max_lateral_s) {
+                } else if t >= since + seconds(c.max_lateral_s * self.bound_scale()) {
                     Some(Cause::LateralTimeBound)
                 } else {
                     None
                 };
-                if let Some(cause) = blocked {
+                if let Some(cause) = blocked
+                    && self.other_side
+                {
+                    self.go(t, Phase::DeadEnd { return_to_m: None }, cause, &mut step);
+                } else if let Some(cause) = blocked {
+                    self.first_slide_m = travel_m;
                     self.back_to = surface_at_m
                         .filter(|_| c.slide_back && cause == Cause::SideObstacle)
                         .map(|s| (side.other(), s - side.sign() * c.watch_clearance_m));
@@ -918,10 +971,24 @@ impl Navigator {
                     None
                 };
                 if let Some(cause) = dead_end {
-                    let phase = Phase::DeadEnd {
-                        return_to_m: from_m,
+                    let phase = if c.search_other_side && !self.other_side {
+                        self.other_side = true;
+                        self.side = self.side.other();
+                        Phase::Descent { to_m: from_m }
+                    } else {
+                        Phase::DeadEnd {
+                            return_to_m: from_m,
+                        }
                     };
                     self.go(t, phase, cause, &mut step);
+                }
+            }
+            Phase::Descent { to_m } => {
+                let rate_m_s = to_m.map_or(0.0, |to| {
+                    return_rate_m_s(self.config.climb_rate_m_s, self.altitude_m, to)
+                });
+                if rate_m_s == 0.0 {
+                    self.pause(t, NavState::Lateral, Cause::BackDown, &mut step);
                 }
             }
             Phase::Clearing {

@@ -176,7 +176,7 @@ fn dead_end_hovers_before_a_wall_across_the_whole_way() {
         check_modes(
             &summary,
             &[
-                "hover", "frontal", "lateral", "altitude", "dead_end", "hover",
+                "hover", "frontal", "lateral", "altitude", "lateral", "dead_end", "hover",
             ],
         );
     }

@@ -40,6 +40,10 @@ const BUDGET_SPEED_M_S: f64 = 0.25;
 /// The time budget of each obstacle's avoidance (stop, slide or climb, hovers), s.
 const BUDGET_PER_OBSTACLE_S: f64 = 45.0;
 
+/// And of one search of the other side after a climb that found no way (`groundstation`
+/// `[navigation] search_other_side`: 2 m down, a slide of up to 6 m at 0.16 m/s, hovers), s.
+const BUDGET_SEARCH_S: f64 = 50.0;
+
 /// What an obstacle is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -253,8 +257,10 @@ pub fn generate(family: &Family, seed: u64) -> GeneratedWorld {
     let reach_x_m = obstacles
         .last()
         .map_or(o.first_at_m[0], |o| o.far_x_m + GOAL_PAST_M);
-    let wait_s =
-        (reach_x_m / BUDGET_SPEED_M_S + BUDGET_PER_OBSTACLE_S * obstacles.len() as f64).ceil();
+    let wait_s = (reach_x_m / BUDGET_SPEED_M_S
+        + BUDGET_PER_OBSTACLE_S * obstacles.len() as f64
+        + BUDGET_SEARCH_S)
+        .ceil();
     let mission = Mission {
         script: format!(
             "wait 1s; arm; take_off {altitude_m}; wait hover; wait 3s; start\nwait {wait_s}s\nstop; wait disarmed\n"

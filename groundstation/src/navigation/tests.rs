@@ -8,11 +8,13 @@ fn at(ms: u64) -> SimTime {
 }
 
 /// Without the reference ramp and the clearance, so that references and transitions are
-/// checked as soon as a state starts; avoidances settle in 1 s.
+/// checked as soon as a state starts; avoidances settle in 1 s; a climb that finds no way is
+/// the dead end at once (the search of the other side has its own test).
 fn navigator() -> Navigator {
     Navigator::new(NavigationConfig {
         ramp_s: 0.0,
         clearance_s: 0.0,
+        search_other_side: false,
         lateral_settle_s: 1.0,
         lateral_flow_px_s: 50.0,
         ..NavigationConfig::default()
@@ -1020,6 +1022,74 @@ fn in_a_gap_the_slides_clearance_ends_where_the_room_either_side_is_even() {
         states(&transitions),
         [(NavState::Hover, Cause::PassageBeside)]
     );
+}
+
+#[test]
+fn a_climb_that_finds_no_way_comes_back_down_and_searches_the_other_side_once() {
+    let mut config = navigator().config;
+    config.search_other_side = true;
+    let mut n = Navigator::new(config).unwrap();
+    let at_m = |h: f64, flow_y: f64| NavInputs {
+        altitude_m: Some(h),
+        down_focal_px: Some(160.0),
+        down_flow_px_s: Some([0.0, flow_y]),
+        ..stopped(Alarms::default())
+    };
+    n.update(at(0), &at_m(1.0, 0.0));
+    n.update(
+        at(10),
+        &NavInputs {
+            alarms: s_o(),
+            ..at_m(1.0, 0.0)
+        },
+    );
+    run(&mut n, 20, 2000, &at_m(1.0, 0.0));
+    assert_eq!((n.state(), n.side()), (NavState::Lateral, Side::Left));
+    // The first slide: 2 m to the left (a flow of +32 px/s at 1 m is 0.2 m/s leftwards),
+    // then S2 and the climb.
+    let slid = run(&mut n, 2010, 12_000, &at_m(1.0, 32.0));
+    assert!(slid.is_empty(), "{slid:?}");
+    n.update(
+        at(12_010),
+        &NavInputs {
+            alarms: alarm(2),
+            ..at_m(1.0, 0.0)
+        },
+    );
+    run(&mut n, 12_020, 14_000, &at_m(1.0, 0.0));
+    assert_eq!(n.state(), NavState::Altitude);
+    // S4: back down, in state Altitude, with S4 as its cause.
+    run(&mut n, 14_010, 16_000, &at_m(1.5, 0.0));
+    let t = n.update(
+        at(16_010),
+        &NavInputs {
+            alarms: alarm(4),
+            ..at_m(2.0, 0.0)
+        },
+    );
+    assert_eq!(
+        states(&t.transitions),
+        [(NavState::Altitude, Cause::DeadEnd)]
+    );
+    assert!(n.references().climb_rate_m_s < 0.0);
+    assert!(run(&mut n, 16_020, 18_000, &at_m(1.5, 0.0)).is_empty());
+    let down = run(&mut n, 18_010, 18_100, &at_m(1.0, 0.0));
+    assert_eq!(states(&down), [(NavState::Hover, Cause::BackDown)]);
+    let slide = run(&mut n, 18_110, 21_000, &at_m(1.0, 0.0));
+    assert_eq!(states(&slide), [(NavState::Lateral, Cause::Stopped)]);
+    assert_eq!(n.side(), Side::Right);
+    assert!(n.references().flow_y_px_s < 0.0, "rightwards");
+    // Its bound is the first slide's 2 m more than max_lateral_m (3 m): 4.6 m at 0.2 m/s
+    // is nothing yet; past 5 m, the dead end, at once and at that altitude.
+    let t0 = 21_010;
+    assert!(run(&mut n, t0, t0 + 23_000, &at_m(1.0, -32.0)).is_empty());
+    assert_eq!(n.state(), NavState::Lateral);
+    let end = run(&mut n, t0 + 23_010, t0 + 26_000, &at_m(1.0, -32.0));
+    assert_eq!(
+        states(&end),
+        [(NavState::DeadEnd, Cause::LateralDistanceBound)]
+    );
+    assert_eq!(n.references(), References::default());
 }
 
 #[test]
