@@ -12,7 +12,7 @@
 //!   Lateral ──side watch, too near (slide_back)──▶ hover ──▶ Lateral back ──▶ hover ──▶ Altitude
 //!   Lateral ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──way ahead open──▶ hover ──▶ Frontal
-//!   Altitude ──bound or watch above──▶ DeadEnd (back down, hover)
+//!   Altitude ──bound or watch above──▶ DeadEnd (back down, hover; search_other_side off)
 //!   Altitude ──S4, bound or watch above──▶ back down ──▶ hover ──▶ Lateral, the other way
 //!   Lateral, the other way ──S2, bound or side watch──▶ DeadEnd (hover)
 //!   any ──(vehicle leaves displacement: stop, kill, link-loss hover)──▶ Hover
@@ -167,6 +167,14 @@ impl Side {
         match self {
             Side::Left => -1.0,
             Side::Right => 1.0,
+        }
+    }
+
+    /// The index of this side in a left-right pair.
+    fn index(self) -> usize {
+        match self {
+            Side::Left => 0,
+            Side::Right => 1,
         }
     }
 
@@ -838,10 +846,7 @@ impl Navigator {
                 );
                 let travel_m = travel_m + lateral_speed_m_s(inputs).unwrap_or(0.0) * dt_s;
                 let settled_now = settled || t >= since + seconds(c.lateral_settle_s);
-                let rim = inputs.rim_flow_px_s.and_then(|r| match side {
-                    Side::Left => r.x[0],
-                    Side::Right => r.x[1],
-                });
+                let rim = inputs.rim_flow_px_s.and_then(|r| r.x[side.index()]);
                 let reference = inputs.front_wma_px_s.map(|w| w[0]);
                 let speed_m_s = lateral_speed_m_s(inputs);
                 let (watch_since, watched) =
@@ -888,16 +893,18 @@ impl Navigator {
                 } else {
                     None
                 };
-                if let Some(cause) = blocked
-                    && self.other_side
-                {
-                    self.go(t, Phase::DeadEnd { return_to_m: None }, cause, &mut step);
-                } else if let Some(cause) = blocked {
-                    self.first_slide_m = travel_m;
-                    self.back_to = surface_at_m
-                        .filter(|_| c.slide_back && cause == Cause::SideObstacle)
-                        .map(|s| (side.other(), s - side.sign() * c.watch_clearance_m));
-                    self.pause(t, NavState::Altitude, cause, &mut step);
+                match blocked {
+                    Some(cause) if self.other_side => {
+                        self.go(t, Phase::DeadEnd { return_to_m: None }, cause, &mut step);
+                    }
+                    Some(cause) => {
+                        self.first_slide_m = travel_m;
+                        self.back_to = surface_at_m
+                            .filter(|_| c.slide_back && cause == Cause::SideObstacle)
+                            .map(|s| (side.other(), s - side.sign() * c.watch_clearance_m));
+                        self.pause(t, NavState::Altitude, cause, &mut step);
+                    }
+                    None => {}
                 }
             }
             Phase::Back {
@@ -1004,11 +1011,8 @@ impl Navigator {
                 cause,
                 even_since,
             } => {
-                let [left, right] = inputs.passage_room_m;
-                let (ahead, behind) = match side {
-                    Side::Left => (left, right),
-                    Side::Right => (right, left),
-                };
+                let room_m = inputs.passage_room_m;
+                let (ahead, behind) = (room_m[side.index()], room_m[side.other().index()]);
                 let even = ahead.zip(behind).is_some_and(|(a, b)| a <= b);
                 let (even_since, centred) =
                     held(t, even, even_since, self.config.passage_confirm_s);

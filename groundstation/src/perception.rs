@@ -256,6 +256,7 @@ impl Perception {
                 .is_some_and(|m| t <= m + timeout + timeout)
         };
         let (down_fresh, front_fresh) = (fresh(CameraId::Down), fresh(CameraId::Front));
+        let fresh_front = self.front.filter(|_| front_fresh);
         let inputs = NavInputs {
             vehicle_mode: self.vehicle_mode,
             alarms: self.alarms,
@@ -275,19 +276,10 @@ impl Perception {
             }),
             front_wma_px_s: self.front.map(|m| m.wma_px_s),
             rim_flow_px_s: self.front.and_then(|m| m.rim_flow_px_s),
-            passage_open: self
-                .front
-                .filter(|_| front_fresh)
-                .map_or([false; 2], |m| m.passage_open),
-            passage_room_m: self
-                .front
-                .filter(|_| front_fresh)
-                .map_or([None; 2], |m| m.passage_room_m),
+            passage_open: fresh_front.map_or([false; 2], |m| m.passage_open),
+            passage_room_m: fresh_front.map_or([None; 2], |m| m.passage_room_m),
             half_eta_per_s: self.front.and_then(|m| m.half_eta_per_s),
-            side_clearance_m: self
-                .front
-                .filter(|_| front_fresh)
-                .and_then(|m| m.side_clearance_m),
+            side_clearance_m: fresh_front.and_then(|m| m.side_clearance_m),
             eta_unknown_s: self
                 .eta_known_at
                 .map_or(f64::INFINITY, |k| t.saturating_since(k).as_secs_f64()),
