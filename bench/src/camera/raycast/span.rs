@@ -1,9 +1,10 @@
-//! A row of a tile's pixels shaded together, a lane a pixel: the rays, their hits and where
-//! they fall among the texels computed lane by lane over arrays of fixed length, the texels
-//! fetched pixel by pixel (a tile of texels a lookup), then blended lane by lane again.
+//! A row of a tile's pixels shaded together, a lane a pixel: the rays, their hits, their
+//! footprints' taps ([`Taps`]) and where each tap falls among the texels computed lane by
+//! lane over arrays of fixed length, the texels fetched pixel by pixel (a tile of texels a
+//! lookup), then blended and summed lane by lane again, a tap at a time.
 //!
-//! Each lane does what [`super::first_hit`] and [`TexelCache::brightness`] do for one ray,
-//! operation for operation, so the image is the same bit for bit; only the order of the work
+//! Each lane does what [`super::first_hit`], [`Taps::of`] and [`TexelCache::brightness`] on
+//! each tap do for one ray, operation for operation, so the image is the same bit for bit; only the order of the work
 //! differs. Each step is a loop of its own, short and without branches (selections instead),
 //! which the compiler turns into vector instructions: four lanes at once with AVX2, eight
 //! with AVX-512 ([`VectorUnit`]). Fused into one loop a lane, the steps stayed scalar code
@@ -11,6 +12,7 @@
 
 use nalgebra::Vector3;
 
+use super::super::footprint::Taps;
 use super::super::texels::{LEVELS, TexelCache, TexelPair, TexelPlace, level_of};
 use super::super::vector_unit::VectorUnit;
 use super::super::world::{World, slab_inverse};
@@ -83,10 +85,17 @@ pub(super) struct Span {
     axis: [u64; LANES],
     /// For a box, whether the ray starts inside it.
     inside: [bool; LANES],
-    /// The level each pixel reads and the weight of the next.
+    /// Where each hit falls on its face, (s, t), m.
+    centre_m: [[f64; LANES]; 2],
+    /// The taps each pixel reads ([`Taps`]): their number and the step between them.
+    taps: [f64; LANES],
+    step_m: [[f64; LANES]; 2],
+    /// The level each pixel's taps read and the weight of the next.
     level: [usize; LANES],
     blend: [f64; LANES],
-    /// Where each pixel falls among its level's texels.
+    /// The texture seed of the surface each pixel sees.
+    seed: [u64; LANES],
+    /// Where each pixel's tap falls among its level's texels.
     places: Places,
 }
 
@@ -99,8 +108,12 @@ impl Default for Span {
             surface: [FLOOR; LANES],
             axis: [2; LANES],
             inside: [false; LANES],
+            centre_m: [[0.0; LANES]; 2],
+            taps: [1.0; LANES],
+            step_m: [[0.0; LANES]; 2],
             level: [0; LANES],
             blend: [0.0; LANES],
+            seed: [0; LANES],
             places: Places::ZERO,
         }
     }
@@ -159,13 +172,21 @@ impl Span {
         self.shade_lanes(frame, texels, row)
     }
 
-    /// The four steps of [`Span::shade`], inlined into each vector unit's copy.
+    /// The steps of [`Span::shade`], inlined into each vector unit's copy.
     #[inline(always)]
     fn shade_lanes(&mut self, frame: &Frame, texels: &mut TexelCache, row: Row) {
+        let n = row.pixels.len();
         self.cast(frame, row.candidates, &row.ray, row.column_0);
         self.place(frame);
-        self.fetch(frame.seeds, texels, row.pixels.len());
-        self.blend_into(row.pixels);
+        self.seed(frame.seeds, n);
+        let taps = self.taps[..n.min(LANES)].iter().fold(0.0, |a, b| b.max(a));
+        let mut sum = [0.0; LANES];
+        for tap in 0..taps as usize {
+            self.place_tap(tap);
+            self.fetch(texels, n, tap);
+            self.accumulate(tap, &mut sum);
+        }
+        self.write(&sum, row.pixels);
     }
 
     /// The rays and their nearest hits (as [`super::first_hit`] finds one ray's), with the
@@ -226,19 +247,29 @@ impl Span {
         }
     }
 
-    /// Where each hit falls on its face and among the texels of the level its footprint
-    /// reads and the next (as [`TexelCache::brightness`] places one point).
+    /// Where each hit falls on its face, the taps its footprint is read as
+    /// ([`Taps`]), and the level they read and the weight of the next (as
+    /// [`TexelCache::brightness`] places one point).
     #[inline(always)]
     fn place(&mut self, frame: &Frame) {
         let origin = &frame.origin_m;
-        let (mut s_m, mut t_m, mut footprint_m) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-        for k in 0..LANES {
+        let mut footprint_m = [0.0; LANES];
+        for (k, footprint_m) in footprint_m.iter_mut().enumerate() {
             let (axis, t) = (self.axis[k], self.t[k]);
-            let x = origin.x + self.direction[0][k] * t;
-            let y = origin.y + self.direction[1][k] * t;
-            let z = origin.z + self.direction[2][k] * t;
-            s_m[k] = if axis == 0 { y } else { x };
-            t_m[k] = if axis == 2 { y } else { z };
+            let (d_x, d_y, d_z) = (
+                self.direction[0][k],
+                self.direction[1][k],
+                self.direction[2][k],
+            );
+            let x = origin.x + d_x * t;
+            let y = origin.y + d_y * t;
+            let z = origin.z + d_z * t;
+            self.centre_m[0][k] = if axis == 0 { y } else { x };
+            self.centre_m[1][k] = if axis == 2 { y } else { z };
+            let along = [
+                if axis == 0 { d_y } else { d_x },
+                if axis == 2 { d_y } else { d_z },
+            ];
             // The reciprocal along the face's normal: 1 / direction.z but on a box's side.
             let (r_x, r_y, r_z) = (self.inverse[0][k], self.inverse[1][k], self.inverse[2][k]);
             let reciprocal = if axis == 0 {
@@ -248,24 +279,22 @@ impl Span {
             } else {
                 r_z
             };
-            footprint_m[k] = t * frame.per_focal_px * reciprocal.abs().max(1.0);
+            let taps = Taps::of(t, frame.per_focal_px, reciprocal, along);
+            self.taps[k] = taps.count;
+            *footprint_m = taps.footprint_m;
+            self.step_m[0][k] = taps.step_m[0];
+            self.step_m[1][k] = taps.step_m[1];
         }
         for (k, footprint_m) in footprint_m.into_iter().enumerate() {
             (self.level[k], self.blend[k]) = level_of(footprint_m);
         }
-        let levels = self.level.map(|level| level.min(LEVELS - 1));
-        self.places.set(&levels, &s_m, &t_m);
     }
 
-    /// The texels of the first `n` lanes, each with the next level at its point.
+    /// The texture seed of each of the first `n` lanes' surface.
     #[inline(always)]
-    fn fetch(&mut self, seeds: &Seeds, texels: &mut TexelCache, n: usize) {
+    fn seed(&mut self, seeds: &Seeds, n: usize) {
         for k in 0..n.min(LANES) {
-            let level = self.level[k];
-            if self.t[k] == f64::INFINITY || level >= LEVELS {
-                continue;
-            }
-            let seed = match self.surface[k] {
+            self.seed[k] = match self.surface[k] {
                 FLOOR => seeds.floor,
                 CEILING => seeds.ceiling,
                 i => {
@@ -273,14 +302,50 @@ impl Span {
                     seeds.of_face(i as usize, axis, self.direction[axis][k], self.inside[k])
                 }
             };
-            let places = &mut self.places;
-            places.texels[k] = texels.corners(seed, level, places.u[k], places.v[k]);
         }
     }
 
-    /// The grey levels of the lanes into `pixels` (one a lane, from the first).
+    /// Where tap `tap` of each lane falls among the texels of its level.
     #[inline(always)]
-    fn blend_into(&self, pixels: &mut [u8]) {
+    fn place_tap(&mut self, tap: usize) {
+        let (mut s_m, mut t_m) = ([0.0; LANES], [0.0; LANES]);
+        for k in 0..LANES {
+            let [ds, dt] = self.offsets(k, tap);
+            s_m[k] = self.centre_m[0][k] + ds;
+            t_m[k] = self.centre_m[1][k] + dt;
+        }
+        let levels = self.level.map(|level| level.min(LEVELS - 1));
+        self.places.set(&levels, &s_m, &t_m);
+    }
+
+    /// Lane `k`'s tap `tap` offset from its hit ([`Taps::offset_m`]).
+    #[inline(always)]
+    fn offsets(&self, k: usize, tap: usize) -> [f64; 2] {
+        Taps {
+            count: self.taps[k],
+            footprint_m: 0.0,
+            step_m: [self.step_m[0][k], self.step_m[1][k]],
+        }
+        .offset_m(tap)
+    }
+
+    /// The texels of tap `tap` of the first `n` lanes that have it, each with the next
+    /// level at its point.
+    #[inline(always)]
+    fn fetch(&mut self, texels: &mut TexelCache, n: usize, tap: usize) {
+        for k in 0..n.min(LANES) {
+            let level = self.level[k];
+            if self.t[k] == f64::INFINITY || level >= LEVELS || tap as f64 >= self.taps[k] {
+                continue;
+            }
+            let places = &mut self.places;
+            places.texels[k] = texels.corners(self.seed[k], level, places.u[k], places.v[k]);
+        }
+    }
+
+    /// Adds tap `tap`'s brightness to each lane's `sum` that has the tap.
+    #[inline(always)]
+    fn accumulate(&self, tap: usize, sum: &mut [f64; LANES]) {
         let (mut fine, mut coarse) = ([0.0; LANES], [0.0; LANES]);
         for (k, fine) in fine.iter_mut().enumerate() {
             *fine = self.places.place(k).blend(self.places.texels[k].fine());
@@ -288,9 +353,23 @@ impl Span {
         for (k, coarse) in coarse.iter_mut().enumerate() {
             *coarse = self.places.place(k).blend(self.places.texels[k].coarse());
         }
+        for (k, sum) in sum.iter_mut().enumerate() {
+            let brightness = TexelPair::blend(self.level[k], self.blend[k], fine[k], coarse[k]);
+            *sum += if (tap as f64) < self.taps[k] {
+                brightness
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// The grey levels of the lanes into `pixels` (one a lane, from the first): the mean of
+    /// their taps' brightness `sum`.
+    #[inline(always)]
+    fn write(&self, sum: &[f64; LANES], pixels: &mut [u8]) {
         let mut grey = [SKY_LEVEL; LANES];
         for (k, grey) in grey.iter_mut().enumerate() {
-            let brightness = TexelPair::blend(self.level[k], self.blend[k], fine[k], coarse[k]);
+            let brightness = sum[k] / self.taps[k];
             *grey = if self.t[k] != f64::INFINITY {
                 grey_level(brightness)
             } else {

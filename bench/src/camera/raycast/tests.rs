@@ -3,6 +3,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_6};
 use protocol::link::CameraId;
 
 use super::*;
+use crate::camera::footprint::Taps;
 use crate::camera::texture::Texture;
 use crate::camera::world::AxisBox;
 
@@ -59,8 +60,8 @@ impl<'a> RayByRay<'a> {
 
     /// The texture seed of the face that the pixel ray `direction` (camera-frame z component
     /// 1, so that the hit's t is its depth) hits, the point hit as the face's two world
-    /// coordinates (s, t) m, and the footprint there of the pixel, m.
-    fn face_hit(&self, direction: &Vector3<f64>) -> Option<(u64, f64, f64, f64)> {
+    /// coordinates (s, t) m, and the taps the pixel's footprint there is read as.
+    fn face_hit(&self, direction: &Vector3<f64>) -> Option<(u64, f64, f64, Taps)> {
         let (world, origin_m) = (self.world, &self.origin_m);
         let hit = first_hit(world, &self.all, origin_m, direction)?;
         let inverse = direction.map(|c| slab_inverse(1.0 / c));
@@ -75,27 +76,40 @@ impl<'a> RayByRay<'a> {
             }
         };
         let point = origin_m + direction * hit.t;
-        let (s_m, t_m) = match axis {
-            0 => (point.y, point.z),
-            1 => (point.x, point.z),
-            _ => (point.x, point.y),
+        let ((s_m, t_m), along) = match axis {
+            0 => ((point.y, point.z), [direction.y, direction.z]),
+            1 => ((point.x, point.z), [direction.x, direction.z]),
+            _ => ((point.x, point.y), [direction.x, direction.y]),
         };
-        // A pixel spans depth / f on a fronto-parallel surface, stretched by 1 / cos(incidence)
-        // on a slanted one (the face's normal is the axis, and |direction| · cos =
-        // |direction_axis|).
-        let slant = inverse[axis].abs().max(1.0);
-        Some((seed, s_m, t_m, hit.t * self.per_focal_px * slant))
+        let taps = Taps::of(hit.t, self.per_focal_px, inverse[axis], along);
+        Some((seed, s_m, t_m, taps))
     }
 
     /// The grey level the pixel ray `direction` sees through `texels`.
     fn shade(&self, direction: &Vector3<f64>, texels: &mut TexelCache) -> u8 {
         match self.face_hit(direction) {
             None => SKY_LEVEL,
-            Some((seed, s_m, t_m, footprint_m)) => {
-                grey_level(texels.brightness(Texture::new(seed), s_m, t_m, footprint_m))
-            }
+            Some((seed, s_m, t_m, taps)) => grey_level(mean_of_taps(s_m, t_m, &taps, |s, t, f| {
+                texels.brightness(Texture::new(seed), s, t, f)
+            })),
         }
     }
+}
+
+/// The mean brightness of the taps of a hit at (`s_m`, `t_m`), each read by `brightness`
+/// (at a point and a footprint), summed in the taps' order as the renderer's lanes sum them.
+fn mean_of_taps(
+    s_m: f64,
+    t_m: f64,
+    taps: &Taps,
+    mut brightness: impl FnMut(f64, f64, f64) -> f64,
+) -> f64 {
+    let mut sum = 0.0;
+    for k in 0..taps.count as usize {
+        let [ds, dt] = taps.offset_m(k);
+        sum += brightness(s_m + ds, t_m + dt, taps.footprint_m);
+    }
+    sum / taps.count
 }
 
 /// A wall across the way, its near face at x = `x_m`.
@@ -597,9 +611,9 @@ fn texture_image(
         .map(
             |k| match reference.face_hit(&ray(&rays, k % width, k / width)) {
                 None => SKY_LEVEL,
-                Some((seed, s, t, footprint_m)) => {
-                    grey_level(Texture::new(seed).brightness(s, t, footprint_m))
-                }
+                Some((seed, s, t, taps)) => grey_level(mean_of_taps(s, t, &taps, |s, t, f| {
+                    Texture::new(seed).brightness(s, t, f)
+                })),
             },
         )
         .collect()
