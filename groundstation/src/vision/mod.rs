@@ -26,6 +26,7 @@
 pub mod alarms;
 pub mod egomotion;
 pub mod flow;
+pub mod focus;
 pub mod kalman;
 pub mod outliers;
 pub mod passage;

@@ -8,8 +8,9 @@
 //!
 //! How. Flying ahead, every point's flow points away from the focus of expansion at the rate
 //! of its own surface (eq. 18 point by point): OF_i = η_i (p_i − p_foe), so
-//! η_i = OF_i · (p_i − p_foe) / |p_i − p_foe|², with the focus from the dominant fit (it
-//! depends on the motion only, not on the depths). With the forward speed V (from `cam_d`'s
+//! η_i = OF_i · (p_i − p_foe) / |p_i − p_foe|², with the focus where the flows point from
+//! ([`super::focus`]: it depends on the motion only, not on the depths, where the dominant
+//! fit's tilts over surfaces at different depths). With the forward speed V (from `cam_d`'s
 //! flow and the altitude) the point's depth is Z_i = V / η_i, and its place across the way
 //! is (x_i, y_i) Z_i / f. The points within the vehicle's cross-section grown by a margin
 //! (`half_width_m`, `half_height_m`) are in its path; the path's η is the median of their
@@ -74,6 +75,15 @@ pub struct PathConfig {
     /// that, the two are one surface and the dominant fit, over many more points, is the
     /// better measure).
     pub nearer_ratio: f64,
+    /// Whether the points are placed about the focus where the flows point from
+    /// ([`super::focus`]) rather than the dominant fit's (eq. 17), which tilts over
+    /// surfaces at different depths.
+    pub focus_from_flows: bool,
+    /// A point is left out of that focus's least squares when its residual is beyond this
+    /// many of their robust σ.
+    pub focus_residual_sigmas: f64,
+    /// That focus stands when its standard error is within this on both axes, px.
+    pub max_focus_std_px: f64,
 }
 
 impl Default for PathConfig {
@@ -88,6 +98,9 @@ impl Default for PathConfig {
             max_crossing_ratio: 0.5,
             max_flow_angle_rad: 0.35,
             nearer_ratio: 1.5,
+            focus_from_flows: true,
+            focus_residual_sigmas: 3.0,
+            max_focus_std_px: 5.0,
         }
     }
 }
@@ -114,7 +127,9 @@ impl PathConfig {
             0.0,
             1.5,
         )?;
-        within(SECTION, "nearer_ratio", self.nearer_ratio, 1.0, 100.0)
+        within(SECTION, "nearer_ratio", self.nearer_ratio, 1.0, 100.0)?;
+        positive(SECTION, "focus_residual_sigmas", self.focus_residual_sigmas)?;
+        positive(SECTION, "max_focus_std_px", self.max_focus_std_px)
     }
 }
 

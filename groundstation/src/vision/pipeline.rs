@@ -26,6 +26,7 @@ use protocol::link::{CameraFrame, CameraId};
 use super::alarms::{AvoidanceAlarm, AvoidanceSignal, deviation_px_s};
 use super::egomotion::fit_similarity;
 use super::flow::{FlowError, FlowField, FlowTracker};
+use super::focus::focus_of_flows;
 use super::kalman::{FlowKalman, FlowMeasurement};
 use super::outliers::select_inliers;
 use super::passage::{Motion, passage};
@@ -378,10 +379,20 @@ impl Pipeline {
                 crossing_m_s: [lateral, climb],
             },
         );
+        // Each point is placed across the way about the focus the flows point from
+        // ([`super::focus`]), or the fit's where that one is not known.
+        let path_config = &self.config.path;
         let judged = sure
-            .filter(|_| self.config.path.enabled)
+            .filter(|_| path_config.enabled)
             .zip(velocity)
-            .map(|(f, velocity)| (f, f.focus_px.unwrap_or_else(Vector2::zeros), velocity));
+            .map(|(f, velocity)| {
+                let fitted = f.focus_px.unwrap_or_else(Vector2::zeros);
+                let focus = path_config
+                    .focus_from_flows
+                    .then(|| focus_of_flows(&derotated, fitted, path_config))
+                    .flatten();
+                (f, focus.unwrap_or(fitted), velocity)
+            });
         let path = judged.and_then(|(_, focus, velocity)| {
             path_eta(&derotated, focus, focal, velocity, &self.config.path)
         });
