@@ -871,7 +871,7 @@ fn a_clearance_the_ceiling_cuts_short_counts_once_it_has_climbed_the_path_s_half
     };
     // S3 at 3.0 m, late over a box's top: at the 3.4 m ceiling the clearance has climbed
     // 0.4 m, more than 0.3 m; it ends there, and the frontal displacement follows.
-    let (mut n, t) = into_with(Navigator::new(config.clone()).unwrap(), NavState::Altitude);
+    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Altitude);
     assert!(
         n.update(at(t + 10), &at_altitude(3.0, alarm(3)))
             .transitions
