@@ -5,7 +5,7 @@
 //!   scenario's TOML, and its ground-truth distances.
 //! - [`texture`]: the seeded procedural texture every surface wears.
 //! - [`texels`]: the textures sampled on mip-mapped grids, kept between frames.
-//! - [`footprint`]: a pixel's footprint on a slanted face, read as taps along its long axis.
+//! - `footprint`: a pixel's footprint on a slanted face, read as taps along its long axis.
 //! - [`pinhole`]: the camera model, its intrinsics and the two mounts of the paper's Fig. 1.
 //! - [`raycast`]: rays against the world, the image (a [`Renderer`] per camera) and the
 //!   optical axis's depth.

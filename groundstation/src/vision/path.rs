@@ -8,9 +8,10 @@
 //!
 //! How. Flying ahead, every point's flow points away from the focus of expansion at the rate
 //! of its own surface (eq. 18 point by point): OF_i = η_i (p_i − p_foe), so
-//! η_i = OF_i · (p_i − p_foe) / |p_i − p_foe|², with the focus where the flows point from
-//! ([`super::focus`]: it depends on the motion only, not on the depths, where the dominant
-//! fit's tilts over surfaces at different depths). With the forward speed V (from `cam_d`'s
+//! η_i = OF_i · (p_i − p_foe) / |p_i − p_foe|², with the focus from the dominant fit, or
+//! with `focus_from_flows` where the flows point from ([`super::focus`]: that one depends
+//! on the motion only, not on the depths, where the fit's tilts over surfaces at different
+//! depths). With the forward speed V (from `cam_d`'s
 //! flow and the altitude) the point's depth is Z_i = V / η_i, and its place across the way
 //! is (x_i, y_i) Z_i / f. The points within the vehicle's cross-section grown by a margin
 //! (`half_width_m`, `half_height_m`) are in its path; the path's η is the median of their
@@ -77,7 +78,10 @@ pub struct PathConfig {
     pub nearer_ratio: f64,
     /// Whether the points are placed about the focus where the flows point from
     /// ([`super::focus`]) rather than the dominant fit's (eq. 17), which tilts over
-    /// surfaces at different depths.
+    /// surfaces at different depths. Off by default until measured on the evaluation set:
+    /// on, it turned the side `course-plain` seed 2 chose at its plain wall, and the slide
+    /// ended 0.46 m from the side wall, which the frontal displacement after the climb read
+    /// inside the path (0.43–0.45 m: S_o, and the operator's stop came over the wall).
     pub focus_from_flows: bool,
     /// A point is left out of that focus's least squares when its residual is beyond this
     /// many of their robust σ.
@@ -98,7 +102,7 @@ impl Default for PathConfig {
             max_crossing_ratio: 0.5,
             max_flow_angle_rad: 0.35,
             nearer_ratio: 1.5,
-            focus_from_flows: true,
+            focus_from_flows: false,
             focus_residual_sigmas: 3.0,
             max_focus_std_px: 5.0,
         }
