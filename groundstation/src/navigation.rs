@@ -12,7 +12,6 @@
 //!   Lateral ──side watch, too near (slide_back)──▶ hover ──▶ Lateral back ──▶ hover ──▶ Altitude
 //!   Lateral ──way ahead open──▶ hover ──▶ Frontal
 //!   Altitude ──way ahead open──▶ hover ──▶ Frontal
-//!   Altitude, clearing ──ceiling, 0.3 m above where the way was seen──▶ hover ──▶ Frontal
 //!   Altitude ──bound or watch above──▶ DeadEnd (back down, hover; search_other_side off)
 //!   Altitude ──S4, bound or watch above──▶ back down ──▶ hover ──▶ Lateral, the other way
 //!   Lateral, the other way ──S2, bound or side watch──▶ DeadEnd (hover)
@@ -81,13 +80,7 @@
 //! each as S2 would (the altitude displacement follows). An altitude displacement ends
 //! after `max_climb_m` of climb or `max_altitude_s`, at `ceiling_m` (the climb, or S3's
 //! clearance, goes no higher than the vehicle can), and when the top rim sees a surface
-//! above coming, each as S4 would (a dead end). A clearance the ceiling cuts short still
-//! counts once it has climbed `ceiling_clearance_m` above where the way was seen (the
-//! path's half-height): S3 can rise late, 0.6 m above a box's top in evaluation world
-//! `corridors-1197` (at 3.03 m for a top at 2.42 m), and the 2 s of clearance then meet the
-//! ceiling with the vehicle a metre over the box; at a full-height wall, where S3 rises
-//! only at the wall's top, within that of the ceiling, it is a dead end as before
-//! (`corridors-1003`). The watches count once the displacement has
+//! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
 //!
 //! The slide back (not in the paper; `slide_back`, off by default). The side watch sees a
@@ -243,10 +236,6 @@ pub struct NavigationConfig {
     /// max_altitude_m`, 3.5 m, where its altitude reference stops), so that a climb the
     /// vehicle cannot continue, or a clearance it cannot fly, ends in a dead end, m.
     pub ceiling_m: f64,
-    /// A climb's clearance cut short by `ceiling_m` still counts once it has climbed this
-    /// much above where the way was seen (the path's half-height, the vehicle's reach and a
-    /// margin: `[vision.path] half_height_m`), m.
-    pub ceiling_clearance_m: f64,
     /// The watch on the side of motion: the leading rim's flow over the reference that
     /// means a nearer surface is coming.
     pub side_flow_ratio: f64,
@@ -292,7 +281,6 @@ impl Default for NavigationConfig {
             max_climb_m: 2.0,
             max_altitude_s: 20.0,
             ceiling_m: 3.4,
-            ceiling_clearance_m: 0.3,
             side_flow_ratio: 1.3,
             side_confirm_s: 0.3,
             watch_clearance_m: 0.6,
@@ -328,7 +316,6 @@ impl NavigationConfig {
         positive("max_climb_m", self.max_climb_m)?;
         positive("max_altitude_s", self.max_altitude_s)?;
         positive("ceiling_m", self.ceiling_m)?;
-        positive("ceiling_clearance_m", self.ceiling_clearance_m)?;
         positive("watch_clearance_m", self.watch_clearance_m)?;
         positive("speed_height_m", self.speed_height_m)?;
         if !(self.side_flow_ratio.is_finite() && self.side_flow_ratio > 1.0) {
@@ -402,8 +389,7 @@ pub enum Cause {
     ClimbBound,
     /// The altitude displacement lasted `max_altitude_s`.
     AltitudeTimeBound,
-    /// The climb, or the clearance after S3, reached `ceiling_m`: a dead end, or the
-    /// clearance's end once `ceiling_clearance_m` above where the way was seen.
+    /// The climb, or the clearance after S3, reached `ceiling_m`.
     Ceiling,
     /// The watch above saw a surface coming.
     ObstacleAbove,
@@ -537,8 +523,6 @@ enum Phase {
         cause: Cause,
         /// Since when a slide's room ahead across has been no more than the room behind.
         even_since: Option<SimTime>,
-        /// A climb's: the altitudes it started from and where the way was seen, m.
-        climb_m: Option<(Option<f64>, f64)>,
     },
     /// A dead end: hover, back down at the altitude the climb started from (`return_to_m`,
     /// when known) first.
@@ -895,7 +879,7 @@ impl Navigator {
                     } else {
                         Cause::PassageBeside
                     };
-                    self.clear(t, Avoidance::Lateral(side), cause, None, &mut step);
+                    self.clear(t, Avoidance::Lateral(side), cause, &mut step);
                     return step;
                 }
                 let blocked = if settled && a.s2 {
@@ -977,8 +961,7 @@ impl Navigator {
                     } else {
                         Cause::PassageAbove
                     };
-                    let climb_m = inputs.altitude_m.map(|now| (from_m, now));
-                    self.clear(t, Avoidance::Altitude, cause, climb_m, &mut step);
+                    self.clear(t, Avoidance::Altitude, cause, &mut step);
                     return step;
                 }
                 let dead_end = if settled && a.s4 {
@@ -995,7 +978,16 @@ impl Navigator {
                     None
                 };
                 if let Some(cause) = dead_end {
-                    self.no_way_above(t, from_m, cause, &mut step);
+                    let phase = if c.search_other_side && !self.other_side {
+                        self.other_side = true;
+                        self.side = self.side.other();
+                        Phase::Descent { to_m: from_m }
+                    } else {
+                        Phase::DeadEnd {
+                            return_to_m: from_m,
+                        }
+                    };
+                    self.go(t, phase, cause, &mut step);
                 }
             }
             Phase::Descent { to_m } => {
@@ -1008,27 +1000,16 @@ impl Navigator {
             }
             Phase::Clearing {
                 of: Avoidance::Altitude,
-                climb_m,
                 ..
             } if self.config.at_ceiling(inputs.altitude_m) => {
-                let above_m = climb_m
-                    .zip(inputs.altitude_m)
-                    .map(|((_, seen), now)| now - seen);
-                if above_m.is_some_and(|m| m >= self.config.ceiling_clearance_m) {
-                    self.half_eta = None;
-                    self.clearances.clear();
-                    self.pause(t, NavState::Frontal, Cause::Ceiling, &mut step);
-                } else {
-                    let from_m = climb_m.and_then(|(from, _)| from);
-                    self.no_way_above(t, from_m, Cause::Ceiling, &mut step);
-                }
+                let phase = Phase::DeadEnd { return_to_m: None };
+                self.go(t, phase, Cause::Ceiling, &mut step);
             }
             Phase::Clearing {
                 of: Avoidance::Lateral(side),
                 until,
                 cause,
                 even_since,
-                climb_m,
             } => {
                 let room_m = inputs.passage_room_m;
                 let (ahead, behind) = (room_m[side.index()], room_m[side.other().index()]);
@@ -1040,7 +1021,6 @@ impl Navigator {
                     until: if centred { until.min(t) } else { until },
                     cause,
                     even_since,
-                    climb_m,
                 };
                 self.end_clearance(t, &mut step);
             }
@@ -1050,39 +1030,15 @@ impl Navigator {
         step
     }
 
-    /// S1 or S3: the avoidance goes on for `clearance_s`, then its hover; a climb's with
-    /// the altitudes it started from and where the way was seen (`climb_m`).
-    fn clear(
-        &mut self,
-        t: SimTime,
-        of: Avoidance,
-        cause: Cause,
-        climb_m: Option<(Option<f64>, f64)>,
-        step: &mut Step,
-    ) {
+    /// S1 or S3: the avoidance goes on for `clearance_s`, then its hover.
+    fn clear(&mut self, t: SimTime, of: Avoidance, cause: Cause, step: &mut Step) {
         self.phase = Phase::Clearing {
             of,
             until: t + seconds(self.config.clearance_s),
             cause,
             even_since: None,
-            climb_m,
         };
         self.end_clearance(t, step);
-    }
-
-    /// A climb from `from_m` found no way over (`cause`): back down and the slide the other
-    /// way, the first time (`search_other_side`), else the dead end.
-    fn no_way_above(&mut self, t: SimTime, from_m: Option<f64>, cause: Cause, step: &mut Step) {
-        let phase = if self.config.search_other_side && !self.other_side {
-            self.other_side = true;
-            self.side = self.side.other();
-            Phase::Descent { to_m: from_m }
-        } else {
-            Phase::DeadEnd {
-                return_to_m: from_m,
-            }
-        };
-        self.go(t, phase, cause, step);
     }
 
     /// Once the clearance is over, the hover before the frontal displacement.

@@ -858,66 +858,7 @@ fn a_climb_or_its_clearance_at_the_ceiling_is_a_dead_end() {
         &at_altitude(3.45, Alarms::default()),
     );
     assert_eq!(states(&transitions), [(NavState::DeadEnd, Cause::Ceiling)]);
-    // As a climb's dead end, back down to where the climb started (its first altitude
-    // heard, 3.3 m).
-    assert!(n.references().climb_rate_m_s < 0.0);
-}
-
-#[test]
-fn a_clearance_the_ceiling_cuts_short_counts_once_it_has_climbed_the_path_s_half_height() {
-    let config = NavigationConfig {
-        clearance_s: 2.0,
-        ..navigator().config
-    };
-    // S3 at 3.0 m, late over a box's top: at the 3.4 m ceiling the clearance has climbed
-    // 0.4 m, more than 0.3 m; it ends there, and the frontal displacement follows.
-    let (mut n, t) = into_with(Navigator::new(config).unwrap(), NavState::Altitude);
-    assert!(
-        n.update(at(t + 10), &at_altitude(3.0, alarm(3)))
-            .transitions
-            .is_empty()
-    );
-    assert!(
-        run(
-            &mut n,
-            t + 20,
-            t + 500,
-            &at_altitude(3.2, Alarms::default())
-        )
-        .is_empty()
-    );
-    let transitions = run(
-        &mut n,
-        t + 510,
-        t + 4000,
-        &NavInputs {
-            altitude_m: Some(3.4),
-            ..stopped(Alarms::default())
-        },
-    );
-    assert_eq!(
-        states(&transitions),
-        [
-            (NavState::Hover, Cause::Ceiling),
-            (NavState::Frontal, Cause::Stopped)
-        ]
-    );
-
-    // S3 at 3.3 m with the search of the other side on: 0.15 m climbed at the ceiling is no
-    // way over; the vehicle comes back down to where the climb started, for the other side.
-    let search = NavigationConfig {
-        search_other_side: true,
-        ..config
-    };
-    let (mut n, t) = into_with(Navigator::new(search).unwrap(), NavState::Altitude);
-    n.update(at(t + 10), &at_altitude(1.0, Alarms::default()));
-    assert!(run(&mut n, t + 20, t + 100, &at_altitude(3.3, alarm(3))).is_empty());
-    let step = n.update(at(t + 110), &at_altitude(3.45, Alarms::default()));
-    assert_eq!(
-        states(&step.transitions),
-        [(NavState::Altitude, Cause::Ceiling)]
-    );
-    assert!(n.references().climb_rate_m_s < 0.0, "back down");
+    assert_eq!(n.references(), References::default());
 }
 
 #[test]
