@@ -73,8 +73,8 @@
 //! Bounds (not in the paper, which relies on S2 and S4 alone). A lateral displacement ends
 //! after `max_lateral_m` of travel (integrated from `cam_d`'s flow and the vehicle's
 //! altitude, V = −flow Z / f) or `max_lateral_s`, and when the watch on the side of motion
-//! sees a nearer surface coming ([`crate::vision::rim`]: the leading rim of `cam_f`'s mesh
-//! flowing `side_flow_ratio` times the reference, the WMA of eq. 21, and times the band of
+//! sees a nearer surface coming ([`crate::vision::rim`]: the leading rim of `cam_f`'s mesh,
+//! or of the image's edge, flowing `side_flow_ratio` times the reference, the WMA of eq. 21, and times the band of
 //! the mesh inside it (a surface along the motion, not a face across it), its surface within
 //! `watch_clearance_m` across, for `side_confirm_s`);
 //! each as S2 would (the altitude displacement follows). An altitude displacement ends
@@ -83,9 +83,10 @@
 //! above coming, each as S4 would (a dead end). The watches count once the displacement has
 //! settled, as S1–S4 do.
 //!
-//! The slide back (not in the paper; `slide_back`, off by default). The side watch sees a
-//! side wall only once the wall is nearer than the surface ahead along the rim's line of
-//! sight: a wall ahead at Z_w shows a
+//! The slide back (not in the paper; `slide_back`, off by default). The side watch on the
+//! mesh's rim saw a side wall only once the wall was nearer than the surface ahead along
+//! the rim's line of sight (the edge columns see it sooner, [`crate::vision::rim`]): a wall
+//! ahead at Z_w shows a
 //! side wall at d in the rim (offset o) only for d < o Z_w / f, at 1.3 times the reference
 //! for d < o Z_w / (1.3 f). With the wall ahead 1.3 m away that is 0.49 m, less than
 //! `watch_clearance_m`, and the confirmation and the braking add 0.1 m more: the slide of
@@ -846,9 +847,17 @@ impl Navigator {
                 );
                 let travel_m = travel_m + lateral_speed_m_s(inputs).unwrap_or(0.0) * dt_s;
                 let settled_now = settled || t >= since + seconds(c.lateral_settle_s);
-                let rim = inputs.rim_flow_px_s.and_then(|r| r.x[side.index()]);
                 let reference = inputs.front_wma_px_s.map(|w| w[0]);
                 let speed_m_s = lateral_speed_m_s(inputs);
+                // The leading rims: the image's edge's where it sees a nearer surface, else
+                // the mesh's ([`crate::vision::rim`]).
+                let rims = inputs
+                    .rim_flow_px_s
+                    .map_or([None; 2], |r| [r.edge_x[side.index()], r.x[side.index()]]);
+                let rim = rims
+                    .into_iter()
+                    .find(|&r| c.sees_near(r, reference, speed_m_s))
+                    .unwrap_or(rims[1]);
                 let (watch_since, watched) =
                     c.watch(t, settled_now, rim, reference, speed_m_s, watch_since);
                 // Where the watch's surface lies, the nearest placing while it holds.
@@ -1116,12 +1125,18 @@ impl NavigationConfig {
         speed_m_s: Option<f64>,
         since: Option<SimTime>,
     ) -> (Option<SimTime>, bool) {
-        let near = rim.is_some_and(|r| {
+        let near = self.sees_near(rim, reference, speed_m_s);
+        held(t, settled && near, since, self.side_confirm_s)
+    }
+
+    /// Whether `rim` sees a nearer surface along the motion within `watch_clearance_m`, as
+    /// [`Self::watch`] asks.
+    fn sees_near(&self, rim: Option<Rim>, reference: Option<f64>, speed_m_s: Option<f64>) -> bool {
+        rim.is_some_and(|r| {
             nearer(r.flow_px_s(), reference, self.side_flow_ratio)
                 && r.outflows_inside(self.side_flow_ratio)
                 && speed_m_s.is_none_or(|v| r.distance_m(v) <= self.watch_clearance_m)
-        });
-        held(t, settled && near, since, self.side_confirm_s)
+        })
     }
 }
 

@@ -388,9 +388,20 @@ impl Perception {
             width: u32::from(frame.width),
             height: u32::from(frame.height),
             points_px: field.map_or_else(Vec::new, |f| {
-                f.points_px.iter().copied().map(image).collect()
+                f.points_px
+                    .iter()
+                    .chain(&f.edge_points_px)
+                    .copied()
+                    .map(image)
+                    .collect()
             }),
-            flow_px_s: field.map_or_else(Vec::new, |f| f.flow_px_s.clone()),
+            flow_px_s: field.map_or_else(Vec::new, |f| {
+                f.flow_px_s
+                    .iter()
+                    .chain(&f.edge_flow_px_s)
+                    .copied()
+                    .collect()
+            }),
             eta_per_s: front.and_then(|m| m.eta_per_s),
             eta_threshold_per_s: self.pipeline.config().obstacle.eta_threshold_per_s,
             foe_px: front.and_then(|m| m.foe_px).map(image),

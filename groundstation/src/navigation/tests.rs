@@ -607,6 +607,7 @@ fn watching(reference: [f64; 2], rims: [f64; 4], inputs: NavInputs) -> NavInputs
         rim_flow_px_s: Some(RimFlows {
             x: [rim(rims[0]), rim(rims[1])],
             y: [rim(rims[2]), rim(rims[3])],
+            edge_x: [None; 2],
         }),
         ..inputs
     }
@@ -632,6 +633,38 @@ fn a_nearer_surface_on_the_side_of_motion_ends_the_slide() {
     );
     assert!(run(&mut n, t + 2010, t + 2250, &near).is_empty());
     let transitions = run(&mut n, t + 2260, t + 2400, &near);
+    assert_eq!(
+        states(&transitions),
+        [(NavState::Hover, Cause::SideObstacle)]
+    );
+}
+
+#[test]
+fn the_edge_s_rim_ends_the_slide_where_the_mesh_s_rim_does_not_yet() {
+    // Sliding left: the mesh's rim flows as the reference (it sees the wall ahead), nothing.
+    let (mut n, t) = into(NavState::Lateral);
+    let mut inputs = watching(
+        [20.0, 0.0],
+        [20.0, 20.0, 0.0, 0.0],
+        moving(Alarms::default()),
+    );
+    assert!(run(&mut n, t + 10, t + 2000, &inputs).is_empty());
+    // The edge's rim at 1.5 times the reference and its band inside (the mesh's rim): a
+    // side wall seen from the image's edge ends the slide after side_confirm_s.
+    if let Some(rims) = inputs.rim_flow_px_s.as_mut() {
+        rims.edge_x[0] = Some(Rim {
+            outer: Band {
+                offset_px: 137.0,
+                flow_px_s: 30.0,
+            },
+            inner: Some(Band {
+                offset_px: 88.0,
+                flow_px_s: 20.0,
+            }),
+        });
+    }
+    assert!(run(&mut n, t + 2010, t + 2250, &inputs).is_empty());
+    let transitions = run(&mut n, t + 2260, t + 2400, &inputs);
     assert_eq!(
         states(&transitions),
         [(NavState::Hover, Cause::SideObstacle)]

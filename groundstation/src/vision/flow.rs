@@ -59,6 +59,12 @@ pub struct FlowConfig {
     /// The share of the image's width and height the mesh covers, around the principal
     /// point: cam_f looks for what is ahead, not for the floor below the horizon.
     pub mesh_extent: [f64; 2],
+    /// Mesh only: columns of points beyond the mesh at each side of the image, from a
+    /// window's side from the edge inwards at the mesh's spacing and on its rows, for the
+    /// side watch ([`super::rim`]): reported apart ([`FlowField::edge_points_px`]), so that
+    /// nothing else reads them. 0, the default until measured over the evaluation worlds:
+    /// none, the watch on the mesh's rim alone; 2 for a study.
+    pub edge_cols: usize,
     /// Lucas–Kanade window side, px (odd).
     pub window_px: i32,
     /// Pyramid levels above the image.
@@ -89,6 +95,7 @@ impl Default for FlowConfig {
             mesh_cols: 12,
             mesh_rows: 9,
             mesh_extent: [1.0, 1.0],
+            edge_cols: 0,
             window_px: 15,
             levels: 3,
             iterations: 20,
@@ -126,6 +133,7 @@ impl FlowConfig {
             ("min_tracked", self.min_tracked as f64, 0.0, 10_000.0),
             ("mesh_cols", self.mesh_cols as f64, 1.0, 200.0),
             ("mesh_rows", self.mesh_rows as f64, 1.0, 200.0),
+            ("edge_cols", self.edge_cols as f64, 0.0, 16.0),
             ("window_px", f64::from(self.window_px), 3.0, 101.0),
             ("levels", f64::from(self.levels), 0.0, 8.0),
             ("iterations", f64::from(self.iterations), 1.0, 1000.0),
@@ -215,6 +223,11 @@ pub struct FlowField {
     pub points_px: Vec<[f64; 2]>,
     /// Their flow, px/s.
     pub flow_px_s: Vec<[f64; 2]>,
+    /// Mesh only: the edge columns' points ([`FlowConfig::edge_cols`]) at mid-track, px,
+    /// apart from the mesh's.
+    pub edge_points_px: Vec<[f64; 2]>,
+    /// Their flow, px/s.
+    pub edge_flow_px_s: Vec<[f64; 2]>,
     /// Mesh points left untracked as blank on the pair's first frame (a surface without
     /// texture, or the sky), relative to the principal point, px: seen, with no flow to
     /// measure.
@@ -323,6 +336,21 @@ impl FlowTracker {
                         ));
                     }
                 }
+                // The edge columns, after the mesh: a window's side from each edge, inwards
+                // at the mesh's spacing.
+                let spacing = 2.0 * half_x / c.mesh_cols as f64;
+                let edge = w / 2.0 - margin;
+                for row in 0..c.mesh_rows {
+                    for col in 0..c.edge_cols {
+                        let x = edge - col as f64 * spacing;
+                        for side in [-1.0, 1.0] {
+                            points.push(Point2f::new(
+                                ((w - 1.0) / 2.0 + side * x) as f32,
+                                at(row, c.mesh_rows, half_y, h) as f32,
+                            ));
+                        }
+                    }
+                }
             }
         }
         Ok(points)
@@ -377,13 +405,21 @@ impl FlowTracker {
             f64::from(frame.intrinsics.cx_px),
             f64::from(frame.intrinsics.cy_px),
         );
-        // The mesh's blank points on the pair's first frame are seen, not tracked.
+        // The mesh's blank points on the pair's first frame are seen, not tracked; the edge
+        // columns' (after the mesh's) are neither.
+        let mesh_points = if mesh {
+            self.config.mesh_cols * self.config.mesh_rows
+        } else {
+            usize::MAX
+        };
         let mut blank_px = Vec::new();
         let mut tracked = Vector::<Point2f>::new();
+        let mut on_edge = Vec::new();
         for (i, p) in self.points.iter().enumerate() {
             if start.textured.get(i).copied().unwrap_or(true) {
                 tracked.push(p);
-            } else {
+                on_edge.push(i >= mesh_points);
+            } else if i < mesh_points {
                 blank_px.push([f64::from(p.x) - cx, f64::from(p.y) - cy]);
             }
         }
@@ -415,11 +451,13 @@ impl FlowTracker {
             dt_s,
             points_px: Vec::new(),
             flow_px_s: Vec::new(),
+            edge_points_px: Vec::new(),
+            edge_flow_px_s: Vec::new(),
             blank_px,
         };
         let mut survivors = Vector::<Point2f>::new();
         let mut moved_px = Vec::new();
-        for i in 0..tracked.len() {
+        for (i, &edge_point) in on_edge.iter().enumerate() {
             let (Ok(ok), Ok(err), Ok(p0), Ok(p1)) =
                 (status.get(i), error.get(i), tracked.get(i), next.get(i))
             else {
@@ -438,10 +476,17 @@ impl FlowTracker {
                 f64::from(p1.x - p0.x),
                 f64::from(p1.y - p0.y),
             );
-            field
-                .points_px
-                .push([p0x + dx / 2.0 - cx, p0y + dy / 2.0 - cy]);
-            field.flow_px_s.push([dx / dt_s, dy / dt_s]);
+            let (at_px, flow_px_s) = (
+                [p0x + dx / 2.0 - cx, p0y + dy / 2.0 - cy],
+                [dx / dt_s, dy / dt_s],
+            );
+            if edge_point {
+                field.edge_points_px.push(at_px);
+                field.edge_flow_px_s.push(flow_px_s);
+                continue;
+            }
+            field.points_px.push(at_px);
+            field.flow_px_s.push(flow_px_s);
             moved_px.push(dx.hypot(dy));
             survivors.push(p1);
         }
@@ -565,6 +610,7 @@ mod tests {
     fn the_mesh_covers_its_extent_and_is_reported_at_mid_track() {
         let mut t = FlowTracker::new(FlowConfig {
             max_baseline_frames: 1,
+            edge_cols: 2,
             ..FlowConfig::front()
         });
         t.track(&frame(0, 0.0, 0.0)).unwrap();
@@ -593,6 +639,24 @@ mod tests {
             "{y0} {y1}"
         );
         assert!((mean(&b)[0] - 20.0).abs() < 0.5, "{:?}", mean(&b));
+        // The edge columns apart, a window's side (15 px) from each edge and the mesh's
+        // spacing (8 px) inwards, on the mesh's rows: at ±65 and ±57 px, as the image moves.
+        assert_eq!(b.edge_points_px.len(), 2 * 2 * 9);
+        for x_px in [-65.0, -57.0, 57.0, 65.0] {
+            let column = b
+                .edge_points_px
+                .iter()
+                .filter(|p| (p[0] - 0.5 - x_px).abs() < 0.05)
+                .count();
+            assert_eq!(column, 9, "{x_px}: {:?}", b.edge_points_px);
+        }
+        assert!(
+            b.edge_flow_px_s
+                .iter()
+                .all(|f| (f[0] - 20.0).abs() < 0.5 && f[1].abs() < 0.5),
+            "{:?}",
+            b.edge_flow_px_s
+        );
     }
 
     #[test]

@@ -209,13 +209,18 @@ impl std::fmt::Debug for Pipeline {
     }
 }
 
-fn samples(field: &FlowField) -> Vec<FlowSample> {
-    field
-        .points_px
+/// The samples of points at `points_px` flowing at `flow_px_s`.
+fn samples_of(points_px: &[[f64; 2]], flow_px_s: &[[f64; 2]]) -> Vec<FlowSample> {
+    points_px
         .iter()
-        .zip(&field.flow_px_s)
+        .zip(flow_px_s)
         .map(|(p, f)| FlowSample::new(*p, *f))
         .collect()
+}
+
+/// The tracked points of `field` (a mesh's, without its edge columns).
+fn samples(field: &FlowField) -> Vec<FlowSample> {
+    samples_of(&field.points_px, &field.flow_px_s)
 }
 
 impl Pipeline {
@@ -354,13 +359,18 @@ impl Pipeline {
         let focal = f64::from(frame.intrinsics.fx_px);
         let body = self.rates(&field);
         let rates = Vector3::new(body.y, body.z, body.x);
-        let derotated: Vec<FlowSample> = samples(&field)
-            .into_iter()
-            .map(|s| FlowSample {
-                position_px: s.position_px,
-                flow_px_s: derotate(s.position_px, s.flow_px_s, focal, rates),
-            })
-            .collect();
+        let derotated_of = |samples: Vec<FlowSample>| -> Vec<FlowSample> {
+            samples
+                .into_iter()
+                .map(|s| FlowSample {
+                    position_px: s.position_px,
+                    flow_px_s: derotate(s.position_px, s.flow_px_s, focal, rates),
+                })
+                .collect()
+        };
+        let derotated = derotated_of(samples(&field));
+        // The edge columns ([`super::flow::FlowConfig::edge_cols`]): the side watch's alone.
+        let edge = derotated_of(samples_of(&field.edge_points_px, &field.edge_flow_px_s));
         let t_s = field.t.as_secs_f64();
         let fit = estimate_ttc(&derotated, &self.config.ttc, self.front_fit.as_ref()).ok();
         // A fit too unsure to tell η = 0 from ε_obs is no fit: η and the flow are unknown,
@@ -481,7 +491,7 @@ impl Pipeline {
             wma_px_s: [0, 1].map(|axis| self.wma[axis].value().unwrap_or(0.0)),
             lateral: signals[0],
             vertical: signals[1],
-            rim_flow_px_s: rim_flows(&derotated),
+            rim_flow_px_s: rim_flows(&derotated, &edge),
             passage_open: passages.map(|p| p.is_some_and(|p| p.is_open(&self.config.passage))),
             passage_room_m: passages[0].map_or([None; 2], |p| p.room_m),
             passing,

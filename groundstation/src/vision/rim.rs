@@ -38,10 +38,26 @@
 //! (left and right of the principal point), each over enough points: a surface that does
 //! not span the rim is not the rim's.
 //!
+//! At the image's edge. The mesh's rim sees a side wall too late: with the wall ahead 1.3 m
+//! away, 1.3 times the reference is a side wall 0.55 m away at 88 px, and the confirmation
+//! and the braking took 0.1 m more; slides ended 0.35-0.46 m from the side wall, inside the
+//! path's cross-section (0.45 m, [`super::path`]), and after the climb every frontal
+//! displacement read the side wall as an obstacle ahead (`course-plain` seed 2, evaluation
+//! worlds 1127, 1152, 1197). So along x there is a second rim at the image's edge, where
+//! edge columns are tracked ([`super::flow::FlowConfig::edge_cols`]: two columns a window
+//! from each edge, at 137 px for a 320 px image), the band inside it the mesh's rim: at 137
+//! px the same ratio is a side wall 0.86 m away, before the watch's own distance. It is a
+//! second rim, not the mesh's replaced: a face across the way that steps nearer (a wall set
+//! back, as in the `altitude` scenario) flows alike at the edge and at the mesh's rim, and
+//! only the mesh's rim, with the farther face inside it, tells the step; on the edge's rim
+//! alone the slide went past the step and the climb met the wall's nearer part.
+//!
 //! What. The median flow component along each axis over the points in the outer sixth of
 //! the mesh's extent on each side (two columns of the default 12), derotated, and their
 //! median offset, and the same over the next sixth inwards (along y, of the slower half);
 //! `None` for a band (along y, a half) with fewer than [`MIN_RIM_POINTS`] tracked points.
+//! At the edge, the same over the edge columns on each side, with the mesh's outer sixth as
+//! the band inside; `None` with fewer than [`MIN_RIM_POINTS`] tracked points.
 
 use super::{FlowSample, median};
 
@@ -111,11 +127,14 @@ pub struct RimFlows {
     pub x: [Option<Rim>; 2],
     /// Along y (the image's height): the top rim (y < 0, up) and the bottom rim.
     pub y: [Option<Rim>; 2],
+    /// Along x at the image's edge (the edge columns, the band inside them the mesh's rim):
+    /// left and right; `None` without edge columns.
+    pub edge_x: [Option<Rim>; 2],
 }
 
-/// The rims' flows of `samples` (positions relative to the principal point); `None` when
-/// there are no samples.
-pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
+/// The rims' flows of the mesh's `samples` and the edge columns' `edge` (positions relative
+/// to the principal point); `None` when there are no mesh samples.
+pub fn rim_flows(samples: &[FlowSample], edge: &[FlowSample]) -> Option<RimFlows> {
     let along = |axis: usize| -> [Option<Rim>; 2] {
         let (low, high) = samples
             .iter()
@@ -166,9 +185,29 @@ pub fn rim_flows(samples: &[FlowSample]) -> Option<RimFlows> {
             ),
         ]
     };
+    let edge_band = |keep: &dyn Fn(f64) -> bool| {
+        let (offsets, flows): (Vec<f64>, Vec<f64>) = edge
+            .iter()
+            .filter(|s| keep(s.position_px.x))
+            .map(|s| (s.position_px.x.abs(), s.flow_px_s.x))
+            .unzip();
+        (flows.len() >= MIN_RIM_POINTS).then(|| Band {
+            offset_px: median(offsets),
+            flow_px_s: median(flows),
+        })
+    };
+    let x = along(0);
+    let edges = [edge_band(&|x| x < 0.0), edge_band(&|x| x > 0.0)];
+    let edge_x = [0, 1].map(|side| {
+        edges[side].map(|outer| Rim {
+            outer,
+            inner: x[side].map(|mesh| mesh.outer),
+        })
+    });
     (!samples.is_empty()).then(|| RimFlows {
-        x: along(0),
+        x,
         y: along(1),
+        edge_x,
     })
 }
 
@@ -178,6 +217,11 @@ mod tests {
     use crate::vision::testing::front_mesh;
 
     const FOCAL_PX: f64 = 160.0;
+
+    /// The rims of a mesh alone.
+    fn rim_flows_of(samples: &[FlowSample]) -> Option<RimFlows> {
+        rim_flows(samples, &[])
+    }
 
     /// `cam_f`'s mesh (12 × 9 over ±96 × ±36 px) sliding right at `speed_m_s` towards a side
     /// wall `side_m` away, in front of a wall across the way `ahead_m` away: each point's
@@ -197,7 +241,7 @@ mod tests {
     fn a_side_wall_near_the_side_of_motion_raises_that_rim_s_flow() {
         let reference = -FOCAL_PX * 0.2 / 1.5;
         // Far: the rims see the wall ahead, as the middle does.
-        let far = rim_flows(&sliding(0.2, 1.5, 2.0)).unwrap();
+        let far = rim_flows_of(&sliding(0.2, 1.5, 2.0)).unwrap();
         for rim in far.x {
             assert!(
                 (rim.unwrap().flow_px_s() - reference).abs() < 1e-9,
@@ -206,7 +250,7 @@ mod tests {
         }
         // 0.5 m away: the right rim (two columns at 79 and 96 px) sees the side wall at
         // depths 1.02 and 0.83 m, the median 1.64 times the reference.
-        let near = rim_flows(&sliding(0.2, 1.5, 0.5)).unwrap();
+        let near = rim_flows_of(&sliding(0.2, 1.5, 0.5)).unwrap();
         let right = near.x[1].unwrap();
         let ratio = right.flow_px_s() / reference;
         let expected = ((-96.0 + 192.0 * 10.0 / 11.0) + 96.0) / 2.0 * 1.5 / (FOCAL_PX * 0.5);
@@ -228,10 +272,56 @@ mod tests {
     }
 
     #[test]
+    fn the_edge_columns_see_a_side_wall_the_mesh_s_rim_does_not_yet() {
+        // 0.75 m from the side wall, 1.3 m from the wall ahead: the mesh's rim (at 79 and 96
+        // px) sees the wall ahead and the side wall 1.25 m deep, 1.02 times the reference;
+        // the edge columns of a 320 px image, at 129 and 145 px, see the side wall at depths
+        // 0.93 and 0.83 m.
+        let (speed_m_s, ahead_m, side_m): (f64, f64, f64) = (0.2, 1.3, 0.75);
+        let flow = |x: f64| {
+            let side_depth_m = if x > 0.0 {
+                FOCAL_PX * side_m / x
+            } else {
+                f64::INFINITY
+            };
+            -FOCAL_PX * speed_m_s / ahead_m.min(side_depth_m)
+        };
+        let mesh = sliding(speed_m_s, ahead_m, side_m);
+        let edge: Vec<FlowSample> = [-145.0, -129.0, 129.0, 145.0]
+            .into_iter()
+            .flat_map(|x| (0..9).map(move |row| (x, -36.0 + 9.0 * f64::from(row))))
+            .map(|(x, y)| FlowSample::new([x, y], [flow(x), 0.0]))
+            .collect();
+        let reference = flow(0.0);
+        let mesh_rim = rim_flows_of(&mesh).unwrap().x[1].unwrap();
+        let ratio = mesh_rim.flow_px_s() / reference;
+        assert!((ratio - 1.02).abs() < 0.005, "{ratio}");
+        let rims = rim_flows(&mesh, &edge).unwrap();
+        assert_eq!(rims.x[1], Some(mesh_rim));
+        let right = rims.edge_x[1].unwrap();
+        assert!(right.flow_px_s() / reference > 1.3, "{right:?}");
+        assert!(right.outflows_inside(1.3), "{right:?}");
+        assert!(
+            (right.distance_m(speed_m_s) - side_m).abs() < 1e-9,
+            "{right:?}"
+        );
+        // The band inside is the mesh's rim; on the left, the wall ahead alike at both.
+        assert_eq!(right.inner, Some(mesh_rim.outer));
+        let left = rims.edge_x[0].unwrap();
+        assert!((left.flow_px_s() / reference - 1.0).abs() < 1e-9);
+        assert!(!left.outflows_inside(1.3));
+        // Too few edge points on a side: no edge rim there; the mesh's rims are as without.
+        let rims = rim_flows(&mesh, &edge[..2]).unwrap();
+        assert_eq!(rims.edge_x, [None, None]);
+        let alone = rim_flows_of(&mesh).unwrap();
+        assert_eq!((rims.x, rims.y), (alone.x, alone.y));
+    }
+
+    #[test]
     fn a_side_wall_outflows_the_band_inside_the_rim_and_a_face_does_not() {
         // The side wall 0.5 m away covers the right rim and half the band inside it (columns
         // at 44 and 61 px): the rim flows 1.3 times that band or more.
-        let near = rim_flows(&sliding(0.2, 1.5, 0.5)).unwrap().x[1].unwrap();
+        let near = rim_flows_of(&sliding(0.2, 1.5, 0.5)).unwrap().x[1].unwrap();
         let inner = near.inner.unwrap();
         assert!(
             (inner.offset_px - (43.64 + 61.09) / 2.0).abs() < 0.01,
@@ -241,7 +331,7 @@ mod tests {
         // A face 0.9 m ahead, nearer than the wall ahead, filling the right half of the view:
         // rim and band flow alike, however near its rim "lies" across.
         let face = front_mesh(|x, _| [-FOCAL_PX * 0.2 / if x > 0.0 { 0.9 } else { 3.0 }, 0.0]);
-        let right = rim_flows(&face).unwrap().x[1].unwrap();
+        let right = rim_flows_of(&face).unwrap().x[1].unwrap();
         assert!(right.distance_m(0.2) < 0.6, "{}", right.distance_m(0.2));
         assert!(!right.outflows_inside(1.3), "{right:?}");
         // No band inside known: the watch goes by the reference alone.
@@ -266,10 +356,10 @@ mod tests {
             .copied()
             .filter(|s| s.position_px.x < 0.0 || s.position_px.y > 20.0)
             .collect();
-        let rims = rim_flows(&climbing).unwrap();
+        let rims = rim_flows_of(&climbing).unwrap();
         assert_eq!(rims.y[0], None, "{:?}", rims.y[0]);
         // Tracked, the far background is the slower half: the top rim's flow is its own.
-        let top = rim_flows(&tracked).unwrap().y[0].unwrap();
+        let top = rim_flows_of(&tracked).unwrap().y[0].unwrap();
         assert!(
             (top.flow_px_s() - FOCAL_PX * 0.25 / 30.0).abs() < 1e-9,
             "{top:?}"
@@ -279,7 +369,7 @@ mod tests {
             let depth_m = if y < -20.0 { 0.5 } else { 3.0 };
             [0.0, FOCAL_PX * 0.25 / depth_m]
         });
-        let top = rim_flows(&ceiling).unwrap().y[0].unwrap();
+        let top = rim_flows_of(&ceiling).unwrap().y[0].unwrap();
         assert!(
             (top.flow_px_s() - FOCAL_PX * 0.25 / 0.5).abs() < 1e-9,
             "{top:?}"
@@ -294,9 +384,9 @@ mod tests {
             .map(|k| FlowSample::new([0.0, f64::from(k)], [1.0, 2.0]))
             .collect();
         samples.push(FlowSample::new([90.0, 2.0], [7.0, 2.0]));
-        let rims = rim_flows(&samples).unwrap();
+        let rims = rim_flows_of(&samples).unwrap();
         assert_eq!(rims.x[0].map(|r| r.flow_px_s()), Some(1.0));
         assert_eq!(rims.x[1], None);
-        assert!(rim_flows(&[]).is_none());
+        assert!(rim_flows_of(&[]).is_none());
     }
 }

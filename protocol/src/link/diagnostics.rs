@@ -58,7 +58,8 @@ pub struct FrameDiagnostics {
     pub width: u32,
     /// The image's height, px.
     pub height: u32,
-    /// The tracked points, in this frame, px from the top-left corner (x right, y down).
+    /// The tracked points, in this frame, px from the top-left corner (x right, y down):
+    /// for `cam_f`, the mesh's, then the edge columns' (the side watch's).
     pub points_px: Vec<[f64; 2]>,
     /// Their flows since the tracker's baseline frame, px/s (empty when nothing was
     /// measured: the first frame, a lost track).
