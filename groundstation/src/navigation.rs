@@ -74,9 +74,9 @@
 //! after `max_lateral_m` of travel (integrated from `cam_d`'s flow and the vehicle's
 //! altitude, V = −flow Z / f) or `max_lateral_s`, and when the watch on the side of motion
 //! sees a nearer surface coming ([`crate::vision::rim`]: the leading rim of `cam_f`'s mesh,
-//! or of the image's edge, flowing `side_flow_ratio` times the reference, the WMA of eq. 21, and times the band of
-//! the mesh inside it (a surface along the motion, not a face across it), its surface within
-//! `watch_clearance_m` across, for `side_confirm_s`);
+//! or of the image's edge, flowing `side_flow_ratio` times the reference, the WMA of eq.
+//! 21, and times the band inside it (a surface along the motion, not a face across it), its
+//! surface within `watch_clearance_m` across, for `side_confirm_s`);
 //! each as S2 would (the altitude displacement follows). An altitude displacement ends
 //! after `max_climb_m` of climb or `max_altitude_s`, at `ceiling_m` (the climb, or S3's
 //! clearance, goes no higher than the vehicle can), and when the top rim sees a surface
@@ -86,9 +86,8 @@
 //! The slide back (not in the paper; `slide_back`, off by default). The side watch on the
 //! mesh's rim saw a side wall only once the wall was nearer than the surface ahead along
 //! the rim's line of sight (the edge columns see it sooner, [`crate::vision::rim`]): a wall
-//! ahead at Z_w shows a
-//! side wall at d in the rim (offset o) only for d < o Z_w / f, at 1.3 times the reference
-//! for d < o Z_w / (1.3 f). With the wall ahead 1.3 m away that is 0.49 m, less than
+//! ahead at Z_w shows a side wall at d in the rim (offset o) only for d < o Z_w / f, at 1.3
+//! times the reference for d < o Z_w / (1.3 f). With the wall ahead 1.3 m away that is 0.49 m, less than
 //! `watch_clearance_m`, and the confirmation and the braking add 0.1 m more: the slide of
 //! `course-plain` ended 0.42 m from the side wall, evaluation world `corridors-1127` 0.35 m,
 //! inside the path's cross-section (reach and margin, 0.45 m: [`crate::vision::path`]), so
@@ -854,12 +853,12 @@ impl Navigator {
                 let rims = inputs
                     .rim_flow_px_s
                     .map_or([None; 2], |r| [r.edge_x[side.index()], r.x[side.index()]]);
-                let rim = rims
+                let near_rim = rims
                     .into_iter()
-                    .find(|&r| c.sees_near(r, reference, speed_m_s))
-                    .unwrap_or(rims[1]);
+                    .find(|&r| c.sees_near(r, reference, speed_m_s));
+                let rim = near_rim.unwrap_or(rims[1]);
                 let (watch_since, watched) =
-                    c.watch(t, settled_now, rim, reference, speed_m_s, watch_since);
+                    c.watch(t, settled_now, near_rim.is_some(), watch_since);
                 // Where the watch's surface lies, the nearest placing while it holds.
                 let surface_at_m = watch_since.and_then(|_| {
                     let here = rim
@@ -943,14 +942,8 @@ impl Navigator {
                 let settled_now = settled || t >= since + seconds(c.altitude_settle_s);
                 let rim = inputs.rim_flow_px_s.and_then(|r| r.y[0]);
                 let reference = inputs.front_wma_px_s.map(|w| w[1]);
-                let (watch_since, watched) = c.watch(
-                    t,
-                    settled_now,
-                    rim,
-                    reference,
-                    inputs.climb_rate_m_s,
-                    watch_since,
-                );
+                let near = c.sees_near(rim, reference, inputs.climb_rate_m_s);
+                let (watch_since, watched) = c.watch(t, settled_now, near, watch_since);
                 let climbed_m = match (from_m, inputs.altitude_m) {
                     (Some(from), Some(now)) => now - from,
                     _ => 0.0,
@@ -1111,26 +1104,23 @@ impl NavigationConfig {
         altitude_m.is_some_and(|h| h >= self.ceiling_m)
     }
 
-    /// The watch on the side of motion at `t`: since when the leading rim has flowed
-    /// `side_flow_ratio` times the reference, and the band inside it, or more (a surface
-    /// along the motion, not a face across the way: [`crate::vision::rim`]) with its surface
-    /// within `watch_clearance_m` (at the displacement's `speed_m_s`; unknown speed: the
-    /// ratio alone), counted once `settled` from `since`; and whether for `side_confirm_s`.
+    /// The watch on the side of motion at `t`: since when a leading rim has seen a nearer
+    /// surface (`near`, [`Self::sees_near`]), counted once `settled` from `since`; and
+    /// whether for `side_confirm_s`.
     fn watch(
         &self,
         t: SimTime,
         settled: bool,
-        rim: Option<Rim>,
-        reference: Option<f64>,
-        speed_m_s: Option<f64>,
+        near: bool,
         since: Option<SimTime>,
     ) -> (Option<SimTime>, bool) {
-        let near = self.sees_near(rim, reference, speed_m_s);
         held(t, settled && near, since, self.side_confirm_s)
     }
 
-    /// Whether `rim` sees a nearer surface along the motion within `watch_clearance_m`, as
-    /// [`Self::watch`] asks.
+    /// Whether `rim` has flowed `side_flow_ratio` times the reference, and the band inside
+    /// it, or more (a surface along the motion, not a face across the way:
+    /// [`crate::vision::rim`]) with its surface within `watch_clearance_m` (at the
+    /// displacement's `speed_m_s`; unknown speed: the ratio alone).
     fn sees_near(&self, rim: Option<Rim>, reference: Option<f64>, speed_m_s: Option<f64>) -> bool {
         rim.is_some_and(|r| {
             nearer(r.flow_px_s(), reference, self.side_flow_ratio)

@@ -589,16 +589,21 @@ fn a_lateral_displacement_with_no_measure_of_its_travel_ends_at_its_time_bound()
     );
 }
 
+/// A rim's band `offset_px` from the principal point flowing at `flow_px_s`.
+fn band(offset_px: f64, flow_px_s: f64) -> Band {
+    Band {
+        offset_px,
+        flow_px_s,
+    }
+}
+
 /// `inputs` with the reference (WMA) of `cam_f`'s lateral and vertical flows and the flows at
 /// its left, right, top and bottom rims.
 /// (Each rim 88 px from the principal point.)
 fn watching(reference: [f64; 2], rims: [f64; 4], inputs: NavInputs) -> NavInputs {
     let rim = |flow_px_s: f64| {
         Some(Rim {
-            outer: Band {
-                offset_px: 88.0,
-                flow_px_s,
-            },
+            outer: band(88.0, flow_px_s),
             inner: None,
         })
     };
@@ -653,14 +658,8 @@ fn the_edge_s_rim_ends_the_slide_where_the_mesh_s_rim_does_not_yet() {
     // side wall seen from the image's edge ends the slide after side_confirm_s.
     if let Some(rims) = inputs.rim_flow_px_s.as_mut() {
         rims.edge_x[0] = Some(Rim {
-            outer: Band {
-                offset_px: 137.0,
-                flow_px_s: 30.0,
-            },
-            inner: Some(Band {
-                offset_px: 88.0,
-                flow_px_s: 20.0,
-            }),
+            outer: band(137.0, 30.0),
+            inner: Some(band(88.0, 20.0)),
         });
     }
     assert!(run(&mut n, t + 2010, t + 2250, &inputs).is_empty());
@@ -685,10 +684,7 @@ fn a_face_that_flows_at_the_rim_as_inside_it_does_not_end_the_slide() {
         if let Some(rims) = inputs.rim_flow_px_s.as_mut()
             && let Some(rim) = rims.x[0].as_mut()
         {
-            rim.inner = Some(Band {
-                offset_px: 52.0,
-                flow_px_s,
-            });
+            rim.inner = Some(band(52.0, flow_px_s));
         }
         inputs
     };

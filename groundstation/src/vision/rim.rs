@@ -132,6 +132,24 @@ pub struct RimFlows {
     pub edge_x: [Option<Rim>; 2],
 }
 
+/// The band of the `samples` that `keep` keeps along `axis`: their median offset and flow;
+/// `None` with fewer than [`MIN_RIM_POINTS`].
+fn median_band(
+    samples: &[FlowSample],
+    axis: usize,
+    keep: &dyn Fn(&FlowSample) -> bool,
+) -> Option<Band> {
+    let (offsets, flows): (Vec<f64>, Vec<f64>) = samples
+        .iter()
+        .filter(|s| keep(s))
+        .map(|s| (s.position_px[axis].abs(), s.flow_px_s[axis]))
+        .unzip();
+    (flows.len() >= MIN_RIM_POINTS).then(|| Band {
+        offset_px: median(offsets),
+        flow_px_s: median(flows),
+    })
+}
+
 /// The rims' flows of the mesh's `samples` and the edge columns' `edge` (positions relative
 /// to the principal point); `None` when there are no mesh samples.
 pub fn rim_flows(samples: &[FlowSample], edge: &[FlowSample]) -> Option<RimFlows> {
@@ -143,17 +161,7 @@ pub fn rim_flows(samples: &[FlowSample], edge: &[FlowSample]) -> Option<RimFlows
                 (lo.min(p), hi.max(p))
             });
         let depth = (high - low) * RIM_SHARE;
-        let median_band = |keep: &dyn Fn(&FlowSample) -> bool| {
-            let (offsets, flows): (Vec<f64>, Vec<f64>) = samples
-                .iter()
-                .filter(|s| keep(s))
-                .map(|s| (s.position_px[axis].abs(), s.flow_px_s[axis]))
-                .unzip();
-            (flows.len() >= MIN_RIM_POINTS).then(|| Band {
-                offset_px: median(offsets),
-                flow_px_s: median(flows),
-            })
-        };
+        let median_band = |keep: &dyn Fn(&FlowSample) -> bool| median_band(samples, axis, keep);
         let band = |inside: &dyn Fn(f64) -> bool| {
             let in_band = |s: &FlowSample| inside(s.position_px[axis]);
             if axis == 0 {
@@ -185,19 +193,11 @@ pub fn rim_flows(samples: &[FlowSample], edge: &[FlowSample]) -> Option<RimFlows
             ),
         ]
     };
-    let edge_band = |keep: &dyn Fn(f64) -> bool| {
-        let (offsets, flows): (Vec<f64>, Vec<f64>) = edge
-            .iter()
-            .filter(|s| keep(s.position_px.x))
-            .map(|s| (s.position_px.x.abs(), s.flow_px_s.x))
-            .unzip();
-        (flows.len() >= MIN_RIM_POINTS).then(|| Band {
-            offset_px: median(offsets),
-            flow_px_s: median(flows),
-        })
-    };
     let x = along(0);
-    let edges = [edge_band(&|x| x < 0.0), edge_band(&|x| x > 0.0)];
+    let edges = [
+        median_band(edge, 0, &|s| s.position_px.x < 0.0),
+        median_band(edge, 0, &|s| s.position_px.x > 0.0),
+    ];
     let edge_x = [0, 1].map(|side| {
         edges[side].map(|outer| Rim {
             outer,
