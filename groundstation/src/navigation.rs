@@ -138,6 +138,12 @@
 //! the obstacle fills the view both halves see mostly it, and at S_o their η are within
 //! noise of each other; seconds before, the half beside the nearer edge measured a third
 //! of the other's.)
+//! Before either, a side with no room for the slide is not taken when the other has it:
+//! one where the room beside the path ([`crate::vision::sidestep::side_room_m`], the median
+//! over the same frames, nothing seen counting as infinite) is less than the slide that
+//! clears the way (none where that is not known) plus `watch_clearance_m`, so that the watch
+//! on the side of motion would end the slide before it clears (evaluation world
+//! `corridors-1071`: 0.56 m from a side wall, the slide went to it).
 
 use std::collections::VecDeque;
 
@@ -430,6 +436,10 @@ pub struct NavInputs {
     /// The least slide to the left and to the right that clears what lies ahead, m (each
     /// `None` beyond the view; [`crate::vision::sidestep`]), from a fresh `cam_f` frame.
     pub side_clearance_m: Option<[Option<f64>; 2]>,
+    /// The room to the left and to the right of the path flying ahead, m (each `None` when
+    /// nothing is seen beside it; [`crate::vision::sidestep::side_room_m`]), from a fresh
+    /// `cam_f` frame.
+    pub side_room_m: Option<[Option<f64>; 2]>,
     /// The WMA of `cam_f`'s flows (eq. 21–22), px/s.
     pub front_wma_px_s: Option<[f64; 2]>,
     /// The flow at the rims of `cam_f`'s mesh.
@@ -549,6 +559,9 @@ pub struct Navigator {
     /// The slides that clear the way ahead over the last `side_average_s`, m (infinite
     /// beyond the view), with their times.
     clearances: VecDeque<(SimTime, [f64; 2])>,
+    /// The room either side of the path over the last `side_average_s`, m (infinite where
+    /// nothing is seen beside it), with their times.
+    rooms: VecDeque<(SimTime, [f64; 2])>,
     stopped_since: Option<SimTime>,
     deviation: [f64; 2],
     displacement_since: SimTime,
@@ -587,6 +600,7 @@ impl Navigator {
             phase: Phase::Idle,
             half_eta: None,
             clearances: VecDeque::new(),
+            rooms: VecDeque::new(),
             stopped_since: None,
             deviation: [0.0; 2],
             displacement_since: SimTime::ZERO,
@@ -772,13 +786,12 @@ impl Navigator {
                         None => (h, t),
                     });
                 }
+                let span = seconds(self.config.side_average_s);
                 if let Some(c) = inputs.side_clearance_m {
-                    let span = seconds(self.config.side_average_s);
-                    while self.clearances.front().is_some_and(|(u, _)| *u + span < t) {
-                        self.clearances.pop_front();
-                    }
-                    self.clearances
-                        .push_back((t, c.map(|d| d.unwrap_or(f64::INFINITY))));
+                    push_recent(&mut self.clearances, t, c, span);
+                }
+                if let Some(r) = inputs.side_room_m {
+                    push_recent(&mut self.rooms, t, r, span);
                 }
                 if a.s_o {
                     self.side = self.choose_side();
@@ -1050,15 +1063,28 @@ impl Navigator {
         {
             self.half_eta = None;
             self.clearances.clear();
+            self.rooms.clear();
             self.pause(t, NavState::Frontal, cause, step);
         }
     }
 
     fn choose_side(&self) -> Side {
-        let clearance_m = |k: usize| {
-            let values: Vec<f64> = self.clearances.iter().map(|(_, c)| c[k]).collect();
+        let recent_m = |of: &VecDeque<(SimTime, [f64; 2])>, k: usize| {
+            let values: Vec<f64> = of.iter().map(|(_, c)| c[k]).collect();
             (!values.is_empty()).then(|| median(values))
         };
+        let clearance_m = |k: usize| recent_m(&self.clearances, k);
+        // A side whose slide the watch would end before it clears the way (the room there
+        // within `watch_clearance_m` of the clearance, or of none when that is not known).
+        let walled = |k: usize| {
+            let needed_m = clearance_m(k).filter(|c| c.is_finite()).unwrap_or(0.0);
+            recent_m(&self.rooms, k).is_some_and(|r| r < needed_m + self.config.watch_clearance_m)
+        };
+        match [walled(0), walled(1)] {
+            [true, false] => return Side::Right,
+            [false, true] => return Side::Left,
+            _ => {}
+        }
         match [clearance_m(0), clearance_m(1)] {
             [Some(left), Some(right)] if left < right && left.is_finite() => return Side::Left,
             [Some(left), Some(right)] if right < left && right.is_finite() => return Side::Right,
@@ -1128,6 +1154,20 @@ impl NavigationConfig {
                 && speed_m_s.is_none_or(|v| r.distance_m(v) <= self.watch_clearance_m)
         })
     }
+}
+
+/// `value` (each side's, `None` as infinite) at `t` into `recent`, which keeps the last
+/// `span`.
+fn push_recent(
+    recent: &mut VecDeque<(SimTime, [f64; 2])>,
+    t: SimTime,
+    value: [Option<f64>; 2],
+    span: std::time::Duration,
+) {
+    while recent.front().is_some_and(|(u, _)| *u + span < t) {
+        recent.pop_front();
+    }
+    recent.push_back((t, value.map(|d| d.unwrap_or(f64::INFINITY))));
 }
 
 /// A condition that must hold for `for_s` at `t`: since when it has held (`None` when it

@@ -280,6 +280,7 @@ impl Perception {
             passage_room_m: fresh_front.map_or([None; 2], |m| m.passage_room_m),
             half_eta_per_s: self.front.and_then(|m| m.half_eta_per_s),
             side_clearance_m: fresh_front.and_then(|m| m.side_clearance_m),
+            side_room_m: fresh_front.and_then(|m| m.side_room_m),
             eta_unknown_s: self
                 .eta_known_at
                 .map_or(f64::INFINITY, |k| t.saturating_since(k).as_secs_f64()),
@@ -496,6 +497,7 @@ fn front_diagnostics(m: &FrontMeasurement) -> FrontDiagnostics {
         passage_open: m.passage_open,
         passage_room_m: m.passage_room_m,
         side_clearance_m: m.side_clearance_m,
+        side_room_m: m.side_room_m,
         passing: m.passing,
         points: [m.points.0, m.points.1],
     }

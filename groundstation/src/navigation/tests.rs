@@ -226,29 +226,54 @@ fn the_side_is_first_the_least_slide_that_clears_the_way_within_the_view() {
         ([Some(1.1), Some(0.6)], Side::Right),
         ([None, None], Side::Right),
     ] {
-        let (mut n, t) = into(NavState::Frontal);
-        for k in 0..60 {
+        let chosen = side_after_approach(|k| NavInputs {
+            half_eta_per_s: Some([0.13, 0.10]),
             // A frame in five is judged blocked the other way, a frame in five not at all.
-            let judged = match k % 5 {
+            side_clearance_m: match k % 5 {
                 0 => Some([clearance[1], clearance[0]]),
                 1 => None,
                 _ => Some(clearance),
-            };
-            let approach = NavInputs {
-                half_eta_per_s: Some([0.13, 0.10]),
-                side_clearance_m: judged,
-                ..moving(Alarms::default())
-            };
-            n.update(at(t + 10 + k * 33), &approach);
-        }
-        n.update(at(t + 2010), &moving(s_o()));
-        run(&mut n, t + 2020, t + 4000, &stopped(Alarms::default()));
-        assert_eq!(
-            (n.state(), n.side()),
-            (NavState::Lateral, side),
-            "{clearance:?}"
-        );
+            },
+            ..moving(Alarms::default())
+        });
+        assert_eq!(chosen, (NavState::Lateral, side), "{clearance:?}");
     }
+}
+
+#[test]
+fn the_side_is_not_one_whose_slide_the_side_watch_would_end_before_it_clears() {
+    // corridors-1071: 0.56 m from the left wall, nothing beside the path to the right, the
+    // left half expanding less: right, as the watch would end a slide left at once. With a
+    // clearance of 0.24 m to the left, room 0.8 m is too little for it and 0.9 m enough;
+    // no room either side, the halves decide; none to the right for its 0.1 m, left.
+    for (room, clearance, side) in [
+        ([Some(0.56), None], None, Side::Right),
+        ([Some(0.56), Some(0.5)], None, Side::Left),
+        ([Some(0.8), None], Some([Some(0.24), None]), Side::Right),
+        ([Some(0.9), None], Some([Some(0.24), None]), Side::Left),
+        ([None, Some(0.56)], Some([None, Some(0.1)]), Side::Left),
+    ] {
+        let chosen = side_after_approach(|k| NavInputs {
+            half_eta_per_s: Some([0.10, 0.13]),
+            side_clearance_m: clearance,
+            // A frame in five sees nothing beside the path.
+            side_room_m: Some(if k % 5 == 0 { [None, None] } else { room }),
+            ..moving(Alarms::default())
+        });
+        assert_eq!(chosen, (NavState::Lateral, side), "{room:?} {clearance:?}");
+    }
+}
+
+/// Two seconds of frontal flight at 30 Hz, frame `k` seeing `approach(k)`, then S_o and the
+/// stop: the state and the side after it.
+fn side_after_approach(approach: impl Fn(u64) -> NavInputs) -> (NavState, Side) {
+    let (mut n, t) = into(NavState::Frontal);
+    for k in 0..60 {
+        n.update(at(t + 10 + k * 33), &approach(k));
+    }
+    n.update(at(t + 2010), &moving(s_o()));
+    run(&mut n, t + 2020, t + 4000, &stopped(Alarms::default()));
+    (n.state(), n.side())
 }
 
 #[test]

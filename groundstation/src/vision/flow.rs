@@ -62,8 +62,8 @@ pub struct FlowConfig {
     /// Mesh only: columns of points beyond the mesh at each side of the image, from a
     /// window's side from the edge inwards at the mesh's spacing and on its rows, for the
     /// side watch ([`super::rim`]): reported apart ([`FlowField::edge_points_px`]), so that
-    /// nothing else reads them. 0, the default until measured over the evaluation worlds:
-    /// none, the watch on the mesh's rim alone; 2 for a study.
+    /// nothing else reads them. `cam_f`'s default 2 (measured over the evaluation worlds:
+    /// README); 0: none, the watch on the mesh's rim alone.
     pub edge_cols: usize,
     /// Lucas–Kanade window side, px (odd).
     pub window_px: i32,
@@ -120,6 +120,7 @@ impl FlowConfig {
             mesh_extent: [0.6, 0.3],
             max_baseline_frames: 8,
             min_texture_grey_px: 3.0,
+            edge_cols: 2,
             ..Self::default()
         }
     }

@@ -33,7 +33,7 @@ use super::passage::{Motion, passage};
 use super::path::{Velocity, path_eta, surface_in_path};
 use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
-use super::sidestep::side_clearances_m;
+use super::sidestep::{side_clearances_m, side_room_m};
 use super::speed_compensation::SpeedCompensation;
 use super::trailing::trailing;
 use super::ttc::{ObstacleAlarm, TtcEstimate, estimate_ttc, eta_ahead, half_etas};
@@ -158,6 +158,9 @@ pub struct FrontMeasurement {
     /// The least slide to the left and to the right that clears what lies ahead, m (each
     /// `None` beyond the view), while flying ahead ([`super::sidestep`]).
     pub side_clearance_m: Option<[Option<f64>; 2]>,
+    /// The room to the left and to the right of the path while flying ahead, m (each `None`
+    /// when nothing is seen beside it on that side; [`super::sidestep::side_room_m`]).
+    pub side_room_m: Option<[Option<f64>; 2]>,
     /// The baseline the flows were measured over, ending at `t`, s.
     pub baseline_s: f64,
     /// Mesh points tracked and points kept by the fit (on the dominant surface).
@@ -425,6 +428,23 @@ impl Pipeline {
         let side_clearance_m = judged.zip(nearest).and_then(|((_, focus, velocity), eta)| {
             side_clearances_m(&derotated, focus, focal, velocity, eta, &self.config.path)
         });
+        // Beside the path, as near as the way ahead a slide or a climb looks along.
+        let look_ahead_m = self
+            .height_m
+            .map(|h| h * self.config.passage.look_ahead_per_height);
+        let side_room_m =
+            judged
+                .zip(look_ahead_m)
+                .and_then(|((_, focus, velocity), look_ahead_m)| {
+                    side_room_m(
+                        &derotated,
+                        focus,
+                        focal,
+                        velocity,
+                        look_ahead_m,
+                        path_config,
+                    )
+                });
         let eta = nearest.map(|e| eta_ahead(e, field.dt_s / 2.0));
         let alarm_eta = if beside {
             path.map(|p| eta_ahead(p, field.dt_s / 2.0))
@@ -502,6 +522,7 @@ impl Pipeline {
             ),
             half_eta_per_s: half_etas(&derotated),
             side_clearance_m,
+            side_room_m,
         };
         self.front_fit = fit;
         Ok(Some(measurement))

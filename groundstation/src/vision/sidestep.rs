@@ -21,6 +21,17 @@
 //! obstacle's depth V / η (the mesh's outermost points on that side): beyond, the obstacle
 //! may go on unseen. Nothing is known when the points do not show what is ahead (fewer
 //! than `min_points` of them in the way at s = 0).
+//!
+//! The room either side. The slide itself may have no room: past a gap 1.3 m wide the
+//! vehicle flew on 0.56 m from a side wall, which read inside the path on three frames (η
+//! 0.26 /s); S_o stopped it, the side went to the wall, and the watch on the side of motion,
+//! counting once the slide has settled, ended it after the contact (evaluation world
+//! `corridors-1071`). The same places tell what lies beside the path: the room to the left
+//! and to the right is the least distance across, on that side, of the points beside the
+//! cross-section (|X_i| > `half_width_m`) within its height and nearer than a look-ahead,
+//! the `min_points`-th least (a few bad tracks are not a surface); `None` when fewer are
+//! seen there. The navigation does not slide where the watch would end the slide before
+//! it clears the way.
 
 use nalgebra::Vector2;
 
@@ -87,6 +98,42 @@ pub fn side_clearances_m(
     Some([clearance(-1.0), clearance(1.0)])
 }
 
+/// The room to the left and to the right of the path flying ahead, m from the optical axis
+/// (each `None` when fewer than `min_points` points are seen beside the cross-section on
+/// that side, within its height and nearer than `look_ahead_m`); `None` when the vehicle is
+/// not flying ahead. `samples` and `focus_px` as in [`side_clearances_m`].
+pub fn side_room_m(
+    samples: &[FlowSample],
+    focus_px: Vector2<f64>,
+    focal_px: f64,
+    velocity: Velocity,
+    look_ahead_m: f64,
+    config: &PathConfig,
+) -> Option<[Option<f64>; 2]> {
+    if !(velocity.ahead(config) && focal_px > 0.0) {
+        return None;
+    }
+    let speed_m_s = velocity.forward_m_s;
+    let mut beside_m: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    for s in samples {
+        let Some(p) = place(s, focus_px, focal_px, speed_m_s, config) else {
+            continue;
+        };
+        let seen = p.eta_per_s > 0.0
+            && p.angle_rad <= config.max_flow_angle_rad
+            && speed_m_s / p.eta_per_s <= look_ahead_m
+            && p.across_m.y.abs() <= config.half_height_m
+            && p.across_m.x.abs() > config.half_width_m;
+        if seen {
+            beside_m[usize::from(p.across_m.x > 0.0)].push(p.across_m.x.abs());
+        }
+    }
+    Some(beside_m.map(|mut across| {
+        across.sort_by(f64::total_cmp);
+        across.get(config.min_points - 1).copied()
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,6 +193,55 @@ mod tests {
         assert!(right < left, "{left} {right}");
         assert!((0.28..=0.57).contains(&right), "{right}");
         assert!((0.68..=0.97).contains(&left), "{left}");
+    }
+
+    /// `cam_f`'s mesh flying ahead in a corridor, the far wall 12 m ahead, the side walls
+    /// `left_m` and `right_m` across.
+    fn corridor(left_m: f64, right_m: f64) -> Vec<FlowSample> {
+        crate::vision::testing::front_mesh(|x, y| {
+            let floor_m = if y > 0.0 { FOCAL_PX / y } else { f64::INFINITY };
+            let wall_m = if x < 0.0 { left_m } else { right_m } * FOCAL_PX / x.abs();
+            let rate = SPEED_M_S / floor_m.min(wall_m).min(12.0);
+            [x * rate, y * rate]
+        })
+    }
+
+    fn room(samples: &[FlowSample]) -> Option<[Option<f64>; 2]> {
+        side_room_m(
+            samples,
+            Vector2::zeros(),
+            FOCAL_PX,
+            AHEAD,
+            3.0,
+            &PathConfig::default(),
+        )
+    }
+
+    #[test]
+    fn the_room_either_side_is_the_nearest_wall_beside_the_path() {
+        // corridors-1071: 0.56 m from the left wall, 6.7 m from the right one, which lies
+        // beyond the look-ahead within the view.
+        let [left, right] = room(&corridor(0.56, 6.7)).unwrap();
+        assert!(left.is_some_and(|l| (l - 0.56).abs() < 1e-9), "{left:?}");
+        assert_eq!(right, None);
+        let [left, right] = room(&corridor(1.2, 0.8)).unwrap();
+        assert!(left.is_some_and(|l| (l - 1.2).abs() < 1e-9), "{left:?}");
+        assert!(right.is_some_and(|r| (r - 0.8).abs() < 1e-9), "{right:?}");
+    }
+
+    #[test]
+    fn what_lies_in_the_path_or_far_is_no_room() {
+        // A pillar in the middle of the way, the side walls far.
+        assert_eq!(room(&mesh(1.3, [-0.3, 0.3])), Some([None, None]));
+        // Sliding, the depths are not known.
+        let sliding = Velocity {
+            crossing_m_s: [0.3, 0.0],
+            ..AHEAD
+        };
+        let config = PathConfig::default();
+        let samples = corridor(0.56, 6.7);
+        let judged = side_room_m(&samples, Vector2::zeros(), FOCAL_PX, sliding, 3.0, &config);
+        assert_eq!(judged, None);
     }
 
     #[test]

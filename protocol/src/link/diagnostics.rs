@@ -82,7 +82,8 @@ pub struct FrameDiagnostics {
 /// "wma_px_s": [1.8, -0.4], "rims": [{"offset_px": 87.3, "flow_px_s": 4.1,
 /// "inner_offset_px": 52.4, "inner_flow_px_s": 2.2}, null, null, null],
 /// "passage_open": [false, false], "passage_room_m": [0.8, null],
-/// "side_clearance_m": [0.24, null], "passing": false, "points": [108, 90]}`.
+/// "side_clearance_m": [0.24, null], "side_room_m": [0.56, null], "passing": false,
+/// "points": [108, 90]}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct FrontDiagnostics {
     /// η of the dominant surface's fit (eq. 16, 19), 1/s; `None` when the fit failed or
@@ -116,6 +117,11 @@ pub struct FrontDiagnostics {
     /// earlier versions).
     #[serde(default)]
     pub side_clearance_m: Option<[Option<f64>; 2]>,
+    /// Flying ahead, the room to the left and to the right of the path, m from the optical
+    /// axis (each `None` when nothing is seen beside it on that side); `None` when not
+    /// judged (absent from the recordings of earlier versions).
+    #[serde(default)]
+    pub side_room_m: Option<[Option<f64>; 2]>,
     /// The dominant surface lay on the trailing side of the slide, being passed: nothing
     /// of it went into the lateral WMA and alarm (absent from the recordings of earlier
     /// versions: false).
@@ -193,18 +199,22 @@ mod tests {
             "wma_px_s": [1.8, -0.4], "rims": [{"offset_px": 87.3, "flow_px_s": 4.1,
             "inner_offset_px": 52.4, "inner_flow_px_s": 2.2}, null, null, null],
             "passage_open": [false, false], "passage_room_m": [0.8, null],
-            "side_clearance_m": [0.24, null], "passing": true, "points": [108, 90]}"#;
+            "side_clearance_m": [0.24, null], "side_room_m": [0.56, null], "passing": true,
+            "points": [108, 90]}"#;
         let front: FrontDiagnostics = decode_json(doc.as_bytes()).unwrap();
         assert_eq!(front.rims[0].unwrap().inner_flow_px_s, Some(2.2));
         assert_eq!(front.side_clearance_m, Some([Some(0.24), None]));
         assert!(front.passing);
         assert_eq!(front.passage_room_m, [Some(0.8), None]);
+        assert_eq!(front.side_room_m, Some([Some(0.56), None]));
         let earlier = doc
             .replace(r#""passage_room_m": [0.8, null],"#, "")
             .replace(r#""side_clearance_m": [0.24, null],"#, "")
+            .replace(r#""side_room_m": [0.56, null],"#, "")
             .replace(r#""passing": true,"#, "");
         let front_before: FrontDiagnostics = decode_json(earlier.as_bytes()).unwrap();
         assert_eq!(front_before.side_clearance_m, None);
+        assert_eq!(front_before.side_room_m, None);
         assert!(!front_before.passing);
         assert_eq!(front_before.passage_room_m, [None, None]);
         let with_front = FrameDiagnostics {
