@@ -151,6 +151,15 @@ pub(crate) fn median(mut values: Vec<f64>) -> f64 {
     }
 }
 
+/// Each side's `n`-th least distance across (1: the least), m; `None` for a side with fewer
+/// (a few bad tracks are not a surface): the room either side ([`passage`], [`sidestep`]).
+pub(crate) fn nth_least_by_side(across_m_by_side: [Vec<f64>; 2], n: usize) -> [Option<f64>; 2] {
+    across_m_by_side.map(|mut across_m| {
+        (n >= 1 && across_m.len() >= n)
+            .then(|| *across_m.select_nth_unstable_by(n - 1, f64::total_cmp).1)
+    })
+}
+
 fn check_focal(focal_px: f64) -> Result<(), InputError> {
     if !focal_px.is_finite() {
         Err(InputError::NonFinite)

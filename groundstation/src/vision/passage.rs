@@ -44,7 +44,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{ConfigError, FlowSample, at_least, positive};
+use super::{ConfigError, FlowSample, at_least, nth_least_by_side, positive};
 
 const SECTION: &str = "vision.passage";
 
@@ -91,6 +91,11 @@ impl Default for PassageConfig {
 }
 
 impl PassageConfig {
+    /// The look-ahead at `height_m` above the surface below, m.
+    pub fn look_ahead_m(&self, height_m: f64) -> f64 {
+        self.look_ahead_per_height * height_m
+    }
+
     /// Checks every value; the error names the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive(SECTION, "half_width_m", self.half_width_m)?;
@@ -154,7 +159,7 @@ pub fn passage(
     height_m: f64,
     config: &PassageConfig,
 ) -> Option<Passage> {
-    let look_ahead_m = config.look_ahead_per_height * height_m;
+    let look_ahead_m = config.look_ahead_m(height_m);
     if !(speed_m_s.is_finite()
         && speed_m_s.abs() >= config.min_speed_m_s
         && focal_px > 0.0
@@ -195,12 +200,7 @@ pub fn passage(
             across_m_by_side[usize::from(across_m > 0.0)].push(across_m.abs());
         }
     }
-    for (room, mut across_m) in result.room_m.iter_mut().zip(across_m_by_side) {
-        if across_m.len() > config.max_blocking {
-            let k = config.max_blocking;
-            *room = Some(*across_m.select_nth_unstable_by(k, f64::total_cmp).1);
-        }
-    }
+    result.room_m = nth_least_by_side(across_m_by_side, config.max_blocking + 1);
     Some(result)
 }
 

@@ -184,6 +184,15 @@ pub(super) struct Placed {
     pub across_m: Vector2<f64>,
 }
 
+impl Placed {
+    /// Whether the point closes in with its flow radial from the focus within
+    /// `max_flow_angle_rad` (eq. 18; one that is not is a tracking error, as at an
+    /// occluding edge).
+    pub(super) fn radial(&self, config: &PathConfig) -> bool {
+        self.eta_per_s > 0.0 && self.angle_rad <= config.max_flow_angle_rad
+    }
+}
+
 /// `s` placed ([`Placed`]); `None` where [`radial_eta`] is.
 pub(super) fn place(
     s: &FlowSample,
@@ -223,10 +232,7 @@ pub fn path_eta(
         .iter()
         .filter_map(|s| {
             let p = place(s, focus_px, focal_px, speed_m_s, config)?;
-            // Eq. 18 makes each flow radial from the focus; one that is not (by more than
-            // `max_flow_angle_rad`) is a tracking error, as at an occluding edge.
-            let radial = p.eta_per_s > 0.0 && p.angle_rad <= config.max_flow_angle_rad;
-            (radial && in_cross_section(p.across_m, config)).then_some(p.eta_per_s)
+            (p.radial(config) && in_cross_section(p.across_m, config)).then_some(p.eta_per_s)
         })
         .collect();
     if in_path.len() < config.min_points {

@@ -429,9 +429,7 @@ impl Pipeline {
             side_clearances_m(&derotated, focus, focal, velocity, eta, &self.config.path)
         });
         // Beside the path, as near as the way ahead a slide or a climb looks along.
-        let look_ahead_m = self
-            .height_m
-            .map(|h| h * self.config.passage.look_ahead_per_height);
+        let look_ahead_m = self.height_m.map(|h| self.config.passage.look_ahead_m(h));
         let side_room_m =
             judged
                 .zip(look_ahead_m)

@@ -35,8 +35,8 @@
 
 use nalgebra::Vector2;
 
-use super::FlowSample;
 use super::path::{PathConfig, Velocity, place};
+use super::{FlowSample, nth_least_by_side};
 
 /// The resolution of the slide searched, m.
 pub const STEP_M: f64 = 0.02;
@@ -119,8 +119,7 @@ pub fn side_room_m(
         let Some(p) = place(s, focus_px, focal_px, speed_m_s, config) else {
             continue;
         };
-        let seen = p.eta_per_s > 0.0
-            && p.angle_rad <= config.max_flow_angle_rad
+        let seen = p.radial(config)
             && speed_m_s / p.eta_per_s <= look_ahead_m
             && p.across_m.y.abs() <= config.half_height_m
             && p.across_m.x.abs() > config.half_width_m;
@@ -128,10 +127,7 @@ pub fn side_room_m(
             beside_m[usize::from(p.across_m.x > 0.0)].push(p.across_m.x.abs());
         }
     }
-    Some(beside_m.map(|mut across| {
-        across.sort_by(f64::total_cmp);
-        across.get(config.min_points - 1).copied()
-    }))
+    Some(nth_least_by_side(beside_m, config.min_points))
 }
 
 #[cfg(test)]
