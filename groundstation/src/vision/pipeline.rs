@@ -430,19 +430,21 @@ impl Pipeline {
         });
         // Beside the path, as near as the way ahead a slide or a climb looks along.
         let look_ahead_m = self.height_m.map(|h| self.config.passage.look_ahead_m(h));
-        let side_room_m =
-            judged
-                .zip(look_ahead_m)
-                .and_then(|((_, focus, velocity), look_ahead_m)| {
-                    side_room_m(
-                        &derotated,
-                        focus,
-                        focal,
-                        velocity,
-                        look_ahead_m,
-                        path_config,
-                    )
-                });
+        // The edge columns see a side wall nearest.
+        let with_edge = [derotated.as_slice(), edge.as_slice()].concat();
+        let side_room_m = judged.zip(nearest).zip(look_ahead_m).and_then(
+            |(((_, focus, velocity), eta), look_ahead_m)| {
+                side_room_m(
+                    &with_edge,
+                    focus,
+                    focal,
+                    velocity,
+                    eta,
+                    look_ahead_m,
+                    path_config,
+                )
+            },
+        );
         let eta = nearest.map(|e| eta_ahead(e, field.dt_s / 2.0));
         let alarm_eta = if beside {
             path.map(|p| eta_ahead(p, field.dt_s / 2.0))

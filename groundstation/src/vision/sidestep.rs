@@ -28,8 +28,10 @@
 //! counting once the slide has settled, ended it after the contact (evaluation world
 //! `corridors-1071`). The same places tell what lies beside the path: the room to the left
 //! and to the right is the least distance across, on that side, of the points beside the
-//! cross-section (|X_i| > `half_width_m`) within its height and nearer than a look-ahead,
-//! the `min_points`-th least (a few bad tracks are not a surface); `None` when fewer are
+//! cross-section (|X_i| > `half_width_m`) within its height, nearer than a look-ahead and
+//! nearer than the surface ahead (η_i ≥ `nearer_ratio` η: an obstacle's own face beside the
+//! path is not a side without room, evaluation worlds 1183 and 1193), the `min_points`-th
+//! least (a few bad tracks are not a surface); `None` when fewer are
 //! seen there. The navigation does not slide where the watch would end the slide before
 //! it clears the way.
 
@@ -100,17 +102,19 @@ pub fn side_clearances_m(
 
 /// The room to the left and to the right of the path flying ahead, m from the optical axis
 /// (each `None` when fewer than `min_points` points are seen beside the cross-section on
-/// that side, within its height and nearer than `look_ahead_m`); `None` when the vehicle is
-/// not flying ahead. `samples` and `focus_px` as in [`side_clearances_m`].
+/// that side, within its height, nearer than `look_ahead_m` and nearer than the surface
+/// ahead, η `eta_per_s`, by `nearer_ratio`); `None` when the vehicle is not flying ahead.
+/// `samples` and `focus_px` as in [`side_clearances_m`].
 pub fn side_room_m(
     samples: &[FlowSample],
     focus_px: Vector2<f64>,
     focal_px: f64,
     velocity: Velocity,
+    eta_per_s: f64,
     look_ahead_m: f64,
     config: &PathConfig,
 ) -> Option<[Option<f64>; 2]> {
-    if !(velocity.ahead(config) && focal_px > 0.0) {
+    if !(velocity.ahead(config) && focal_px > 0.0 && eta_per_s.is_finite()) {
         return None;
     }
     let speed_m_s = velocity.forward_m_s;
@@ -120,6 +124,7 @@ pub fn side_room_m(
             continue;
         };
         let seen = p.radial(config)
+            && p.eta_per_s >= config.nearer_ratio * eta_per_s
             && speed_m_s / p.eta_per_s <= look_ahead_m
             && p.across_m.y.abs() <= config.half_height_m
             && p.across_m.x.abs() > config.half_width_m;
@@ -208,6 +213,7 @@ mod tests {
             Vector2::zeros(),
             FOCAL_PX,
             AHEAD,
+            SPEED_M_S / 12.0,
             3.0,
             &PathConfig::default(),
         )
@@ -236,8 +242,43 @@ mod tests {
         };
         let config = PathConfig::default();
         let samples = corridor(0.56, 6.7);
-        let judged = side_room_m(&samples, Vector2::zeros(), FOCAL_PX, sliding, 3.0, &config);
+        let judged = side_room_m(
+            &samples,
+            Vector2::zeros(),
+            FOCAL_PX,
+            sliding,
+            0.03,
+            3.0,
+            &config,
+        );
         assert_eq!(judged, None);
+        // corridors-1183, approaching: a box's face 2.4 m ahead, wider than the path to the
+        // left, is not a side without room; the side wall 0.87 m to the right, nearer, is.
+        let samples = crate::vision::testing::front_mesh(|x, y| {
+            let floor_m = if y > 0.0 { FOCAL_PX / y } else { f64::INFINITY };
+            let face_m = if x * 2.4 / FOCAL_PX <= 0.2 { 2.4 } else { 12.0 };
+            let wall_m = if x > 0.0 {
+                0.87 * FOCAL_PX / x
+            } else {
+                f64::INFINITY
+            };
+            let rate = SPEED_M_S / floor_m.min(face_m).min(wall_m);
+            [x * rate, y * rate]
+        });
+        let judge = |eta| {
+            side_room_m(
+                &samples,
+                Vector2::zeros(),
+                FOCAL_PX,
+                AHEAD,
+                eta,
+                3.0,
+                &config,
+            )
+        };
+        let [left, right] = judge(SPEED_M_S / 2.4).unwrap();
+        assert_eq!(left, None);
+        assert!(right.is_some_and(|r| (r - 0.87).abs() < 1e-9), "{right:?}");
     }
 
     #[test]
