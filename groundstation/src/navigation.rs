@@ -139,8 +139,9 @@
 //! noise of each other; seconds before, the half beside the nearer edge measured a third
 //! of the other's.)
 //! Before either, a side with no room for the slide is not taken when the other has it:
-//! one where the room beside the path ([`crate::vision::sidestep::side_room_m`], the median
-//! over the same frames, nothing seen counting as infinite) is less than the slide that
+//! one where the room beside the path ([`crate::vision::sidestep::side_room_m`]: what lies
+//! beside it nearer than the surface ahead, so an obstacle's own face is not a wall; the
+//! median over the same frames, nothing seen counting as infinite) is less than the slide that
 //! clears the way (none where that is not known) plus `watch_clearance_m`, so that the watch
 //! on the side of motion would end the slide before it clears (evaluation world
 //! `corridors-1071`: 0.56 m from a side wall, the slide went to it).
