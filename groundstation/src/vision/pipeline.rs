@@ -430,10 +430,10 @@ impl Pipeline {
         });
         // Beside the path, as near as the way ahead a slide or a climb looks along.
         let look_ahead_m = self.height_m.map(|h| self.config.passage.look_ahead_m(h));
-        // The edge columns see a side wall nearest.
-        let with_edge = [derotated.as_slice(), edge.as_slice()].concat();
         let side_room_m = judged.zip(nearest).zip(look_ahead_m).and_then(
             |(((_, focus, velocity), eta), look_ahead_m)| {
+                // The edge columns see a side wall nearest.
+                let with_edge = [derotated.as_slice(), edge.as_slice()].concat();
                 side_room_m(
                     &with_edge,
                     focus,
