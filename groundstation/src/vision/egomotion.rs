@@ -91,6 +91,31 @@ pub fn fit_similarity(samples: &[FlowSample]) -> Result<SimilarityFit, InputErro
     })
 }
 
+/// Eq. 15's divergence from the flows' components `across` the motion alone (a unit
+/// vector; [`crate::vision::outliers`] says why): the least-squares c of
+/// n · (OF_i − OF̄) = c n · (p_i − p̄), where a depth that varies along the motion does not
+/// enter.
+pub fn divergence_across_per_s(
+    samples: &[FlowSample],
+    across: Vector2<f64>,
+) -> Result<f64, InputError> {
+    check_samples(samples, 2)?;
+    if !across.iter().all(|a| a.is_finite()) {
+        return Err(InputError::NonFinite);
+    }
+    let n = samples.len() as f64;
+    let mean_p = samples.iter().map(|s| s.position_px).sum::<Vector2<f64>>() / n;
+    let mean_q = samples.iter().map(|s| s.flow_px_s).sum::<Vector2<f64>>() / n;
+    let (moment, spread) = samples.iter().fold((0.0, 0.0), |(m, v), s| {
+        let o = across.dot(&(s.position_px - mean_p));
+        (m + across.dot(&(s.flow_px_s - mean_q)) * o, v + o * o)
+    });
+    if spread <= 1e-12 * n * mean_p.norm_squared().max(1.0) {
+        return Err(InputError::CoincidentPoints);
+    }
+    Ok(moment / spread)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,5 +245,29 @@ mod tests {
         let mut nan = field(0.5, 0.0, [0.0, 0.0], 0.0, 5);
         nan[2].position_px.y = f64::INFINITY;
         assert_eq!(fit_similarity(&nan), Err(InputError::NonFinite));
+    }
+
+    #[test]
+    fn the_divergence_across_the_motion_ignores_depth_along_it() {
+        let across = Vector2::new(0.6, 0.8);
+        let fit = divergence_across_per_s(&field(0.5, 0.0, [10.0, -5.0], 0.2, 5), across).unwrap();
+        assert!((fit - 0.5).abs() < 0.02, "{fit}");
+        // Level over a surface nearer towards the image's rear: the flow along the motion
+        // (x) grows with x, nothing moves across it. The similarity reads an expansion.
+        let slanted: Vec<FlowSample> = grid(7, 5, 30.0, [0.0, 0.0])
+            .into_iter()
+            .map(|p| FlowSample::new(p, [-20.0 + 0.2 * p[0], 0.0]))
+            .collect();
+        assert!(fit_similarity(&slanted).unwrap().divergence_per_s > 0.05);
+        let fit = divergence_across_per_s(&slanted, Vector2::new(0.0, 1.0)).unwrap();
+        assert!(fit.abs() < 1e-12, "{fit}");
+        // Points in one line along the motion have no spread across it.
+        let line: Vec<FlowSample> = (0..5)
+            .map(|k| FlowSample::new([10.0 * k as f64, 3.0], [-20.0, 0.0]))
+            .collect();
+        let judged = divergence_across_per_s(&line, Vector2::new(0.0, 1.0));
+        assert_eq!(judged, Err(InputError::CoincidentPoints));
+        let judged = divergence_across_per_s(&slanted, Vector2::new(f64::NAN, 1.0));
+        assert_eq!(judged, Err(InputError::NonFinite));
     }
 }

@@ -24,6 +24,19 @@
 //! |d_i − Ṽ − D (p_i − p̃)| is within the bound. Level flight has D ≈ 0 and the gate of
 //! eq. 13–14.
 //!
+//! Across the motion (not in the paper). A step in depth along the motion makes the flows
+//! on its near side faster than those on its far side, which along the motion reads as an
+//! expansion: flying level at 3.4 m past a box's end 2.4 m below, the fit read 0.4–1.3 /s
+//! where the truth was 0.02, and with it taken out of the mean, forward flight read as
+//! backward; the vehicle pitched down and ran into the side wall at 2 m/s (evaluation world
+//! `corridors-1197`). Depth scales a translational flow along the motion only, and a
+//! divergence moves every point away from the middle, across the motion too; so while
+//! the median flow d̃ is at least `min_bound_px_s` (below it the flow has no direction, and
+//! a hover no depth to confuse), D is measured on the components across it: the median
+//! slope of n · d_i against n · o_i over pairs of points (Theil–Sen), n d̃'s direction
+//! turned a quarter ([`across_motion`]); the refit over the inliers in the pipeline the same
+//! ([`super::egomotion::divergence_across_per_s`]).
+//!
 //! Covariance (eq. 12, the form of f). With n = N_d − n_d inliers whose derotated flows
 //! have the sample variance s² per axis about the gate's model (the divergence's spread
 //! is not noise: the ground station takes eq. 9's divergence term out of the mean), the
@@ -119,6 +132,9 @@ pub struct InlierSet {
     pub centre_px_s: Vector2<f64>,
     /// The gate's divergence D, 1/s.
     pub divergence_per_s: f64,
+    /// The unit vector across the motion D was measured along; `None` when the flow was
+    /// too slow to have a direction and D was measured on the whole offsets.
+    pub across_motion: Option<Vector2<f64>>,
     /// The gate's radius, px/s.
     pub bound_px_s: f64,
     /// The inliers' mean raw flow, the OF̄ of eq. 11, px/s.
@@ -154,11 +170,9 @@ pub fn select_inliers(
     };
     let middle_px = medians(&mut samples.iter().map(|s| s.position_px));
     let offsets: Vec<Vector2<f64>> = samples.iter().map(|s| s.position_px - middle_px).collect();
-    let divergence_per_s = divergence(
-        &derotated,
-        &offsets,
-        medians(&mut derotated.iter().copied()),
-    );
+    let median_flow = medians(&mut derotated.iter().copied());
+    let across = across_motion(median_flow, config.min_bound_px_s);
+    let divergence_per_s = divergence(&derotated, &offsets, median_flow, across);
     // The flows less the divergence's part.
     let residuals: Vec<Vector2<f64>> = derotated
         .iter()
@@ -208,6 +222,7 @@ pub fn select_inliers(
         rejected: samples.len() - n,
         centre_px_s: centre,
         divergence_per_s,
+        across_motion: across,
         bound_px_s: bound,
         mean_flow_px_s: mean_flow,
         mean_derotated_px_s: mean_derotated,
@@ -215,20 +230,58 @@ pub fn select_inliers(
     })
 }
 
-/// D of the divergence model: the median radial rate (d_i − d̃) · o_i / |o_i|² of the points
-/// whose offset o_i from the median position is at least a quarter of the median offset (0
-/// with fewer than three).
-fn divergence(derotated: &[Vector2<f64>], offsets: &[Vector2<f64>], centre: Vector2<f64>) -> f64 {
-    let reach = median(offsets.iter().map(|o| o.norm()).collect()) / 4.0;
-    let rates: Vec<f64> = derotated
-        .iter()
-        .zip(offsets)
-        .filter(|(_, o)| {
-            let distance = o.norm();
-            distance >= reach && distance > 0.0
-        })
-        .map(|(d, o)| (d - centre).dot(o) / o.norm_squared())
-        .collect();
+/// The unit vector across the motion of a median flow: `flow_px_s`'s direction turned a
+/// quarter; `None` when the flow is slower than `floor_px_s`.
+pub fn across_motion(flow_px_s: Vector2<f64>, floor_px_s: f64) -> Option<Vector2<f64>> {
+    let speed = flow_px_s.norm();
+    (speed >= floor_px_s && speed > 0.0).then(|| Vector2::new(-flow_px_s.y, flow_px_s.x) / speed)
+}
+
+/// D of the divergence model. Without a direction: the median radial rate
+/// (d_i − d̃) · o_i / |o_i|² of the points whose offset o_i from the median position is at
+/// least a quarter of the median offset. With a direction `across` the motion: the
+/// median slope (Theil–Sen) of n · d_i against n · o_i over the pairs of points at least a
+/// quarter of the median |n · o_i| apart across it, which no centre enters (a few outliers
+/// move the median flow d̃, and with it every rate of a point near the middle). 0 with
+/// fewer than three rates.
+fn divergence(
+    derotated: &[Vector2<f64>],
+    offsets: &[Vector2<f64>],
+    centre: Vector2<f64>,
+    across: Option<Vector2<f64>>,
+) -> f64 {
+    let rates: Vec<f64> = match across {
+        None => {
+            let reach = median(offsets.iter().map(|o| o.norm()).collect()) / 4.0;
+            derotated
+                .iter()
+                .zip(offsets)
+                .filter(|(_, o)| {
+                    let distance = o.norm();
+                    distance >= reach && distance > 0.0
+                })
+                .map(|(d, o)| (d - centre).dot(o) / o.norm_squared())
+                .collect()
+        }
+        Some(n) => {
+            let projected: Vec<(f64, f64)> = derotated
+                .iter()
+                .zip(offsets)
+                .map(|(d, o)| (n.dot(o), n.dot(d)))
+                .collect();
+            let reach = median(projected.iter().map(|(u, _)| u.abs()).collect()) / 4.0;
+            let mut slopes = Vec::new();
+            for (k, (u_i, v_i)) in projected.iter().enumerate() {
+                for (u_j, v_j) in &projected[k + 1..] {
+                    let du = u_i - u_j;
+                    if du.abs() >= reach && du != 0.0 {
+                        slopes.push((v_i - v_j) / du);
+                    }
+                }
+            }
+            slopes
+        }
+    };
     if rates.len() < 3 { 0.0 } else { median(rates) }
 }
 
@@ -343,10 +396,46 @@ mod tests {
     }
 
     #[test]
+    fn a_depth_that_varies_along_the_motion_is_no_divergence() {
+        // corridors-1197: level over a surface nearer towards the image's rear (a box's end
+        // passing under cam_d), the flow along the motion grows across the image (eq. 9, 1/Z
+        // linear in x); nothing moves across the motion.
+        let mut noise = Noise::new(5);
+        let samples: Vec<FlowSample> = grid(7, 5, 25.0, [0.0, 0.0])
+            .into_iter()
+            .map(|p| {
+                let flow = [-20.0 + 0.2 * p[0] + noise.gauss(0.5), noise.gauss(0.5)];
+                FlowSample::new(p, flow)
+            })
+            .collect();
+        let set = select_inliers(&samples, F, Vector3::zeros(), &OutlierConfig::default()).unwrap();
+        assert!(set.divergence_per_s.abs() < 0.02, "{set:?}");
+        let across = set.across_motion.unwrap();
+        assert!(
+            across.x.abs() < 0.05 && (across.y.abs() - 1.0).abs() < 1e-3,
+            "{across}"
+        );
+        // The gate keeps the points near the median flow, in the middle five columns.
+        assert!(set.rejected >= 10, "{set:?}");
+        let kept_x = set.indices.iter().map(|&i| samples[i].position_px.x.abs());
+        assert!(kept_x.fold(0.0, f64::max) <= 50.0, "{set:?}");
+        // A true divergence while moving is measured across the motion as well.
+        let mut samples = frame([20.0, -10.0], Vector3::zeros(), &mut Noise::new(6));
+        for s in &mut samples {
+            s.flow_px_s += 0.4 * s.position_px;
+        }
+        let set = select_inliers(&samples, F, Vector3::zeros(), &OutlierConfig::default()).unwrap();
+        assert!(set.across_motion.is_some());
+        assert!((set.divergence_per_s - 0.4).abs() < 0.03, "{set:?}");
+        assert_eq!(set.rejected, 0);
+    }
+
+    #[test]
     fn a_hover_keeps_its_points() {
         let samples = frame([0.0, 0.0], Vector3::zeros(), &mut Noise::new(3));
         let set = select_inliers(&samples, F, Vector3::zeros(), &OutlierConfig::default()).unwrap();
         assert_eq!(set.rejected, 0);
+        assert_eq!(set.across_motion, None);
         assert_eq!(set.bound_px_s, OutlierConfig::default().min_bound_px_s);
     }
 

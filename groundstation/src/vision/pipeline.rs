@@ -24,7 +24,7 @@ use protocol::SimTime;
 use protocol::link::{CameraFrame, CameraId};
 
 use super::alarms::{AvoidanceAlarm, AvoidanceSignal, deviation_px_s};
-use super::egomotion::fit_similarity;
+use super::egomotion::{divergence_across_per_s, fit_similarity};
 use super::flow::{FlowError, FlowField, FlowTracker};
 use super::focus::focus_of_flows;
 use super::kalman::{FlowKalman, FlowMeasurement};
@@ -315,13 +315,16 @@ impl Pipeline {
         let (estimate, kept, divergence) =
             match select_inliers(&all, focal, rates, &self.config.outliers) {
                 Ok(inliers) => {
-                    let divergence = fit_similarity(&inliers.derotated)
-                        .ok()
-                        .map(|f| f.divergence_per_s);
+                    let divergence = match inliers.across_motion {
+                        Some(n) => divergence_across_per_s(&inliers.derotated, n),
+                        None => fit_similarity(&inliers.derotated).map(|f| f.divergence_per_s),
+                    }
+                    .ok();
                     let mut m = FlowMeasurement::from_inliers(&inliers, rates);
-                    // Eq. 9's divergence term K V̄_OFz, with V̄_OFz fitted by eq. 15: out of
-                    // the mean, a climb or a descent does not read as a translation
-                    // (the inliers are seldom centred on the principal point).
+                    // Eq. 9's divergence term K V̄_OFz, with V̄_OFz fitted by eq. 15 (across
+                    // the motion while it moves, vision::outliers): out of the mean, a climb
+                    // or a descent does not read as a translation (the inliers are seldom
+                    // centred on the principal point).
                     if let Some(d) = divergence {
                         m.mean_flow_px_s -= inliers.rotation.divergence_gain_px() * d;
                     }
