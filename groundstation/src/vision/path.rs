@@ -55,7 +55,11 @@ pub struct PathConfig {
     pub enabled: bool,
     /// Half the width of the way the vehicle sweeps, its reach and a margin, m.
     pub half_width_m: f64,
-    /// Half its height, m.
+    /// Half its height, m: the same reach and margin, as the passage's cross-section (the
+    /// score's collision radius is a sphere). At 0.3 m, the reach alone, a box's top 0.27 m
+    /// under the flight height after a climb lay in the path over a strip too thin for the
+    /// mesh's rows, and the vehicle flew over it within its reach (evaluation world
+    /// `corridors-1155`).
     pub half_height_m: f64,
     /// Points in the path needed for its η to count.
     pub min_points: usize,
@@ -95,7 +99,7 @@ impl Default for PathConfig {
         Self {
             enabled: true,
             half_width_m: 0.45,
-            half_height_m: 0.3,
+            half_height_m: 0.45,
             min_points: 4,
             min_offset_px: 10.0,
             min_speed_m_s: 0.1,
