@@ -108,7 +108,10 @@
 //! choice the noise decided, sends the slide the wrong way: in a corridor 9.3 m wide the
 //! slide went 3 m one way, the climb found no way over, and a dead end was declared with an
 //! opening 2.5 m the other side of the start (evaluation world 1065). So a climb that
-//! ends without a way (S4, its bounds, the watch above, the ceiling) comes back down to the
+//! ends without a way (S4, its bounds, the watch above, the ceiling, and the ceiling met by
+//! the clearance after S3 or the way seen open: the body cannot clear what the optical axis
+//! did; evaluation worlds 1155 and 1197, each beside a box whose way round lay the other
+//! side) comes back down to the
 //! altitude it started from (state Altitude, cause of the climb's end; then `BackDown`), and
 //! slides the other way, once, with the bounds grown by the first slide's travel (so that it
 //! searches as far beyond the start as the first did: `max_lateral_m` plus that travel, and
@@ -546,7 +549,10 @@ enum Phase {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Avoidance {
     Lateral(Side),
-    Altitude,
+    /// A climb, from `from_m` (when known).
+    Altitude {
+        from_m: Option<f64>,
+    },
 }
 
 /// The state machine.
@@ -629,7 +635,7 @@ impl Navigator {
             Phase::Altitude { .. }
             | Phase::Descent { .. }
             | Phase::Clearing {
-                of: Avoidance::Altitude,
+                of: Avoidance::Altitude { .. },
                 ..
             } => NavState::Altitude,
             Phase::DeadEnd { .. } => NavState::DeadEnd,
@@ -658,7 +664,7 @@ impl Navigator {
             Phase::Back { towards, .. } => self.slide(towards, 0.0),
             Phase::Altitude { .. }
             | Phase::Clearing {
-                of: Avoidance::Altitude,
+                of: Avoidance::Altitude { .. },
                 ..
             } => References {
                 climb_rate_m_s: (c.climb_rate_m_s
@@ -977,7 +983,7 @@ impl Navigator {
                     } else {
                         Cause::PassageAbove
                     };
-                    self.clear(t, Avoidance::Altitude, cause, &mut step);
+                    self.clear(t, Avoidance::Altitude { from_m }, cause, &mut step);
                     return step;
                 }
                 let dead_end = if settled && a.s4 {
@@ -994,15 +1000,7 @@ impl Navigator {
                     None
                 };
                 if let Some(cause) = dead_end {
-                    let phase = if c.search_other_side && !self.other_side {
-                        self.other_side = true;
-                        self.side = self.side.other();
-                        Phase::Descent { to_m: from_m }
-                    } else {
-                        Phase::DeadEnd {
-                            return_to_m: from_m,
-                        }
-                    };
+                    let phase = self.no_way_above(from_m);
                     self.go(t, phase, cause, &mut step);
                 }
             }
@@ -1015,10 +1013,10 @@ impl Navigator {
                 }
             }
             Phase::Clearing {
-                of: Avoidance::Altitude,
+                of: Avoidance::Altitude { from_m },
                 ..
             } if self.config.at_ceiling(inputs.altitude_m) => {
-                let phase = Phase::DeadEnd { return_to_m: None };
+                let phase = self.no_way_above(from_m);
                 self.go(t, phase, Cause::Ceiling, &mut step);
             }
             Phase::Clearing {
@@ -1055,6 +1053,20 @@ impl Navigator {
             even_since: None,
         };
         self.end_clearance(t, step);
+    }
+
+    /// A climb from `from_m` that found no way over, or could not clear it: back down and
+    /// the other way, once (`search_other_side`); else the dead end, back down to `from_m`.
+    fn no_way_above(&mut self, from_m: Option<f64>) -> Phase {
+        if self.config.search_other_side && !self.other_side {
+            self.other_side = true;
+            self.side = self.side.other();
+            Phase::Descent { to_m: from_m }
+        } else {
+            Phase::DeadEnd {
+                return_to_m: from_m,
+            }
+        }
     }
 
     /// Once the clearance is over, the hover before the frontal displacement.

@@ -912,7 +912,8 @@ fn a_climb_or_its_clearance_at_the_ceiling_is_a_dead_end() {
         &at_altitude(3.45, Alarms::default()),
     );
     assert_eq!(states(&transitions), [(NavState::DeadEnd, Cause::Ceiling)]);
-    assert_eq!(n.references(), References::default());
+    // Back down to where the climb began, as after any climb that found no way.
+    assert!(n.references().climb_rate_m_s < 0.0, "{:?}", n.references());
 }
 
 #[test]
@@ -1144,6 +1145,54 @@ fn a_climb_that_finds_no_way_comes_back_down_and_searches_the_other_side_once() 
         [(NavState::DeadEnd, Cause::LateralDistanceBound)]
     );
     assert_eq!(n.references(), References::default());
+
+    // S3 just under the ceiling: the clearance meets it, and the climb has found no way it
+    // can take; back down from the ceiling, and the other way.
+    let mut n = Navigator::new(NavigationConfig {
+        clearance_s: 2.0,
+        ..config
+    })
+    .unwrap();
+    n.update(at(0), &at_m(1.0, 0.0));
+    n.update(
+        at(10),
+        &NavInputs {
+            alarms: s_o(),
+            ..at_m(1.0, 0.0)
+        },
+    );
+    run(&mut n, 20, 2000, &at_m(1.0, 0.0));
+    run(&mut n, 2010, 12_000, &at_m(1.0, 32.0));
+    n.update(
+        at(12_010),
+        &NavInputs {
+            alarms: alarm(2),
+            ..at_m(1.0, 0.0)
+        },
+    );
+    run(&mut n, 12_020, 14_000, &at_m(1.0, 0.0));
+    assert_eq!(n.state(), NavState::Altitude);
+    run(&mut n, 14_010, 16_000, &at_m(2.0, 0.0));
+    let cleared = n.update(
+        at(16_010),
+        &NavInputs {
+            alarms: alarm(3),
+            ..at_m(3.3, 0.0)
+        },
+    );
+    assert!(cleared.transitions.is_empty(), "clearing");
+    let ceiling = run(&mut n, 16_020, 16_500, &at_m(3.45, 0.0));
+    assert_eq!(states(&ceiling), [(NavState::Altitude, Cause::Ceiling)]);
+    assert!(n.references().climb_rate_m_s < 0.0, "back down");
+    let down = run(&mut n, 16_510, 21_000, &at_m(1.0, 0.0));
+    assert_eq!(
+        states(&down),
+        [
+            (NavState::Hover, Cause::BackDown),
+            (NavState::Lateral, Cause::Stopped)
+        ]
+    );
+    assert_eq!(n.side(), Side::Right);
 }
 
 #[test]
