@@ -62,7 +62,9 @@
 //! Speed at height (not in the paper, which flies at one height). A flow is a speed over the
 //! height, so after a climb over a low wall the same references would fly 2.6 times as fast,
 //! and stop 2.6² times as far; above `speed_height_m` the frontal and lateral references
-//! shrink by `speed_height_m` / altitude, so the speeds stay those of that height.
+//! shrink by `speed_height_m` / altitude, so the speeds stay those of that height. The
+//! altitude there is the sonar's range, the depth `cam_d`'s flows are expressed at
+//! ([`crate::vision::surfaces`]): over a low wall's top, the top's.
 //!
 //! Unknown η. Where the vision is unsure the vehicle slows and holds: once η has been unknown
 //! (the fit of eq. 16 failed or is unsure, or no `cam_f` frame came) for longer than
@@ -458,6 +460,9 @@ pub struct NavInputs {
     pub eta_unknown_s: f64,
     /// The vehicle's altitude, m.
     pub altitude_m: Option<f64>,
+    /// The sonar's range, the depth `cam_d`'s flows are expressed at
+    /// ([`crate::vision::surfaces`]), m.
+    pub flow_depth_m: Option<f64>,
     /// `cam_d`'s focal length, px.
     pub down_focal_px: Option<f64>,
     /// The vehicle's climb rate, m/s (up positive).
@@ -575,6 +580,8 @@ pub struct Navigator {
     ramp: f64,
     /// The vehicle's altitude at the last step, m.
     altitude_m: Option<f64>,
+    /// The depth `cam_d`'s flows are expressed at at the last step, m.
+    flow_depth_m: Option<f64>,
     /// The vehicle's lateral position along body +Y since the start, m, integrated from
     /// `cam_d`'s flow and the altitude.
     lateral_m: f64,
@@ -613,6 +620,7 @@ impl Navigator {
             displacement_since: SimTime::ZERO,
             ramp: 1.0,
             altitude_m: None,
+            flow_depth_m: None,
             lateral_m: 0.0,
             back_to: None,
             last_step: None,
@@ -713,10 +721,10 @@ impl Navigator {
         (self.lateral_m - to_m) * towards.sign() >= 0.0
     }
 
-    /// The references' factor at the vehicle's height: `speed_height_m` over the altitude,
-    /// at most 1 (1 before the altitude is known).
+    /// The references' factor at the depth the flows are expressed at: `speed_height_m` over
+    /// it, at most 1 (1 before it is known).
     fn height_scale(&self) -> f64 {
-        self.altitude_m
+        self.flow_depth_m
             .map_or(1.0, |h| (self.config.speed_height_m / h).min(1.0))
     }
 
@@ -729,6 +737,9 @@ impl Navigator {
         self.track_stop(t, inputs.down_flow_px_s);
         if let Some(h) = inputs.altitude_m.filter(|h| h.is_finite() && *h > 0.0) {
             self.altitude_m = Some(h);
+        }
+        if let Some(h) = inputs.flow_depth_m.filter(|h| h.is_finite() && *h > 0.0) {
+            self.flow_depth_m = Some(h);
         }
         let dt_s = self
             .last_step

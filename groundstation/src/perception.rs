@@ -39,7 +39,10 @@
 //! `step_m`), and for `step_settle_s` after the step back down, the depth of what `cam_d`
 //! sees is unknown: no speeds over the floor (the path and the way ahead are not judged;
 //! S_o goes by the dominant surface, as in the paper), and the navigation keeps the
-//! altitude it had.
+//! altitude it had. Meanwhile both depths are known, the sonar's range and the other
+//! surface's (the floor's over a raised surface, the one left during the settling), and
+//! `cam_d`'s flows are expressed at the sonar's depth point by point
+//! ([`crate::vision::surfaces`]), as are the navigation's references and the vehicle's gains.
 
 use std::time::Duration;
 
@@ -163,6 +166,8 @@ pub struct Perception {
     climb_rate_m_s: Option<f64>,
     /// When (telemetry time) the surface below last stepped.
     surface_step_at: Option<SimTime>,
+    /// How the sonar's range changed at that step, m (negative: up onto a raised surface).
+    surface_step_m: f64,
     /// The height of the surface below over the floor, the steps added up, m.
     surface_m: f64,
     /// When (station time) the last `cam_f` frame with a known η was processed.
@@ -190,6 +195,7 @@ impl Perception {
             altitude_m: None,
             climb_rate_m_s: None,
             surface_step_at: None,
+            surface_step_m: 0.0,
             surface_m: 0.0,
             eta_known_at: None,
             pipeline: Pipeline::new(vision, config.rotation_compensation)?,
@@ -238,6 +244,7 @@ impl Perception {
             && (now - before).abs() > self.config.step_m
         {
             self.surface_step_at = Some(telemetry.t_us);
+            self.surface_step_m = now - before;
             self.surface_m += before - now;
         }
         self.altitude_m = altitude_m;
@@ -285,6 +292,7 @@ impl Perception {
                 .eta_known_at
                 .map_or(f64::INFINITY, |k| t.saturating_since(k).as_secs_f64()),
             altitude_m: self.down_depth_m(t),
+            flow_depth_m: self.altitude_m,
             down_focal_px: self.focal_px,
             climb_rate_m_s: self.climb_rate_m_s,
         };
@@ -330,6 +338,9 @@ impl Perception {
             self.pipeline
                 .set_avoidance_speeds(lateral, self.climb_rate_m_s);
             self.pipeline.set_height(depth_m);
+        } else {
+            self.pipeline
+                .set_down_depths(self.altitude_m, self.other_depth_m(frame.capture));
         }
         let measured = match self.pipeline.on_frame(frame) {
             // Fused into the Kalman filter this frame; otherwise its prediction, kept but
@@ -417,6 +428,21 @@ impl Perception {
         let settling = self.surface_step_at.is_some_and(|step| t < step + settle);
         let raised = self.surface_m.abs() >= self.config.step_m;
         self.altitude_m.filter(|_| !(settling || raised))
+    }
+
+    /// The depth of the surface other than the sonar's that `cam_d` may see at `t`
+    /// ([`crate::vision::surfaces`]): over a raised surface, the floor's; within
+    /// `step_settle_s` after a step, the one the sonar left; `None` over the floor, settled.
+    fn other_depth_m(&self, t: SimTime) -> Option<f64> {
+        let sonar_m = self.altitude_m?;
+        let settle = Duration::from_secs_f64(self.config.step_settle_s);
+        if self.surface_m.abs() >= self.config.step_m {
+            Some(sonar_m + self.surface_m)
+        } else if self.surface_step_at.is_some_and(|step| t < step + settle) {
+            Some(sonar_m - self.surface_step_m)
+        } else {
+            None
+        }
     }
 
     /// Staleness reports due at `now` for cameras that have gone silent.

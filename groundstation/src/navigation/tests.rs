@@ -479,6 +479,7 @@ fn the_frontal_reference_ramps_up_from_zero() {
 fn above_speed_height_the_flows_shrink_so_that_the_speeds_stay() {
     let at_height = |h: f64| NavInputs {
         altitude_m: Some(h),
+        flow_depth_m: Some(h),
         ..moving(Alarms::default())
     };
     // Frontal: 60 px/s at 1 m or lower, 60 / 2.5 px/s at 2.5 m (the same speed).
@@ -495,6 +496,14 @@ fn above_speed_height_the_flows_shrink_so_that_the_speeds_stay() {
     // No altitude known: the last factor stays.
     n.update(at(t + 20), &moving(Alarms::default()));
     assert!((n.references().flow_y_px_s - 25.0).abs() < 1e-9);
+    // Over a low wall's top 0.9 m below, the altitude over the floor unknown: the flows
+    // are expressed at the top's depth, and so is the factor (1 at 0.9 m).
+    let over_top = NavInputs {
+        flow_depth_m: Some(0.9),
+        ..moving(Alarms::default())
+    };
+    n.update(at(t + 30), &over_top);
+    assert!((n.references().flow_y_px_s - 50.0).abs() < 1e-9);
 }
 
 #[test]

@@ -256,6 +256,18 @@ impl FlowKalman {
     pub fn covariance(&self) -> &Matrix5<f64> {
         &self.p
     }
+
+    /// The translational flow's state and covariance times `factor`: the same speed at a
+    /// depth 1 / `factor` times the last, when the depth the flows are expressed at changes
+    /// ([`super::surfaces`]); ignored unless `factor` is finite and positive.
+    pub fn rescale_flow(&mut self, factor: f64) {
+        if !(factor.is_finite() && factor > 0.0) {
+            return;
+        }
+        let d = Matrix5::from_diagonal(&Vector5::new(factor, factor, 1.0, 1.0, 1.0));
+        self.x = d * self.x;
+        self.p = d * self.p * d;
+    }
 }
 
 #[cfg(test)]
@@ -379,5 +391,33 @@ mod tests {
         );
         assert_eq!(kf, before);
         assert!(filter().estimate().staleness_s.is_infinite());
+    }
+
+    #[test]
+    fn a_rescale_scales_the_flow_and_its_uncertainty_not_the_rates() {
+        let mut kf = filter();
+        let mut noise = Noise::new(11);
+        let m = measurement(
+            Vector2::new(-20.0, 4.0),
+            Vector3::new(0.1, 0.0, 0.0),
+            &mut noise,
+        );
+        kf.step(1.0, Some(&m)).unwrap();
+        let before = kf.estimate();
+        let p = *kf.covariance();
+        kf.rescale_flow(2.8);
+        let after = kf.estimate();
+        assert!(
+            (after.translational_flow_px_s - before.translational_flow_px_s * 2.8).norm() < 1e-9
+        );
+        assert_eq!(after.body_rates_rad_s, before.body_rates_rad_s);
+        assert!((kf.covariance()[(0, 0)] - p[(0, 0)] * 2.8 * 2.8).abs() < 1e-9);
+        assert!((kf.covariance()[(0, 2)] - p[(0, 2)] * 2.8).abs() < 1e-12);
+        assert_eq!(kf.covariance()[(2, 2)], p[(2, 2)]);
+        let kept = kf.clone();
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            kf.rescale_flow(bad);
+        }
+        assert_eq!(kf, kept);
     }
 }

@@ -36,6 +36,7 @@ pub mod rim;
 pub mod rotation;
 pub mod sidestep;
 pub mod speed_compensation;
+pub mod surfaces;
 pub mod texture;
 pub mod trailing;
 pub mod ttc;

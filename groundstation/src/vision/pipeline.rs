@@ -35,6 +35,7 @@ use super::rim::{RimFlows, rim_flows};
 use super::rotation::derotate;
 use super::sidestep::{side_clearances_m, side_room_m};
 use super::speed_compensation::SpeedCompensation;
+use super::surfaces::{Depths, SplitConfig, at_sonar_depth};
 use super::trailing::trailing;
 use super::ttc::{ObstacleAlarm, TtcEstimate, estimate_ttc, eta_ahead, half_etas};
 use super::wma::WeightedMovingAverage;
@@ -202,6 +203,11 @@ pub struct Pipeline {
     /// The height above the surface below, for the way ahead's look-ahead
     /// ([`super::passage`]), m.
     height_m: Option<f64>,
+    /// The sonar's range, the depth `cam_d`'s flows are expressed at, m, and over a step of
+    /// the surface the other surface's ([`super::surfaces`]).
+    down_depths: (Option<f64>, Option<f64>),
+    /// The depth the last `cam_d` frame's flows were expressed at, m.
+    expressed_at_m: Option<f64>,
 }
 
 impl std::fmt::Debug for Pipeline {
@@ -252,6 +258,8 @@ impl Pipeline {
             avoidance_speeds_m_s: [None, None],
             speed_compensation: Default::default(),
             height_m: None,
+            down_depths: (None, None),
+            expressed_at_m: None,
         })
     }
 
@@ -284,6 +292,14 @@ impl Pipeline {
         self.height_m = height_m.filter(|h| h.is_finite());
     }
 
+    /// The sonar's range below `cam_d`, m, and over a step of the surface the other
+    /// surface's depth (`None`: one surface), for [`super::surfaces`]: `cam_d`'s flows are
+    /// expressed at the sonar's depth.
+    pub fn set_down_depths(&mut self, sonar_m: Option<f64>, other_m: Option<f64>) {
+        let depth = |d: Option<f64>| d.filter(|d| d.is_finite() && *d > 0.0);
+        self.down_depths = (depth(sonar_m), depth(other_m));
+    }
+
     /// Takes the vehicle's body rates stamped `t` (from telemetry).
     pub fn on_rates(&mut self, t: SimTime, rates_rad_s: [f64; 3]) {
         self.gyro.push(t, rates_rad_s);
@@ -312,6 +328,26 @@ impl Pipeline {
         let n = all.len().max(1) as f64;
         let raw = all.iter().fold(Vector2::zeros(), |a, s| a + s.flow_px_s) / n;
         let t_s = field.t.as_secs_f64();
+        // The same speed at a new depth: the filter's flow rescaled to it.
+        if let Some(sonar_m) = self.down_depths.0
+            && let Some(before_m) = self.expressed_at_m.replace(sonar_m)
+        {
+            self.kalman.rescale_flow(before_m / sonar_m);
+        }
+        let all = match self.down_depths {
+            (Some(sonar_m), Some(other_m)) => {
+                let outliers = &self.config.outliers;
+                let split = SplitConfig {
+                    sigma: outliers.sigma,
+                    floor_px_s: outliers.min_bound_px_s,
+                    min_points: outliers.min_inliers,
+                };
+                let depths = Depths { sonar_m, other_m };
+                let expected = self.kalman.estimate().translational_flow_px_s;
+                at_sonar_depth(&all, focal, rates, depths, Some(expected), &split).0
+            }
+            _ => all,
+        };
         let (estimate, kept, divergence) =
             match select_inliers(&all, focal, rates, &self.config.outliers) {
                 Ok(inliers) => {
