@@ -1088,17 +1088,19 @@ fn in_a_gap_the_slides_clearance_ends_where_the_room_either_side_is_even() {
     );
 }
 
-#[test]
-fn a_climb_that_finds_no_way_comes_back_down_and_searches_the_other_side_once() {
-    let mut config = navigator().config;
-    config.search_other_side = true;
-    let mut n = Navigator::new(config).unwrap();
-    let at_m = |h: f64, flow_y: f64| NavInputs {
+/// Stopped at `h` m, sliding at `flow_y` px/s of `cam_d` (f = 160 px).
+fn at_m(h: f64, flow_y: f64) -> NavInputs {
+    NavInputs {
         altitude_m: Some(h),
         down_focal_px: Some(160.0),
         down_flow_px_s: Some([0.0, flow_y]),
         ..stopped(Alarms::default())
-    };
+    }
+}
+
+/// From the start to the climb at 1 m: S_o, a slide of 2 m to the left (a flow of
+/// +32 px/s at 1 m is 0.2 m/s leftwards), then S2; at 14 s.
+fn climb_after_a_slide(n: &mut Navigator) {
     n.update(at(0), &at_m(1.0, 0.0));
     n.update(
         at(10),
@@ -1107,11 +1109,9 @@ fn a_climb_that_finds_no_way_comes_back_down_and_searches_the_other_side_once() 
             ..at_m(1.0, 0.0)
         },
     );
-    run(&mut n, 20, 2000, &at_m(1.0, 0.0));
+    run(n, 20, 2000, &at_m(1.0, 0.0));
     assert_eq!((n.state(), n.side()), (NavState::Lateral, Side::Left));
-    // The first slide: 2 m to the left (a flow of +32 px/s at 1 m is 0.2 m/s leftwards),
-    // then S2 and the climb.
-    let slid = run(&mut n, 2010, 12_000, &at_m(1.0, 32.0));
+    let slid = run(n, 2010, 12_000, &at_m(1.0, 32.0));
     assert!(slid.is_empty(), "{slid:?}");
     n.update(
         at(12_010),
@@ -1120,8 +1120,16 @@ fn a_climb_that_finds_no_way_comes_back_down_and_searches_the_other_side_once() 
             ..at_m(1.0, 0.0)
         },
     );
-    run(&mut n, 12_020, 14_000, &at_m(1.0, 0.0));
+    run(n, 12_020, 14_000, &at_m(1.0, 0.0));
     assert_eq!(n.state(), NavState::Altitude);
+}
+
+#[test]
+fn a_climb_that_finds_no_way_comes_back_down_and_searches_the_other_side_once() {
+    let mut config = navigator().config;
+    config.search_other_side = true;
+    let mut n = Navigator::new(config).unwrap();
+    climb_after_a_slide(&mut n);
     // S4: back down, in state Altitude, with S4 as its cause.
     run(&mut n, 14_010, 16_000, &at_m(1.5, 0.0));
     let t = n.update(
@@ -1162,25 +1170,7 @@ fn a_climb_that_finds_no_way_comes_back_down_and_searches_the_other_side_once() 
         ..config
     })
     .unwrap();
-    n.update(at(0), &at_m(1.0, 0.0));
-    n.update(
-        at(10),
-        &NavInputs {
-            alarms: s_o(),
-            ..at_m(1.0, 0.0)
-        },
-    );
-    run(&mut n, 20, 2000, &at_m(1.0, 0.0));
-    run(&mut n, 2010, 12_000, &at_m(1.0, 32.0));
-    n.update(
-        at(12_010),
-        &NavInputs {
-            alarms: alarm(2),
-            ..at_m(1.0, 0.0)
-        },
-    );
-    run(&mut n, 12_020, 14_000, &at_m(1.0, 0.0));
-    assert_eq!(n.state(), NavState::Altitude);
+    climb_after_a_slide(&mut n);
     run(&mut n, 14_010, 16_000, &at_m(2.0, 0.0));
     let cleared = n.update(
         at(16_010),
