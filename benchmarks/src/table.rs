@@ -265,6 +265,35 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
         "≥ 20×",
         course.map(|c| c.real_time_factor >= 20.0),
     );
+    let cpu = course.and_then(|c| Some((c, c.cpu_ms_per_sim_s()?)));
+    row(
+        "CPU per simulated second during `course`, user + system of the three binaries",
+        cpu.map_or("–".into(), |(c, ms)| {
+            let each: Vec<String> = c
+                .cpu_s
+                .iter()
+                .map(|(name, s)| format!("{name} {:.0}", 1e3 * s / c.sim_time_s))
+                .collect();
+            format!("{ms:.0} ms ({})", each.join(", "))
+        }),
+        "330 ms on a quiet host of this kind before issue 25".into(),
+        "≤ 150 ms",
+        cpu.map(|(_, ms)| ms <= 150.0),
+    );
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let bound = course.and_then(|c| Some((c.real_time_factor, c.cpu_bound(cores)?)));
+    row(
+        &format!("lockstep factor of `course` against its CPU bound on {cores} cores"),
+        bound.map_or("–".into(), |(factor, bound)| {
+            format!(
+                "{:.0} % ({factor:.1}× of {bound:.1}×)",
+                100.0 * factor / bound
+            )
+        }),
+        "the bound: simulated seconds per second of every core, from the CPU time above".into(),
+        "≥ 80 %",
+        bound.map(|(factor, bound)| factor >= 0.8 * bound),
+    );
     let jitter = m.imu_jitter.as_ref();
     row(
         "real time: IMU period jitter at 1 kHz over mcast, p99 (lost samples)",
@@ -437,5 +466,43 @@ mod tests {
         for line in text.lines().filter(|l| l.starts_with('|')) {
             assert_eq!(line.matches('|').count(), 6, "{line}");
         }
+    }
+
+    #[test]
+    fn the_course_s_cpu_time_is_per_simulated_second_and_against_its_bound() {
+        let course = LockstepRun {
+            camera_rate_hz: 30.0,
+            sim_time_s: 100.0,
+            wall_time_s: 25.0,
+            real_time_factor: 4.0,
+            passed: true,
+            peak_memory_kib: Default::default(),
+            cpu_s: [("bench", 12.0), ("groundstation", 10.0), ("vehicle", 3.0)]
+                .into_iter()
+                .map(|(n, s)| (n.to_owned(), s))
+                .collect(),
+        };
+        let m = Measurements {
+            course: Some(course),
+            ..Measurements::default()
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let text = render(dir.path(), &m, "a test machine");
+        let cpu = text
+            .lines()
+            .find(|l| l.contains("CPU per simulated second"))
+            .unwrap();
+        assert!(
+            cpu.contains("250 ms (bench 120, groundstation 100, vehicle 30)")
+                && cpu.ends_with("| **missed** |"),
+            "{cpu}"
+        );
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let bound = text
+            .lines()
+            .find(|l| l.contains("against its CPU bound"))
+            .unwrap();
+        let expected = format!("({:.1}× of {:.1}×)", 4.0, 4.0 * cores as f64);
+        assert!(bound.contains(&expected), "{bound}");
     }
 }

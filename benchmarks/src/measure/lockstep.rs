@@ -1,14 +1,14 @@
 //! The `course` scenario in lockstep, as `bench run scenarios/course.toml` runs it (both
 //! cameras, the IMU at 500 Hz, the vehicle and the ground station started by the bench),
-//! without recording: the real-time factor from the bench's summary and the peak memory
-//! of the three binaries. Optionally at another camera rate and cut short.
+//! without recording: the real-time factor from the bench's summary, and the peak memory
+//! and CPU time of the three binaries. Optionally at another camera rate and cut short.
 
 use std::path::Path;
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
-use super::memory::{MemorySampler, PeakMemory};
+use super::usage::{CpuTime, PeakMemory, UsageSampler};
 
 /// One lockstep run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -25,6 +25,23 @@ pub struct LockstepRun {
     pub passed: bool,
     /// Peak resident set of each binary, KiB.
     pub peak_memory_kib: PeakMemory,
+    /// CPU time (user + system) of each binary, s (absent from older measurements).
+    #[serde(default)]
+    pub cpu_s: CpuTime,
+}
+
+impl LockstepRun {
+    /// CPU time of the three binaries per simulated second, ms.
+    pub fn cpu_ms_per_sim_s(&self) -> Option<f64> {
+        let total: f64 = self.cpu_s.values().sum();
+        (total > 0.0 && self.sim_time_s > 0.0).then(|| 1e3 * total / self.sim_time_s)
+    }
+
+    /// The real-time factor the CPU time allows on `cores` cores, were the run perfectly
+    /// parallel: simulated seconds per second of `cores` CPUs.
+    pub fn cpu_bound(&self, cores: usize) -> Option<f64> {
+        self.cpu_ms_per_sim_s().map(|ms| cores as f64 * 1e3 / ms)
+    }
 }
 
 /// The course's text with `[cameras] rate_hz` set and, when given, a shorter duration.
@@ -67,9 +84,9 @@ pub fn run(
         .arg(&out)
         .spawn()
         .context("starting the bench")?;
-    let sampler = MemorySampler::start(child.id());
+    let sampler = UsageSampler::start(child.id());
     let status = child.wait()?;
-    let peak_memory_kib = sampler.finish();
+    let usage = sampler.finish();
     let summary_path =
         bench::scenario::runner::run_dir(&out, "course", "default", 1).join("summary.json");
     let text = std::fs::read_to_string(&summary_path).with_context(|| {
@@ -91,7 +108,8 @@ pub fn run(
         wall_time_s: number("wall_time_s")?,
         real_time_factor: number("real_time_factor")?,
         passed: status.success(),
-        peak_memory_kib,
+        peak_memory_kib: usage.peak_memory_kib,
+        cpu_s: usage.cpu_s,
     })
 }
 
@@ -110,5 +128,28 @@ mod tests {
         assert_eq!(table["duration_s"].as_float(), Some(20.0));
         assert_eq!(table["cameras"]["rate_hz"].as_float(), Some(60.0));
         assert_eq!(table["world"]["seed"].as_integer(), Some(7));
+    }
+
+    #[test]
+    fn the_cpu_figures_come_from_the_binaries_cpu_time() {
+        let run = LockstepRun {
+            camera_rate_hz: 30.0,
+            sim_time_s: 100.0,
+            wall_time_s: 25.0,
+            real_time_factor: 4.0,
+            passed: true,
+            peak_memory_kib: PeakMemory::new(),
+            cpu_s: [("bench", 12.0), ("groundstation", 10.0), ("vehicle", 3.0)]
+                .into_iter()
+                .map(|(n, s)| (n.to_owned(), s))
+                .collect(),
+        };
+        assert_eq!(run.cpu_ms_per_sim_s(), Some(250.0));
+        assert_eq!(run.cpu_bound(2), Some(8.0));
+        let unmeasured = LockstepRun {
+            cpu_s: CpuTime::new(),
+            ..run
+        };
+        assert_eq!(unmeasured.cpu_bound(2), None);
     }
 }

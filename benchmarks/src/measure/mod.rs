@@ -2,7 +2,7 @@
 //! outside (their summaries, the bus, the link's keys, `/proc`).
 //!
 //! - [`lockstep`]: the `course` scenario in lockstep: real-time factor, and against the
-//!   camera rate; the peak memory of each binary on the way ([`memory`]).
+//!   camera rate; the peak memory and CPU time of each binary on the way ([`usage`]).
 //! - [`imu_jitter`]: a real-time bench's IMU at 1 kHz on the mcast bus: period jitter and
 //!   lost samples.
 //! - [`link_path`]: the link path's own latency (a camera frame delivered to the ground
@@ -16,7 +16,7 @@ pub mod imu_jitter;
 pub mod link_path;
 pub mod lockstep;
 pub mod machine;
-pub mod memory;
+pub mod usage;
 
 use std::path::PathBuf;
 use std::process::Command;
