@@ -23,6 +23,7 @@
 //!   CAN traffic raw and decoded, the truth, and Foxglove's views of them.
 //! - [`report`]: a run's report from its recording: Markdown, SVG plots and JSON.
 //! - [`wall_timer`]: the real-time pacing's deadline timer (µs, not tokio's 1 ms wheel).
+//! - [`wall_profile`]: where a run's wall time goes, for its summary.
 //! - [`sweep`]: `bench sweep`, scenarios over a grid of link settings and seeds, run in
 //!   parallel, summed up in a CSV, a table, plots and the safe envelope.
 
@@ -41,5 +42,6 @@ pub mod sensors;
 pub mod sequence;
 pub mod simulation;
 pub mod sweep;
+pub mod wall_profile;
 pub mod wall_timer;
 pub mod worlds;

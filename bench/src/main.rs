@@ -481,6 +481,10 @@ async fn run_command(args: RunArgs) -> Result<()> {
         position_m = ?summary.final_truth.position_m,
         "bench finished"
     );
+    tracing::info!(
+        profile = %serde_json::to_string(&summary.wall_profile)?,
+        "where the wall time went, s"
+    );
     if let Some(stats) = &summary.link {
         tracing::info!(link = %serde_json::to_string(stats)?, "link counters");
     }

@@ -30,6 +30,7 @@ use crate::link::LinkStats;
 use crate::link_io::{LinkIo, LinkIoError};
 use crate::recorder::{RecordingSummary, RunRecorder};
 use crate::simulation::{Simulation, SimulationError};
+use crate::wall_profile::WallProfile;
 use crate::wall_timer::WallTimer;
 
 /// Lockstep: while the bench waits for the link, a NodeStatus this often (wall clock).
@@ -158,6 +159,8 @@ pub struct RunSummary {
     pub link: Option<LinkStats>,
     /// When the ground station left the link, s of simulation time.
     pub gcs_left_at_s: Option<f64>,
+    /// Where the wall time went.
+    pub wall_profile: WallProfile,
     /// The recording, when one was made (filled in by its owner once finished).
     pub recording: Option<RecordingSummary>,
     /// Why the recording failed, when it did (the run went on without it).
@@ -355,6 +358,7 @@ pub async fn run(
 
     let mut captures = 0u64;
     let mut gcs_left_at_s = None;
+    let mut profile = WallProfile::default();
 
     while !interrupted && sim.now() < end {
         let t = sim.now();
@@ -368,28 +372,34 @@ pub async fn run(
             }
             link.apply_schedule(t);
         }
-        if let (Some(link), Some(rig)) = (link.as_mut(), rig.as_mut())
-            && capture(
+        if let (Some(link), Some(rig)) = (link.as_mut(), rig.as_mut()) {
+            let since = std::time::Instant::now();
+            let captured = capture(
                 rig,
                 &sim.truth(),
                 link,
                 frame_truth,
                 recorder.as_deref_mut(),
             )
-            .await?
-        {
-            captures += 1;
+            .await?;
+            WallProfile::add(&mut profile.render_s, since);
+            captures += u64::from(captured);
         }
         if let Some(link) = link.as_mut() {
             // Deliver what is due; in lockstep, wait for each side to take it in and for what
             // it sends back, which may itself be due now.
+            let profile = &mut profile;
             let step = async {
                 loop {
+                    let since = std::time::Instant::now();
                     link.drain(t);
                     let marked = link.deliver(t).await?;
+                    WallProfile::add(&mut profile.link_deliver_s, since);
                     if lockstep {
                         for side in marked {
+                            let since = std::time::Instant::now();
                             link.wait_answer(side, t, options.answer_timeout).await?;
+                            WallProfile::add(profile.answers(side), since);
                         }
                         link.drain(t);
                     } else {
@@ -418,7 +428,10 @@ pub async fn run(
                 break;
             }
         }
+        let since = std::time::Instant::now();
         let sample = sim.sample();
+        WallProfile::add(&mut profile.physics_s, since);
+        let since = std::time::Instant::now();
         if t >= next_status {
             node.publish(Priority::LOWEST, &status_at(t)).await?;
             next_status = t + Duration::from_secs(1);
@@ -487,16 +500,20 @@ pub async fn run(
             }
             _ = &mut shutdown => { interrupted = true; }
         }
+        WallProfile::add(&mut profile.vehicle_can_s, since);
         if interrupted {
             break;
         }
         if let (Some(link), true) = (link.as_mut(), lockstep) {
             // Everything the vehicle published in this step is in before time moves on.
+            let since = std::time::Instant::now();
             tokio::select! {
                 r = link.wait_received(Side::Vehicle, vehicle_link_sent, t, options.answer_timeout) => r?,
                 _ = &mut shutdown => { interrupted = true; break; }
             }
+            WallProfile::add(&mut profile.vehicle_link_s, since);
         }
+        let since = std::time::Instant::now();
 
         let now_truth = VehicleTruth {
             esc_commands: commands,
@@ -508,7 +525,11 @@ pub async fn run(
             recorder.record(|r| r.truth(&now_truth));
             record_step(recorder, t, &mut node, link.as_mut());
         }
-        for event in sim.advance(commands)? {
+        WallProfile::add(&mut profile.records_s, since);
+        let since = std::time::Instant::now();
+        let advanced = sim.advance(commands)?;
+        WallProfile::add(&mut profile.physics_s, since);
+        for event in advanced {
             let event = timed(sim.now(), event);
             tracing::info!(t = %event.t_us, kind = event.kind, speed_m_s = ?event.speed_m_s, "floor");
             if let Some(recorder) = recorder.as_deref_mut() {
@@ -560,6 +581,7 @@ pub async fn run(
         final_truth: sim.truth(),
         link: link_stats,
         gcs_left_at_s,
+        wall_profile: profile,
         recording: None,
         recording_error: None,
     })

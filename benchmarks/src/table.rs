@@ -294,6 +294,28 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
         "≥ 80 %",
         bound.map(|(factor, bound)| factor >= 0.8 * bound),
     );
+    let profiled = course.filter(|c| c.wall_time_s > 0.0 && !c.wall_profile.is_empty());
+    row(
+        "where the bench's wall time goes during `course` (share of the run)",
+        profiled.map_or("–".into(), |c| {
+            let mut slots: Vec<(&String, &f64)> = c.wall_profile.iter().collect();
+            slots.sort_by(|a, b| b.1.total_cmp(a.1));
+            let share = |s: f64| 100.0 * s / c.wall_time_s;
+            let mut each: Vec<String> = slots
+                .iter()
+                .map(|(name, s)| {
+                    let name = name.trim_end_matches("_s").replace('_', " ");
+                    format!("{name} {:.0} %", share(**s))
+                })
+                .collect();
+            let rest = c.wall_time_s - c.wall_profile.values().sum::<f64>();
+            each.push(format!("the rest {:.0} %", share(rest)));
+            each.join(", ")
+        }),
+        "–".into(),
+        "–",
+        None,
+    );
     let jitter = m.imu_jitter.as_ref();
     row(
         "real time: IMU period jitter at 1 kHz over mcast, p99 (lost samples)",
@@ -481,6 +503,14 @@ mod tests {
                 .into_iter()
                 .map(|(n, s)| (n.to_owned(), s))
                 .collect(),
+            wall_profile: [
+                ("render_s", 2.5),
+                ("gcs_answers_s", 10.0),
+                ("physics_s", 0.0),
+            ]
+            .into_iter()
+            .map(|(n, s)| (n.to_owned(), s))
+            .collect(),
         };
         let m = Measurements {
             course: Some(course),
@@ -504,5 +534,13 @@ mod tests {
             .unwrap();
         let expected = format!("({:.1}× of {:.1}×)", 4.0, 4.0 * cores as f64);
         assert!(bound.contains(&expected), "{bound}");
+        let wall = text
+            .lines()
+            .find(|l| l.contains("where the bench's wall time"))
+            .unwrap();
+        assert!(
+            wall.contains("gcs answers 40 %, render 10 %, physics 0 %, the rest 50 %"),
+            "{wall}"
+        );
     }
 }

@@ -3,6 +3,7 @@
 //! without recording: the real-time factor from the bench's summary, and the peak memory
 //! and CPU time of the three binaries. Optionally at another camera rate and cut short.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::Context;
@@ -28,6 +29,10 @@ pub struct LockstepRun {
     /// CPU time (user + system) of each binary, s (absent from older measurements).
     #[serde(default)]
     pub cpu_s: CpuTime,
+    /// Where the bench's wall time went, s by what it did or waited for (its summary's
+    /// `wall_profile`; absent from older measurements).
+    #[serde(default)]
+    pub wall_profile: BTreeMap<String, f64>,
 }
 
 impl LockstepRun {
@@ -110,6 +115,8 @@ pub fn run(
         passed: status.success(),
         peak_memory_kib: usage.peak_memory_kib,
         cpu_s: usage.cpu_s,
+        wall_profile: serde_json::from_value(summary["wall_profile"].clone())
+            .with_context(|| format!("{} has no wall_profile", summary_path.display()))?,
     })
 }
 
@@ -143,6 +150,7 @@ mod tests {
                 .into_iter()
                 .map(|(n, s)| (n.to_owned(), s))
                 .collect(),
+            wall_profile: BTreeMap::new(),
         };
         assert_eq!(run.cpu_ms_per_sim_s(), Some(250.0));
         assert_eq!(run.cpu_bound(2), Some(8.0));
