@@ -83,7 +83,14 @@ pub fn run(
     let mut child = super::command("bench", dir, "bench.log")?
         .arg("run")
         .arg(&scenario)
-        .args(["--no-record", "--can", &format!("mcast:{bus}")])
+        // One run: the figures are seed 1's, and the CPU time is the tree's over the run.
+        .args([
+            "--seeds",
+            "1",
+            "--no-record",
+            "--can",
+            &format!("mcast:{bus}"),
+        ])
         .args(["--zenoh-listen", &super::free_endpoint()?])
         .arg("--out")
         .arg(&out)
