@@ -421,13 +421,11 @@ impl Perception {
         }
     }
 
-    /// The depth of what `cam_d` sees at `t`: the altitude over the floor; unknown over a
-    /// raised surface and within `step_settle_s` after a step, m.
+    /// The depth of what `cam_d` sees at `t`: the altitude over the floor; unknown while
+    /// it may see another surface too ([`Self::other_depth_m`]: over a raised surface and
+    /// within `step_settle_s` after a step), m.
     fn down_depth_m(&self, t: SimTime) -> Option<f64> {
-        let settle = Duration::from_secs_f64(self.config.step_settle_s);
-        let settling = self.surface_step_at.is_some_and(|step| t < step + settle);
-        let raised = self.surface_m.abs() >= self.config.step_m;
-        self.altitude_m.filter(|_| !(settling || raised))
+        self.altitude_m.filter(|_| self.other_depth_m(t).is_none())
     }
 
     /// The depth of the surface other than the sonar's that `cam_d` may see at `t`
