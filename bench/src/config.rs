@@ -9,7 +9,7 @@ use protocol::config_file;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{CamerasConfig, World};
-use crate::dynamics::{CrashLimits, PlantConfig};
+use crate::dynamics::{CrashLimits, EscConfig, PlantConfig};
 use crate::link::{LinkChange, LinkConfig};
 use crate::sensors::{ImuConfig, RangeConfig};
 
@@ -39,6 +39,8 @@ pub struct BenchConfig {
     pub world: World,
     /// How far the airframe flown is from the vehicle's, `[plant]`.
     pub plant: PlantConfig,
+    /// The ESC chain's delay, `[esc]`.
+    pub esc: EscConfig,
 }
 
 impl Default for BenchConfig {
@@ -53,6 +55,7 @@ impl Default for BenchConfig {
             cameras: CamerasConfig::default(),
             world: World::open_floor(),
             plant: PlantConfig::default(),
+            esc: EscConfig::default(),
         }
     }
 }

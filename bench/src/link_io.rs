@@ -18,12 +18,15 @@ use protocol::SimTime;
 use protocol::link::bench::{Delivered, FrameTruth, LinkFate, Processed};
 use protocol::link::codec::{decode_json, encode_json, message_time};
 use protocol::link::diagnostics::DiagTopic;
+use protocol::link::lookahead::{AnswerWindow, WindowStats};
 use protocol::link::qos::declare_publisher;
 use protocol::link::{BenchTopic, Keys, LinkTopic, Side};
 use thiserror::Error;
 use tokio::time::Instant;
 
-use crate::link::{DropCause, LinkConfig, LinkEmulator, LinkSchedule, LinkStats, Submitted};
+use crate::link::{
+    Delivery, Direction, DropCause, LinkConfig, LinkEmulator, LinkSchedule, LinkStats, Submitted,
+};
 
 /// How often each side gets a batch marker when nothing is delivered to it.
 pub const MARKER_PERIOD: Duration = Duration::from_millis(100);
@@ -136,6 +139,14 @@ fn fate(t_sent: SimTime, topic: LinkTopic, bytes: usize, submitted: Submitted) -
     }
 }
 
+/// A batch for the ground station that waits behind the one outstanding (lookahead rule 1):
+/// its deliveries and its marker, published together.
+#[derive(Debug, Clone, PartialEq)]
+struct HeldBatch {
+    deliveries: Vec<Delivery>,
+    marker: Delivered,
+}
+
 type Subscriber =
     zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
@@ -160,7 +171,16 @@ pub struct LinkIo {
     unstamped: u64,
     answers: [Option<Processed>; 2],
     marked: [u64; 2],
-    incoming: Vec<(SimTime, LinkTopic, Vec<u8>)>,
+    /// What each side sent and is not yet submitted.
+    incoming: [Vec<(SimTime, LinkTopic, Vec<u8>)>; 2],
+    /// Lockstep: the ground station's batches between the bench and its answers; `None` in
+    /// real time, where nothing waits for an answer.
+    gcs_window: Option<AnswerWindow<HeldBatch>>,
+    /// Whether the bench runs ahead of the ground station's answers by the uplink's least
+    /// delay (lockstep), or waits for each at once (a serial bench).
+    lookahead: bool,
+    /// The latest time drained or delivered at.
+    clock: SimTime,
     alive_sub: Subscriber,
     alive: [bool; 2],
     seen: [bool; 2],
@@ -242,7 +262,10 @@ impl LinkIo {
             answers: [None, None],
             sent_before: [0, 0],
             marked: [0; 2],
-            incoming: Vec::new(),
+            incoming: [Vec::new(), Vec::new()],
+            gcs_window: None,
+            lookahead: true,
+            clock: SimTime::ZERO,
             alive_sub,
             alive: [false; 2],
             seen: [false; 2],
@@ -343,15 +366,16 @@ impl LinkIo {
                 now
             }
         };
-        self.incoming.push((t_sent, topic, payload));
+        self.incoming[index(sender)].push((t_sent, topic, payload));
     }
 
-    /// Submits what was taken in, in a fixed order (stamp, topic, bytes) rather than the
-    /// order zenoh delivered it in: topics of different priorities may overtake one another
-    /// on the way, and the emulator's draws go by submission order.
-    fn submit_incoming(&mut self) {
+    /// Submits what was taken in from `sender`, in a fixed order (stamp, topic, bytes) rather
+    /// than the order zenoh delivered it in: topics of different priorities may overtake one
+    /// another on the way, and the emulator's draws go by submission order. (The sides send
+    /// on different directions, whose draws are independent.)
+    fn submit_incoming(&mut self, sender: Side) {
         let order = |topic: &LinkTopic| LinkTopic::ALL.iter().position(|t| t == topic);
-        let mut incoming = std::mem::take(&mut self.incoming);
+        let mut incoming = std::mem::take(&mut self.incoming[index(sender)]);
         incoming.sort_by(|a, b| (a.0, order(&a.1), &a.2).cmp(&(b.0, order(&b.1), &b.2)));
         for (t_sent, topic, payload) in incoming {
             self.submit(t_sent, topic, payload);
@@ -370,21 +394,28 @@ impl LinkIo {
         self.frame_truth_pub.put(bytes).await.map_err(zenoh_error)
     }
 
-    /// Takes in every sample that has arrived, and any new configuration.
+    /// Takes in every sample that has arrived, and any new configuration. In lockstep the
+    /// ground station's samples are submitted with the answer that counts them (lookahead
+    /// rule 3), never a part of them.
     pub fn drain(&mut self, now: SimTime) {
+        self.clock = now;
         for sender in [Side::Vehicle, Side::Gcs] {
             while let Ok(Some(sample)) = self.tx[index(sender)].try_recv() {
                 self.take(sender, &sample, now);
             }
         }
-        self.submit_incoming();
+        self.submit_incoming(Side::Vehicle);
+        if self.gcs_window.is_none() {
+            self.submit_incoming(Side::Gcs);
+        }
         while let Ok(Some(sample)) = self.config.try_recv() {
             match decode_json::<LinkConfig>(&sample.payload().to_bytes())
                 .map_err(|e| e.to_string())
                 .and_then(|c| self.emulator.set_config(c).map_err(|e| e.to_string()))
             {
                 Ok(()) => {
-                    tracing::info!(config = ?self.emulator.config(), "link impairments changed")
+                    tracing::info!(config = ?self.emulator.config(), "link impairments changed");
+                    self.refresh_lookahead();
                 }
                 Err(error) => tracing::warn!(%error, "rejected a link configuration"),
             }
@@ -417,36 +448,57 @@ impl LinkIo {
                 .map_err(zenoh_error)?;
             self.take(sender, &sample, now);
         }
-        self.submit_incoming();
+        self.submit_incoming(sender);
         Ok(())
     }
 
     /// Publishes everything due at `now`, then a batch marker to each side that got
-    /// something or whose marker is due. Returns the sides that got a marker.
+    /// something or whose marker is due. Returns the sides that got a marker and whose
+    /// answer the caller awaits: in lockstep the ground station's batches go through its
+    /// window instead (held while one is outstanding; [`LinkIo::settle_to_deliver`]).
     pub async fn deliver(&mut self, now: SimTime) -> Result<Vec<Side>, LinkIoError> {
-        let due = self.emulator.pop_due(now);
+        let due = self.emulator.take_due(now, self.kept_in_flight());
         let mut got = [false; 2];
+        let mut to_gcs = Vec::new();
         for delivery in due {
             let receiver = delivery.topic.sender().other();
-            if let Some((_, publisher)) = self.rx.iter().find(|(t, _)| *t == delivery.topic) {
-                if let Some(records) = self.records.as_mut() {
-                    records.push(LinkRecord::Delivered {
-                        t: now,
-                        topic: delivery.topic,
-                        payload: delivery.payload.clone(),
-                    });
-                }
-                publisher.put(delivery.payload).await.map_err(zenoh_error)?;
-                self.delivered[index(receiver)] += 1;
-                got[index(receiver)] = true;
+            if !self.rx.iter().any(|(t, _)| *t == delivery.topic) {
+                continue;
+            }
+            self.delivered[index(receiver)] += 1;
+            got[index(receiver)] = true;
+            match receiver {
+                Side::Vehicle => self.put_rx(now, delivery).await?,
+                Side::Gcs => to_gcs.push(delivery),
             }
         }
         let mut marked = Vec::new();
         for side in [Side::Vehicle, Side::Gcs] {
             let i = index(side);
-            if got[i] || now >= self.next_marker[i] {
-                self.mark(side, now).await?;
-                marked.push(side);
+            if !(got[i] || now >= self.next_marker[i]) {
+                continue;
+            }
+            let marker = Delivered {
+                t_us: now,
+                delivered: self.delivered[i],
+            };
+            self.next_marker[i] = now + MARKER_PERIOD;
+            let batch = HeldBatch {
+                deliveries: match side {
+                    Side::Vehicle => Vec::new(),
+                    Side::Gcs => std::mem::take(&mut to_gcs),
+                },
+                marker,
+            };
+            let batch = match (side, self.gcs_window.as_mut()) {
+                (Side::Gcs, Some(window)) => window.offer(now, batch),
+                _ => {
+                    marked.push(side);
+                    Some(batch)
+                }
+            };
+            if let Some(batch) = batch {
+                self.publish_batch(side, batch).await?;
             }
         }
         if now >= self.next_stats {
@@ -461,24 +513,225 @@ impl LinkIo {
         Ok(marked)
     }
 
-    async fn mark(&mut self, side: Side, now: SimTime) -> Result<(), LinkIoError> {
-        let i = index(side);
-        let marker = Delivered {
-            t_us: now,
-            delivered: self.delivered[i],
-        };
-        self.delivered_pub[i]
+    /// Publishes a delivery due at `t` to its receiver, and keeps it for the recording (a
+    /// delivery is recorded when it is published: a batch held for a ground station that
+    /// leaves meanwhile never is).
+    /// The emulator counts it as delivered then, too: a batch held for a ground station
+    /// that leaves meanwhile is neither (its messages stay in flight, as at a run's end).
+    async fn put_rx(&mut self, t: SimTime, delivery: Delivery) -> Result<(), LinkIoError> {
+        self.emulator.count_delivered(&delivery);
+        let Delivery { topic, payload, .. } = delivery;
+        if let Some(records) = self.records.as_mut() {
+            records.push(LinkRecord::Delivered {
+                t,
+                topic,
+                payload: payload.clone(),
+            });
+        }
+        if let Some((_, publisher)) = self.rx.iter().find(|(t, _)| *t == topic) {
+            publisher.put(payload).await.map_err(zenoh_error)?;
+        }
+        Ok(())
+    }
+
+    /// Publishes a batch to `side`: its deliveries, then its marker.
+    async fn publish_batch(&mut self, side: Side, batch: HeldBatch) -> Result<(), LinkIoError> {
+        for delivery in batch.deliveries {
+            self.put_rx(batch.marker.t_us, delivery).await?;
+        }
+        self.publish_marker(side, batch.marker).await
+    }
+
+    async fn publish_marker(&mut self, side: Side, marker: Delivered) -> Result<(), LinkIoError> {
+        self.delivered_pub[index(side)]
             .put(encode_json(&marker).map_err(zenoh_error)?)
             .await
             .map_err(zenoh_error)?;
-        self.marked[i] = self.delivered[i];
-        self.next_marker[i] = now + MARKER_PERIOD;
+        self.marked[index(side)] = marker.delivered;
         Ok(())
+    }
+
+    async fn mark(&mut self, side: Side, now: SimTime) -> Result<(), LinkIoError> {
+        let marker = Delivered {
+            t_us: now,
+            delivered: self.delivered[index(side)],
+        };
+        self.next_marker[index(side)] = now + MARKER_PERIOD;
+        self.publish_marker(side, marker).await
+    }
+
+    /// The least delay of the uplink, now and in every scheduled change: nothing the
+    /// ground station sends in answer to the batch at t arrives before t + that.
+    fn uplink_least_delay(&self) -> Duration {
+        self.schedule
+            .uplinks()
+            .chain(std::iter::once(self.emulator.config().uplink))
+            .map(|uplink| uplink.least_delay())
+            .min()
+            .unwrap_or(Duration::ZERO)
+    }
+
+    fn refresh_lookahead(&mut self) {
+        let least_delay = self.uplink_least_delay();
+        if let Some(window) = self.gcs_window.as_mut() {
+            window.set_least_delay(least_delay);
+        }
+    }
+
+    /// Runs ahead of the ground station's answers by the uplink's least delay (the default),
+    /// or, with `false`, waits for each answer at once; lockstep only.
+    pub fn with_lookahead(mut self, lookahead: bool) -> Self {
+        self.lookahead = lookahead;
+        self
+    }
+
+    /// Lockstep: takes in the ground station's answers and samples that have arrived, and
+    /// completes what it can (rules 1 and 3, [`LinkIo::complete_gcs`]). Never waits.
+    async fn pump_gcs(&mut self, now: SimTime) -> Result<(), LinkIoError> {
+        while let Ok(Some(sample)) = self.processed.try_recv() {
+            self.take_answer(&sample);
+        }
+        while let Ok(Some(sample)) = self.tx[index(Side::Gcs)].try_recv() {
+            self.take(Side::Gcs, &sample, now);
+        }
+        while let Some(batch) = self.complete_gcs() {
+            self.publish_batch(Side::Gcs, batch).await?;
+        }
+        while let Ok(Some(sample)) = self.alive_sub.try_recv() {
+            self.take_liveliness(&sample);
+        }
+        // A side that is not on the link is not waited for (it is again once it is back).
+        if let (Some(window), false) = (self.gcs_window.as_mut(), self.alive[index(Side::Gcs)]) {
+            window.abandon();
+        }
+        Ok(())
+    }
+
+    /// Lockstep: once the outstanding batch's answer is complete (the answer and the samples
+    /// it counts), submits those samples and hands back the next held batch to publish.
+    fn complete_gcs(&mut self) -> Option<HeldBatch> {
+        let gcs = index(Side::Gcs);
+        let window = self.gcs_window.as_mut()?;
+        let t = window.outstanding()?;
+        let marked = self.marked[gcs];
+        let answer = self.answers[gcs]
+            .filter(|a| a.t_us >= t && a.delivered >= marked)
+            .filter(|a| self.received[gcs] >= self.sent_before[gcs] + a.sent)?;
+        let next = window.answered(answer.leaving);
+        self.submit_incoming(Side::Gcs);
+        next.map(|(_, batch)| batch)
+    }
+
+    /// Lockstep: keeps the ground station busy and waits, while `needed` says an answer is,
+    /// for its answers (a side that has left is not waited for).
+    async fn settle_gcs(
+        &mut self,
+        now: SimTime,
+        timeout: Duration,
+        needed: impl Fn(&AnswerWindow<HeldBatch>) -> bool,
+    ) -> Result<(), LinkIoError> {
+        let deadline = Instant::now() + timeout;
+        let gcs = index(Side::Gcs);
+        loop {
+            self.pump_gcs(now).await?;
+            if !self.gcs_window.as_ref().is_some_and(&needed) {
+                return Ok(());
+            }
+            let (side, hint) = describe(Side::Gcs);
+            let late = || LinkIoError::NoAnswer {
+                side,
+                t: now,
+                timeout,
+                hint,
+            };
+            tokio::select! {
+                sample = tokio::time::timeout_at(deadline, self.processed.recv_async()) => {
+                    let sample = sample.map_err(|_| late())?.map_err(zenoh_error)?;
+                    self.take_answer(&sample);
+                }
+                sample = tokio::time::timeout_at(deadline, self.tx[gcs].recv_async()) => {
+                    let sample = sample.map_err(|_| late())?.map_err(zenoh_error)?;
+                    self.take(Side::Gcs, &sample, now);
+                }
+                sample = self.alive_sub.recv_async() => {
+                    let sample = sample.map_err(zenoh_error)?;
+                    self.take_liveliness(&sample);
+                }
+            }
+        }
+    }
+
+    /// Lockstep, before delivering at `now`: every answer that may cause a delivery by `now`
+    /// is in (lookahead rule 2); the others may still be on their way.
+    pub async fn settle_to_deliver(
+        &mut self,
+        now: SimTime,
+        timeout: Duration,
+    ) -> Result<(), LinkIoError> {
+        self.settle_gcs(now, timeout, |w| w.needed_to_deliver(now))
+            .await
+    }
+
+    /// Lockstep, before the step at `now`: every answer to a batch at t with t + lookahead
+    /// < `now` is in (rule 2), and, when the link's schedule changes at `now`, every answer
+    /// to a batch before it (rule 5).
+    pub async fn settle_to_step(
+        &mut self,
+        now: SimTime,
+        timeout: Duration,
+    ) -> Result<(), LinkIoError> {
+        let change = self.schedule.next_at().filter(|at| *at <= now);
+        self.settle_gcs(now, timeout, |w| {
+            w.needed_to_step(now) || change.is_some_and(|at| w.needed_before_change(at))
+        })
+        .await?;
+        if let Some(window) = self.gcs_window.as_mut() {
+            window.stepped(now);
+        }
+        Ok(())
+    }
+
+    /// Lockstep, at the end of the run: every batch is answered, as a serial bench would
+    /// have it (held ones are published first).
+    pub async fn settle_all(&mut self, now: SimTime, timeout: Duration) -> Result<(), LinkIoError> {
+        self.settle_gcs(now, timeout, |w| w.outstanding().is_some())
+            .await
+    }
+
+    /// Lockstep: how often and how far the bench ran ahead of the ground station.
+    pub fn lookahead_stats(&self) -> Option<WindowStats> {
+        self.gcs_window.as_ref().map(AnswerWindow::stats)
+    }
+
+    /// Whether the run ends before the step at `now` because the ground station is done:
+    /// it said it leaves (in lockstep the run ends at the first step after its last batch
+    /// and the lookahead, rule 4, whenever its process exits meanwhile; in real time at
+    /// once), or it left the link without saying so (killed).
+    pub fn gcs_done(&mut self, now: SimTime) -> bool {
+        let said = match &self.gcs_window {
+            Some(window) => window.left_after().map(|_| window.ends_run(now)),
+            None => self.answers[index(Side::Gcs)]
+                .is_some_and(|a| a.leaving)
+                .then_some(true),
+        };
+        said.unwrap_or_else(|| self.has_left(Side::Gcs))
     }
 
     /// Whether a delivery is due at or before `now` (new samples may have been submitted).
     pub fn due(&self, now: SimTime) -> bool {
-        self.emulator.next_delivery().is_some_and(|t| t <= now)
+        self.emulator
+            .next_delivery_but(self.kept_in_flight())
+            .is_some_and(|t| t <= now)
+    }
+
+    /// Lockstep: the direction whose deliveries stay in flight because their receiver has
+    /// said it leaves (the ground station, while the run goes on to its end, rule 4), as
+    /// when a run ends.
+    fn kept_in_flight(&self) -> Option<Direction> {
+        self.gcs_window
+            .as_ref()
+            .and_then(AnswerWindow::left_after)
+            .map(|_| Direction::Downlink)
     }
 
     fn take_answer(&mut self, sample: &zenoh::sample::Sample) {
@@ -504,6 +757,9 @@ impl LinkIo {
                         tracing::info!("the {name} is on the link");
                     } else {
                         tracing::warn!("the {name} left the link; going on without it");
+                        if side == Side::Gcs {
+                            self.last_of_gcs();
+                        }
                         // A process started in its place counts what it sends from zero
                         // (what the old one sent may still be queued: counted, not awaited).
                         self.sent_before[index(side)] = self.received[index(side)];
@@ -513,6 +769,23 @@ impl LinkIo {
                 self.alive[index(side)] = alive;
                 self.seen[index(side)] |= alive;
             }
+        }
+    }
+
+    /// The ground station has left: what it sent before (its last answer, saying it leaves,
+    /// and the samples it counts) is here by now, and is taken in before its counts are
+    /// reset; nothing more is awaited from it.
+    fn last_of_gcs(&mut self) {
+        while let Ok(Some(sample)) = self.processed.try_recv() {
+            self.take_answer(&sample);
+        }
+        while let Ok(Some(sample)) = self.tx[index(Side::Gcs)].try_recv() {
+            self.take(Side::Gcs, &sample, self.clock);
+        }
+        // A batch held behind is not sent: nobody would answer it.
+        while self.complete_gcs().is_some() {}
+        if let Some(window) = self.gcs_window.as_mut() {
+            window.abandon();
         }
     }
 
@@ -529,11 +802,6 @@ impl LinkIo {
         while let Ok(Some(sample)) = self.alive_sub.try_recv() {
             self.take_liveliness(&sample);
         }
-    }
-
-    /// Whether `side` said in its last answer that it leaves after that batch.
-    pub fn is_leaving(&self, side: Side) -> bool {
-        self.answers[index(side)].is_some_and(|a| a.leaving)
     }
 
     /// Whether `side` was on the link and has left it (its liveliness token is gone).
@@ -624,6 +892,12 @@ impl LinkIo {
                     .await?;
             }
         }
+        let window = AnswerWindow::new(self.uplink_least_delay(), self.lookahead);
+        tracing::info!(
+            lookahead_ms = window.lookahead().as_secs_f64() * 1e3,
+            "lockstep: the bench runs ahead of the ground station's answers by this much (the uplink's least delay)"
+        );
+        self.gcs_window = Some(window);
         Ok(())
     }
 

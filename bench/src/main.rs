@@ -215,6 +215,11 @@ struct RunArgs {
     /// Lockstep: how long to wait for a side's answer to a link batch, s
     #[arg(long, default_value_t = 5.0, value_parser = parse_seconds)]
     answer_timeout: f64,
+    /// Lockstep: wait for each of the ground station's answers at once, as a strictly serial
+    /// bench would, instead of running ahead of them by the uplink's least delay (the same
+    /// run bit for bit, slower; for comparison)
+    #[arg(long)]
+    no_lookahead: bool,
     #[command(flatten)]
     zenoh: SessionArgs,
 }
@@ -306,6 +311,7 @@ async fn scenario_command(args: &RunArgs, path: &std::path::Path) -> Result<()> 
         seeds: args.seeds.clone(),
         progress: std::io::stderr().is_terminal(),
         answer_timeout: Duration::from_secs_f64(args.answer_timeout),
+        lookahead: !args.no_lookahead,
         record: !args.no_record,
     };
     tracing::info!(scenario = %scenario.name, description = %scenario.description, "scenario starting");
@@ -392,7 +398,8 @@ async fn run_command(args: RunArgs) -> Result<()> {
             Some(
                 LinkIo::open(session, Keys::new(&args.vehicle_name)?, emulator)
                     .await?
-                    .with_schedule(schedule),
+                    .with_schedule(schedule)
+                    .with_lookahead(!args.no_lookahead),
             )
         }
     };
@@ -416,6 +423,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
         progress: std::io::stderr().is_terminal(),
         answer_timeout: Duration::from_secs_f64(args.answer_timeout),
         end_when_gcs_leaves: false,
+        actuation_delay_samples: config.esc.actuation_delay_samples,
     };
     let mut truth = record_file(args.truth.as_deref())?;
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");

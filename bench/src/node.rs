@@ -2,13 +2,19 @@
 //! sample (RawIMU, range Measurement at its rate, esc.Status at 10 Hz, NodeStatus at 1 Hz),
 //! takes the vehicle's ESC commands, paces simulation time, and writes the truth.
 //!
-//! Both modes run the same loop. At sample k (time t_k) the bench publishes the range
-//! reading (when due) and the IMU sample, then collects what the vehicle sends: in
-//! **lockstep** until the vehicle's ESC command for sample k arrives (no answer within the
-//! reply timeout is an error, not a hang); in **real time** until the wall clock reaches
-//! t_{k+1}. The last command received is held over [t_k, t_{k+1}). While a lockstep bench
-//! waits for the link's answers it sends its NodeStatus every 100 ms of wall time, which the
-//! vehicle's IMU watchdog takes as a sign of life.
+//! Both modes run the same loop. At sample k (time t_k) the bench renders the cameras when a
+//! capture is due, delivers what the link has due, publishes the range reading (when due) and
+//! the IMU sample, then collects what the vehicle sends: in **lockstep** its answer to a
+//! sample (the ESC command, and the link samples its LockstepSync counts; no answer within
+//! the reply timeout is an error, not a hang); in **real time** whatever comes until the wall
+//! clock reaches t_{k+1}. The command answering sample k drives the rotors from sample
+//! k + d on, d the ESC chain's delay ([`ActuationDelay`], default 1), and is held until the
+//! next. With d ≥ 1 a lockstep bench awaits the answer to sample k at the next step, after it
+//! has integrated to t_{k+1} and rendered there: the vehicle computes meanwhile. The ground
+//! station's answers are awaited only as far as the link's lookahead requires
+//! ([`LinkIo::settle_to_step`]). While a lockstep bench waits for the link's answers it sends
+//! its NodeStatus every 100 ms of wall time, which the vehicle's IMU watchdog takes as a sign
+//! of life.
 
 use std::io::Write;
 use std::time::Duration;
@@ -19,13 +25,14 @@ use protocol::can::AnyBus;
 use protocol::dronecan::msg::NodeStatus;
 use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority, Received};
 use protocol::link::bench::VehicleTruth;
+use protocol::link::lookahead::WindowStats;
 use protocol::link::{LinkTopic, Side};
 use serde::Serialize;
 use thiserror::Error;
 use tokio::time::Instant;
 
 use crate::camera::{CameraError, CameraRig};
-use crate::dynamics::GroundEvent;
+use crate::dynamics::{ActuationDelay, GroundEvent};
 use crate::link::LinkStats;
 use crate::link_io::{LinkIo, LinkIoError};
 use crate::recorder::{RecordingSummary, RunRecorder};
@@ -74,6 +81,9 @@ pub struct RunOptions {
     pub answer_timeout: Duration,
     /// End the run when the ground station leaves the link (its script is done).
     pub end_when_gcs_leaves: bool,
+    /// The ESC chain's delay: the command answering IMU sample k drives the rotors from
+    /// sample k + this on ([`ActuationDelay`]).
+    pub actuation_delay_samples: u32,
 }
 
 /// A run that could not go on.
@@ -157,6 +167,9 @@ pub struct RunSummary {
     pub final_truth: VehicleTruth,
     /// The link emulator's counters, when it ran.
     pub link: Option<LinkStats>,
+    /// Lockstep with the link: how often and how far the bench ran ahead of the ground
+    /// station's answers.
+    pub lookahead: Option<WindowStats>,
     /// When the ground station left the link, s of simulation time.
     pub gcs_left_at_s: Option<f64>,
     /// Where the wall time went.
@@ -255,6 +268,74 @@ async fn capture(
     Ok(true)
 }
 
+/// Lockstep: the vehicle's answer to the IMU sample at `t` (`timeouts`: the sample's time,
+/// the bound on the ESC command and on the link samples): its ESC command (preceded by its
+/// LockstepSync when it published on the link, whose count goes to `link_sent`), then those
+/// link samples, so that everything the vehicle published in answer is in before time moves
+/// on.
+async fn vehicle_answer(
+    node: &mut CanNode<AnyBus>,
+    link: Option<&mut LinkIo>,
+    vehicle: NodeId,
+    (t, reply_timeout, answer_timeout): (SimTime, Duration, Duration),
+    link_sent: &mut u64,
+    profile: &mut WallProfile,
+) -> Result<[i16; 4], RunError> {
+    let since = std::time::Instant::now();
+    let answer = async {
+        loop {
+            let received = node.receive().await?;
+            if let Some(sent) = link_sent_from(&received, vehicle) {
+                *link_sent = sent;
+            }
+            if let Some(c) = command_from(&received, vehicle) {
+                return Ok::<_, NodeError>(c);
+            }
+        }
+    };
+    let command = tokio::time::timeout(reply_timeout, answer)
+        .await
+        .map_err(|_| RunError::NoReply {
+            node: vehicle,
+            t,
+            timeout: reply_timeout,
+        })??;
+    WallProfile::add(&mut profile.vehicle_can_s, since);
+    if let Some(link) = link {
+        let since = std::time::Instant::now();
+        link.wait_received(Side::Vehicle, *link_sent, t, answer_timeout)
+            .await?;
+        WallProfile::add(&mut profile.vehicle_link_s, since);
+    }
+    Ok(command)
+}
+
+/// Runs `work` while the bench sends its NodeStatus every [`LOCKSTEP_KEEPALIVE`] of wall
+/// time, so that the vehicle's IMU watchdog (wall clock) does not take a wait for the link
+/// for a dead bench; `None` when `shutdown` comes first.
+async fn keeping_alive<T, E>(
+    node: &mut CanNode<AnyBus>,
+    t: SimTime,
+    mut shutdown: std::pin::Pin<&mut impl std::future::Future<Output = ()>>,
+    work: impl std::future::Future<Output = Result<T, E>>,
+) -> Result<Option<T>, RunError>
+where
+    RunError: From<E>,
+{
+    tokio::pin!(work);
+    let mut keepalive =
+        tokio::time::interval_at(Instant::now() + LOCKSTEP_KEEPALIVE, LOCKSTEP_KEEPALIVE);
+    loop {
+        tokio::select! {
+            r = &mut work => return Ok(Some(r?)),
+            _ = keepalive.tick() => {
+                node.publish(Priority::LOWEST, &status_at(t)).await?;
+            }
+            _ = &mut shutdown => return Ok(None),
+        }
+    }
+}
+
 /// What one step adds to the recording: the CAN frames and what the link saw.
 fn record_step(
     recorder: &mut RunRecorder,
@@ -347,7 +428,7 @@ pub async fn run(
     };
     let wall_start = Instant::now();
     let wall_timer = WallTimer::new().map_err(RunError::Timer)?;
-    let mut commands = [0i16; 4];
+    let mut esc = ActuationDelay::new(options.actuation_delay_samples);
     let mut events = Vec::new();
     let mut imu_samples = 0u64;
     let mut applied = 0u64;
@@ -355,6 +436,9 @@ pub async fn run(
     let mut next_esc_status = SimTime::ZERO;
     let mut vehicle_link_sent = 0u64;
     let lockstep = matches!(options.pacing, Pacing::Lockstep { .. });
+    // Lockstep with an actuation delay: the answer to sample k is awaited at the next step,
+    // after the bench has integrated and rendered.
+    let pipelined = lockstep && esc.delay_samples() >= 1;
 
     let mut captures = 0u64;
     let mut gcs_left_at_s = None;
@@ -362,10 +446,18 @@ pub async fn run(
 
     while !interrupted && sim.now() < end {
         let t = sim.now();
-        if let Some(link) = link.as_mut() {
-            if options.end_when_gcs_leaves
-                && (link.is_leaving(Side::Gcs) || link.has_left(Side::Gcs))
+        if let (Some(link), true) = (link.as_mut(), lockstep) {
+            let settle = link.settle_to_step(t, options.answer_timeout);
+            if keeping_alive(&mut node, t, shutdown.as_mut(), settle)
+                .await?
+                .is_none()
             {
+                interrupted = true;
+                break;
+            }
+        }
+        if let Some(link) = link.as_mut() {
+            if options.end_when_gcs_leaves && link.gcs_done(t) {
                 tracing::info!(%t, "the ground station has left: the run ends");
                 gcs_left_at_s = Some(t.as_secs_f64());
                 break;
@@ -385,9 +477,32 @@ pub async fn run(
             WallProfile::add(&mut profile.render_s, since);
             captures += u64::from(captured);
         }
+        if let (Pacing::Lockstep { reply_timeout }, true, Some(k)) =
+            (options.pacing, pipelined, imu_samples.checked_sub(1))
+        {
+            // The vehicle's answer to the last sample, computed while the bench integrated
+            // and rendered; it drives the rotors from the next sample on.
+            let t_k = t - Duration::from_micros(sim.imu_period_us());
+            let answer = vehicle_answer(
+                &mut node,
+                link.as_mut(),
+                vehicle,
+                (t_k, reply_timeout, options.answer_timeout),
+                &mut vehicle_link_sent,
+                &mut profile,
+            );
+            tokio::select! {
+                c = answer => {
+                    esc.push(k, c?);
+                    applied += 1;
+                }
+                _ = &mut shutdown => { interrupted = true; break; }
+            }
+        }
         if let Some(link) = link.as_mut() {
-            // Deliver what is due; in lockstep, wait for each side to take it in and for what
-            // it sends back, which may itself be due now.
+            // Deliver what is due; in lockstep, wait for the vehicle to take it in and for
+            // what it sends back, and for the ground station's answers that may cause a
+            // delivery now (which may itself be due now).
             let profile = &mut profile;
             let step = async {
                 loop {
@@ -401,6 +516,9 @@ pub async fn run(
                             link.wait_answer(side, t, options.answer_timeout).await?;
                             WallProfile::add(profile.answers(side), since);
                         }
+                        let since = std::time::Instant::now();
+                        link.settle_to_deliver(t, options.answer_timeout).await?;
+                        WallProfile::add(profile.answers(Side::Gcs), since);
                         link.drain(t);
                     } else {
                         link.take_answers();
@@ -410,21 +528,11 @@ pub async fn run(
                     }
                 }
             };
-            // Holding time, the bench says it is alive so that the vehicle's IMU watchdog
-            // (wall clock) does not take the wait for a dead bench.
-            tokio::pin!(step);
-            let mut keepalive =
-                tokio::time::interval_at(Instant::now() + LOCKSTEP_KEEPALIVE, LOCKSTEP_KEEPALIVE);
-            loop {
-                tokio::select! {
-                    r = &mut step => { r?; break; }
-                    _ = keepalive.tick() => {
-                        node.publish(Priority::LOWEST, &status_at(t)).await?;
-                    }
-                    _ = &mut shutdown => { interrupted = true; break; }
-                }
-            }
-            if interrupted {
+            if keeping_alive(&mut node, t, shutdown.as_mut(), step)
+                .await?
+                .is_none()
+            {
+                interrupted = true;
                 break;
             }
         }
@@ -446,40 +554,38 @@ pub async fn run(
             node.publish(Priority::MEDIUM, range).await?;
         }
         node.publish(Priority::HIGH, &sample.imu).await?;
+        let k = imu_samples;
         imu_samples += 1;
 
-        let next = t + Duration::from_micros(sim.imu_period_us());
-        let collect = async {
-            match options.pacing {
-                Pacing::Lockstep { reply_timeout } => {
-                    let answer = async {
-                        loop {
-                            let received = node.receive().await?;
-                            if let Some(sent) = link_sent_from(&received, vehicle) {
-                                vehicle_link_sent = sent;
-                            }
-                            if let Some(c) = command_from(&received, vehicle) {
-                                return Ok::<_, NodeError>(c);
-                            }
-                        }
-                    };
-                    match tokio::time::timeout(reply_timeout, answer).await {
-                        Ok(c) => Ok(Some(c?)),
-                        Err(_) => Err(RunError::NoReply {
-                            node: vehicle,
-                            t,
-                            timeout: reply_timeout,
-                        }),
+        match options.pacing {
+            Pacing::Lockstep { reply_timeout } if !pipelined => {
+                let answer = vehicle_answer(
+                    &mut node,
+                    link.as_mut(),
+                    vehicle,
+                    (t, reply_timeout, options.answer_timeout),
+                    &mut vehicle_link_sent,
+                    &mut profile,
+                );
+                tokio::select! {
+                    c = answer => {
+                        esc.push(k, c?);
+                        applied += 1;
                     }
+                    _ = &mut shutdown => { interrupted = true; break; }
                 }
-                Pacing::RealTime => {
-                    let deadline = wall_start + Duration::from_micros(next.as_micros());
+            }
+            Pacing::Lockstep { .. } => {}
+            Pacing::RealTime => {
+                let next = t + Duration::from_micros(sim.imu_period_us());
+                let deadline = wall_start + Duration::from_micros(next.as_micros());
+                let collect = async {
                     let mut latest = None;
                     loop {
                         tokio::select! {
                             r = wall_timer.sleep_until(deadline) => {
                                 r.map_err(RunError::Timer)?;
-                                return Ok(latest);
+                                return Ok::<_, RunError>(latest);
                             }
                             received = node.receive() => {
                                 if let Some(c) = command_from(&received?, vehicle) {
@@ -488,31 +594,20 @@ pub async fn run(
                             }
                         }
                     }
+                };
+                tokio::select! {
+                    got = collect => {
+                        if let Some(c) = got? {
+                            esc.push(k, c);
+                            applied += 1;
+                        }
+                    }
+                    _ = &mut shutdown => { interrupted = true; break; }
                 }
+                WallProfile::add(&mut profile.vehicle_can_s, since);
             }
-        };
-        tokio::select! {
-            got = collect => {
-                if let Some(c) = got? {
-                    commands = c;
-                    applied += 1;
-                }
-            }
-            _ = &mut shutdown => { interrupted = true; }
         }
-        WallProfile::add(&mut profile.vehicle_can_s, since);
-        if interrupted {
-            break;
-        }
-        if let (Some(link), true) = (link.as_mut(), lockstep) {
-            // Everything the vehicle published in this step is in before time moves on.
-            let since = std::time::Instant::now();
-            tokio::select! {
-                r = link.wait_received(Side::Vehicle, vehicle_link_sent, t, options.answer_timeout) => r?,
-                _ = &mut shutdown => { interrupted = true; break; }
-            }
-            WallProfile::add(&mut profile.vehicle_link_s, since);
-        }
+        let commands = esc.command_at(k);
         let since = std::time::Instant::now();
 
         let now_truth = VehicleTruth {
@@ -540,6 +635,35 @@ pub async fn run(
         progress.set_position(sim.now().as_micros() / 1000);
         progress.set_message(format!("{:.1} s", sim.now().as_secs_f64()));
     }
+    if let (Pacing::Lockstep { reply_timeout }, true, false, true) =
+        (options.pacing, pipelined, interrupted, imu_samples > 0)
+    {
+        // The answer to the last sample, so that every sample has its command, and what the
+        // vehicle sent with it is in the link's counters.
+        let t_k = sim.now() - Duration::from_micros(sim.imu_period_us());
+        let answer = vehicle_answer(
+            &mut node,
+            link.as_mut(),
+            vehicle,
+            (t_k, reply_timeout, options.answer_timeout),
+            &mut vehicle_link_sent,
+            &mut profile,
+        );
+        tokio::select! {
+            c = answer => {
+                c?;
+                applied += 1;
+            }
+            _ = &mut shutdown => interrupted = true,
+        }
+    }
+    if let (Some(link), true, false) = (link.as_mut(), lockstep, interrupted) {
+        let t = sim.now();
+        let settle = link.settle_all(t, options.answer_timeout);
+        interrupted = keeping_alive(&mut node, t, shutdown.as_mut(), settle)
+            .await?
+            .is_none();
+    }
     progress.finish_and_clear();
     truth.flush()?;
     frame_truth.flush()?;
@@ -552,6 +676,7 @@ pub async fn run(
         record_step(recorder, sim.now(), &mut node, link.as_mut());
     }
     let link_stats = link.as_ref().map(LinkIo::stats);
+    let lookahead = link.as_ref().and_then(LinkIo::lookahead_stats);
     if let Some(link) = link {
         if link.unstamped() > 0 {
             tracing::warn!(
@@ -580,6 +705,7 @@ pub async fn run(
         interrupted,
         final_truth: sim.truth(),
         link: link_stats,
+        lookahead,
         gcs_left_at_s,
         wall_profile: profile,
         recording: None,

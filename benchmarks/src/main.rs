@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
+use benchmarks::measure::lockstep::LockstepCase;
 use benchmarks::measure::{bus_number, imu_jitter, link_path, lockstep, machine};
 use benchmarks::table::{self, Measurements};
 use clap::Parser;
@@ -29,6 +30,10 @@ struct Args {
     /// Camera rates the lockstep factor is measured against, Hz.
     #[arg(long, value_delimiter = ',', default_value = "15,30,60")]
     camera_rates: Vec<f64>,
+    /// Link latencies (the link's least delay) the lockstep factor is measured against, with
+    /// and without the bench's lookahead, ms.
+    #[arg(long, value_delimiter = ',', default_value = "0,20,100")]
+    latencies: Vec<f64>,
     /// Where the runs' files go (kept); a temporary directory when absent.
     #[arg(long)]
     work_dir: Option<PathBuf>,
@@ -41,6 +46,8 @@ enum Measurement {
     Course,
     /// The lockstep factor against the camera rate.
     CameraRates,
+    /// The lockstep factor against the link's latency, with and without lookahead.
+    Latencies,
     /// The IMU at 1 kHz in real time.
     ImuJitter,
     /// The link path and the emulator's delay.
@@ -66,7 +73,8 @@ fn measure(args: &Args, dir: &Path, mut m: Measurements) -> anyhow::Result<Measu
     if wanted(Measurement::Course) {
         let bar = spinner("lockstep: the course scenario, cameras at 30 Hz");
         let course_s = args.quick.then_some(30.0);
-        let run = lockstep::run(&step(dir, "course")?, 30.0, course_s, bus_number(0))?;
+        let case = LockstepCase::course(30.0, course_s);
+        let run = lockstep::run(&step(dir, "course")?, &case, bus_number(0))?;
         m.course = Some(run);
         bar.finish_with_message("lockstep course: done");
     }
@@ -77,9 +85,29 @@ fn measure(args: &Args, dir: &Path, mut m: Measurements) -> anyhow::Result<Measu
                 "lockstep: the course's first 30 s, cameras at {rate} Hz"
             ));
             let d = step(dir, &format!("cameras-{rate}hz"))?;
+            let case = LockstepCase::course(rate, Some(30.0));
             m.camera_rates
-                .push(lockstep::run(&d, rate, Some(30.0), bus_number(1))?);
+                .push(lockstep::run(&d, &case, bus_number(1))?);
             bar.finish_with_message(format!("lockstep at {rate} Hz: done"));
+        }
+    }
+    if wanted(Measurement::Latencies) {
+        m.latencies.clear();
+        for &latency_ms in &args.latencies {
+            for lookahead in [true, false] {
+                let how = if lookahead { "ahead" } else { "serial" };
+                let bar = spinner(&format!(
+                    "lockstep: the course's first 30 s, link latency {latency_ms} ms, {how}"
+                ));
+                let d = step(dir, &format!("latency-{latency_ms}ms-{how}"))?;
+                let case = LockstepCase {
+                    latency_ms,
+                    lookahead,
+                    ..LockstepCase::course(30.0, Some(30.0))
+                };
+                m.latencies.push(lockstep::run(&d, &case, bus_number(4))?);
+                bar.finish_with_message(format!("lockstep at {latency_ms} ms, {how}: done"));
+            }
         }
     }
     if wanted(Measurement::ImuJitter) {

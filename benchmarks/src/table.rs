@@ -46,6 +46,9 @@ pub struct Measurements {
     pub course: Option<LockstepRun>,
     /// The course cut short, against the camera rate.
     pub camera_rates: Vec<LockstepRun>,
+    /// The course cut short, against the link's latency, with and without lookahead.
+    #[serde(default)]
+    pub latencies: Vec<LockstepRun>,
     /// The IMU at 1 kHz in real time.
     pub imu_jitter: Option<ImuJitter>,
     /// The link path.
@@ -391,6 +394,31 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
             None,
         );
     }
+    if !m.latencies.is_empty() {
+        let mut cells = Vec::new();
+        let mut serial = Vec::new();
+        for r in &m.latencies {
+            let factor = format!("{:.1}×", r.real_time_factor);
+            if r.lookahead {
+                cells.push(format!(
+                    "{:.0} ms: {factor} ({} batches held)",
+                    r.latency_ms, r.held_batches
+                ));
+            } else {
+                serial.push(format!("{:.0} ms: {factor}", r.latency_ms));
+            }
+        }
+        row(
+            "lockstep factor against the link's least delay, running ahead of the ground station (`course`, first 30 s)",
+            cells.join(", "),
+            format!(
+                "serial bench (`--no-lookahead`), same run: {}",
+                serial.join(", ")
+            ),
+            "–",
+            None,
+        );
+    }
     t
 }
 
@@ -494,6 +522,9 @@ mod tests {
     fn the_course_s_cpu_time_is_per_simulated_second_and_against_its_bound() {
         let course = LockstepRun {
             camera_rate_hz: 30.0,
+            latency_ms: 0.0,
+            lookahead: true,
+            held_batches: 0,
             sim_time_s: 100.0,
             wall_time_s: 25.0,
             real_time_factor: 4.0,
@@ -512,12 +543,34 @@ mod tests {
             .map(|(n, s)| (n.to_owned(), s))
             .collect(),
         };
+        let at = |latency_ms: f64, lookahead: bool, factor: f64, held_batches: u64| LockstepRun {
+            latency_ms,
+            lookahead,
+            held_batches,
+            real_time_factor: factor,
+            ..course.clone()
+        };
         let m = Measurements {
+            latencies: vec![
+                at(0.0, true, 4.0, 0),
+                at(0.0, false, 4.0, 0),
+                at(100.0, true, 5.5, 300),
+                at(100.0, false, 3.5, 0),
+            ],
             course: Some(course),
             ..Measurements::default()
         };
         let dir = tempfile::tempdir().unwrap();
         let text = render(dir.path(), &m, "a test machine");
+        let latencies = text
+            .lines()
+            .find(|l| l.contains("against the link's least delay"))
+            .unwrap();
+        assert!(
+            latencies.contains("| 0 ms: 4.0× (0 batches held), 100 ms: 5.5× (300 batches held) |")
+                && latencies.contains("same run: 0 ms: 4.0×, 100 ms: 3.5× |"),
+            "{latencies}"
+        );
         let cpu = text
             .lines()
             .find(|l| l.contains("CPU per simulated second"))

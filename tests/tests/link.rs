@@ -28,6 +28,7 @@ struct Mission {
     gcs_status: ExitStatus,
     gcs_log: String,
     vehicle_log: String,
+    bench_log: String,
 }
 
 fn file(dir: &Path, name: &str) -> PathBuf {
@@ -140,6 +141,7 @@ fn fly_and(
         gcs_status,
         gcs_log: read("gcs.log"),
         vehicle_log: read("vehicle.log"),
+        bench_log: read("bench.log"),
     }
 }
 
@@ -225,7 +227,7 @@ fn a_ground_station_killed_in_flight_makes_the_vehicle_hover_then_land() {
 }
 
 #[test]
-fn kill_stops_the_motors_at_the_control_step_that_receives_it() {
+fn kill_stops_the_motors_one_esc_delay_after_the_control_step_that_receives_it() {
     let m = fly("kill", "arm; take_off 1.0; wait hover; kill", 12, 10, &[]);
     // Killed in flight, it falls: the bench reports the crash.
     assert!(!m.bench_ok);
@@ -241,7 +243,8 @@ fn kill_stops_the_motors_at_the_control_step_that_receives_it() {
         .iter()
         .position(|s| -s.position_m[2] > 0.5 && s.esc_commands == [0; 4])
         .expect("motors never cut in flight");
-    // The step before still flew: the cut came at the step that took the command.
+    // The step before still flew: the cut came with the command of the step that took the
+    // kill, one IMU sample later (the ESC chain's delay, `[esc]` of the bench, default 1).
     assert!(m.truth[killed - 1].esc_commands.iter().all(|&c| c > 0));
     let mode_line = m
         .vehicle_log
@@ -255,10 +258,85 @@ fn kill_stops_the_motors_at_the_control_step_that_receives_it() {
         .unwrap()
         .parse()
         .unwrap();
+    const IMU_PERIOD_US: u64 = 2000;
     assert_eq!(
         m.truth[killed].t_us.as_micros(),
-        (t_s * 1e6).round() as u64,
+        (t_s * 1e6).round() as u64 + IMU_PERIOD_US,
         "{mode_line}"
+    );
+}
+
+/// A link whose least delay is 60 ms each way, with a log-normal jitter on top: the bench
+/// may run 60 ms ahead of the ground station's answers.
+const FLOORED_LINK: &str = r#"
+[link.downlink]
+latency_ms = 60.0
+jitter = { kind = "lognormal", median_ms = 15.0, sigma = 0.8 }
+[link.uplink]
+latency_ms = 60.0
+jitter = { kind = "lognormal", median_ms = 15.0, sigma = 0.8 }
+"#;
+
+#[test]
+fn running_ahead_of_the_ground_station_gives_the_run_of_a_serial_bench_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("bench.toml");
+    std::fs::write(&config, FLOORED_LINK).unwrap();
+    let config = config.to_str().unwrap();
+    let lossy = ["--config", config, "--loss", "0.05", "--burst-loss", "0.1"];
+    let ahead = fly("lookahead_on", FULL_SEQUENCE, 22, 10, &lossy);
+    let serial = fly(
+        "lookahead_off",
+        FULL_SEQUENCE,
+        22,
+        10,
+        &[&lossy[..], &["--no-lookahead"]].concat(),
+    );
+    for m in [&ahead, &serial] {
+        assert!(m.gcs_log.contains("script: done"), "{}", m.gcs_log);
+        assert_landed_and_disarmed(m);
+    }
+    assert!(
+        ahead.bench_log.contains("lookahead_ms=60"),
+        "{}",
+        ahead.bench_log
+    );
+    assert!(
+        serial.bench_log.contains("lookahead_ms=0"),
+        "{}",
+        serial.bench_log
+    );
+    assert!(ahead.summary["captures"].as_u64() > Some(500));
+    let ran_ahead = &ahead.summary["lookahead"];
+    assert!(
+        ran_ahead["held"].as_u64() > Some(100) && ran_ahead["max_ahead_ms"].as_f64() > Some(30.0),
+        "{ran_ahead}"
+    );
+    assert_eq!(serial.summary["lookahead"]["held"], 0);
+    let guidance = &ahead.summary["link"]["uplink"]["topics"]["guidance"];
+    let dropped = &guidance["dropped"];
+    assert!(
+        dropped["loss"].as_u64() > Some(0) && dropped["burst"].as_u64() > Some(0),
+        "{guidance}"
+    );
+    assert!(
+        guidance["latency"]["min_ms"].as_f64() >= Some(60.0),
+        "{guidance}"
+    );
+    assert_eq!(ahead.summary["link"], serial.summary["link"]);
+    assert!(
+        ahead.truth_bytes == serial.truth_bytes,
+        "the truths differ from sample {:?}",
+        ahead
+            .truth
+            .iter()
+            .zip(&serial.truth)
+            .position(|(a, b)| a != b)
+    );
+    assert!(ahead.telemetry_bytes.len() > 10_000, "too little telemetry");
+    assert!(
+        ahead.telemetry_bytes == serial.telemetry_bytes,
+        "the telemetry differs"
     );
 }
 

@@ -5,16 +5,19 @@
 //! - [`ground`]: the floor at z = 0: resting, lift-off, touchdown and crash.
 //! - [`quadrotor`]: the three joined, with the truth a test bench publishes.
 //! - [`plant`]: the airframe flown, drawn per run around the vehicle's own.
+//! - [`actuation`]: the ESC chain's delay, from the vehicle's command to the rotors.
 //!
 //! Frames as in [`protocol::airframe`]: world x forward, y right, z down (altitude = −z);
 //! body X forward, Y right, Z down. SI units, f64 throughout.
 
+pub mod actuation;
 pub mod ground;
 pub mod plant;
 pub mod quadrotor;
 pub mod rigid_body;
 pub mod rotor;
 
+pub use actuation::{ActuationDelay, EscConfig};
 pub use ground::{Contact, Crash, CrashCause, CrashLimits, Ground, GroundEvent};
 pub use plant::{Plant, PlantConfig};
 pub use quadrotor::Quadrotor;

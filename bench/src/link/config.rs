@@ -16,6 +16,8 @@
 //! jitter = { kind = "normal", sigma_ms = 3.0 }
 //! ```
 
+use std::time::Duration;
+
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -139,6 +141,13 @@ impl DirectionConfig {
             burst.validate().map_err(|e| e.within("burst"))?;
         }
         non_negative("bandwidth_bytes_s", self.bandwidth_bytes_s)
+    }
+
+    /// The least time from a message's send time to its delivery: the latency and the
+    /// jitter's least addition (none for a normal jitter, whose draws are cut at zero
+    /// delay). The time on the air is left out, so this bound holds for any size.
+    pub fn least_delay(&self) -> Duration {
+        Duration::from_secs_f64(self.jitter.least_delay_ms(self.latency_ms).max(0.0) / 1e3)
     }
 }
 

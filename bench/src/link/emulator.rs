@@ -209,40 +209,69 @@ impl LinkEmulator {
     }
 
     /// Every message due by `now` (delivery time ≤ `now`), by delivery time and then
-    /// submission order.
+    /// submission order, counted as delivered.
     pub fn pop_due(&mut self, now: SimTime) -> Vec<Delivery> {
-        self.now = self.now.max(now);
-        let mut due = Vec::new();
-        while let Some(entry) = self.in_flight.first_entry() {
-            let deliver_at = entry.key().0;
-            if deliver_at > now {
-                break;
-            }
-            let m = entry.remove();
-            let state = match Direction::of(m.topic) {
-                Direction::Downlink => &mut self.downlink,
-                Direction::Uplink => &mut self.uplink,
-            };
-            let record = state.record(m.topic);
-            record.delivered += 1;
-            record.in_flight_messages -= 1;
-            record.in_flight_bytes -= m.payload.len() as u64;
-            record
-                .latency
-                .record(deliver_at.as_micros().saturating_sub(m.t_sent.as_micros()));
-            due.push(Delivery {
-                topic: m.topic,
-                payload: m.payload,
-                t_sent: m.t_sent,
-                deliver_at,
-            });
+        let due = self.take_due(now, None);
+        for delivery in &due {
+            self.count_delivered(delivery);
         }
         due
     }
 
+    /// As [`LinkEmulator::pop_due`] but not yet counted as delivered
+    /// ([`LinkEmulator::count_delivered`] when it is handed over; one never counted stays
+    /// in flight in the counters), and leaving in flight what is due in direction `kept`
+    /// (its receiver is gone: as when a run ends).
+    pub fn take_due(&mut self, now: SimTime, kept: Option<Direction>) -> Vec<Delivery> {
+        self.now = self.now.max(now);
+        let keys: Vec<(SimTime, u64)> = self
+            .in_flight
+            .range(..=(now, u64::MAX))
+            .filter(|(_, m)| Some(Direction::of(m.topic)) != kept)
+            .map(|(key, _)| *key)
+            .collect();
+        keys.into_iter()
+            .filter_map(|key| {
+                let m = self.in_flight.remove(&key)?;
+                Some(Delivery {
+                    topic: m.topic,
+                    payload: m.payload,
+                    t_sent: m.t_sent,
+                    deliver_at: key.0,
+                })
+            })
+            .collect()
+    }
+
+    /// Counts a message taken with [`LinkEmulator::take_due`] as handed to its receiver.
+    pub fn count_delivered(&mut self, delivery: &Delivery) {
+        let state = match Direction::of(delivery.topic) {
+            Direction::Downlink => &mut self.downlink,
+            Direction::Uplink => &mut self.uplink,
+        };
+        let record = state.record(delivery.topic);
+        record.delivered += 1;
+        record.in_flight_messages -= 1;
+        record.in_flight_bytes -= delivery.payload.len() as u64;
+        record.latency.record(
+            delivery
+                .deliver_at
+                .as_micros()
+                .saturating_sub(delivery.t_sent.as_micros()),
+        );
+    }
+
     /// When the next message is due, if any is in flight.
     pub fn next_delivery(&self) -> Option<SimTime> {
-        self.in_flight.keys().next().map(|(t, _)| *t)
+        self.next_delivery_but(None)
+    }
+
+    /// When the next message is due, if any is in flight, leaving out direction `kept`.
+    pub fn next_delivery_but(&self, kept: Option<Direction>) -> Option<SimTime> {
+        self.in_flight
+            .iter()
+            .find(|(_, m)| Some(Direction::of(m.topic)) != kept)
+            .map(|((t, _), _)| *t)
     }
 
     /// The counters so far; queues as of the latest time submitted or popped at.

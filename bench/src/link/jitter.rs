@@ -65,6 +65,14 @@ impl Jitter {
     }
 
     /// One delay, ms, ≥ 0: `latency_ms` (≥ 0, validated) plus a draw from `rng`.
+    /// The least delay a draw of this jitter gives over `latency_ms`.
+    pub fn least_delay_ms(&self, latency_ms: f64) -> f64 {
+        match *self {
+            Jitter::Normal { sigma_ms } if sigma_ms > 0.0 => 0.0,
+            _ => latency_ms,
+        }
+    }
+
     pub(super) fn delay_ms(&self, latency_ms: f64, rng: &mut ChaCha8Rng) -> f64 {
         match *self {
             Jitter::None => latency_ms,

@@ -103,6 +103,18 @@ impl LinkSchedule {
         })
     }
 
+    /// When the next change applies.
+    pub fn next_at(&self) -> Option<SimTime> {
+        self.changes.get(self.next).map(|(at, _)| *at)
+    }
+
+    /// The uplinks of the changes still to come.
+    pub fn uplinks(&self) -> impl Iterator<Item = DirectionConfig> + '_ {
+        self.changes[self.next..]
+            .iter()
+            .filter_map(|(_, c)| c.uplink)
+    }
+
     /// The configuration to apply at `now`, given the `current` one, when changes are due
     /// (all of those due, in order).
     pub fn due(&mut self, now: SimTime, current: LinkConfig) -> Option<LinkConfig> {

@@ -120,6 +120,8 @@ pub struct RunnerOptions {
     pub progress: bool,
     /// Lockstep: how long to wait for a side's answer to a link batch.
     pub answer_timeout: Duration,
+    /// Lockstep: run ahead of the ground station's answers by the uplink's least delay.
+    pub lookahead: bool,
     /// Record each run (`run.mcap`) and write its report.
     pub record: bool,
 }
@@ -293,7 +295,8 @@ async fn run_one(
     let link = LinkIo::open(session, keys, emulator)
         .await
         .map_err(run_error)?
-        .with_schedule(schedule);
+        .with_schedule(schedule)
+        .with_lookahead(options.lookahead);
 
     let path = |name: &str| file(name).display().to_string();
     let connect = ["--zenoh-connect".to_owned(), options.endpoint.clone()];
@@ -319,6 +322,7 @@ async fn run_one(
         progress: options.progress,
         answer_timeout: options.answer_timeout,
         end_when_gcs_leaves: true,
+        actuation_delay_samples: config.esc.actuation_delay_samples,
     };
     let mut truth_file = std::io::BufWriter::new(create(&file("truth.jsonl"))?);
     let mut frames_file = std::io::BufWriter::new(create(&file("frames.jsonl"))?);

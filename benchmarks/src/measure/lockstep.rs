@@ -1,7 +1,8 @@
 //! The `course` scenario in lockstep, as `bench run scenarios/course.toml` runs it (both
 //! cameras, the IMU at 500 Hz, the vehicle and the ground station started by the bench),
 //! without recording: the real-time factor from the bench's summary, and the peak memory
-//! and CPU time of the three binaries. Optionally at another camera rate and cut short.
+//! and CPU time of the three binaries. Optionally at another camera rate, through a link
+//! with a latency (with or without the bench's lookahead), and cut short.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -11,11 +12,51 @@ use serde::{Deserialize, Serialize};
 
 use super::usage::{CpuTime, PeakMemory, UsageSampler};
 
+/// What a lockstep run varies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LockstepCase {
+    /// Both cameras' rate, Hz.
+    pub camera_rate_hz: f64,
+    /// The simulation time to run, s; the whole scenario when `None`.
+    pub duration_s: Option<f64>,
+    /// The link's latency both ways, ms (its least delay: no jitter).
+    pub latency_ms: f64,
+    /// Whether the bench runs ahead of the ground station by the link's least delay.
+    pub lookahead: bool,
+}
+
+impl LockstepCase {
+    /// The course as it is: cameras at `camera_rate_hz`, the scenario's ideal link.
+    pub fn course(camera_rate_hz: f64, duration_s: Option<f64>) -> Self {
+        Self {
+            camera_rate_hz,
+            duration_s,
+            latency_ms: 0.0,
+            lookahead: true,
+        }
+    }
+}
+
+fn yes() -> bool {
+    true
+}
+
 /// One lockstep run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LockstepRun {
     /// Both cameras' rate, Hz.
     pub camera_rate_hz: f64,
+    /// The link's latency both ways, ms (absent from older measurements: 0).
+    #[serde(default)]
+    pub latency_ms: f64,
+    /// Whether the bench ran ahead of the ground station (absent from older measurements:
+    /// it did, by nothing).
+    #[serde(default = "yes")]
+    pub lookahead: bool,
+    /// Batches the bench held while it ran ahead of the ground station (absent from older
+    /// measurements).
+    #[serde(default)]
+    pub held_batches: u64,
     /// Simulation time reached, s.
     pub sim_time_s: f64,
     /// Wall time, s.
@@ -63,14 +104,14 @@ fn scenario_text(course: &str, camera_rate_hz: f64, duration_s: Option<f64>) -> 
     text
 }
 
-/// Runs the course in `dir` at `camera_rate_hz` for `duration_s` (the whole scenario when
-/// `None`) on mcast bus `bus`.
-pub fn run(
-    dir: &Path,
-    camera_rate_hz: f64,
-    duration_s: Option<f64>,
-    bus: u8,
-) -> anyhow::Result<LockstepRun> {
+/// Runs the course in `dir` as `case` says on mcast bus `bus`.
+pub fn run(dir: &Path, case: &LockstepCase, bus: u8) -> anyhow::Result<LockstepRun> {
+    let LockstepCase {
+        camera_rate_hz,
+        duration_s,
+        latency_ms,
+        lookahead,
+    } = *case;
     let course_path = crate::workspace_dir().join("scenarios/course.toml");
     let course = std::fs::read_to_string(&course_path)
         .with_context(|| format!("reading {}", course_path.display()))?;
@@ -92,6 +133,12 @@ pub fn run(
             &format!("mcast:{bus}"),
         ])
         .args(["--zenoh-listen", &super::free_endpoint()?])
+        .args(if latency_ms > 0.0 {
+            vec!["--latency-ms".to_owned(), format!("{latency_ms}")]
+        } else {
+            Vec::new()
+        })
+        .args((!lookahead).then_some("--no-lookahead"))
         .arg("--out")
         .arg(&out)
         .spawn()
@@ -116,6 +163,9 @@ pub fn run(
     };
     Ok(LockstepRun {
         camera_rate_hz,
+        latency_ms,
+        lookahead,
+        held_batches: summary["lookahead"]["held"].as_u64().unwrap_or(0),
         sim_time_s: number("sim_time_s")?,
         wall_time_s: number("wall_time_s")?,
         real_time_factor: number("real_time_factor")?,
@@ -148,6 +198,9 @@ mod tests {
     fn the_cpu_figures_come_from_the_binaries_cpu_time() {
         let run = LockstepRun {
             camera_rate_hz: 30.0,
+            latency_ms: 0.0,
+            lookahead: true,
+            held_batches: 0,
             sim_time_s: 100.0,
             wall_time_s: 25.0,
             real_time_factor: 4.0,

@@ -9,6 +9,7 @@ pub mod codec;
 pub mod diagnostics;
 pub mod gcs_to_vehicle;
 pub mod keys;
+pub mod lookahead;
 pub mod qos;
 pub mod recording;
 pub mod session;

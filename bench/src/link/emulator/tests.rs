@@ -152,6 +152,38 @@ fn without_impairment_delivers_immediately_and_in_order() {
 }
 
 #[test]
+fn a_direction_kept_in_flight_is_neither_popped_nor_due() {
+    let mut link = emulator(LinkConfig::direct(), 1);
+    link.submit(at_ms(1), LinkTopic::Telemetry, numbered(0));
+    link.submit(at_ms(2), LinkTopic::Guidance, numbered(1));
+    let kept = Some(Direction::Downlink);
+    assert_eq!(link.next_delivery_but(kept), Some(at_ms(2)));
+    let due = link.take_due(at_ms(5), kept);
+    assert_eq!(due.iter().map(index).collect::<Vec<_>>(), [1]);
+    assert_eq!(link.next_delivery_but(kept), None);
+    let s = telemetry(&link.stats()).clone();
+    assert_eq!((s.sent, s.delivered, s.in_flight_messages), (1, 0, 1));
+    assert_eq!(link.pop_due(at_ms(5)).len(), 1, "still there for another");
+}
+
+#[test]
+fn a_message_taken_counts_as_delivered_only_once_handed_over() {
+    let mut link = emulator(LinkConfig::direct(), 1);
+    link.submit(at_ms(1), LinkTopic::Telemetry, numbered(0));
+    link.submit(at_ms(1), LinkTopic::Telemetry, numbered(1));
+    let due = link.take_due(at_ms(1), None);
+    assert_eq!(due.len(), 2);
+    link.count_delivered(&due[0]);
+    let s = telemetry(&link.stats()).clone();
+    assert_eq!(
+        (s.delivered, s.in_flight_messages),
+        (1, 1),
+        "the other never handed over"
+    );
+    assert_eq!(s.latency.unwrap().count, 1);
+}
+
+#[test]
 fn fixed_latency_is_exact() {
     let config = LinkConfig {
         downlink: DirectionConfig {

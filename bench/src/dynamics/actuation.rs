@@ -1,0 +1,115 @@
+//! The ESC chain's delay: a command the vehicle computes from IMU sample k drives the rotors
+//! from sample k + d on.
+//!
+//! Why a delay at all. A flight controller writes its command after it has read sample k and
+//! run its loops; the ESC takes a new command once per update period (2.5 ms for 400 Hz PWM,
+//! the usual rate of DroneCAN `esc.RawCommand` streams; 2 ms at 500 Hz) and then sets its
+//! output. With the IMU at 500 Hz the command of sample k reaches the rotors about one IMU
+//! period after the sample: d = 1, the default. The rotors' own lag is the plant's motor time
+//! constant, on top. d = 0 (the command held from sample k itself, as if computed and applied
+//! in no time) stays available to compare.
+//!
+//! In lockstep the delay is also what lets the bench integrate and render while the vehicle
+//! computes: with d ≥ 1 the bench needs the answer to sample k only before it integrates past
+//! sample k + 1.
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+/// The ESC chain, `[esc]` of the bench's TOML.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EscConfig {
+    /// IMU samples from the sample a command answers to the first it drives the rotors
+    /// over. Default 1.
+    pub actuation_delay_samples: u32,
+}
+
+impl Default for EscConfig {
+    fn default() -> Self {
+        Self {
+            actuation_delay_samples: 1,
+        }
+    }
+}
+
+/// The commands on their way to the rotors, by the sample they answer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuationDelay {
+    delay_samples: u64,
+    /// Commands of the latest samples, oldest first; the first is the one in force.
+    line: VecDeque<(u64, [i16; 4])>,
+}
+
+impl ActuationDelay {
+    /// A chain of `delay_samples`, the rotors off until the first command arrives.
+    pub fn new(delay_samples: u32) -> Self {
+        Self {
+            delay_samples: u64::from(delay_samples),
+            line: VecDeque::from([(0, [0; 4])]),
+        }
+    }
+
+    /// The delay, in samples.
+    pub fn delay_samples(&self) -> u64 {
+        self.delay_samples
+    }
+
+    /// The vehicle's command answering sample `sample` (samples in increasing order).
+    pub fn push(&mut self, sample: u64, command: [i16; 4]) {
+        self.line.push_back((sample, command));
+    }
+
+    /// The command that drives the rotors from sample `sample` to the next: that of the
+    /// latest sample at or before `sample` − d, or the last one before it.
+    pub fn command_at(&mut self, sample: u64) -> [i16; 4] {
+        let due = sample.checked_sub(self.delay_samples);
+        while let (Some(due), Some(&(next, _))) = (due, self.line.get(1)) {
+            if next > due {
+                break;
+            }
+            self.line.pop_front();
+        }
+        self.line.front().map_or([0; 4], |(_, c)| *c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn without_delay_a_command_drives_the_rotors_from_its_own_sample() {
+        let mut esc = ActuationDelay::new(0);
+        esc.push(0, [1; 4]);
+        assert_eq!(esc.command_at(0), [1; 4]);
+        esc.push(1, [2; 4]);
+        assert_eq!(esc.command_at(1), [2; 4]);
+    }
+
+    #[test]
+    fn with_one_sample_a_command_drives_them_from_the_next() {
+        let mut esc = ActuationDelay::new(1);
+        assert_eq!(esc.command_at(0), [0; 4], "off until the first command");
+        esc.push(0, [1; 4]);
+        assert_eq!(esc.command_at(1), [1; 4]);
+        esc.push(1, [2; 4]);
+        assert_eq!(esc.command_at(2), [2; 4]);
+    }
+
+    #[test]
+    fn a_sample_without_an_answer_keeps_the_last_command() {
+        // Real time: no command arrived in time for samples 2 and 3.
+        let mut esc = ActuationDelay::new(2);
+        esc.push(0, [1; 4]);
+        esc.push(1, [2; 4]);
+        assert_eq!(esc.command_at(2), [1; 4]);
+        assert_eq!(esc.command_at(3), [2; 4]);
+        assert_eq!(esc.command_at(4), [2; 4]);
+        assert_eq!(esc.command_at(5), [2; 4]);
+        esc.push(4, [5; 4]);
+        assert_eq!(esc.command_at(5), [2; 4]);
+        assert_eq!(esc.command_at(6), [5; 4]);
+    }
+}
