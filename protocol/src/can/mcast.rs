@@ -11,7 +11,8 @@
 //! | 10.. | data |
 //!
 //! Every node has its own sending socket; a receiver drops the datagrams whose source is its
-//! own sending socket, so a node never hears itself (pydronecan's driver does the same).
+//! own sending socket, so a node never hears itself (pydronecan's driver does the same); a
+//! socket filter has the kernel drop them before they wake the receiver.
 //! Sending and joining happen on one interface, loopback unless the URI says otherwise; on
 //! loopback the TTL is 0, so the bus never leaves the machine.
 
@@ -155,6 +156,11 @@ impl McastBus {
             .as_socket()
             .ok_or_else(|| BusError::io(ctx("send socket"), std::io::ErrorKind::Other.into()))?;
 
+        if let Err(error) = drop_own_datagrams(&rx, own_source) {
+            // The receiver drops them itself all the same, a system call each.
+            tracing::debug!(%error, "mcast: no socket filter for our own datagrams");
+        }
+
         Ok(Self {
             rx: UdpSocket::from_std(rx.into()).map_err(io("registering the receive socket"))?,
             tx: UdpSocket::from_std(tx.into()).map_err(io("registering the send socket"))?,
@@ -167,6 +173,47 @@ impl McastBus {
     pub fn local_source(&self) -> SocketAddr {
         self.own_source
     }
+}
+
+/// Has the kernel drop, before they reach `rx`, the datagrams sent from `own` (the node's own
+/// frames, which multicast loopback hands to every member on the host): half of what a node
+/// on a two-node bus receives, each a wake-up and a system call. A classic BPF socket filter
+/// of six instructions (written by hand: socket2 attaches it, no maintained crate assembles
+/// classic BPF): on a UDP socket the program sees the packet from the UDP header, the IP
+/// header at `SKF_NET_OFF`.
+fn drop_own_datagrams(rx: &Socket, own: SocketAddr) -> std::io::Result<()> {
+    let SocketAddr::V4(own) = own else {
+        return Ok(());
+    };
+    let op = |code: u32, jt: u8, jf: u8, k: u32| libc::sock_filter {
+        code: code as u16,
+        jt,
+        jf,
+        k,
+    };
+    let source_ip = (libc::SKF_NET_OFF + 12) as u32;
+    let program = [
+        // The UDP source port; not ours: keep.
+        op(libc::BPF_LD | libc::BPF_H | libc::BPF_ABS, 0, 0, 0),
+        op(
+            libc::BPF_JMP | libc::BPF_JEQ | libc::BPF_K,
+            0,
+            3,
+            u32::from(own.port()),
+        ),
+        // The IPv4 source address; not ours: keep.
+        op(libc::BPF_LD | libc::BPF_W | libc::BPF_ABS, 0, 0, source_ip),
+        op(
+            libc::BPF_JMP | libc::BPF_JEQ | libc::BPF_K,
+            0,
+            1,
+            u32::from(*own.ip()),
+        ),
+        // Ours: drop.
+        op(libc::BPF_RET | libc::BPF_K, 0, 0, 0),
+        op(libc::BPF_RET | libc::BPF_K, 0, 0, u32::MAX),
+    ];
+    rx.attach_filter(&program)
 }
 
 impl CanBus for McastBus {
@@ -230,6 +277,36 @@ mod tests {
         assert_eq!(decode_datagram(&d), Ok(frame));
         let standard = CanFrame::new(0x123, false, &[]).unwrap();
         assert_eq!(decode_datagram(&encode_datagram(&standard)), Ok(standard));
+    }
+
+    #[tokio::test]
+    async fn the_kernel_drops_a_node_s_own_datagrams_and_keeps_the_others() {
+        let bus = 211;
+        let me = McastBus::open(bus, Ipv4Addr::LOCALHOST).unwrap();
+        let other = McastBus::open(bus, Ipv4Addr::LOCALHOST).unwrap();
+        me.send(&CanFrame::extended(1, &[1]).unwrap())
+            .await
+            .unwrap();
+        other
+            .send(&CanFrame::extended(2, &[2]).unwrap())
+            .await
+            .unwrap();
+        // Read the socket itself, under the receiver's own check: the first datagram that
+        // reaches it is the other node's.
+        let mut buf = [0u8; 64];
+        let (len, from) =
+            tokio::time::timeout(std::time::Duration::from_secs(2), me.rx.recv_from(&mut buf))
+                .await
+                .expect("the other node's frame")
+                .unwrap();
+        assert_eq!(from, other.local_source());
+        assert_eq!(decode_datagram(&buf[..len]).unwrap().data(), &[2]);
+        assert!(
+            me.rx.try_recv_from(&mut buf).is_err(),
+            "nothing else queued"
+        );
+        let frame = other.recv().await.unwrap();
+        assert_eq!(frame.data(), &[1], "the others still hear it");
     }
 
     #[test]
