@@ -268,20 +268,35 @@ async fn capture(
     Ok(true)
 }
 
-/// Lockstep: the vehicle's answer to the IMU sample at `t` (`timeouts`: the sample's time,
-/// the bound on the ESC command and on the link samples): its ESC command (preceded by its
-/// LockstepSync when it published on the link, whose count goes to `link_sent`), then those
-/// link samples, so that everything the vehicle published in answer is in before time moves
-/// on.
-async fn vehicle_answer(
+/// What the vehicle's answers have given so far.
+struct Answers {
+    /// Their commands on their way to the rotors.
+    esc: ActuationDelay,
+    /// The vehicle's count of link samples, from its last LockstepSync.
+    link_sent: u64,
+    /// Commands received.
+    applied: u64,
+}
+
+/// Lockstep: the vehicle's answer to IMU sample `k` at `t`: its ESC command (preceded by its
+/// LockstepSync when it published on the link), put on the ESC chain, then the link samples
+/// that LockstepSync counts, so that everything the vehicle published in answer is in before
+/// time moves on. False when `shutdown` came first.
+async fn take_answer(
     node: &mut CanNode<AnyBus>,
     link: Option<&mut LinkIo>,
-    vehicle: NodeId,
-    (t, reply_timeout, answer_timeout): (SimTime, Duration, Duration),
-    link_sent: &mut u64,
+    options: &RunOptions,
+    (k, t): (u64, SimTime),
+    answers: &mut Answers,
     profile: &mut WallProfile,
-) -> Result<[i16; 4], RunError> {
+    mut shutdown: std::pin::Pin<&mut impl std::future::Future<Output = ()>>,
+) -> Result<bool, RunError> {
+    let Pacing::Lockstep { reply_timeout } = options.pacing else {
+        return Ok(true);
+    };
+    let vehicle = options.vehicle_node_id;
     let since = std::time::Instant::now();
+    let link_sent = &mut answers.link_sent;
     let answer = async {
         loop {
             let received = node.receive().await?;
@@ -293,21 +308,26 @@ async fn vehicle_answer(
             }
         }
     };
-    let command = tokio::time::timeout(reply_timeout, answer)
-        .await
-        .map_err(|_| RunError::NoReply {
+    let command = tokio::select! {
+        c = tokio::time::timeout(reply_timeout, answer) => c.map_err(|_| RunError::NoReply {
             node: vehicle,
             t,
             timeout: reply_timeout,
-        })??;
+        })??,
+        _ = &mut shutdown => return Ok(false),
+    };
+    answers.esc.push(k, command);
+    answers.applied += 1;
     WallProfile::add(&mut profile.vehicle_can_s, since);
     if let Some(link) = link {
         let since = std::time::Instant::now();
-        link.wait_received(Side::Vehicle, *link_sent, t, answer_timeout)
-            .await?;
+        tokio::select! {
+            r = link.wait_received(Side::Vehicle, answers.link_sent, t, options.answer_timeout) => r?,
+            _ = &mut shutdown => return Ok(false),
+        }
         WallProfile::add(&mut profile.vehicle_link_s, since);
     }
-    Ok(command)
+    Ok(true)
 }
 
 /// Runs `work` while the bench sends its NodeStatus every [`LOCKSTEP_KEEPALIVE`] of wall
@@ -428,17 +448,19 @@ pub async fn run(
     };
     let wall_start = Instant::now();
     let wall_timer = WallTimer::new().map_err(RunError::Timer)?;
-    let mut esc = ActuationDelay::new(options.actuation_delay_samples);
+    let mut answers = Answers {
+        esc: ActuationDelay::new(options.actuation_delay_samples),
+        link_sent: 0,
+        applied: 0,
+    };
     let mut events = Vec::new();
     let mut imu_samples = 0u64;
-    let mut applied = 0u64;
     let mut next_status = SimTime::ZERO;
     let mut next_esc_status = SimTime::ZERO;
-    let mut vehicle_link_sent = 0u64;
     let lockstep = matches!(options.pacing, Pacing::Lockstep { .. });
     // Lockstep with an actuation delay: the answer to sample k is awaited at the next step,
     // after the bench has integrated and rendered.
-    let pipelined = lockstep && esc.delay_samples() >= 1;
+    let pipelined = lockstep && answers.esc.delay_samples() >= 1;
 
     let mut captures = 0u64;
     let mut gcs_left_at_s = None;
@@ -477,26 +499,25 @@ pub async fn run(
             WallProfile::add(&mut profile.render_s, since);
             captures += u64::from(captured);
         }
-        if let (Pacing::Lockstep { reply_timeout }, true, Some(k)) =
-            (options.pacing, pipelined, imu_samples.checked_sub(1))
-        {
+        if let (true, Some(k)) = (pipelined, imu_samples.checked_sub(1)) {
             // The vehicle's answer to the last sample, computed while the bench integrated
             // and rendered; it drives the rotors from the next sample on.
             let t_k = t - Duration::from_micros(sim.imu_period_us());
-            let answer = vehicle_answer(
+            let answer = (k, t_k);
+            let link = link.as_mut();
+            if !take_answer(
                 &mut node,
-                link.as_mut(),
-                vehicle,
-                (t_k, reply_timeout, options.answer_timeout),
-                &mut vehicle_link_sent,
+                link,
+                options,
+                answer,
+                &mut answers,
                 &mut profile,
-            );
-            tokio::select! {
-                c = answer => {
-                    esc.push(k, c?);
-                    applied += 1;
-                }
-                _ = &mut shutdown => { interrupted = true; break; }
+                shutdown.as_mut(),
+            )
+            .await?
+            {
+                interrupted = true;
+                break;
             }
         }
         if let Some(link) = link.as_mut() {
@@ -558,21 +579,21 @@ pub async fn run(
         imu_samples += 1;
 
         match options.pacing {
-            Pacing::Lockstep { reply_timeout } if !pipelined => {
-                let answer = vehicle_answer(
+            Pacing::Lockstep { .. } if !pipelined => {
+                let link = link.as_mut();
+                if !take_answer(
                     &mut node,
-                    link.as_mut(),
-                    vehicle,
-                    (t, reply_timeout, options.answer_timeout),
-                    &mut vehicle_link_sent,
+                    link,
+                    options,
+                    (k, t),
+                    &mut answers,
                     &mut profile,
-                );
-                tokio::select! {
-                    c = answer => {
-                        esc.push(k, c?);
-                        applied += 1;
-                    }
-                    _ = &mut shutdown => { interrupted = true; break; }
+                    shutdown.as_mut(),
+                )
+                .await?
+                {
+                    interrupted = true;
+                    break;
                 }
             }
             Pacing::Lockstep { .. } => {}
@@ -598,8 +619,8 @@ pub async fn run(
                 tokio::select! {
                     got = collect => {
                         if let Some(c) = got? {
-                            esc.push(k, c);
-                            applied += 1;
+                            answers.esc.push(k, c);
+                            answers.applied += 1;
                         }
                     }
                     _ = &mut shutdown => { interrupted = true; break; }
@@ -607,7 +628,7 @@ pub async fn run(
                 WallProfile::add(&mut profile.vehicle_can_s, since);
             }
         }
-        let commands = esc.command_at(k);
+        let commands = answers.esc.command_at(k);
         let since = std::time::Instant::now();
 
         let now_truth = VehicleTruth {
@@ -635,27 +656,21 @@ pub async fn run(
         progress.set_position(sim.now().as_micros() / 1000);
         progress.set_message(format!("{:.1} s", sim.now().as_secs_f64()));
     }
-    if let (Pacing::Lockstep { reply_timeout }, true, false, true) =
-        (options.pacing, pipelined, interrupted, imu_samples > 0)
-    {
+    if let (true, false, Some(k)) = (pipelined, interrupted, imu_samples.checked_sub(1)) {
         // The answer to the last sample, so that every sample has its command, and what the
         // vehicle sent with it is in the link's counters.
         let t_k = sim.now() - Duration::from_micros(sim.imu_period_us());
-        let answer = vehicle_answer(
+        let link = link.as_mut();
+        interrupted = !take_answer(
             &mut node,
-            link.as_mut(),
-            vehicle,
-            (t_k, reply_timeout, options.answer_timeout),
-            &mut vehicle_link_sent,
+            link,
+            options,
+            (k, t_k),
+            &mut answers,
             &mut profile,
-        );
-        tokio::select! {
-            c = answer => {
-                c?;
-                applied += 1;
-            }
-            _ = &mut shutdown => interrupted = true,
-        }
+            shutdown.as_mut(),
+        )
+        .await?;
     }
     if let (Some(link), true, false) = (link.as_mut(), lockstep, interrupted) {
         let t = sim.now();
@@ -698,7 +713,7 @@ pub async fn run(
             0.0
         },
         imu_samples,
-        commands: applied,
+        commands: answers.applied,
         captures,
         crashed: events.iter().any(|e| e.kind == "crash"),
         events,
