@@ -462,9 +462,6 @@ impl LinkIo {
         let mut to_gcs = Vec::new();
         for delivery in due {
             let receiver = delivery.topic.sender().other();
-            if !self.rx.iter().any(|(t, _)| *t == delivery.topic) {
-                continue;
-            }
             self.delivered[index(receiver)] += 1;
             got[index(receiver)] = true;
             match receiver {
@@ -513,11 +510,9 @@ impl LinkIo {
         Ok(marked)
     }
 
-    /// Publishes a delivery due at `t` to its receiver, and keeps it for the recording (a
-    /// delivery is recorded when it is published: a batch held for a ground station that
-    /// leaves meanwhile never is).
-    /// The emulator counts it as delivered then, too: a batch held for a ground station
-    /// that leaves meanwhile is neither (its messages stay in flight, as at a run's end).
+    /// Publishes a delivery due at `t` to its receiver; only then does the emulator count it
+    /// as delivered and the recording keep it, so that a batch held for a ground station that
+    /// leaves meanwhile is neither (its messages stay in flight, as at a run's end).
     async fn put_rx(&mut self, t: SimTime, delivery: Delivery) -> Result<(), LinkIoError> {
         self.emulator.count_delivered(&delivery);
         let Delivery { topic, payload, .. } = delivery;
@@ -720,7 +715,7 @@ impl LinkIo {
     /// Whether a delivery is due at or before `now` (new samples may have been submitted).
     pub fn due(&self, now: SimTime) -> bool {
         self.emulator
-            .next_delivery_but(self.kept_in_flight())
+            .next_delivery(self.kept_in_flight())
             .is_some_and(|t| t <= now)
     }
 
@@ -782,11 +777,9 @@ impl LinkIo {
         while let Ok(Some(sample)) = self.tx[index(Side::Gcs)].try_recv() {
             self.take(Side::Gcs, &sample, self.clock);
         }
-        // A batch held behind is not sent: nobody would answer it.
+        // A batch held behind is not sent: nobody would answer it (the next pump abandons
+        // what is left).
         while self.complete_gcs().is_some() {}
-        if let Some(window) = self.gcs_window.as_mut() {
-            window.abandon();
-        }
     }
 
     /// Real time: takes in the answers and the liveliness changes that have arrived. Nobody

@@ -276,24 +276,27 @@ struct Answers {
     link_sent: u64,
     /// Commands received.
     applied: u64,
+    /// The IMU sample (index, time) whose answer is still to be taken in.
+    pending: Option<(u64, SimTime)>,
 }
 
-/// Lockstep: the vehicle's answer to IMU sample `k` at `t`: its ESC command (preceded by its
-/// LockstepSync when it published on the link), put on the ESC chain, then the link samples
-/// that LockstepSync counts, so that everything the vehicle published in answer is in before
-/// time moves on. False when `shutdown` came first.
+/// Lockstep: the vehicle's answer to the pending IMU sample, if any: its ESC command
+/// (preceded by its LockstepSync when it published on the link), put on the ESC chain, then
+/// the link samples that LockstepSync counts, so that everything the vehicle published in
+/// answer is in before time moves on. False when `shutdown` came first.
 async fn take_answer(
     node: &mut CanNode<AnyBus>,
     link: Option<&mut LinkIo>,
     options: &RunOptions,
-    (k, t): (u64, SimTime),
     answers: &mut Answers,
     profile: &mut WallProfile,
     mut shutdown: std::pin::Pin<&mut impl std::future::Future<Output = ()>>,
 ) -> Result<bool, RunError> {
-    let Pacing::Lockstep { reply_timeout } = options.pacing else {
+    let (Pacing::Lockstep { reply_timeout }, Some((k, t))) = (options.pacing, answers.pending)
+    else {
         return Ok(true);
     };
+    answers.pending = None;
     let vehicle = options.vehicle_node_id;
     let since = std::time::Instant::now();
     let link_sent = &mut answers.link_sent;
@@ -452,6 +455,7 @@ pub async fn run(
         esc: ActuationDelay::new(options.actuation_delay_samples),
         link_sent: 0,
         applied: 0,
+        pending: None,
     };
     let mut events = Vec::new();
     let mut imu_samples = 0u64;
@@ -499,26 +503,21 @@ pub async fn run(
             WallProfile::add(&mut profile.render_s, since);
             captures += u64::from(captured);
         }
-        if let (true, Some(k)) = (pipelined, imu_samples.checked_sub(1)) {
-            // The vehicle's answer to the last sample, computed while the bench integrated
-            // and rendered; it drives the rotors from the next sample on.
-            let t_k = t - Duration::from_micros(sim.imu_period_us());
-            let answer = (k, t_k);
-            let link = link.as_mut();
-            if !take_answer(
+        // Pipelined, the vehicle's answer to the last sample, computed while the bench
+        // integrated and rendered; it drives the rotors from the next sample on.
+        if pipelined
+            && !take_answer(
                 &mut node,
-                link,
+                link.as_mut(),
                 options,
-                answer,
                 &mut answers,
                 &mut profile,
                 shutdown.as_mut(),
             )
             .await?
-            {
-                interrupted = true;
-                break;
-            }
+        {
+            interrupted = true;
+            break;
         }
         if let Some(link) = link.as_mut() {
             // Deliver what is due; in lockstep, wait for the vehicle to take it in and for
@@ -577,15 +576,14 @@ pub async fn run(
         node.publish(Priority::HIGH, &sample.imu).await?;
         let k = imu_samples;
         imu_samples += 1;
+        answers.pending = Some((k, t));
 
         match options.pacing {
             Pacing::Lockstep { .. } if !pipelined => {
-                let link = link.as_mut();
                 if !take_answer(
                     &mut node,
-                    link,
+                    link.as_mut(),
                     options,
-                    (k, t),
                     &mut answers,
                     &mut profile,
                     shutdown.as_mut(),
@@ -656,16 +654,13 @@ pub async fn run(
         progress.set_position(sim.now().as_micros() / 1000);
         progress.set_message(format!("{:.1} s", sim.now().as_secs_f64()));
     }
-    if let (true, false, Some(k)) = (pipelined, interrupted, imu_samples.checked_sub(1)) {
-        // The answer to the last sample, so that every sample has its command, and what the
-        // vehicle sent with it is in the link's counters.
-        let t_k = sim.now() - Duration::from_micros(sim.imu_period_us());
-        let link = link.as_mut();
+    if !interrupted {
+        // The answer to the last sample, when still pending, so that every sample has its
+        // command, and what the vehicle sent with it is in the link's counters.
         interrupted = !take_answer(
             &mut node,
-            link,
+            link.as_mut(),
             options,
-            (k, t_k),
             &mut answers,
             &mut profile,
             shutdown.as_mut(),

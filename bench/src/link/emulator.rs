@@ -1,8 +1,9 @@
 //! [`LinkEmulator`]: both directions of the link and the messages in flight.
 //!
 //! The caller submits each message with its send time as it leaves its sender, and, as
-//! simulation time advances, pops the messages due and forwards them to the receiver. A
-//! message's direction is its topic's: downlink when the vehicle sends it.
+//! simulation time advances, takes the messages due and forwards them to the receiver,
+//! counting each as delivered when it hands it over. A message's direction is its topic's:
+//! downlink when the vehicle sends it.
 
 use std::collections::BTreeMap;
 
@@ -31,7 +32,7 @@ pub enum DropCause {
 pub enum Submitted {
     /// It will be delivered at `deliver_at`.
     Scheduled {
-        /// When `pop_due` hands it out.
+        /// When `take_due` hands it out.
         deliver_at: SimTime,
     },
     /// It never arrives.
@@ -209,19 +210,10 @@ impl LinkEmulator {
     }
 
     /// Every message due by `now` (delivery time ≤ `now`), by delivery time and then
-    /// submission order, counted as delivered.
-    pub fn pop_due(&mut self, now: SimTime) -> Vec<Delivery> {
-        let due = self.take_due(now, None);
-        for delivery in &due {
-            self.count_delivered(delivery);
-        }
-        due
-    }
-
-    /// As [`LinkEmulator::pop_due`] but not yet counted as delivered
-    /// ([`LinkEmulator::count_delivered`] when it is handed over; one never counted stays
-    /// in flight in the counters), and leaving in flight what is due in direction `kept`
-    /// (its receiver is gone: as when a run ends).
+    /// submission order, leaving in flight what is due in direction `kept` (its receiver is
+    /// gone: as when a run ends). Each counts as delivered once handed over
+    /// ([`LinkEmulator::count_delivered`]); one never handed over stays in flight in the
+    /// counters.
     pub fn take_due(&mut self, now: SimTime, kept: Option<Direction>) -> Vec<Delivery> {
         self.now = self.now.max(now);
         let keys: Vec<(SimTime, u64)> = self
@@ -261,13 +253,8 @@ impl LinkEmulator {
         );
     }
 
-    /// When the next message is due, if any is in flight.
-    pub fn next_delivery(&self) -> Option<SimTime> {
-        self.next_delivery_but(None)
-    }
-
     /// When the next message is due, if any is in flight, leaving out direction `kept`.
-    pub fn next_delivery_but(&self, kept: Option<Direction>) -> Option<SimTime> {
+    pub fn next_delivery(&self, kept: Option<Direction>) -> Option<SimTime> {
         self.in_flight
             .iter()
             .find(|(_, m)| Some(Direction::of(m.topic)) != kept)

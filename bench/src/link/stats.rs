@@ -43,7 +43,7 @@ pub struct DirectionStats {
 pub struct TopicStats {
     /// Messages submitted.
     pub sent: u64,
-    /// Messages handed out by `pop_due`.
+    /// Messages handed to their receiver.
     pub delivered: u64,
     /// Messages dropped, by cause.
     pub dropped: DropCounts,

@@ -24,6 +24,15 @@ fn emulator(config: LinkConfig, seed: u64) -> LinkEmulator {
     LinkEmulator::new(config, seed).unwrap()
 }
 
+/// Every message due by `now`, handed over (counted as delivered).
+fn pop_due(link: &mut LinkEmulator, now: SimTime) -> Vec<Delivery> {
+    let due = link.take_due(now, None);
+    for delivery in &due {
+        link.count_delivered(delivery);
+    }
+    due
+}
+
 fn scheduled(s: Submitted) -> SimTime {
     match s {
         Submitted::Scheduled { deliver_at } => deliver_at,
@@ -87,7 +96,7 @@ fn delays(d: DirectionConfig) -> (Vec<f64>, LatencySummary) {
             (deliver_at.as_micros() - t.as_micros()) as f64 / 1e3
         })
         .collect();
-    let delivered = link.pop_due(SimTime::from_micros(u64::MAX));
+    let delivered = pop_due(&mut link, SimTime::from_micros(u64::MAX));
     assert_eq!(delivered.len(), delays_ms.len());
     let summary = telemetry(&link.stats()).latency.unwrap();
     (delays_ms, summary)
@@ -136,16 +145,16 @@ fn without_impairment_delivers_immediately_and_in_order() {
             k += 1;
         }
     }
-    assert_eq!(link.next_delivery(), Some(at_ms(0)));
-    assert_eq!(link.pop_due(at_ms(0)).len(), 10);
-    let rest = link.pop_due(at_ms(10));
+    assert_eq!(link.next_delivery(None), Some(at_ms(0)));
+    assert_eq!(pop_due(&mut link, at_ms(0)).len(), 10);
+    let rest = pop_due(&mut link, at_ms(10));
     assert_eq!(rest.len(), 20);
     let order: Vec<u32> = rest.iter().map(index).collect();
     assert_eq!(order, (10..30).collect::<Vec<_>>());
     assert!(rest.iter().all(|d| d.deliver_at == d.t_sent));
     assert_eq!(rest[0].topic, LinkTopic::Telemetry);
-    assert_eq!(link.next_delivery(), None);
-    assert!(link.pop_due(at_ms(99)).is_empty());
+    assert_eq!(link.next_delivery(None), None);
+    assert!(pop_due(&mut link, at_ms(99)).is_empty());
     let s = telemetry(&link.stats()).clone();
     assert_eq!((s.sent, s.delivered, s.in_flight_messages), (6, 6, 0));
     assert_eq!(s.latency.unwrap().max_ms, 0.0);
@@ -157,13 +166,17 @@ fn a_direction_kept_in_flight_is_neither_popped_nor_due() {
     link.submit(at_ms(1), LinkTopic::Telemetry, numbered(0));
     link.submit(at_ms(2), LinkTopic::Guidance, numbered(1));
     let kept = Some(Direction::Downlink);
-    assert_eq!(link.next_delivery_but(kept), Some(at_ms(2)));
+    assert_eq!(link.next_delivery(kept), Some(at_ms(2)));
     let due = link.take_due(at_ms(5), kept);
     assert_eq!(due.iter().map(index).collect::<Vec<_>>(), [1]);
-    assert_eq!(link.next_delivery_but(kept), None);
+    assert_eq!(link.next_delivery(kept), None);
     let s = telemetry(&link.stats()).clone();
     assert_eq!((s.sent, s.delivered, s.in_flight_messages), (1, 0, 1));
-    assert_eq!(link.pop_due(at_ms(5)).len(), 1, "still there for another");
+    assert_eq!(
+        pop_due(&mut link, at_ms(5)).len(),
+        1,
+        "still there for another"
+    );
 }
 
 #[test]
@@ -208,11 +221,11 @@ fn fixed_latency_is_exact() {
         );
     }
     assert!(
-        link.pop_due(at_ms(12))
+        pop_due(&mut link, at_ms(12))
             .iter()
             .all(|d| d.topic == LinkTopic::Command)
     );
-    link.pop_due(at_ms(1_000));
+    pop_due(&mut link, at_ms(1_000));
     let stats = link.stats();
     let event = stats.downlink.topics["event"].latency.unwrap();
     let command = stats.uplink.topics["command"].latency.unwrap();
@@ -484,7 +497,7 @@ fn bandwidth_spaces_messages_by_their_air_time() {
         (stats.downlink.queued_messages, stats.downlink.queued_bytes),
         (100, 1_000_000)
     );
-    assert_eq!(link.pop_due(at_ms(5_000)).len(), 50);
+    assert_eq!(pop_due(&mut link, at_ms(5_000)).len(), 50);
     let stats = link.stats();
     assert_eq!(
         (stats.downlink.queued_messages, stats.downlink.queued_bytes),
@@ -581,7 +594,7 @@ fn jittered_order(reorder: bool) -> Vec<Delivery> {
     for k in 0..10_000 {
         link.submit(at_ms(u64::from(k)), LinkTopic::Telemetry, numbered(k));
     }
-    link.pop_due(SimTime::from_micros(u64::MAX))
+    pop_due(&mut link, SimTime::from_micros(u64::MAX))
 }
 
 #[test]
@@ -656,9 +669,9 @@ fn run(config: LinkConfig, seed: u64) -> (Vec<Submitted>, Vec<Delivery>) {
         let topic = LinkTopic::ALL[k as usize % LinkTopic::ALL.len()];
         let bytes = 200 + (k as usize * 37) % 3_000;
         outcomes.push(link.submit(t, topic, numbered(k).repeat(bytes / 4)));
-        delivered.extend(link.pop_due(t));
+        delivered.extend(pop_due(&mut link, t));
     }
-    delivered.extend(link.pop_due(SimTime::from_micros(u64::MAX)));
+    delivered.extend(pop_due(&mut link, SimTime::from_micros(u64::MAX)));
     (outcomes, delivered)
 }
 
@@ -750,7 +763,7 @@ fn set_config_applies_to_later_messages_only() {
     assert_eq!(third, at_ms(101));
     let fourth = scheduled(link.submit(at_ms(200), LinkTopic::Telemetry, numbered(3)));
     assert_eq!(fourth, at_ms(210));
-    let due = link.pop_due(at_ms(101));
+    let due = pop_due(&mut link, at_ms(101));
     let got: Vec<(u32, SimTime)> = due.iter().map(|d| (index(d), d.deliver_at)).collect();
     assert_eq!(got, vec![(0, at_ms(10)), (1, at_ms(101)), (2, at_ms(101))]);
     // A bad configuration is refused and the old one stays.
@@ -786,7 +799,7 @@ fn earlier_submissions_are_clamped_and_counted() {
             deliver_at: at_ms(3)
         }
     );
-    let due = link.pop_due(at_ms(20));
+    let due = pop_due(&mut link, at_ms(20));
     assert_eq!(due[2].t_sent, at_ms(10));
     let stats = link.stats();
     assert_eq!(stats.downlink.out_of_order_submissions, 1);
@@ -855,7 +868,7 @@ fn stats_serialise_per_direction_and_topic() {
         json["downlink"]["topics"]["event"]["dropped"]["queue_full"],
         0
     );
-    link.pop_due(at_ms(10_000));
+    pop_due(&mut link, at_ms(10_000));
     let json = serde_json::to_value(link.stats()).unwrap();
     let t = &json["downlink"]["topics"]["telemetry"];
     if t["delivered"] == 1 {
