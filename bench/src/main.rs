@@ -169,8 +169,9 @@ struct RunArgs {
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
     /// Record the run as MCAP (for Foxglove; protocol/README.md, section 8) and write its
-    /// report (report.md, report.json, SVG plots) next to it. A scenario's runs record to
-    /// run.mcap in each run's directory, unless --no-record
+    /// report (report.md, report.json, SVG plots) next to it, and the CAN frames as a
+    /// `candump -L` log (FILE.can.log). A scenario's runs record to run.mcap and can.log in
+    /// each run's directory, unless --no-record
     #[arg(long, value_name = "FILE.mcap", conflicts_with = "scenario")]
     record: Option<PathBuf>,
     /// With a scenario: no recording and no report (the scores only)
@@ -433,7 +434,8 @@ async fn run_command(args: RunArgs) -> Result<()> {
         .record
         .as_deref()
         .map(|path| {
-            let mut recorder = RunRecorder::create(path)?;
+            let mut recorder =
+                RunRecorder::create(path)?.with_candump(&path.with_extension("can.log"))?;
             recorder.record(|r| r.world(&config.world, protocol::SimTime::ZERO));
             Ok::<_, protocol::link::recording::RecordingError>(recorder)
         })

@@ -23,7 +23,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use protocol::SimTime;
 use protocol::can::AnyBus;
 use protocol::dronecan::msg::NodeStatus;
-use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority, Received};
+use protocol::dronecan::{
+    AnyMessage, CanNode, NodeError, NodeId, NodeIdentity, Priority, Received,
+};
 use protocol::link::bench::VehicleTruth;
 use protocol::link::lookahead::WindowStats;
 use protocol::link::{LinkTopic, Side};
@@ -352,7 +354,7 @@ where
         tokio::select! {
             r = &mut work => return Ok(Some(r?)),
             _ = keepalive.tick() => {
-                node.publish(Priority::LOWEST, &status_at(t)).await?;
+                node.publish_status(&status_at(t)).await?;
             }
             _ = &mut shutdown => return Ok(None),
         }
@@ -402,7 +404,8 @@ pub async fn run(
         frame_truth,
         mut recorder,
     } = records;
-    let mut node = CanNode::new(bus, options.node_id);
+    let identity = NodeIdentity::tauflow("bench", env!("CARGO_PKG_VERSION"), options.node_id);
+    let mut node = CanNode::new(bus, options.node_id, identity);
     if recorder.is_some() {
         node = node.tap_frames();
         if let Some(link) = link.as_mut() {
@@ -561,7 +564,7 @@ pub async fn run(
         WallProfile::add(&mut profile.physics_s, since);
         let since = std::time::Instant::now();
         if t >= next_status {
-            node.publish(Priority::LOWEST, &status_at(t)).await?;
+            node.publish_status(&status_at(t)).await?;
             next_status = t + Duration::from_secs(1);
         }
         if t >= next_esc_status {

@@ -9,8 +9,8 @@ use libfuzzer_sys::fuzz_target;
 use protocol::dronecan::msg::{AnyMessage, EscRawCommand, NodeStatus, RawImu};
 
 /// Our types (341 NodeStatus, 1003 RawIMU, 1050 range Measurement, 1030 esc.RawCommand,
-/// 1034 esc.Status, 20500 LockstepSync) and types we do not decode.
-const TYPE_IDS: [u16; 9] = [341, 1003, 1050, 1030, 1034, 20500, 0, 1, 65535];
+/// 1034 esc.Status, 20990 LockstepSync) and types we do not decode.
+const TYPE_IDS: [u16; 10] = [341, 1003, 1050, 1030, 1034, 20990, 20500, 0, 1, 65535];
 
 fn seeds() -> Vec<Vec<u8>> {
     let messages = [

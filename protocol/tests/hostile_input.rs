@@ -19,7 +19,7 @@ use protocol::link::vehicle_to_gcs::{Event, Telemetry};
 use protocol::link::{CameraFrame, CameraId, Intrinsics, LinkTopic};
 
 /// The data type IDs we decode, and a few we do not.
-const TYPE_IDS: [u16; 9] = [341, 1003, 1050, 1030, 1034, 20500, 0, 1, 65535];
+const TYPE_IDS: [u16; 10] = [341, 1003, 1050, 1030, 1034, 20990, 20500, 0, 1, 65535];
 
 /// Bytes that are mostly near-valid JSON, or anything at all.
 fn json_like() -> impl Strategy<Value = Vec<u8>> {

@@ -8,8 +8,8 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use protocol::can::{CanBus, CanFrame, McastBus, encode_datagram};
-use protocol::dronecan::msg::{EscRawCommand, EscStatus};
-use protocol::dronecan::{AnyMessage, CanNode, NodeId, Priority};
+use protocol::dronecan::msg::{EscRawCommand, EscStatus, NodeStatus};
+use protocol::dronecan::{AnyMessage, CanNode, NodeId, NodeIdentity, Priority};
 use tokio::time::timeout;
 
 const WAIT: Duration = Duration::from_secs(5);
@@ -125,7 +125,16 @@ fn two_of_our_processes_talk_over_the_bus() {
 async fn our_node_and_a_pydronecan_node_understand_each_other() {
     let (mut peer, reader) = common::spawn_oracle("mcast_peer.py", &["204", "99", "4"]);
 
-    let mut node = CanNode::new(open(204), NodeId::new(12).unwrap());
+    let node_id = NodeId::new(12).unwrap();
+    let identity = NodeIdentity::tauflow("mcast-test", "0.4.2", node_id);
+    let unique_id = identity.hardware_version.unique_id;
+    let mut node = CanNode::new(open(204), node_id, identity);
+    node.publish_status(&NodeStatus {
+        uptime_sec: 77,
+        ..Default::default()
+    })
+    .await
+    .unwrap();
     let command = EscRawCommand {
         cmd: vec![1000, 2000, 3000, 4000],
     };
@@ -166,5 +175,22 @@ async fn our_node_and_a_pydronecan_node_understand_each_other() {
         assert_eq!(c["source"], 12);
         assert_eq!(c["cmd"], serde_json::json!([1000, 2000, 3000, 4000]));
     }
+    // pydronecan asked our node what it is, as the DroneCAN GUI Tool does, and understood.
+    let infos: Vec<_> = peer_lines
+        .iter()
+        .filter_map(|l| l.get("node_info"))
+        .collect();
+    assert_eq!(
+        infos,
+        [&serde_json::json!({
+            "source": 12,
+            "name": "org.tauflow.mcast-test",
+            "software": [0, 4],
+            "unique_id": unique_id,
+            "uptime_sec": 77,
+        })],
+        "pydronecan heard {peer_lines:?}"
+    );
+    assert_eq!(node.stats().node_info_requests, 1);
     assert_eq!(node.stats().rx.dropped_total(), 0, "{:?}", node.stats());
 }

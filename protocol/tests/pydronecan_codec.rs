@@ -21,8 +21,9 @@ use std::sync::OnceLock;
 use half::f16;
 use protocol::can::CanFrame;
 use protocol::dronecan::msg::{
-    CoarseOrientation, DataType, EscRawCommand, EscStatus, Message, NodeStatus, RangeMeasurement,
-    RawImu, Timestamp,
+    CoarseOrientation, DataType, EscRawCommand, EscStatus, GetNodeInfo, HardwareVersion,
+    LockstepSync, Message, NodeStatus, RangeMeasurement, RawImu, Service, SoftwareVersion,
+    Timestamp,
 };
 use protocol::dronecan::rx::{DropReason, Reassembler, RxOutcome};
 use protocol::dronecan::tx::Transmitter;
@@ -185,6 +186,13 @@ fn cases() -> Vec<Case> {
     let min_subnormal_f16 = 2f64.powi(-24);
     let min_normal_f16 = 2f64.powi(-14);
     vec![
+        // tauflow.sim.LockstepSync, our vendor type, which pydronecan knows from protocol/dsdl.
+        case(
+            "lockstep_sync",
+            (10, 5, 8),
+            json!({"type": LockstepSync::FULL_NAME, "fields": {"link_sent": 0xDEAD_BEEFu32}}),
+            no.clone(),
+        ),
         // uavcan.protocol.NodeStatus: one frame.
         case(
             "node_status",
@@ -728,7 +736,19 @@ fn oracle() -> &'static Oracle {
 
 #[test]
 fn signatures_and_default_ids_match_pydronecan() {
-    let ours: [(&str, Option<u16>, u64); 7] = [
+    let ours: [(&str, Option<u16>, u64); 11] = [
+        (
+            LockstepSync::FULL_NAME,
+            Some(LockstepSync::DEFAULT_ID),
+            LockstepSync::SIGNATURE,
+        ),
+        (
+            GetNodeInfo::FULL_NAME,
+            Some(u16::from(GetNodeInfo::DEFAULT_ID)),
+            GetNodeInfo::SIGNATURE,
+        ),
+        (SoftwareVersion::FULL_NAME, None, SoftwareVersion::SIGNATURE),
+        (HardwareVersion::FULL_NAME, None, HardwareVersion::SIGNATURE),
         (
             NodeStatus::FULL_NAME,
             Some(NodeStatus::DEFAULT_ID),
@@ -778,6 +798,33 @@ fn signatures_and_default_ids_match_pydronecan() {
             entry["signature"].as_u64(),
             Some(signature),
             "signature of {name}: ours {signature:#018x}, pydronecan {entry}"
+        );
+    }
+}
+
+/// Our vendor types take IDs that no type of the public DSDL set (as pydronecan ships it) has:
+/// a peer on the same bus, pydronecan or ArduPilot, never reads our frames as one of its types.
+#[test]
+fn vendor_ids_are_free_in_the_public_dsdl() {
+    let theirs = run_oracle("vendor_ids", &[], 1).remove(0);
+    let ours = [(LockstepSync::FULL_NAME, LockstepSync::DEFAULT_ID)];
+    assert_eq!(
+        theirs.as_object().map(|o| o.len()),
+        Some(ours.len()),
+        "protocol/dsdl defines exactly our vendor types: {theirs}"
+    );
+    for (name, id) in ours {
+        let entry = &theirs[name];
+        assert_eq!(entry["id"], json!(id), "{name} in protocol/dsdl: {entry}");
+        assert_eq!(entry["kind"], "message", "{name}: {entry}");
+        assert_eq!(
+            entry["taken_by"],
+            Value::Null,
+            "{name}'s ID {id} is taken in the public DSDL set"
+        );
+        assert!(
+            (20000..=21000).contains(&id),
+            "{name}: {id} is not a vendor ID"
         );
     }
 }
@@ -965,7 +1012,7 @@ fn our_frames_are_byte_identical_to_pydronecan() {
     );
     assert_eq!(
         exact_types.len(),
-        5,
+        6,
         "every message type needs a byte-exact case"
     );
     failures.assert_none(oracle.cases.len());

@@ -19,7 +19,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use protocol::can::CanFrame;
+use protocol::can::{CanFrame, candump};
 use protocol::dronecan::msg::NodeStatus;
 use protocol::dronecan::rx::{Reassembler, RxOutcome};
 use protocol::dronecan::{AnyMessage, CanId};
@@ -250,7 +250,7 @@ exit $status
 }
 
 /// The frames of a `candump -L` log between the last start marker and the first end marker,
-/// with candump's time (µs): `(1797206405.694781) vcan0 1F01550A#00000000080000C0`.
+/// with candump's time (µs), read by our reader (`protocol::can::candump`).
 fn parse_candump(log: &str) -> Vec<(u64, CanFrame)> {
     let lines: Vec<&str> = log.lines().collect();
     let marker = |line: &&str, id: &str| line.ends_with(&format!(" {id}#"));
@@ -264,20 +264,13 @@ fn parse_candump(log: &str) -> Vec<(u64, CanFrame)> {
         .expect("no end marker");
     lines[start + 1..end]
         .iter()
-        .map(|line| {
-            let parsed = (|| {
-                let (time, rest) = line.strip_prefix('(')?.split_once(") ")?;
-                let (seconds, micros) = time.split_once('.')?;
-                let t_us = seconds.parse::<u64>().ok()? * 1_000_000 + micros.parse::<u64>().ok()?;
-                let (id, data) = rest.strip_prefix("vcan0 ")?.split_once('#')?;
-                let data = (0..data.len())
-                    .step_by(2)
-                    .map(|i| u8::from_str_radix(data.get(i..i + 2)?, 16).ok())
-                    .collect::<Option<Vec<u8>>>()?;
-                let id = u32::from_str_radix(id, 16).ok()?;
-                Some((t_us, CanFrame::extended(id, &data).ok()?))
-            })();
-            parsed.unwrap_or_else(|| panic!("candump: not an extended data frame: {line}"))
+        .enumerate()
+        .map(|(i, line)| {
+            let parsed = candump::parse_line(line, start + 2 + i)
+                .unwrap_or_else(|e| panic!("candump's log: {e}"));
+            assert_eq!(parsed.iface, "vcan0", "{line}");
+            assert!(parsed.frame.is_extended(), "not a DroneCAN frame: {line}");
+            (parsed.t_us, parsed.frame)
         })
         .collect()
 }

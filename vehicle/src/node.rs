@@ -20,7 +20,7 @@ use std::time::Duration;
 use protocol::SimTime;
 use protocol::can::AnyBus;
 use protocol::dronecan::msg::{EscRawCommand, LockstepSync, NodeStatus};
-use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, Priority};
+use protocol::dronecan::{AnyMessage, CanNode, NodeError, NodeId, NodeIdentity, Priority};
 use protocol::link::batch_gate::BatchGate;
 use protocol::link::bench::{Delivered, Processed};
 use protocol::link::codec::{decode_json, encode_json, message_time};
@@ -349,7 +349,8 @@ pub async fn run(
     options: &NodeOptions,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<NodeSummary, VehicleNodeError> {
-    let mut node = CanNode::new(bus, options.node_id);
+    let identity = NodeIdentity::tauflow("vehicle", env!("CARGO_PKG_VERSION"), options.node_id);
+    let mut node = CanNode::new(bus, options.node_id, identity);
     let mut link = match link {
         Some((session, link_options)) => Some(Link::open(session, link_options).await?),
         None => None,
@@ -381,7 +382,7 @@ pub async fn run(
                     mode: NodeStatus::MODE_INITIALIZATION,
                     ..Default::default()
                 };
-                node.publish(Priority::LOWEST, &status).await?;
+                node.publish_status(&status).await?;
             }
             _ = watchdog => {
                 let silent_s = last_imu.map(|at| at.elapsed().as_secs_f64()).unwrap_or(0.0);
@@ -470,7 +471,7 @@ pub async fn run(
                                 mode: NodeStatus::MODE_OPERATIONAL,
                                 ..Default::default()
                             };
-                            node.publish(Priority::LOWEST, &node_status).await?;
+                            node.publish_status(&node_status).await?;
                             next_status_sim = t + Duration::from_secs(1);
                         }
                     }

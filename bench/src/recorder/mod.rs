@@ -23,6 +23,10 @@
 //! metadata record `tauflow.run`. The writer finishes the file when it is dropped too (a
 //! panic, an error on the way), so a recording is never left without its summary.
 //!
+//! The CAN frames also go, as they are, to a `candump -L` log beside the recording when
+//! [`RunRecorder::with_candump`] names one (interface `can0`, simulation time), which
+//! can-utils' `canplayer` and `tauflow-can replay` play back onto a bus.
+//!
 //! A write that fails during a run (a full disk) is logged once and ends the recording,
 //! not the run: [`RunRecorder::record`] writes nothing more, and [`RunRecorder::finish`]
 //! returns that first error for the run's owner to report once the flight is over.
@@ -32,7 +36,7 @@ mod scene;
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -40,6 +44,7 @@ use foxglove::messages::{
     CameraCalibration, FrameTransform, ImageAnnotations, Log, RawImage, SceneUpdate,
 };
 use protocol::SimTime;
+use protocol::can::candump::LogLine;
 use protocol::dronecan::TappedFrame;
 use protocol::foxglove::{self as fg, Severity};
 use protocol::link::bench::{FrameTruth, VehicleTruth};
@@ -104,8 +109,12 @@ pub struct RunRecorder {
     next_pose: SimTime,
     next_static: SimTime,
     scene: Option<SceneUpdate>,
+    candump: Option<(PathBuf, BufWriter<File>)>,
     failed: Option<RecordingError>,
 }
+
+/// The interface name of the bench's candump logs.
+const CANDUMP_IFACE: &str = "can0";
 
 impl std::fmt::Debug for RunRecorder {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -129,8 +138,20 @@ impl RunRecorder {
             next_pose: SimTime::ZERO,
             next_static: SimTime::ZERO,
             scene: None,
+            candump: None,
             failed: None,
         })
+    }
+
+    /// Also writes every CAN frame to the `candump -L` log at `path` (created or truncated).
+    pub fn with_candump(mut self, path: &Path) -> Result<Self, RecordingError> {
+        let file = File::create(path).map_err(|source| RecordingError::File {
+            action: "creating",
+            path: path.display().to_string(),
+            source,
+        })?;
+        self.candump = Some((path.to_owned(), BufWriter::new(file)));
+        Ok(self)
     }
 
     /// Runs `write` on the recording, unless an earlier write failed; a failure is logged
@@ -270,6 +291,20 @@ impl RunRecorder {
 
     /// The frames the bench sent and heard at `t`: raw, and each completed transfer decoded.
     pub fn can(&mut self, t: SimTime, frames: &[TappedFrame]) -> Result<(), RecordingError> {
+        if let Some((path, log)) = self.candump.as_mut() {
+            for tapped in frames {
+                let line = LogLine {
+                    t_us: t.as_micros(),
+                    iface: CANDUMP_IFACE.to_owned(),
+                    frame: tapped.frame,
+                };
+                writeln!(log, "{}", line.to_line()).map_err(|source| RecordingError::File {
+                    action: "writing",
+                    path: path.display().to_string(),
+                    source,
+                })?;
+            }
+        }
         for tapped in frames {
             let (raw, decoded) = self.can.accept(t, tapped);
             self.json("can/frames", t, &raw)?;
@@ -411,6 +446,7 @@ impl RunRecorder {
             messages,
             can,
             undecoded,
+            candump,
             failed,
             ..
         } = self;
@@ -418,6 +454,13 @@ impl RunRecorder {
             return Err(e);
         }
         writer.finish()?;
+        if let Some((path, mut log)) = candump {
+            log.flush().map_err(|source| RecordingError::File {
+                action: "writing",
+                path: path.display().to_string(),
+                source,
+            })?;
+        }
         Ok(RecordingSummary {
             path,
             messages,

@@ -35,6 +35,8 @@ use crate::simulation::Simulation;
 
 /// The recording's file name in a run's directory.
 pub const RECORDING: &str = "run.mcap";
+/// The run's CAN frames as a `candump -L` log, beside the recording.
+pub const CANDUMP_LOG: &str = "can.log";
 
 /// Starts a run's recording: its configurations attached, its name, variant and seed as
 /// metadata, and the world (a failed write ends the recording, not the run).
@@ -327,7 +329,9 @@ async fn run_one(
     let mut truth_file = std::io::BufWriter::new(create(&file("truth.jsonl"))?);
     let mut frames_file = std::io::BufWriter::new(create(&file("frames.jsonl"))?);
     let mut recorder = if options.record {
-        let mut recorder = RunRecorder::create(&file(RECORDING)).map_err(run_error)?;
+        let mut recorder = RunRecorder::create(&file(RECORDING))
+            .and_then(|r| r.with_candump(&file(CANDUMP_LOG)))
+            .map_err(run_error)?;
         start_recording(&mut recorder, scenario, variant, seed, dir).map_err(run_error)?;
         Some(recorder)
     } else {

@@ -4,8 +4,11 @@
 //! - `mcast:N` — the DroneCAN UDP multicast bus (spec 4.2) on group 239.65.82.N, port 57732,
 //!   the bus of ArduPilot SITL and pydronecan's `mcast:` driver. It needs no kernel CAN support.
 //! - `socketcan:IFACE` — Linux SocketCAN, for `vcan0` or real hardware.
+//!
+//! [`candump`] reads and writes can-utils' `candump -L` logs.
 
 mod bus;
+pub mod candump;
 mod frame;
 mod mcast;
 mod socketcan;

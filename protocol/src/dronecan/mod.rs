@@ -5,6 +5,7 @@
 pub mod bits;
 pub mod crc;
 pub mod id;
+pub mod identity;
 pub mod msg;
 pub mod node;
 pub mod rx;
@@ -13,6 +14,7 @@ pub mod transfer;
 pub mod tx;
 
 pub use id::{CanId, NodeId, Priority};
+pub use identity::NodeIdentity;
 pub use msg::{AnyMessage, Message};
 pub use node::{CanNode, NodeError, Received, TappedFrame};
 pub use tail::TransferId;

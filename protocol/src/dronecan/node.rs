@@ -1,13 +1,18 @@
 //! A DroneCAN node on a bus: it numbers and frames what it publishes, and reassembles and
-//! decodes what it hears. The only I/O is the bus's; the 2 s transfer timeout runs on a
-//! monotonic clock read here, at the edge.
+//! decodes what it hears. It answers `uavcan.protocol.GetNodeInfo` itself, with its identity
+//! and the NodeStatus it last published, as a DroneCAN GUI Tool or an autopilot expects of
+//! every node. The only I/O is the bus's; the 2 s transfer timeout runs on a monotonic clock
+//! read here, at the edge.
 
 use thiserror::Error;
 use tokio::time::Instant;
 
+use std::collections::VecDeque;
+
 use super::bits::DecodeError;
 use super::id::{CanId, NodeId, Priority};
-use super::msg::{AnyMessage, Message};
+use super::identity::NodeIdentity;
+use super::msg::{AnyMessage, GetNodeInfo, Message, NodeStatus, Service};
 use super::rx::{Reassembler, RxOutcome, RxStats};
 use super::transfer::Transfer;
 use super::tx::{Transmitter, TxError};
@@ -52,6 +57,8 @@ pub struct NodeStats {
     pub unknown_types: u64,
     /// Transfers whose payload did not decode.
     pub decode_errors: u64,
+    /// GetNodeInfo requests to this node, each answered.
+    pub node_info_requests: u64,
 }
 
 /// A frame the node sent or heard, kept by its tap ([`CanNode::tap_frames`]).
@@ -73,11 +80,17 @@ pub struct CanNode<B: CanBus> {
     unknown_types: u64,
     decode_errors: u64,
     tap: Option<Vec<TappedFrame>>,
+    identity: NodeIdentity,
+    status: NodeStatus,
+    node_info_requests: u64,
+    /// Frames of answers not sent yet (kept here so that a `receive` cancelled while it sends
+    /// loses none of them).
+    answers: VecDeque<CanFrame>,
 }
 
 impl<B: CanBus> CanNode<B> {
-    /// A node with ID `node_id` on `bus`.
-    pub fn new(bus: B, node_id: NodeId) -> Self {
+    /// A node with ID `node_id` on `bus` that says it is `identity` when asked.
+    pub fn new(bus: B, node_id: NodeId, identity: NodeIdentity) -> Self {
         Self {
             bus,
             tx: Transmitter::new(node_id),
@@ -86,6 +99,13 @@ impl<B: CanBus> CanNode<B> {
             unknown_types: 0,
             decode_errors: 0,
             tap: None,
+            identity,
+            status: NodeStatus {
+                mode: NodeStatus::MODE_INITIALIZATION,
+                ..Default::default()
+            },
+            node_info_requests: 0,
+            answers: VecDeque::new(),
         }
     }
 
@@ -103,12 +123,50 @@ impl<B: CanBus> CanNode<B> {
 
     async fn send(&mut self, frames: Vec<CanFrame>) -> Result<(), NodeError> {
         for frame in frames {
-            self.bus.send(&frame).await?;
-            if let Some(tap) = self.tap.as_mut() {
-                tap.push(TappedFrame { sent: true, frame });
-            }
+            self.send_one(frame).await?;
         }
         Ok(())
+    }
+
+    async fn send_one(&mut self, frame: CanFrame) -> Result<(), NodeError> {
+        self.bus.send(&frame).await?;
+        if let Some(tap) = self.tap.as_mut() {
+            tap.push(TappedFrame { sent: true, frame });
+        }
+        Ok(())
+    }
+
+    /// Sends the answers' frames still queued, each taken off the queue once it is sent.
+    async fn send_answers(&mut self) -> Result<(), NodeError> {
+        while let Some(&frame) = self.answers.front() {
+            self.send_one(frame).await?;
+            self.answers.pop_front();
+        }
+        Ok(())
+    }
+
+    /// Queues the answer to `transfer` if it is a GetNodeInfo request to this node; true
+    /// when it was one (the caller does not see it).
+    fn answer(&mut self, transfer: &Transfer) -> Result<bool, NodeError> {
+        let CanId::Service {
+            type_id: GetNodeInfo::DEFAULT_ID,
+            request: true,
+            ..
+        } = transfer.can_id
+        else {
+            return Ok(false);
+        };
+        let payload = self
+            .identity
+            .response(self.status)
+            .to_payload()
+            .map_err(super::tx::TxError::from)?;
+        let Some(frames) = self.tx.response(transfer, GetNodeInfo::SIGNATURE, payload) else {
+            return Ok(false);
+        };
+        self.node_info_requests += 1;
+        self.answers.extend(frames?);
+        Ok(true)
     }
 
     /// This node's ID.
@@ -126,6 +184,13 @@ impl<B: CanBus> CanNode<B> {
         self.send(frames).await
     }
 
+    /// Broadcasts this node's NodeStatus, the status its GetNodeInfo answers give until the
+    /// next one.
+    pub async fn publish_status(&mut self, status: &NodeStatus) -> Result<(), NodeError> {
+        self.status = *status;
+        self.publish(Priority::LOWEST, status).await
+    }
+
     /// Broadcasts any of our message types.
     pub async fn publish_any(
         &mut self,
@@ -137,9 +202,11 @@ impl<B: CanBus> CanNode<B> {
     }
 
     /// Waits for the next complete transfer from another node. Bad frames are counted and
-    /// skipped.
+    /// skipped; GetNodeInfo requests to this node are answered, not returned. Cancel-safe: a
+    /// frame heard is kept by the bus until it is taken, an answer until it is sent.
     pub async fn receive(&mut self) -> Result<Received, NodeError> {
         loop {
+            self.send_answers().await?;
             let frame = self.bus.recv().await?;
             if let Some(tap) = self.tap.as_mut() {
                 tap.push(TappedFrame { sent: false, frame });
@@ -148,6 +215,9 @@ impl<B: CanBus> CanNode<B> {
             let RxOutcome::Complete(transfer) = self.rx.accept(&frame, now_us) else {
                 continue;
             };
+            if self.answer(&transfer)? {
+                continue;
+            }
             let message = match transfer.can_id {
                 CanId::Message { type_id, .. } => {
                     AnyMessage::decode(type_id, &transfer.payload).transpose()
@@ -173,6 +243,7 @@ impl<B: CanBus> CanNode<B> {
             rx: self.rx.stats().clone(),
             unknown_types: self.unknown_types,
             decode_errors: self.decode_errors,
+            node_info_requests: self.node_info_requests,
         }
     }
 }

@@ -105,11 +105,12 @@ impl std::fmt::Debug for Reassembler {
 }
 
 impl Default for Reassembler {
-    /// A reassembler for the message types of [`AnyMessage`].
+    /// A reassembler for the message types of [`AnyMessage`] and the services we answer.
     fn default() -> Self {
         Self::new(|id| match id {
             CanId::Message { type_id, .. } => AnyMessage::signature_of(*type_id),
-            _ => None,
+            CanId::Service { type_id, .. } => AnyMessage::service_signature_of(*type_id),
+            CanId::Anonymous { .. } => None,
         })
     }
 }

@@ -122,6 +122,42 @@ impl Transmitter {
         self.broadcast(priority, M::DEFAULT_ID, M::SIGNATURE, payload)
     }
 
+    /// The frames that answer `request`, a service request addressed to this node: the same
+    /// service, priority and transfer ID, to the node that asked (spec 4.1, "Service
+    /// invocation"). `None` when `request` is not a request to this node.
+    pub fn response(
+        &self,
+        request: &Transfer,
+        signature: u64,
+        payload: Vec<u8>,
+    ) -> Option<Result<Vec<CanFrame>, TxError>> {
+        let CanId::Service {
+            priority,
+            type_id,
+            request: true,
+            destination,
+            source,
+        } = request.can_id
+        else {
+            return None;
+        };
+        if destination != self.node_id {
+            return None;
+        }
+        let transfer = Transfer {
+            can_id: CanId::Service {
+                priority,
+                type_id,
+                request: false,
+                destination: source,
+                source: self.node_id,
+            },
+            transfer_id: request.transfer_id,
+            payload,
+        };
+        Some(split_into_frames(&transfer, signature))
+    }
+
     /// The frames that broadcast any of our message types.
     pub fn any(
         &mut self,
@@ -187,6 +223,49 @@ mod tests {
             .message(Priority::HIGH, &EscRawCommand::default())
             .unwrap();
         assert_eq!(frames[0].data()[0] & 0x1F, 0);
+    }
+
+    #[test]
+    fn a_response_goes_back_to_the_asker_with_the_request_s_transfer_id() {
+        let tx = Transmitter::new(node(10));
+        let request = Transfer {
+            can_id: CanId::Service {
+                priority: Priority::LOWEST,
+                type_id: 1,
+                request: true,
+                destination: node(10),
+                source: node(127),
+            },
+            transfer_id: TransferId::new(9),
+            payload: Vec::new(),
+        };
+        let frames = tx.response(&request, 0x1234, vec![0; 20]).unwrap().unwrap();
+        let id = CanId::from_raw(frames[0].id()).unwrap();
+        assert_eq!(
+            id,
+            CanId::Service {
+                priority: Priority::LOWEST,
+                type_id: 1,
+                request: false,
+                destination: node(127),
+                source: node(10),
+            }
+        );
+        assert_eq!(frames.len(), 4, "2 CRC bytes and 20 of payload, 7 a frame");
+        assert!(frames.iter().all(|f| f.data().last().unwrap() & 0x1F == 9));
+        // Not to this node, or not a request: no answer.
+        assert!(
+            Transmitter::new(node(11))
+                .response(&request, 0, vec![])
+                .is_none()
+        );
+        let mut broadcast = request.clone();
+        broadcast.can_id = CanId::Message {
+            priority: Priority::LOWEST,
+            type_id: 341,
+            source: node(127),
+        };
+        assert!(tx.response(&broadcast, 0, vec![]).is_none());
     }
 
     #[test]

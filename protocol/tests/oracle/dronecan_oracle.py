@@ -11,6 +11,14 @@ Reads JSON lines on stdin and writes one JSON line on stdout per input line, in 
                   "priority": N, "fields": {...}}
   signatures  (no input) -> one object {"<full name>": {"id": <default ID or null>,
                                                         "signature": N}, ...}
+  vendor_ids  (no input) -> one object {"<full name>": {"id": N, "kind": "message"|"service",
+                                                        "taken_by": "<full name>" or null}}
+              for every type of ours in protocol/dsdl: the type of the public DSDL set that
+              pydronecan ships under the same ID and kind, if any.
+
+Our vendor types are loaded from protocol/dsdl (tauflow/, one root namespace), as a user of
+pydronecan or of the DroneCAN GUI Tool would (`dronecan.load_dsdl(".../protocol/dsdl/tauflow")`
+or ~/dronecan_vendor_specific_types/tauflow).
 
 Fields are plain JSON with the DSDL field names: nested types are objects, arrays are lists,
 and the non-finite floats are the strings "NaN", "Infinity" and "-Infinity" (both ways).
@@ -22,13 +30,24 @@ Needs pydronecan (`pip install dronecan`); tested with dronecan 1.0.27 on Python
 
 import json
 import math
+import os
 import sys
 
 import dronecan
 from dronecan import dsdl, transport
 
-# The types tauflow implements: its five messages and the two nested types they use.
+# The public DSDL set as shipped, before ours is loaded: (default ID, kind) -> full name.
+SHIPPED = {key: dtype.full_name for key, dtype in dronecan.DATATYPES.items()}
+OUR_DSDL = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "dsdl", "tauflow")
+OUR_VENDOR_TYPES = [t.full_name for t in dsdl.parse_namespaces([OUR_DSDL])]
+dronecan.load_dsdl(OUR_DSDL)
+
+# The types tauflow implements: its messages, the service it answers and the nested types.
 OUR_TYPES = [
+    "tauflow.sim.LockstepSync",
+    "uavcan.protocol.GetNodeInfo",
+    "uavcan.protocol.SoftwareVersion",
+    "uavcan.protocol.HardwareVersion",
     "uavcan.protocol.NodeStatus",
     "uavcan.equipment.ahrs.RawIMU",
     "uavcan.equipment.range_sensor.Measurement",
@@ -183,6 +202,19 @@ def signatures():
     return out
 
 
+def vendor_ids():
+    out = {}
+    for name in OUR_VENDOR_TYPES:
+        dtype = dronecan.TYPENAMES[name]
+        kind = "service" if dtype.kind == dtype.KIND_SERVICE else "message"
+        out[name] = {
+            "id": dtype.default_dtid,
+            "kind": kind,
+            "taken_by": SHIPPED.get((dtype.default_dtid, dtype.kind)),
+        }
+    return out
+
+
 def emit(obj):
     # allow_nan=False: a bare NaN token is not JSON; every non-finite float must be a string.
     sys.stdout.write(json.dumps(obj, allow_nan=False) + "\n")
@@ -206,9 +238,11 @@ def main(argv):
         run_lines(commands[argv[1]])
     elif len(argv) == 2 and argv[1] == "signatures":
         emit(signatures())
+    elif len(argv) == 2 and argv[1] == "vendor_ids":
+        emit(vendor_ids())
     else:
         sys.stderr.write(__doc__)
-        sys.stderr.write(f"\nusage: {argv[0]} encode|decode|signatures\n")
+        sys.stderr.write(f"\nusage: {argv[0]} encode|decode|signatures|vendor_ids\n")
         return 2
     return 0
 

@@ -4,50 +4,53 @@ Usage: mcast_peer.py BUS NODE_ID SECONDS
 
 For SECONDS it broadcasts uavcan.equipment.esc.Status (esc_index 2, rpm 1234, voltage 12.5)
 at 20 Hz through pydronecan's own `mcast:` driver, and prints one JSON line per
-uavcan.equipment.esc.RawCommand it receives: {"source": N, "cmd": [...]}.
+uavcan.equipment.esc.RawCommand it receives: {"source": N, "cmd": [...]}. It asks the first
+node it hears a command from for its uavcan.protocol.GetNodeInfo, and prints the answer:
+{"node_info": {"source": N, "name": "...", "software": [major, minor], "unique_id": [...],
+"uptime_sec": N}}.
 
-pydronecan's driver joins the group on the interface of the default route. The test keeps
-the bus on this machine, as our backend does by default: the driver's sockets are given the
-loopback interface (IP_MULTICAST_IF, and the membership's interface) and a TTL of 0.
+The bus stays on this machine, as our backend's does by default (scripts/pydronecan_loopback.py).
 """
 
 import json
-import socket as _socket
+import os
 import sys
 import time
-import types
 
 import dronecan
-import dronecan.driver.mcast as mcast_driver
 
-LOOPBACK = _socket.inet_aton("127.0.0.1")
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "scripts"))
+from pydronecan_loopback import use_loopback  # noqa: E402
 
-
-class _LoopbackSocket(_socket.socket):
-    def setsockopt(self, level, option, value, *rest):
-        if level == _socket.IPPROTO_IP and option == _socket.IP_ADD_MEMBERSHIP:
-            value = bytes(value[:4]) + LOOPBACK  # struct ip_mreq: group, interface
-        return super().setsockopt(level, option, value, *rest)
-
-    def connect(self, address):
-        super().setsockopt(_socket.IPPROTO_IP, _socket.IP_MULTICAST_IF, LOOPBACK)
-        super().setsockopt(_socket.IPPROTO_IP, _socket.IP_MULTICAST_TTL, 0)
-        return super().connect(address)
-
-
-_shim = types.ModuleType("socket")
-_shim.__dict__.update(_socket.__dict__)
-_shim.socket = _LoopbackSocket
-mcast_driver.socket = _shim
+use_loopback()
 
 
 def main():
     bus, node_id, seconds = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
     node = dronecan.make_node("mcast:" + bus, node_id=node_id)
 
+    asked = set()
+
+    def on_info(event):
+        if event is None:
+            print(json.dumps({"node_info": None}), flush=True)
+            return
+        info = event.response
+        print(json.dumps({"node_info": {
+            "source": event.transfer.source_node_id,
+            "name": bytes(info.name).decode(),
+            "software": [info.software_version.major, info.software_version.minor],
+            "unique_id": list(info.hardware_version.unique_id),
+            "uptime_sec": info.status.uptime_sec,
+        }}), flush=True)
+
     def on_command(event):
-        line = {"source": event.transfer.source_node_id, "cmd": list(event.message.cmd)}
+        source = event.transfer.source_node_id
+        line = {"source": source, "cmd": list(event.message.cmd)}
         print(json.dumps(line), flush=True)
+        if source not in asked:
+            asked.add(source)
+            node.request(dronecan.uavcan.protocol.GetNodeInfo.Request(), source, on_info)
 
     node.add_handler(dronecan.uavcan.equipment.esc.RawCommand, on_command)
     status = dronecan.uavcan.equipment.esc.Status(

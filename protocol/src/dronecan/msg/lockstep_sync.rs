@@ -1,9 +1,10 @@
-//! `tauflow.sim.LockstepSync` (vendor message 20500): the vehicle tells a lockstep bench how
+//! `tauflow.sim.LockstepSync` (vendor message 20990): the vehicle tells a lockstep bench how
 //! many samples it has published on its link (zenoh) keys, so that the bench waits for them
 //! before letting simulation time pass their stamps. Sent before the esc.RawCommand of a
 //! control step that published something; CAN keeps the two in order.
 //!
-//! Definition (`tauflow/sim/20500.LockstepSync.uavcan`):
+//! Definition (`protocol/dsdl/tauflow/sim/20990.LockstepSync.uavcan`, for pydronecan's
+//! `load_dsdl` and the DroneCAN GUI Tool):
 //!
 //! ```text
 //! uint32 link_sent   # samples published on the vehicle's tx keys since it started
@@ -42,8 +43,10 @@ impl DataType for LockstepSync {
 }
 
 impl Message for LockstepSync {
-    /// In the vendor range of DroneCAN message IDs (20000–21000).
-    const DEFAULT_ID: u16 = 20500;
+    /// In the vendor range of DroneCAN message IDs (20000–21000), and given to no type of the
+    /// public DSDL set (20500, its first ID, is ArduPilot's BatteryTag; the pydronecan test
+    /// `vendor_ids_are_free_in_the_public_dsdl` checks this).
+    const DEFAULT_ID: u16 = 20990;
 }
 
 #[cfg(test)]

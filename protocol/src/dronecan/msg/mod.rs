@@ -9,19 +9,25 @@
 mod coarse_orientation;
 mod esc_raw_command;
 mod esc_status;
+mod get_node_info;
+mod hardware_version;
 mod lockstep_sync;
 mod node_status;
 mod range_measurement;
 mod raw_imu;
+mod software_version;
 mod timestamp;
 
 pub use coarse_orientation::CoarseOrientation;
 pub use esc_raw_command::EscRawCommand;
 pub use esc_status::EscStatus;
+pub use get_node_info::{GetNodeInfo, GetNodeInfoResponse};
+pub use hardware_version::HardwareVersion;
 pub use lockstep_sync::LockstepSync;
 pub use node_status::NodeStatus;
 pub use range_measurement::RangeMeasurement;
 pub use raw_imu::RawImu;
+pub use software_version::SoftwareVersion;
 pub use timestamp::Timestamp;
 
 use serde::{Deserialize, Serialize};
@@ -79,6 +85,18 @@ pub trait Message: DataType {
         r.finish()?;
         Ok(value)
     }
+}
+
+/// A DSDL service type: a request and a response under one name, one ID and one signature.
+pub trait Service {
+    /// Full data type name, e.g. `uavcan.protocol.GetNodeInfo`.
+    const FULL_NAME: &'static str;
+    /// The normalized definition, the request's fields and the response's around `---`.
+    const NORMALIZED_DEFINITION: &'static str;
+    /// The data type signature, over the request's and the response's nested types.
+    const SIGNATURE: u64;
+    /// The default service type ID, 0 to 255.
+    const DEFAULT_ID: u8;
 }
 
 /// Checks a dynamic array's length against its capacity before encoding.
@@ -143,7 +161,7 @@ pub enum AnyMessage {
     /// `uavcan.equipment.esc.Status` (1034).
     #[serde(rename = "uavcan.equipment.esc.Status")]
     EscStatus(EscStatus),
-    /// `tauflow.sim.LockstepSync` (20500), our vendor type.
+    /// `tauflow.sim.LockstepSync` (20990), our vendor type.
     #[serde(rename = "tauflow.sim.LockstepSync")]
     LockstepSync(LockstepSync),
 }
@@ -162,6 +180,12 @@ macro_rules! for_each_message {
 }
 
 impl AnyMessage {
+    /// The data type signature of the service type with default ID `type_id`, if it is one we
+    /// answer or ask.
+    pub fn service_signature_of(type_id: u8) -> Option<u64> {
+        (type_id == GetNodeInfo::DEFAULT_ID).then_some(GetNodeInfo::SIGNATURE)
+    }
+
     /// The data type signature of the message type with default ID `type_id`, if it is one of ours.
     pub fn signature_of(type_id: u16) -> Option<u64> {
         macro_rules! lookup {
@@ -277,6 +301,23 @@ mod tests {
             recompute(LockstepSync::NORMALIZED_DEFINITION, &[]),
             LockstepSync::SIGNATURE
         );
+        assert_eq!(
+            recompute(SoftwareVersion::NORMALIZED_DEFINITION, &[]),
+            SoftwareVersion::SIGNATURE
+        );
+        assert_eq!(
+            recompute(HardwareVersion::NORMALIZED_DEFINITION, &[]),
+            HardwareVersion::SIGNATURE
+        );
+        let versions = [
+            NodeStatus::SIGNATURE,
+            SoftwareVersion::SIGNATURE,
+            HardwareVersion::SIGNATURE,
+        ];
+        assert_eq!(
+            recompute(GetNodeInfo::NORMALIZED_DEFINITION, &versions),
+            GetNodeInfo::SIGNATURE
+        );
     }
 
     #[test]
@@ -292,5 +333,6 @@ mod tests {
     fn unknown_types_decode_to_none() {
         assert_eq!(AnyMessage::decode(4242, &[1, 2, 3]), Ok(None));
         assert_eq!(AnyMessage::signature_of(4242), None);
+        assert_eq!(AnyMessage::service_signature_of(2), None);
     }
 }

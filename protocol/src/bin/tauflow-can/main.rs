@@ -2,8 +2,12 @@
 //!
 //! `monitor` prints every transfer it hears, decoded; `publish` is a DroneCAN node that
 //! broadcasts one message at a rate (with the NodeStatus heartbeat every node owes the bus)
-//! and prints what the other nodes send.
+//! and prints what the other nodes send; `record` writes a bus's frames to a `candump -L` log
+//! and `replay` puts a log's frames back on a bus (`candump_log.rs`).
 
+mod candump_log;
+
+use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
@@ -11,7 +15,7 @@ use clap::{Parser, Subcommand};
 use protocol::can::{AnyBus, BusUri, CanBus};
 use protocol::dronecan::msg::NodeStatus;
 use protocol::dronecan::rx::{Reassembler, RxOutcome};
-use protocol::dronecan::{AnyMessage, CanId, CanNode, NodeId, Priority, Received};
+use protocol::dronecan::{AnyMessage, CanId, CanNode, NodeId, NodeIdentity, Priority, Received};
 use tokio::time::{Instant, MissedTickBehavior};
 
 #[derive(Parser, Debug)]
@@ -68,6 +72,43 @@ enum Command {
         #[arg(long)]
         echo: bool,
         /// One JSON object per line for --echo
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write every frame on the bus to a candump -L log (as can-utils' `candump -L`)
+    Record {
+        /// The bus: mcast:N[?iface=ADDR] or socketcan:IFACE
+        #[arg(default_value = "mcast:0")]
+        bus: BusUri,
+        /// The log to write
+        #[arg(long, value_name = "LOG")]
+        out: PathBuf,
+        /// The interface name in the log (canplayer maps it to a bus: `canplayer vcan0=can0`)
+        #[arg(long, default_value = "can0")]
+        iface: String,
+        /// Stop after this many seconds (else at Ctrl-C)
+        #[arg(long, value_name = "SECONDS")]
+        duration: Option<f64>,
+    },
+    /// Put the frames of a candump -L log on the bus at the log's pace, e.g. a recorded
+    /// flight's sensors (a run's can.log, --source 100) into a vehicle, and count what the
+    /// other nodes answer
+    Replay {
+        /// The log (a run's can.log, or candump -L's)
+        log: PathBuf,
+        /// The bus: mcast:N[?iface=ADDR] or socketcan:IFACE
+        #[arg(default_value = "mcast:0")]
+        bus: BusUri,
+        /// Only the frames of this DroneCAN node (repeatable; default: every frame)
+        #[arg(long = "source", value_parser = parse_node_id)]
+        sources: Vec<NodeId>,
+        /// Times faster than the log
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Wait for this node's NodeStatus before the first frame (e.g. 10, the vehicle)
+        #[arg(long, value_parser = parse_node_id)]
+        wait_for: Option<NodeId>,
+        /// The summary as one JSON object
         #[arg(long)]
         json: bool,
     },
@@ -197,7 +238,8 @@ async fn publish(
     }
     let priority = Priority::new(priority)?;
     let bus = AnyBus::open(&uri).with_context(|| format!("opening {uri}"))?;
-    let mut node = CanNode::new(bus, node_id);
+    let identity = NodeIdentity::tauflow("can", env!("CARGO_PKG_VERSION"), node_id);
+    let mut node = CanNode::new(bus, node_id, identity);
     let start = Instant::now();
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate_hz));
     tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
@@ -219,7 +261,7 @@ async fn publish(
                     mode: NodeStatus::MODE_OPERATIONAL,
                     ..Default::default()
                 };
-                node.publish(Priority::LOWEST, &status).await?;
+                node.publish_status(&status).await?;
             }
             received = node.receive() => {
                 let received = received?;
@@ -271,5 +313,27 @@ async fn main() -> Result<()> {
             echo,
             json,
         } => publish(bus, node_id, message, priority, rate_hz, count, echo, json).await,
+        Command::Record {
+            bus,
+            out,
+            iface,
+            duration,
+        } => candump_log::record(bus, &out, &iface, duration).await,
+        Command::Replay {
+            log,
+            bus,
+            sources,
+            speed,
+            wait_for,
+            json,
+        } => {
+            let options = candump_log::ReplayOptions {
+                sources,
+                speed,
+                wait_for,
+                json,
+            };
+            candump_log::replay(&log, bus, options).await
+        }
     }
 }
