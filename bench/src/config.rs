@@ -9,6 +9,7 @@ use protocol::config_file;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{CamerasConfig, World};
+use crate::can_bus::{Budget, CanBusConfig, LOCKSTEP_SYNC_RATE_HZ, Rates};
 use crate::dynamics::{CrashLimits, EscConfig, PlantConfig};
 use crate::link::{LinkChange, LinkConfig};
 use crate::sensors::{ImuConfig, RangeConfig};
@@ -41,6 +42,8 @@ pub struct BenchConfig {
     pub plant: PlantConfig,
     /// The ESC chain's delay, `[esc]`.
     pub esc: EscConfig,
+    /// The CAN bus's bitrate, `[can_bus]`.
+    pub can_bus: CanBusConfig,
 }
 
 impl Default for BenchConfig {
@@ -56,6 +59,7 @@ impl Default for BenchConfig {
             world: World::open_floor(),
             plant: PlantConfig::default(),
             esc: EscConfig::default(),
+            can_bus: CanBusConfig::default(),
         }
     }
 }
@@ -85,7 +89,37 @@ impl BenchConfig {
             .validate()
             .map_err(|e| format!("cameras.{e}"))?;
         self.world.validate().map_err(|e| format!("world.{e}"))?;
+        self.can_bus
+            .validate()
+            .map_err(|e| format!("can_bus.{e}"))?;
+        if let Some(refusal) = self.bus_budget().and_then(|b| b.refusal()) {
+            return Err(format!("can_bus: {refusal}"));
+        }
         self.plant.validate()
+    }
+
+    /// Logs what the configured rates put on the CAN bus: a warning when the bus carries it
+    /// only with little room (a refusal is [`BenchConfig::validate`]'s).
+    pub fn log_bus_budget(&self) {
+        let Some(budget) = self.bus_budget() else {
+            tracing::info!("the ideal CAN bus: every frame delivered when sent");
+            return;
+        };
+        match budget.warning() {
+            Some(warning) => tracing::warn!("{warning}"),
+            None => tracing::info!("{}", budget.figures()),
+        }
+    }
+
+    /// What the configured rates put on the CAN bus; `None` on the ideal bus.
+    pub fn bus_budget(&self) -> Option<Budget> {
+        let rates = Rates {
+            imu_hz: self.imu.rate_hz,
+            range_hz: self.range.rate_hz,
+            esc_status_hz: 1.0 / crate::node::ESC_STATUS_PERIOD.as_secs_f64(),
+            lockstep_sync_hz: LOCKSTEP_SYNC_RATE_HZ,
+        };
+        (!self.can_bus.ideal).then(|| Budget::of(rates, self.can_bus.bitrate_bps))
     }
 
     /// Reads and checks a bench TOML file.

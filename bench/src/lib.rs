@@ -30,6 +30,7 @@
 #![warn(missing_docs)]
 
 pub mod camera;
+pub mod can_bus;
 pub mod config;
 pub mod dynamics;
 pub mod link;

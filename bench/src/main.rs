@@ -415,6 +415,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
         ),
         _ => None,
     };
+    config.log_bus_budget();
     let options = RunOptions {
         node_id: args.node_id,
         vehicle_node_id: args.vehicle_node_id,
@@ -425,6 +426,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
         answer_timeout: Duration::from_secs_f64(args.answer_timeout),
         end_when_gcs_leaves: false,
         actuation_delay_samples: config.esc.actuation_delay_samples,
+        can_bitrate_bps: (!config.can_bus.ideal).then_some(config.can_bus.bitrate_bps),
     };
     let mut truth = record_file(args.truth.as_deref())?;
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");

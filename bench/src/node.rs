@@ -34,6 +34,8 @@ use thiserror::Error;
 use tokio::time::Instant;
 
 use crate::camera::{CameraError, CameraRig};
+use crate::can_bus::tap::BusTap;
+use crate::can_bus::timing::{BusSummary, BusTiming};
 use crate::dynamics::{ActuationDelay, GroundEvent};
 use crate::link::LinkStats;
 use crate::link_io::{LinkIo, LinkIoError};
@@ -50,7 +52,7 @@ const LOCKSTEP_KEEPALIVE: Duration = Duration::from_millis(100);
 const DIAG_GRACE: Duration = Duration::from_millis(200);
 
 /// How often the ESCs report their status (esc.Status), simulation time.
-const ESC_STATUS_PERIOD: Duration = Duration::from_millis(100);
+pub(crate) const ESC_STATUS_PERIOD: Duration = Duration::from_millis(100);
 
 /// How simulation time relates to the wall clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,6 +88,8 @@ pub struct RunOptions {
     /// The ESC chain's delay: the command answering IMU sample k drives the rotors from
     /// sample k + this on ([`ActuationDelay`]).
     pub actuation_delay_samples: u32,
+    /// The simulated CAN bus's bitrate; `None` for the ideal bus (`[can_bus] ideal`).
+    pub can_bitrate_bps: Option<u64>,
 }
 
 /// A run that could not go on.
@@ -174,6 +178,9 @@ pub struct RunSummary {
     pub lookahead: Option<WindowStats>,
     /// When the ground station left the link, s of simulation time.
     pub gcs_left_at_s: Option<f64>,
+    /// The simulated CAN bus: its load, by node and by data type, and its delays; absent
+    /// on the ideal bus.
+    pub can_bus: Option<BusSummary>,
     /// Where the wall time went.
     pub wall_profile: WallProfile,
     /// The recording, when one was made (filled in by its owner once finished).
@@ -288,6 +295,7 @@ struct Answers {
 /// answer is in before time moves on. False when `shutdown` came first.
 async fn take_answer(
     node: &mut CanNode<AnyBus>,
+    tap: &mut BusTap,
     link: Option<&mut LinkIo>,
     options: &RunOptions,
     answers: &mut Answers,
@@ -321,7 +329,11 @@ async fn take_answer(
         })??,
         _ = &mut shutdown => return Ok(false),
     };
-    answers.esc.push(k, command);
+    tap.collect(node.take_tapped(), None);
+    match tap.answer(k) {
+        Some(reached) => answers.esc.push_reached(k, reached, command),
+        None => answers.esc.push(k, command),
+    }
     answers.applied += 1;
     WallProfile::add(&mut profile.vehicle_can_s, since);
     if let Some(link) = link {
@@ -366,9 +378,11 @@ fn record_step(
     recorder: &mut RunRecorder,
     t: SimTime,
     node: &mut CanNode<AnyBus>,
+    tap: &mut BusTap,
     link: Option<&mut LinkIo>,
 ) {
-    let frames = node.take_tapped();
+    tap.collect(node.take_tapped(), None);
+    let frames = tap.take_recorded();
     let records = link.map(LinkIo::take_records).unwrap_or_default();
     recorder.record(|r| {
         r.can(t, &frames)?;
@@ -406,11 +420,22 @@ pub async fn run(
     } = records;
     let identity = NodeIdentity::tauflow("bench", env!("CARGO_PKG_VERSION"), options.node_id);
     let mut node = CanNode::new(bus, options.node_id, identity);
-    if recorder.is_some() {
+    let timing = options.can_bitrate_bps.and_then(|bitrate| {
+        BusTiming::new(
+            bitrate,
+            sim.imu_period_us(),
+            options.node_id.value(),
+            options.vehicle_node_id.value(),
+        )
+    });
+    let mut tap = BusTap::new(timing, recorder.is_some());
+    if tap.is_needed() {
         node = node.tap_frames();
-        if let Some(link) = link.as_mut() {
-            link.record().await?;
-        }
+    }
+    if recorder.is_some()
+        && let Some(link) = link.as_mut()
+    {
+        link.record().await?;
     }
     let vehicle = options.vehicle_node_id;
     tokio::pin!(shutdown);
@@ -511,6 +536,7 @@ pub async fn run(
         if pipelined
             && !take_answer(
                 &mut node,
+                &mut tap,
                 link.as_mut(),
                 options,
                 &mut answers,
@@ -563,6 +589,8 @@ pub async fn run(
         let sample = sim.sample();
         WallProfile::add(&mut profile.physics_s, since);
         let since = std::time::Instant::now();
+        // What the node sent while waiting (keep-alives) stays out of the bus model.
+        tap.collect(node.take_tapped(), None);
         if t >= next_status {
             node.publish_status(&status_at(t)).await?;
             next_status = t + Duration::from_secs(1);
@@ -579,12 +607,14 @@ pub async fn run(
         node.publish(Priority::HIGH, &sample.imu).await?;
         let k = imu_samples;
         imu_samples += 1;
+        tap.collect(node.take_tapped(), Some((k, t)));
         answers.pending = Some((k, t));
 
         match options.pacing {
             Pacing::Lockstep { .. } if !pipelined => {
                 if !take_answer(
                     &mut node,
+                    &mut tap,
                     link.as_mut(),
                     options,
                     &mut answers,
@@ -623,6 +653,8 @@ pub async fn run(
                             answers.esc.push(k, c);
                             answers.applied += 1;
                         }
+                        tap.collect(node.take_tapped(), None);
+                        tap.heard_at(t);
                     }
                     _ = &mut shutdown => { interrupted = true; break; }
                 }
@@ -640,7 +672,7 @@ pub async fn run(
         truth.write_all(b"\n")?;
         if let Some(recorder) = recorder.as_deref_mut() {
             recorder.record(|r| r.truth(&now_truth));
-            record_step(recorder, t, &mut node, link.as_mut());
+            record_step(recorder, t, &mut node, &mut tap, link.as_mut());
         }
         WallProfile::add(&mut profile.records_s, since);
         let since = std::time::Instant::now();
@@ -662,6 +694,7 @@ pub async fn run(
         // command, and what the vehicle sent with it is in the link's counters.
         interrupted = !take_answer(
             &mut node,
+            &mut tap,
             link.as_mut(),
             options,
             &mut answers,
@@ -680,13 +713,13 @@ pub async fn run(
     progress.finish_and_clear();
     truth.flush()?;
     frame_truth.flush()?;
-    if let Some(recorder) = recorder {
+    if let Some(recorder) = recorder.as_deref_mut() {
         if let Some(link) = link.as_mut() {
             // The ground station's last diagnostics may still be on their way.
             tokio::time::sleep(DIAG_GRACE).await;
             link.drain(sim.now());
         }
-        record_step(recorder, sim.now(), &mut node, link.as_mut());
+        record_step(recorder, sim.now(), &mut node, &mut tap, link.as_mut());
     }
     let link_stats = link.as_ref().map(LinkIo::stats);
     let lookahead = link.as_ref().and_then(LinkIo::lookahead_stats);
@@ -700,6 +733,10 @@ pub async fn run(
         link.close().await;
     }
 
+    let can_bus = tap.finish(sim.now());
+    if let (Some(recorder), Some(bus)) = (recorder, can_bus.as_ref()) {
+        recorder.record(|r| r.can_load(&bus.seconds));
+    }
     let wall_time_s = wall_start.elapsed().as_secs_f64();
     let sim_time_s = sim.now().as_secs_f64();
     Ok(RunSummary {
@@ -720,6 +757,7 @@ pub async fn run(
         link: link_stats,
         lookahead,
         gcs_left_at_s,
+        can_bus,
         wall_profile: profile,
         recording: None,
         recording_error: None,

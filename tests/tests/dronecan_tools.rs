@@ -5,7 +5,10 @@
 //!   type from `protocol/dsdl`) and lists both our nodes by the names they give in answer to
 //!   GetNodeInfo, as the DroneCAN GUI Tool's node list does (`scripts/dronecan_survey.py`);
 //! - the run's `candump -L` log (`can.log`), read by our reader, replays into a vehicle of its
-//!   own (`tauflow-can replay`), which answers every recorded IMU sample.
+//!   own (`tauflow-can replay`), which answers every recorded IMU sample;
+//! - the bench's simulated bus (`bench/src/can_bus/`) agrees with an independent bit-by-bit
+//!   count of the frames (`tests/oracle/can_bits.py`): each frame type's delivery time on an
+//!   idle bus, and the hover's load from its can.log.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -13,11 +16,18 @@ use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
+use bench::can_bus::arbiter::Arbiter;
 use nix::sys::signal::Signal;
-use protocol::can::candump;
-use protocol::dronecan::msg::{Message, RawImu};
-use protocol::dronecan::{CanId, TransferId};
-use tests::{ChildGuard, binary, free_tcp_endpoint, package_dir, python, run_bounded, test_bus};
+use protocol::can::{CanFrame, candump};
+use protocol::dronecan::msg::{
+    EscRawCommand, EscStatus, GetNodeInfo, LockstepSync, Message, NodeStatus, RangeMeasurement,
+    RawImu, Service, Timestamp,
+};
+use protocol::dronecan::tx::Transmitter;
+use protocol::dronecan::{CanId, NodeId, NodeIdentity, Priority, Transfer, TransferId};
+use tests::{
+    ChildGuard, binary, free_tcp_endpoint, oracle, package_dir, python, run_bounded, test_bus,
+};
 
 /// The flight both tests read: what pydronecan heard, and the run's directory.
 struct Flown {
@@ -233,5 +243,194 @@ fn a_recorded_flight_s_can_log_replays_into_a_vehicle_that_answers_every_imu_sam
     assert!(
         (samples as u64..=samples as u64 + 2).contains(&commands),
         "{commands} commands for {samples} samples: {replay}"
+    );
+}
+
+/// What `tests/oracle/can_bits.py` counts of each of `frames`: (stuff bits, bits to the end
+/// of frame, bits with the intermission).
+fn counted_bit_by_bit(frames: impl Iterator<Item = String>) -> Vec<(u64, u64, u64)> {
+    let mut child = Command::new(python())
+        .arg(oracle("can_bits.py"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let lines: Vec<String> = frames.collect();
+    let writer = std::thread::spawn(move || {
+        use std::io::Write;
+        for line in lines {
+            writeln!(stdin, "{line}").unwrap();
+        }
+    });
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            let n = |k: &str| v[k].as_u64().unwrap();
+            (n("stuff"), n("to_end_of_frame"), n("with_intermission"))
+        })
+        .collect()
+}
+
+fn log_line(frame: CanFrame) -> String {
+    candump::LogLine {
+        t_us: 0,
+        iface: "can0".into(),
+        frame,
+    }
+    .to_line()
+}
+
+#[test]
+fn each_frame_type_crosses_an_idle_bus_in_the_time_its_bits_take() {
+    let node = |id| NodeId::new(id).unwrap();
+    let mut bench = Transmitter::new(node(100));
+    let mut vehicle = Transmitter::new(node(10));
+    let imu = RawImu {
+        timestamp: Timestamp { usec: 123_456_789 },
+        integration_interval: 0.002,
+        rate_gyro_latest: [0.01, -0.02, 0.003],
+        rate_gyro_integral: [2e-5, -4e-5, 6e-6],
+        accelerometer_latest: [0.1, -0.05, -9.81],
+        accelerometer_integral: [2e-4, -1e-4, -0.01962],
+        covariance: vec![],
+    };
+    let range = RangeMeasurement {
+        range: 1.0,
+        ..Default::default()
+    };
+    let status = EscStatus {
+        rpm: 6000,
+        voltage: 12.4,
+        ..Default::default()
+    };
+    let request = Transfer {
+        can_id: CanId::Service {
+            priority: Priority::LOWEST,
+            type_id: GetNodeInfo::DEFAULT_ID,
+            request: true,
+            destination: node(100),
+            source: node(125),
+        },
+        transfer_id: TransferId::new(3),
+        payload: Vec::new(),
+    };
+    let info = NodeIdentity::tauflow("bench", "0.1.0", node(100))
+        .response(NodeStatus::default())
+        .to_payload()
+        .unwrap();
+    let kinds: Vec<(&str, Vec<CanFrame>)> = vec![
+        ("RawIMU", bench.message(Priority::HIGH, &imu).unwrap()),
+        (
+            "Measurement",
+            bench.message(Priority::MEDIUM, &range).unwrap(),
+        ),
+        (
+            "esc.Status",
+            bench.message(Priority::MEDIUM, &status).unwrap(),
+        ),
+        (
+            "NodeStatus",
+            bench
+                .message(Priority::LOWEST, &NodeStatus::default())
+                .unwrap(),
+        ),
+        (
+            "RawCommand",
+            vehicle
+                .message(
+                    Priority::HIGH,
+                    &EscRawCommand {
+                        cmd: vec![0, 8191, 100, 4000],
+                    },
+                )
+                .unwrap(),
+        ),
+        (
+            "LockstepSync",
+            vehicle
+                .message(Priority::HIGH, &LockstepSync { link_sent: 1234 })
+                .unwrap(),
+        ),
+        (
+            "GetNodeInfo response",
+            bench
+                .response(&request, GetNodeInfo::SIGNATURE, info)
+                .unwrap()
+                .unwrap(),
+        ),
+    ];
+    let frames: Vec<(&str, CanFrame)> = kinds
+        .iter()
+        .flat_map(|(name, frames)| frames.iter().map(move |f| (*name, *f)))
+        .collect();
+    let counted = counted_bit_by_bit(frames.iter().map(|(_, f)| log_line(*f)));
+    assert_eq!(counted.len(), frames.len());
+    let mut stuffed = 0;
+    for ((name, frame), (stuff, to_end, with_ifs)) in frames.iter().zip(counted) {
+        for (bitrate, bit_ps) in [(1_000_000, 1_000_000), (125_000, 8_000_000)] {
+            // Alone on an idle bus from 0, then a second frame queued at once.
+            let mut bus = Arbiter::new(bitrate).unwrap();
+            bus.enqueue(1, *frame, 0);
+            bus.enqueue(1, *frame, 0);
+            let first = bus.carry_next().unwrap();
+            let second = bus.carry_next().unwrap();
+            assert_eq!(
+                first.delivered_ps,
+                to_end * bit_ps,
+                "{name} {frame} at {bitrate}"
+            );
+            assert_eq!(
+                second.start_ps,
+                with_ifs * bit_ps,
+                "{name} {frame} at {bitrate}"
+            );
+            assert_eq!(u64::from(first.bits.stuff), stuff, "{name} {frame}");
+        }
+        stuffed += stuff;
+    }
+    assert!(
+        stuffed > 0,
+        "no frame was stuffed: the comparison tested nothing"
+    );
+}
+
+#[test]
+fn the_hover_s_bus_load_is_its_frames_bits_counted_one_by_one() {
+    let run: &Path = &flown().run;
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let bus = &summary["can_bus"];
+    let text = std::fs::read_to_string(run.join("can.log")).unwrap();
+    let counted = counted_bit_by_bit(text.lines().map(str::to_owned));
+    let bits: u64 = counted.iter().map(|c| c.2).sum();
+    let duration_s = summary["sim_time_s"].as_f64().unwrap();
+    let bitrate = bus["bitrate_bps"].as_f64().unwrap();
+    let by_hand = bits as f64 / bitrate / duration_s;
+    let load = bus["load"].as_f64().unwrap();
+    assert!(
+        (load - by_hand).abs() <= 0.02 * by_hand,
+        "the bench says {load:.4}, the frames' bits {by_hand:.4}"
+    );
+    // 500 Hz of RawIMU on 1 Mbit/s: about half the bus, the whole a little more.
+    let imu = bus["by_type"]["uavcan.equipment.ahrs.RawIMU"]["load"]
+        .as_f64()
+        .unwrap();
+    assert!((0.45..0.55).contains(&imu), "{bus}");
+    assert!((0.55..0.7).contains(&load), "{bus}");
+    assert_eq!(bus["late_answers"], 0, "{bus}");
+    // Every answer crossed the bus within the 2 ms period.
+    assert!(
+        bus["command_latency_us"]["max"].as_f64().unwrap() < 2000.0,
+        "{bus}"
     );
 }

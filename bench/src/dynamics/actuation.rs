@@ -7,7 +7,9 @@
 //! output. With the IMU at 500 Hz the command of sample k reaches the rotors about one IMU
 //! period after the sample: d = 1, the default. The rotors' own lag is the plant's motor time
 //! constant, on top. d = 0 (the command held from sample k itself, as if computed and applied
-//! in no time) stays available to compare.
+//! in no time) stays available to compare, with the ideal CAN bus: on the simulated bus a
+//! command drives the rotors from no earlier than the sample after the bus carried it
+//! ([`ActuationDelay::push_reached`], `crate::can_bus`).
 //!
 //! In lockstep the delay is also what lets the bench integrate and render while the vehicle
 //! computes: with d ≥ 1 the bench needs the answer to sample k only before it integrates past
@@ -38,7 +40,7 @@ impl Default for EscConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActuationDelay {
     delay_samples: u64,
-    /// Commands of the latest samples, oldest first; the first is the one in force.
+    /// Commands by the first sample they drive, oldest first; the first is the one in force.
     line: VecDeque<(u64, [i16; 4])>,
 }
 
@@ -56,17 +58,29 @@ impl ActuationDelay {
         self.delay_samples
     }
 
-    /// The vehicle's command answering sample `sample` (samples in increasing order).
+    /// The vehicle's command answering sample `sample` (samples in increasing order): it
+    /// drives the rotors from sample `sample` + d.
     pub fn push(&mut self, sample: u64, command: [i16; 4]) {
-        self.line.push_back((sample, command));
+        self.push_from(sample + self.delay_samples, command);
     }
 
-    /// The command that drives the rotors from sample `sample` to the next: that of the
-    /// latest sample at or before `sample` − d, or the last one before it.
+    /// The vehicle's command answering sample `sample`, which reached the ESCs in time for
+    /// sample `reached` (a CAN bus's delay): it drives the rotors from the later of
+    /// `reached` and `sample` + d, and never before the command ahead of it.
+    pub fn push_reached(&mut self, sample: u64, reached: u64, command: [i16; 4]) {
+        self.push_from(reached.max(sample + self.delay_samples), command);
+    }
+
+    fn push_from(&mut self, from: u64, command: [i16; 4]) {
+        let last = self.line.back().map_or(0, |&(f, _)| f);
+        self.line.push_back((from.max(last), command));
+    }
+
+    /// The command that drives the rotors from sample `sample` to the next: the latest one
+    /// due by then, or the last one before it.
     pub fn command_at(&mut self, sample: u64) -> [i16; 4] {
-        let due = sample.checked_sub(self.delay_samples);
-        while let (Some(due), Some(&(next, _))) = (due, self.line.get(1)) {
-            if next > due {
+        while let Some(&(from, _)) = self.line.get(1) {
+            if from > sample {
                 break;
             }
             self.line.pop_front();
@@ -96,6 +110,20 @@ mod tests {
         assert_eq!(esc.command_at(1), [1; 4]);
         esc.push(1, [2; 4]);
         assert_eq!(esc.command_at(2), [2; 4]);
+    }
+
+    #[test]
+    fn a_command_late_on_the_bus_drives_them_from_the_sample_it_reached() {
+        let mut esc = ActuationDelay::new(1);
+        esc.push_reached(0, 1, [1; 4]);
+        assert_eq!(esc.command_at(1), [1; 4], "in time: from sample 0 + 1");
+        // The answer to sample 1 reached the ESCs only by sample 3.
+        esc.push_reached(1, 3, [2; 4]);
+        assert_eq!(esc.command_at(2), [1; 4]);
+        assert_eq!(esc.command_at(3), [2; 4]);
+        // Early on the bus is no earlier than the chain's delay, nor than the one ahead.
+        esc.push_reached(2, 0, [3; 4]);
+        assert_eq!(esc.command_at(3), [3; 4]);
     }
 
     #[test]

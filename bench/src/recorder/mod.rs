@@ -11,6 +11,7 @@
 //! | `bench/truth/state`, `bench/truth/frame` | the truth at every IMU sample and capture | JSON |
 //! | `bench/world`, `bench/event` | the world's boxes (at 0); lift-off, touchdown, crash | JSON |
 //! | `can/frames`, `can/<data type>` | every CAN frame, raw; every transfer, decoded | JSON |
+//! | `bench/can/load` | the simulated bus's load, each second, by data type | JSON `LoadSecond` |
 //! | `camera/<camera>/image`, `…/calibration`, `…/flow` | what the ground station received, with its flow vectors | `foxglove.RawImage`, `foxglove.CameraCalibration`, `foxglove.ImageAnnotations` |
 //! | `tf`, `scene`, `log` | the true pose (50 Hz) and the mounts; the boxes; events, commands, transitions | `foxglove.FrameTransform`, `foxglove.SceneUpdate`, `foxglove.Log` |
 //!
@@ -60,6 +61,7 @@ pub use can::{CanDecoder, DecodedTransfer, RawFrame};
 pub use scene::{truth_pose, world_scene};
 
 use crate::camera::World;
+use crate::can_bus::timing::LoadSecond;
 use crate::link::LinkStats;
 use crate::link_io::LinkRecord;
 use crate::node::TimedEvent;
@@ -314,6 +316,13 @@ impl RunRecorder {
             }
         }
         Ok(())
+    }
+
+    /// The simulated CAN bus's load, second by second (written once the run is over).
+    pub fn can_load(&mut self, seconds: &[LoadSecond]) -> Result<(), RecordingError> {
+        seconds.iter().try_for_each(|second| {
+            self.json("bench/can/load", SimTime::from_micros(second.t_us), second)
+        })
     }
 
     /// What the link did.

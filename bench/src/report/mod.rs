@@ -44,6 +44,8 @@ pub mod channel {
     pub const TRANSITION: &str = "gcs/diag/transition";
     /// What the link emulator did with each message (`LinkFate`).
     pub const LINK_FATE: &str = "bench/link/fate";
+    /// The simulated CAN bus's load each second.
+    pub const CAN_LOAD: &str = "bench/can/load";
 }
 
 /// A report that cannot be made.
@@ -221,6 +223,7 @@ fn read_run(path: &Path) -> Result<RunData, ReportError> {
             }
             channel::TRANSITION => data.transitions.push(decode(path, &sample)?),
             channel::LINK_FATE => data.fates.push(decode(path, &sample)?),
+            channel::CAN_LOAD => data.can_load.push(decode(path, &sample)?),
             _ => {}
         }
     }
@@ -341,6 +344,16 @@ fn plots(data: &RunData) -> Vec<Plot> {
                 .ok_or("no link fates (`bench/link/fate`): a run with the link off."),
             notes: Vec::new(),
         },
+        Plot {
+            file: "can.svg",
+            caption: "The simulated CAN bus's load in each second, stuff bits and \
+                      intermissions included: all frames, and the IMU with the commands that \
+                      answer it, against the bitrate.",
+            svg: series::can_series(&data.can_load)
+                .map(|can| plots::can_svg(&can, time.clone()))
+                .ok_or("no CAN load (`bench/can/load`): a run on the ideal bus."),
+            notes: Vec::new(),
+        },
     ]
 }
 
@@ -446,6 +459,22 @@ fn write_markdown(
             ("uplink (ground station → vehicle)", &link.uplink),
         ] {
             writeln!(md, "| {name} | {} |", direction_row(d))?;
+        }
+    }
+    writeln!(md, "\n## CAN bus\n")?;
+    match &figures.can_bus {
+        None => writeln!(md, "The ideal bus (`[can_bus] ideal`): no load counted.")?,
+        Some(can) => {
+            writeln!(
+                md,
+                "Load {:.1} % on average, {:.1} % in the busiest second.\n",
+                100.0 * can.mean_load,
+                100.0 * can.peak_load
+            )?;
+            writeln!(md, "| data type | load (%) |\n|---|---:|")?;
+            for (name, load) in &can.by_type {
+                writeln!(md, "| {name} | {:.2} |", 100.0 * load)?;
+            }
         }
     }
     writeln!(md, "\n## Plots\n")?;

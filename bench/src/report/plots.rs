@@ -10,8 +10,8 @@ use plotters::prelude::*;
 use protocol::link::gcs_to_vehicle::NavState;
 
 use super::series::{
-    Alarm, AlarmSpan, Curve, EtaSeries, FlowSeries, LinkSeries, MapView, STATE_ROWS, StateSpan,
-    from_zero, robust_range, state_row, state_steps, within,
+    Alarm, AlarmSpan, CanSeries, Curve, EtaSeries, FlowSeries, LinkSeries, MapView, STATE_ROWS,
+    StateSpan, from_zero, robust_range, state_row, state_steps, within,
 };
 
 /// What drawing a plot can fail with.
@@ -516,6 +516,41 @@ pub fn link_svg(link: &LinkSeries, time: Range<f64>) -> Result<String, PlotError
                         width_s: 0.45,
                     },
                     points: &link.loss_pct[1],
+                },
+            ],
+        )
+    })
+}
+
+/// `can.svg`: the simulated CAN bus's load each second, in all and of the IMU with its
+/// commands, against the bus's capacity.
+pub fn can_svg(can: &CanSeries, time: Range<f64>) -> Result<String, PlotError> {
+    svg((WIDTH_PX, 450), |root| {
+        let full: Curve = vec![(time.start, 100.0), (time.end, 100.0)];
+        time_panel(
+            root,
+            "CAN bus load, each second of simulation time",
+            "load (% of the bitrate)",
+            time.clone(),
+            from_zero(values(&[&can.total_pct, &full])),
+            &[
+                Line {
+                    label: "all frames",
+                    color: MEASURED,
+                    stroke: Stroke::Solid,
+                    points: &can.total_pct,
+                },
+                Line {
+                    label: "RawIMU and the esc.RawCommand answering it",
+                    color: TRUTH,
+                    stroke: Stroke::Solid,
+                    points: &can.control_pct,
+                },
+                Line {
+                    label: "capacity of the bus",
+                    color: THRESHOLD,
+                    stroke: Stroke::Dashed,
+                    points: &full,
                 },
             ],
         )

@@ -15,7 +15,10 @@ use protocol::link::diagnostics::{FrameDiagnostics, NavTransition};
 use protocol::link::gcs_to_vehicle::{Alarms, Guidance, NavState};
 use serde::Serialize;
 
+use protocol::dronecan::msg::{DataType, EscRawCommand, RawImu};
+
 use crate::camera::World;
+use crate::can_bus::timing::LoadSecond;
 use crate::link::LatencySummary;
 
 /// The trajectory is drawn from the truth thinned to one sample per this period.
@@ -41,6 +44,8 @@ pub struct RunData {
     pub transitions: Vec<NavTransition>,
     /// `bench/link/fate`.
     pub fates: Vec<LinkFate>,
+    /// `bench/can/load`.
+    pub can_load: Vec<LoadSecond>,
     /// The last log time of any sample of the recording, s.
     pub end_s: f64,
 }
@@ -60,6 +65,67 @@ pub struct RunFigures {
     pub eta_threshold_per_s: Option<f64>,
     /// The radio link.
     pub link: LinkFigures,
+    /// The simulated CAN bus; `None` on the ideal bus.
+    pub can_bus: Option<CanFigures>,
+}
+
+/// The simulated CAN bus over the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CanFigures {
+    /// The mean load over the recorded seconds, 0 to 1.
+    pub mean_load: f64,
+    /// The largest load of one second.
+    pub peak_load: f64,
+    /// The mean load of each data type.
+    pub by_type: BTreeMap<String, f64>,
+}
+
+/// The bus's load over the run's seconds; `None` on the ideal bus.
+pub fn can_figures(seconds: &[LoadSecond]) -> Option<CanFigures> {
+    if seconds.is_empty() {
+        return None;
+    }
+    let n = seconds.len() as f64;
+    let mut by_type: BTreeMap<String, f64> = BTreeMap::new();
+    for second in seconds {
+        for (name, load) in &second.by_type {
+            *by_type.entry(name.clone()).or_default() += load / n;
+        }
+    }
+    Some(CanFigures {
+        mean_load: seconds.iter().map(|s| s.load).sum::<f64>() / n,
+        peak_load: seconds.iter().map(|s| s.load).fold(0.0, f64::max),
+        by_type,
+    })
+}
+
+/// The bus's load each second, %: in all, and of the IMU with the commands answering it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CanSeries {
+    /// `(second's start s, load %)`.
+    pub total_pct: Curve,
+    /// The same, RawIMU and esc.RawCommand only.
+    pub control_pct: Curve,
+}
+
+/// The CAN curves; `None` on the ideal bus.
+pub fn can_series(seconds: &[LoadSecond]) -> Option<CanSeries> {
+    (!seconds.is_empty()).then(|| CanSeries {
+        total_pct: seconds
+            .iter()
+            .map(|s| (s.t_us as f64 * 1e-6, 100.0 * s.load))
+            .collect(),
+        control_pct: seconds
+            .iter()
+            .map(|s| {
+                let control: f64 = [RawImu::FULL_NAME, EscRawCommand::FULL_NAME]
+                    .iter()
+                    .filter_map(|name| s.by_type.get(*name))
+                    .sum();
+                (s.t_us as f64 * 1e-6, 100.0 * control)
+            })
+            .collect(),
+    })
 }
 
 /// A stretch of guidance in one navigation state.
@@ -147,6 +213,7 @@ pub fn run_figures(data: &RunData) -> RunFigures {
             downlink: direction_figures(&data.fates, true),
             uplink: direction_figures(&data.fates, false),
         },
+        can_bus: can_figures(&data.can_load),
     }
 }
 

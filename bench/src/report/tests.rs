@@ -17,6 +17,7 @@ use serde::Serialize;
 
 use super::*;
 use crate::camera::{AxisBox, World};
+use crate::can_bus::timing::LoadSecond;
 
 fn us(t: u64) -> SimTime {
     SimTime::from_micros(t)
@@ -91,6 +92,19 @@ fn write_run(path: &Path, cameras: bool) {
         }
     }
     if cameras {
+        // The bus: 60 % loaded each second, 50 % of it the IMU.
+        for second in 0..6 {
+            let load = LoadSecond {
+                t_us: second * 1_000_000,
+                load: 0.6,
+                by_type: [
+                    ("uavcan.equipment.ahrs.RawIMU".to_owned(), 0.5),
+                    ("uavcan.protocol.NodeStatus".to_owned(), 0.1),
+                ]
+                .into(),
+            };
+            run.put(channel::CAN_LOAD, second * 1_000_000, &load);
+        }
         let transitions = [
             (1_002_000, NavState::Hover, NavState::Frontal, "Start"),
             (
@@ -250,9 +264,23 @@ fn a_run_gives_its_report_plots_and_figures() {
             "flow.svg",
             "eta.svg",
             "states.svg",
-            "link.svg"
+            "link.svg",
+            "can.svg"
         ]
     );
+    let md = read(&paths.markdown);
+    assert!(
+        md.contains("Load 60.0 % on average, 60.0 % in the busiest second."),
+        "{md}"
+    );
+    assert!(
+        md.contains("| uavcan.equipment.ahrs.RawIMU | 50.00 |"),
+        "{md}"
+    );
+    let can = read(&out.join("can.svg"));
+    for text in ["<polyline", "CAN bus load", "capacity of the bus"] {
+        assert!(can.contains(text), "can.svg lacks {text}");
+    }
 
     let md = read(&paths.markdown);
     assert!(
@@ -400,7 +428,9 @@ fn a_run_without_cameras_leaves_their_plots_out_and_says_why() {
     assert!(md.contains("- `states.svg`: no guidance"), "{md}");
     assert!(md.contains("**2.001 m**"), "{md}");
     let json: serde_json::Value = serde_json::from_str(&read(&paths.json)).unwrap();
-    assert_eq!(json["left_out"].as_array().unwrap().len(), 3);
+    assert_eq!(json["left_out"].as_array().unwrap().len(), 4);
+    assert!(md.contains("- `can.svg`: no CAN load"), "{md}");
+    assert!(md.contains("The ideal bus"), "{md}");
     assert_eq!(json["eta_threshold_per_s"], serde_json::Value::Null);
 }
 

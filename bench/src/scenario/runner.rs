@@ -315,6 +315,7 @@ async fn run_one(
     gcs_args.extend(["--telemetry-log".into(), path("telemetry.jsonl")]);
     let mut gcs_child = spawn("groundstation", &gcs_args, &file("groundstation.log"))?;
 
+    config.log_bus_budget();
     let run_options = RunOptions {
         node_id: protocol::dronecan::NodeId::new(100).map_err(run_error)?,
         vehicle_node_id: protocol::dronecan::NodeId::new(10).map_err(run_error)?,
@@ -325,6 +326,7 @@ async fn run_one(
         answer_timeout: options.answer_timeout,
         end_when_gcs_leaves: true,
         actuation_delay_samples: config.esc.actuation_delay_samples,
+        can_bitrate_bps: (!config.can_bus.ideal).then_some(config.can_bus.bitrate_bps),
     };
     let mut truth_file = std::io::BufWriter::new(create(&file("truth.jsonl"))?);
     let mut frames_file = std::io::BufWriter::new(create(&file("frames.jsonl"))?);

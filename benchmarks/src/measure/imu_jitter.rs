@@ -92,10 +92,15 @@ async fn listen(bus: u8, span: Duration) -> anyhow::Result<(Vec<u64>, Vec<u64>)>
 }
 
 /// Runs the bench and the vehicle in real time on mcast bus `bus` in `dir`, the IMU at
-/// [`RATE_HZ`], and measures `span_s` of it (after a second of start-up).
+/// [`RATE_HZ`], and measures `span_s` of it (after a second of start-up). The simulated bus
+/// is the ideal one: a classic 1 Mbit/s bus cannot carry a 1 kHz RawIMU (the bench refuses
+/// it), and what is measured here is the bench's pacing, not the bus.
 pub fn run(dir: &Path, span_s: f64, bus: u8) -> anyhow::Result<ImuJitter> {
     let config = dir.join("imu-1khz.toml");
-    std::fs::write(&config, format!("[imu]\nrate_hz = {RATE_HZ:.1}\n"))?;
+    std::fs::write(
+        &config,
+        format!("[imu]\nrate_hz = {RATE_HZ:.1}\n[can_bus]\nideal = true\n"),
+    )?;
     let can = format!("mcast:{bus}");
     let mut vehicle = super::command("vehicle", dir, "vehicle.log")?
         .args(["--can", &can, "--link", "off"])

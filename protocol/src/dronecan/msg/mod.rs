@@ -199,6 +199,19 @@ impl AnyMessage {
         for_each_message!(lookup)
     }
 
+    /// The full name of the message type with default ID `type_id`, if it is one of ours.
+    pub fn name_of(type_id: u16) -> Option<&'static str> {
+        macro_rules! lookup {
+            ($($t:ident),*) => {
+                match type_id {
+                    $(<$t as Message>::DEFAULT_ID => Some(<$t as DataType>::FULL_NAME),)*
+                    _ => None,
+                }
+            };
+        }
+        for_each_message!(lookup)
+    }
+
     /// Decodes the payload of a message of type `type_id`; `Ok(None)` when the type is not ours.
     pub fn decode(type_id: u16, payload: &[u8]) -> Result<Option<Self>, DecodeError> {
         macro_rules! decode {
@@ -334,5 +347,10 @@ mod tests {
         assert_eq!(AnyMessage::decode(4242, &[1, 2, 3]), Ok(None));
         assert_eq!(AnyMessage::signature_of(4242), None);
         assert_eq!(AnyMessage::service_signature_of(2), None);
+        assert_eq!(AnyMessage::name_of(4242), None);
+        assert_eq!(
+            AnyMessage::name_of(1003),
+            Some("uavcan.equipment.ahrs.RawIMU")
+        );
     }
 }
