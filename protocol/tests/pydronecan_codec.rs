@@ -99,7 +99,7 @@ fn from_hex(text: &str) -> Vec<u8> {
 fn frames_to_json(frames: &[CanFrame]) -> Value {
     let frames: Vec<Value> = frames
         .iter()
-        .map(|f| json!({"id": f.id(), "data": to_hex(f.data())}))
+        .map(|f| json!({"id": f.id(), "data": to_hex(f.data()), "fd": f.is_fd()}))
         .collect();
     json!({ "frames": frames })
 }
@@ -114,7 +114,12 @@ fn frames_from_json(answer: &Value) -> Result<Vec<CanFrame>, String> {
         .map(|f| {
             let id = f["id"].as_u64().ok_or("no id")? as u32;
             let data = from_hex(f["data"].as_str().ok_or("no data")?);
-            CanFrame::extended(id, &data).map_err(|e| e.to_string())
+            if f["fd"] == true {
+                CanFrame::fd_extended(id, &data)
+            } else {
+                CanFrame::extended(id, &data)
+            }
+            .map_err(|e| e.to_string())
         })
         .collect()
 }
@@ -471,9 +476,14 @@ fn cases() -> Vec<Case> {
 /// Our frames for a case, from a fresh `Transmitter` of the case's node. It numbers the
 /// transfers of each type 0, 1, 2, ..., so the case's transfer ID n is its (n+1)-th.
 fn our_frames(case: &Case) -> Vec<CanFrame> {
+    our_frames_in(case, false)
+}
+
+/// [`our_frames`] in classic frames, or in CAN FD frames (`fd`).
+fn our_frames_in(case: &Case, fd: bool) -> Vec<CanFrame> {
     let node = NodeId::new(case.source).expect("valid node ID");
     let priority = Priority::new(case.priority).expect("valid priority");
-    let mut tx = Transmitter::new(node);
+    let mut tx = Transmitter::new(node).with_fd(fd);
     let mut frames = Vec::new();
     for _ in 0..=case.transfer_id {
         frames = tx
@@ -508,7 +518,7 @@ fn our_decode(frames: &[CanFrame]) -> Result<Received, String> {
     let CanId::Message { type_id, .. } = transfer.can_id else {
         return Err(format!("not a message: {:?}", transfer.can_id));
     };
-    let message = AnyMessage::decode(type_id, &transfer.payload)
+    let message = AnyMessage::decode_in(type_id, &transfer.payload, transfer.fd)
         .map_err(|e| format!("does not decode: {e}"))?
         .ok_or_else(|| format!("type {type_id} is not ours"))?;
     Ok(Received {
@@ -1065,4 +1075,70 @@ fn a_flipped_byte_in_a_pydronecan_transfer_fails_our_crc() {
         );
     }
     failures.assert_none(corrupted.len());
+}
+
+/// DroneCAN FD: for every case whose classic frames are pydronecan's byte for byte, our CAN FD
+/// frames are pydronecan's too (no tail array optimisation, 63 bytes a frame, the last padded
+/// to a CAN FD length), and each side decodes the other's into the same message.
+#[test]
+fn in_can_fd_our_frames_are_pydronecan_s_and_each_decodes_the_other_s() {
+    let oracle = oracle();
+    // The cases and their classic frames.
+    let (exact, classic): (Vec<&Case>, Vec<&Vec<CanFrame>>) = oracle
+        .cases
+        .iter()
+        .zip(&oracle.our_frames)
+        .zip(&oracle.py_frames)
+        .filter(|((_, ours), theirs)| ours == theirs)
+        .map(|((case, ours), _)| (case, ours))
+        .unzip();
+    assert!(exact.len() >= 10, "only {} byte-exact cases", exact.len());
+    let requests: Vec<Value> = exact
+        .iter()
+        .map(|case| {
+            let mut line = case.encode_request();
+            line["canfd"] = json!(true);
+            line
+        })
+        .collect();
+    let theirs: Vec<Vec<CanFrame>> = run_oracle("encode", &requests, exact.len())
+        .iter()
+        .map(|answer| frames_from_json(answer).unwrap())
+        .collect();
+    let ours: Vec<Vec<CanFrame>> = exact.iter().map(|case| our_frames_in(case, true)).collect();
+    let mut failures = Failures::default();
+    for (((case, ours), theirs), classic) in exact.iter().zip(&ours).zip(&theirs).zip(&classic) {
+        // What a classic transfer of the same values decodes to (saturated, rounded).
+        let sent = our_decode(classic).map(|r| r.message);
+        failures.check(ours == theirs, || {
+            format!(
+                "{}: ours\n  {}\npydronecan's\n  {}",
+                case.name,
+                show(ours),
+                show(theirs)
+            )
+        });
+        failures.check(ours.iter().all(CanFrame::is_fd), || {
+            format!("{}: not CAN FD frames: {}", case.name, show(ours))
+        });
+        match our_decode(theirs) {
+            Ok(received) => failures.check(Ok(&received.message) == sent.as_ref(), || {
+                format!(
+                    "{}: we decode pydronecan's FD frames as {}, classic ones as {sent:?}",
+                    case.name, received.message
+                )
+            }),
+            Err(e) => failures.0.push(format!("{}: {e}", case.name)),
+        }
+    }
+    let to_decode: Vec<Value> = ours.iter().map(|f| frames_to_json(f)).collect();
+    for (case, decoded) in exact
+        .iter()
+        .zip(run_oracle("decode", &to_decode, exact.len()))
+    {
+        failures.check(decoded.get("error").is_none(), || {
+            format!("{}: pydronecan rejects our FD frames: {decoded}", case.name)
+        });
+    }
+    failures.assert_none(exact.len());
 }

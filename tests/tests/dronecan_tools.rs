@@ -323,6 +323,7 @@ fn each_frame_type_crosses_an_idle_bus_in_the_time_its_bits_take() {
         },
         transfer_id: TransferId::new(3),
         payload: Vec::new(),
+        fd: false,
     };
     let info = NodeIdentity::tauflow("bench", "0.1.0", node(100))
         .response(NodeStatus::default())

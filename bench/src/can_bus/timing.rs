@@ -121,6 +121,10 @@ fn ends_transfer(frame: &CanFrame, type_id: u16, node: u8) -> bool {
     )
 }
 
+/// IMU samples delivered and kept for their answers at most (lockstep answers each before
+/// the next two are sent; in real time none is).
+const MAX_UNANSWERED: usize = 64;
+
 /// The bus of one run.
 #[derive(Debug)]
 pub struct BusTiming {
@@ -253,6 +257,10 @@ impl BusTiming {
         {
             self.imu_latency_ps.push(sent.delivered_ps - t_ps);
             self.imu_delivered.push_back((k, t_ps, sent.delivered_ps));
+            // In real time no answer takes them: keep the latest few.
+            if self.imu_delivered.len() > MAX_UNANSWERED {
+                self.imu_delivered.pop_front();
+            }
         }
         if ends_transfer(&sent.frame, EscRawCommand::DEFAULT_ID, self.vehicle)
             && let Some(t_ps) = self.commands_queued.pop_front()

@@ -64,7 +64,7 @@ impl CanDecoder {
         let decoded = match self.rx.accept(frame, t.as_micros()) {
             RxOutcome::Complete(transfer) => match transfer.can_id {
                 CanId::Message { type_id, .. } => {
-                    match AnyMessage::decode(type_id, &transfer.payload) {
+                    match AnyMessage::decode_in(type_id, &transfer.payload, transfer.fd) {
                         Ok(Some(message)) => Some(DecodedTransfer {
                             t_us: t,
                             source_node_id: transfer.can_id.source().map_or(0, |n| n.value()),

@@ -8,9 +8,10 @@
 //! (0000000002.000000) can0 123#
 //! ```
 //!
-//! The reader takes classic data frames, which is all a DroneCAN v0 bus carries. A line of
-//! another kind (a remote frame `123#R`, an error frame, a CAN FD frame `123##1...`) is an
-//! error that says what the line holds and where it is.
+//! The reader takes data frames, classic and CAN FD (`ID##F` then the data, F the flags digit:
+//! bit 0 the bit rate switch, bit 1 the error state indicator, which it does not keep). A line
+//! of another kind (a remote frame `123#R`, an error frame) is an error that says what the
+//! line holds and where it is.
 
 use thiserror::Error;
 
@@ -116,9 +117,16 @@ pub fn parse_line(text: &str, line: usize) -> Result<LogLine, CandumpError> {
         kind,
         text: text.to_owned(),
     };
-    if data.starts_with('#') {
-        return Err(unsupported("CAN FD"));
-    }
+    let (fd, data) = match data.strip_prefix('#') {
+        Some(flags_and_data) => {
+            let mut chars = flags_and_data.chars();
+            match chars.next() {
+                Some(c) if c.is_ascii_hexdigit() => (true, chars.as_str()),
+                _ => return Err(field("a CAN FD frame's flags are not one hex digit", data)),
+            }
+        }
+        None => (false, data),
+    };
     if data.starts_with(['R', 'r']) {
         return Err(unsupported("remote"));
     }
@@ -139,8 +147,12 @@ pub fn parse_line(text: &str, line: usize) -> Result<LogLine, CandumpError> {
         .map(|i| u8::from_str_radix(&data[i..i + 2], 16))
         .collect::<Result<Vec<u8>, _>>()
         .map_err(|_| field("the data are not hex", data))?;
-    let frame = CanFrame::new(id, extended, &bytes)
-        .map_err(|source| CandumpError::Frame { line, source })?;
+    let frame = if fd {
+        CanFrame::new_fd(id, extended, &bytes)
+    } else {
+        CanFrame::new(id, extended, &bytes)
+    }
+    .map_err(|source| CandumpError::Frame { line, source })?;
     Ok(LogLine {
         t_us: seconds * 1_000_000 + micros,
         iface: iface.to_owned(),
@@ -167,6 +179,7 @@ mod tests {
             "(1797206405.694781) vcan0 1F01550A#00000000080000C0",
             "(0000000000.000002) can0 123#",
             "(0000000012.345678) can0 0801E60A#0102030405060708",
+            "(0000000012.345679) can0 0803EB64##1000102030405060708090A0B",
         ] {
             let line = parse_line(text, 1).unwrap();
             assert_eq!(line.to_line(), text);
@@ -222,9 +235,22 @@ mod tests {
             CandumpError::Unsupported { kind: "remote", .. }
         ));
         assert!(matches!(
-            err("(1.000000) vcan0 123##1DEADBEEF"),
-            CandumpError::Unsupported { kind: "CAN FD", .. }
+            err("(1.000000) vcan0 123##1DEADBEEF0011223344"),
+            CandumpError::Frame {
+                source: FrameError::FdLength(9),
+                ..
+            }
         ));
+        assert!(matches!(
+            err("(1.000000) vcan0 123##"),
+            CandumpError::Field {
+                what: "a CAN FD frame's flags are not one hex digit",
+                ..
+            }
+        ));
+        let fd = parse_line("(1.000000) vcan0 123##3DEADBEEF", 1).unwrap();
+        assert!(fd.frame.is_fd());
+        assert_eq!(fd.frame.data(), [0xDE, 0xAD, 0xBE, 0xEF]);
         assert!(matches!(
             err("(1.000000) vcan0 20000004#0004000000000000"),
             CandumpError::Unsupported { kind: "error", .. }

@@ -59,8 +59,8 @@ pub enum McastDatagramError {
         /// Over its bytes.
         computed: u16,
     },
-    /// A CAN FD frame, or more than 8 data bytes, or an identifier too wide for its format.
-    #[error("not a classic CAN frame: {0}")]
+    /// More data bytes than its format carries, or an identifier too wide for it.
+    #[error("not a CAN frame: {0}")]
     Unsupported(String),
 }
 
@@ -68,7 +68,8 @@ pub enum McastDatagramError {
 pub fn encode_datagram(frame: &CanFrame) -> Vec<u8> {
     let id = frame.id() | if frame.is_extended() { 1 << 31 } else { 0 };
     let mut body = Vec::with_capacity(HEADER_LEN + frame.data().len());
-    body.extend_from_slice(&0u16.to_le_bytes());
+    let flags = if frame.is_fd() { FLAG_CANFD } else { 0 };
+    body.extend_from_slice(&flags.to_le_bytes());
     body.extend_from_slice(&id.to_le_bytes());
     body.extend_from_slice(frame.data());
     let mut datagram = Vec::with_capacity(HEADER_LEN + frame.data().len());
@@ -93,13 +94,15 @@ pub fn decode_datagram(datagram: &[u8]) -> Result<CanFrame, McastDatagramError> 
     if received != computed {
         return Err(McastDatagramError::BadCrc { received, computed });
     }
-    if u16_at(4) & FLAG_CANFD != 0 {
-        return Err(McastDatagramError::Unsupported("CAN FD".into()));
-    }
     let raw_id = u32::from_le_bytes([datagram[6], datagram[7], datagram[8], datagram[9]]);
     let extended = raw_id & (1 << 31) != 0;
-    CanFrame::new(raw_id & 0x1FFF_FFFF, extended, &datagram[HEADER_LEN..])
-        .map_err(|e| McastDatagramError::Unsupported(e.to_string()))
+    let (id, data) = (raw_id & 0x1FFF_FFFF, &datagram[HEADER_LEN..]);
+    if u16_at(4) & FLAG_CANFD != 0 {
+        CanFrame::new_fd(id, extended, data)
+    } else {
+        CanFrame::new(id, extended, data)
+    }
+    .map_err(|e| McastDatagramError::Unsupported(e.to_string()))
 }
 
 /// A handle on one multicast bus.
@@ -337,5 +340,24 @@ mod tests {
             decode_datagram(&long),
             Err(McastDatagramError::Unsupported(_))
         ));
+        // Flagged CAN FD, 9 bytes is not one of its lengths either.
+        long[4] = FLAG_CANFD as u8;
+        let crc = crc16_ccitt_false(&long[4..]).to_le_bytes();
+        long[2..4].copy_from_slice(&crc);
+        assert!(matches!(
+            decode_datagram(&long),
+            Err(McastDatagramError::Unsupported(_))
+        ));
+    }
+
+    #[test]
+    fn can_fd_frames_go_in_datagrams_flagged_fd() {
+        let frame = CanFrame::fd_extended(0x1003_EB64, &[0x5A; 48]).unwrap();
+        let datagram = encode_datagram(&frame);
+        assert_eq!(datagram.len(), HEADER_LEN + 48);
+        assert_eq!(u16::from_le_bytes([datagram[4], datagram[5]]), FLAG_CANFD);
+        assert_eq!(decode_datagram(&datagram), Ok(frame));
+        let classic = CanFrame::extended(0x1003_EB64, &[0x5A; 8]).unwrap();
+        assert_eq!(decode_datagram(&encode_datagram(&classic)), Ok(classic));
     }
 }

@@ -237,6 +237,25 @@ impl<'a> BitReader<'a> {
             extra => Err(DecodeError::TrailingBytes(extra)),
         }
     }
+
+    /// As [`BitReader::finish`] for a CAN FD payload: the bytes after the fields must be zero
+    /// (the padding to a CAN FD length), at most a frame's worth of them.
+    pub fn finish_padded(&mut self) -> Result<(), DecodeError> {
+        let left = self.bits_left();
+        let padding_bytes = left / 8;
+        if padding_bytes >= 64 {
+            return Err(DecodeError::TrailingBytes(padding_bytes));
+        }
+        let mut rest = left;
+        while rest > 0 {
+            let bits = rest.min(64);
+            if self.read_bits(bits, "padding")? != 0 {
+                return Err(DecodeError::TrailingBytes(padding_bytes.max(1)));
+            }
+            rest -= bits;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -89,6 +89,13 @@ pub struct CanNode<B: CanBus> {
 }
 
 impl<B: CanBus> CanNode<B> {
+    /// The same node sending CAN FD frames (`fd`; DroneCAN FD) or classic ones. It hears both
+    /// either way.
+    pub fn with_fd(mut self, fd: bool) -> Self {
+        self.tx = self.tx.with_fd(fd);
+        self
+    }
+
     /// A node with ID `node_id` on `bus` that says it is `identity` when asked.
     pub fn new(bus: B, node_id: NodeId, identity: NodeIdentity) -> Self {
         Self {
@@ -159,7 +166,7 @@ impl<B: CanBus> CanNode<B> {
         let payload = self
             .identity
             .response(self.status)
-            .to_payload()
+            .to_payload_in(self.tx.is_fd())
             .map_err(super::tx::TxError::from)?;
         let Some(frames) = self.tx.response(transfer, GetNodeInfo::SIGNATURE, payload) else {
             return Ok(false);
@@ -220,7 +227,7 @@ impl<B: CanBus> CanNode<B> {
             }
             let message = match transfer.can_id {
                 CanId::Message { type_id, .. } => {
-                    AnyMessage::decode(type_id, &transfer.payload).transpose()
+                    AnyMessage::decode_in(type_id, &transfer.payload, transfer.fd).transpose()
                 }
                 _ => None,
             };

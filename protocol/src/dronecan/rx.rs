@@ -165,6 +165,7 @@ impl Reassembler {
                     can_id,
                     transfer_id: tail.transfer_id,
                     payload: data.to_vec(),
+                    fd: frame.is_fd(),
                 }),
             };
         }
@@ -248,6 +249,7 @@ impl Reassembler {
             can_id,
             transfer_id,
             payload,
+            fd: frame.is_fd(),
         })
     }
 }

@@ -12,4 +12,7 @@ pub struct Transfer {
     pub transfer_id: TransferId,
     /// The serialised payload (without the transfer CRC).
     pub payload: Vec<u8>,
+    /// Carried in CAN FD frames: the payload has no tail array optimisation and may end in
+    /// zero bytes of padding (DroneCAN FD, as pydronecan and libcanard frame it).
+    pub fd: bool,
 }

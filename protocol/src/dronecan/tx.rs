@@ -14,6 +14,8 @@ use crate::can::{CanFrame, FrameError};
 
 /// Bytes of payload a classic frame carries beside its tail byte.
 pub const FRAME_PAYLOAD: usize = CanFrame::MAX_DATA - 1;
+/// Bytes of payload a CAN FD frame carries beside its tail byte.
+pub const FD_FRAME_PAYLOAD: usize = CanFrame::MAX_FD_DATA - 1;
 
 /// A transfer that cannot be sent.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
@@ -32,7 +34,14 @@ pub enum TxError {
 /// Splits a transfer into frames: one frame when the payload fits 7 bytes; otherwise the
 /// transfer CRC (seeded with the data type signature) goes first, every frame but the last is
 /// full, and the toggle bit alternates from 0.
+///
+/// In CAN FD frames (`transfer.fd`) a frame carries 63 bytes and its tail byte, and the
+/// payload is padded with zero bytes so that the last frame has one of CAN FD's lengths; the
+/// transfer CRC covers the padding (as pydronecan and libcanard frame DroneCAN FD).
 pub fn split_into_frames(transfer: &Transfer, signature: u64) -> Result<Vec<CanFrame>, TxError> {
+    if transfer.fd {
+        return split_into_fd_frames(transfer, signature);
+    }
     let raw_id = transfer.can_id.to_raw();
     let payload = &transfer.payload;
     if payload.len() <= FRAME_PAYLOAD {
@@ -64,12 +73,55 @@ pub fn split_into_frames(transfer: &Transfer, signature: u64) -> Result<Vec<CanF
         .collect()
 }
 
+/// [`split_into_frames`] in CAN FD frames.
+fn split_into_fd_frames(transfer: &Transfer, signature: u64) -> Result<Vec<CanFrame>, TxError> {
+    let raw_id = transfer.can_id.to_raw();
+    let mut payload = transfer.payload.clone();
+    let single = payload.len() <= FD_FRAME_PAYLOAD;
+    if !single && matches!(transfer.can_id, CanId::Anonymous { .. }) {
+        return Err(TxError::AnonymousTooLong(payload.len()));
+    }
+    // The last frame's bytes before its tail, padded so that with the tail they make a CAN FD
+    // length.
+    let carried = payload.len() + if single { 0 } else { 2 };
+    let last = match carried % FD_FRAME_PAYLOAD {
+        0 if carried > 0 => FD_FRAME_PAYLOAD,
+        r => r,
+    };
+    let padded = CanFrame::fd_length_for(last + 1).expect("at most 64 bytes") - 1;
+    payload.resize(payload.len() + padded - last, 0);
+    if single {
+        payload.push(TailByte::single(transfer.transfer_id).to_byte());
+        return Ok(vec![CanFrame::fd_extended(raw_id, &payload)?]);
+    }
+    let mut stream = transfer_crc(signature, &payload).to_le_bytes().to_vec();
+    stream.extend_from_slice(&payload);
+    let chunks: Vec<&[u8]> = stream.chunks(FD_FRAME_PAYLOAD).collect();
+    let end = chunks.len() - 1;
+    chunks
+        .iter()
+        .enumerate()
+        .map(|(i, chunk)| {
+            let tail = TailByte {
+                start: i == 0,
+                end: i == end,
+                toggle: i % 2 == 1,
+                transfer_id: transfer.transfer_id,
+            };
+            let mut data = chunk.to_vec();
+            data.push(tail.to_byte());
+            Ok(CanFrame::fd_extended(raw_id, &data)?)
+        })
+        .collect()
+}
+
 /// A node's transmit side: its node ID and its transfer ID map (spec 4.1, "Transfer ID
 /// computation"), one counter per message type.
 #[derive(Debug, Clone)]
 pub struct Transmitter {
     node_id: NodeId,
     next_transfer_id: HashMap<u16, TransferId>,
+    fd: bool,
 }
 
 impl Transmitter {
@@ -78,7 +130,19 @@ impl Transmitter {
         Self {
             node_id,
             next_transfer_id: HashMap::new(),
+            fd: false,
         }
+    }
+
+    /// The same, sending CAN FD frames (`fd`) or classic ones.
+    pub fn with_fd(mut self, fd: bool) -> Self {
+        self.fd = fd;
+        self
+    }
+
+    /// Whether it sends CAN FD frames.
+    pub fn is_fd(&self) -> bool {
+        self.fd
     }
 
     /// This node's ID.
@@ -108,6 +172,7 @@ impl Transmitter {
             },
             transfer_id: self.take_transfer_id(type_id),
             payload,
+            fd: self.fd,
         };
         split_into_frames(&transfer, signature)
     }
@@ -118,13 +183,14 @@ impl Transmitter {
         priority: Priority,
         message: &M,
     ) -> Result<Vec<CanFrame>, TxError> {
-        let payload = message.to_payload()?;
+        let payload = message.to_payload_in(self.fd)?;
         self.broadcast(priority, M::DEFAULT_ID, M::SIGNATURE, payload)
     }
 
     /// The frames that answer `request`, a service request addressed to this node: the same
     /// service, priority and transfer ID, to the node that asked (spec 4.1, "Service
-    /// invocation"). `None` when `request` is not a request to this node.
+    /// invocation"), in the frames this transmitter sends (`payload` encoded for them).
+    /// `None` when `request` is not a request to this node.
     pub fn response(
         &self,
         request: &Transfer,
@@ -154,6 +220,7 @@ impl Transmitter {
             },
             transfer_id: request.transfer_id,
             payload,
+            fd: self.fd,
         };
         Some(split_into_frames(&transfer, signature))
     }
@@ -164,7 +231,7 @@ impl Transmitter {
         priority: Priority,
         message: &AnyMessage,
     ) -> Result<Vec<CanFrame>, TxError> {
-        let payload = message.to_payload()?;
+        let payload = message.to_payload_in(self.fd)?;
         self.broadcast(priority, message.type_id(), message.signature(), payload)
     }
 }
@@ -238,6 +305,7 @@ mod tests {
             },
             transfer_id: TransferId::new(9),
             payload: Vec::new(),
+            fd: false,
         };
         let frames = tx.response(&request, 0x1234, vec![0; 20]).unwrap().unwrap();
         let id = CanId::from_raw(frames[0].id()).unwrap();
@@ -269,6 +337,49 @@ mod tests {
     }
 
     #[test]
+    fn in_can_fd_a_raw_imu_is_one_frame_and_long_transfers_pad_their_last_frame() {
+        let mut tx = Transmitter::new(node(10)).with_fd(true);
+        let imu = RawImu::default();
+        let frames = tx.message(Priority::HIGH, &imu).unwrap();
+        // 47 bytes and the covariance's 6-bit length (no tail array optimisation in FD):
+        // 48 bytes, and the tail, padded to 64.
+        assert_eq!(frames.len(), 1);
+        assert!(frames[0].is_fd());
+        assert_eq!(frames[0].data().len(), 64);
+        assert_eq!(frames[0].data()[63], 0xC0);
+        assert!(frames[0].data()[48..63].iter().all(|&b| b == 0));
+        // 100 bytes: the CRC and 61 in the first frame, 39 and 8 of padding in the second,
+        // whose 48 bytes are a CAN FD length.
+        let transfer = Transfer {
+            can_id: CanId::Message {
+                priority: Priority::HIGH,
+                type_id: 1003,
+                source: node(10),
+            },
+            transfer_id: TransferId::new(1),
+            payload: vec![0xAA; 100],
+            fd: true,
+        };
+        let frames = split_into_frames(&transfer, RawImu::SIGNATURE).unwrap();
+        let lengths: Vec<usize> = frames.iter().map(|f| f.data().len()).collect();
+        assert_eq!(lengths, [64, 48]);
+        let mut padded = vec![0xAA; 100];
+        padded.resize(108, 0);
+        let crc = transfer_crc(RawImu::SIGNATURE, &padded).to_le_bytes();
+        assert_eq!(&frames[0].data()[..2], &crc);
+        // Short payloads stay classic-sized, padded to a CAN FD length beyond 8.
+        for (len, frame_len) in [(0, 1), (7, 8), (8, 12), (11, 12), (12, 16), (63, 64)] {
+            let t = Transfer {
+                payload: vec![1; len],
+                ..transfer.clone()
+            };
+            let frames = split_into_frames(&t, 0).unwrap();
+            assert_eq!(frames.len(), 1, "{len}");
+            assert_eq!(frames[0].data().len(), frame_len, "{len}");
+        }
+    }
+
+    #[test]
     fn anonymous_transfers_must_fit_one_frame() {
         let transfer = Transfer {
             can_id: CanId::Anonymous {
@@ -278,6 +389,7 @@ mod tests {
             },
             transfer_id: TransferId::new(0),
             payload: vec![0; 8],
+            fd: false,
         };
         assert_eq!(
             split_into_frames(&transfer, 0),

@@ -4,9 +4,10 @@
 Reads JSON lines on stdin and writes one JSON line on stdout per input line, in order:
 
   encode      {"type": "<DSDL full name>", "fields": {...}, "source": N, "transfer_id": N,
-               "priority": N}
-              -> {"frames": [{"id": <29-bit CAN ID>, "data": "<hex>"}, ...]}
-  decode      {"frames": [{"id": N, "data": "<hex>"}, ...]}
+               "priority": N, "canfd": false}
+              -> {"frames": [{"id": <29-bit CAN ID>, "data": "<hex>", "fd": false}, ...]}
+              ("canfd": true: DroneCAN FD framing, in CAN FD frames)
+  decode      {"frames": [{"id": N, "data": "<hex>", "fd": false}, ...]}
               -> {"type": "<full name>", "type_id": N, "source": N, "transfer_id": N,
                   "priority": N, "fields": {...}}
   signatures  (no input) -> one object {"<full name>": {"id": <default ID or null>,
@@ -144,10 +145,11 @@ def encode(request):
         source_node_id=request["source"],
         transfer_id=request["transfer_id"],
         transfer_priority=request["priority"],
+        canfd=request.get("canfd", False),
     )
     return {
         "frames": [
-            {"id": frame.message_id, "data": bytes(frame.bytes).hex()}
+            {"id": frame.message_id, "data": bytes(frame.bytes).hex(), "fd": frame.canfd}
             for frame in transfer.to_frames()
         ]
     }
@@ -176,7 +178,8 @@ def to_json(value):
 
 def decode(request):
     """A `decode` line -> what pydronecan makes of the frames."""
-    frames = [transport.Frame(f["id"], bytes.fromhex(f["data"])) for f in request["frames"]]
+    frames = [transport.Frame(f["id"], bytes.fromhex(f["data"]), canfd=f.get("fd", False))
+              for f in request["frames"]]
     if not frames:
         raise ValueError("no frames")
     transfer = transport.Transfer()

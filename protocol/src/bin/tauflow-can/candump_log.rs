@@ -115,7 +115,7 @@ pub async fn replay(path: &Path, uri: BusUri, options: ReplayOptions) -> Result<
         let source = transfer.can_id.source()?;
         let name = match transfer.can_id {
             CanId::Message { type_id, .. } => {
-                match AnyMessage::decode(type_id, &transfer.payload) {
+                match AnyMessage::decode_in(type_id, &transfer.payload, transfer.fd) {
                     Ok(Some(m)) => m.full_name().to_owned(),
                     _ => "unknown".to_owned(),
                 }

@@ -13,7 +13,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use protocol::can::{AnyBus, BusUri, CanBus};
-use protocol::dronecan::msg::NodeStatus;
+use protocol::dronecan::msg::{GetNodeInfo, GetNodeInfoResponse, NodeStatus, Service};
 use protocol::dronecan::rx::{Reassembler, RxOutcome};
 use protocol::dronecan::{AnyMessage, CanId, CanNode, NodeId, NodeIdentity, Priority, Received};
 use tokio::time::{Instant, MissedTickBehavior};
@@ -132,23 +132,50 @@ fn describe(t_s: f64, received: &Received, json: bool) -> String {
         } => u32::from(type_id_low_bits),
         CanId::Service { type_id, .. } => u32::from(type_id),
     };
-    let (name, fields) = match &received.message {
-        Some(Ok(m)) => {
-            // Through text, so that float32 values print as their shortest decimal.
-            let value: serde_json::Value = serde_json::to_string(m)
-                .ok()
-                .and_then(|text| serde_json::from_str(&text).ok())
-                .unwrap_or_default();
-            (m.full_name().to_string(), value["fields"].clone())
-        }
-        Some(Err(e)) => (
-            "undecodable".to_string(),
-            serde_json::json!({ "error": e.to_string() }),
+    let service = match can_id {
+        CanId::Service {
+            type_id: GetNodeInfo::DEFAULT_ID,
+            request,
+            ..
+        } => Some(request),
+        _ => None,
+    };
+    let (name, fields) = match (&received.message, service) {
+        (_, Some(true)) => (
+            format!("{} request", GetNodeInfo::FULL_NAME),
+            serde_json::json!({}),
         ),
-        None => (
-            "unknown".to_string(),
-            serde_json::json!({ "payload_len": received.transfer.payload.len() }),
-        ),
+        (_, Some(false)) => match GetNodeInfoResponse::from_payload_in(
+            &received.transfer.payload,
+            received.transfer.fd,
+        ) {
+            Ok(response) => (
+                format!("{} response", GetNodeInfo::FULL_NAME),
+                serde_json::to_value(&response).unwrap_or_default(),
+            ),
+            Err(e) => (
+                "undecodable".to_string(),
+                serde_json::json!({ "error": e.to_string() }),
+            ),
+        },
+        (message, None) => match message {
+            Some(Ok(m)) => {
+                // Through text, so that float32 values print as their shortest decimal.
+                let value: serde_json::Value = serde_json::to_string(m)
+                    .ok()
+                    .and_then(|text| serde_json::from_str(&text).ok())
+                    .unwrap_or_default();
+                (m.full_name().to_string(), value["fields"].clone())
+            }
+            Some(Err(e)) => (
+                "undecodable".to_string(),
+                serde_json::json!({ "error": e.to_string() }),
+            ),
+            None => (
+                "unknown".to_string(),
+                serde_json::json!({ "payload_len": received.transfer.payload.len() }),
+            ),
+        },
     };
     if json {
         serde_json::json!({
@@ -192,7 +219,7 @@ async fn monitor(uri: BusUri, count: Option<u64>, duration: Option<f64>, json: b
         if let RxOutcome::Complete(transfer) = rx.accept(&frame, now.as_micros() as u64) {
             let message = match transfer.can_id {
                 CanId::Message { type_id, .. } => {
-                    AnyMessage::decode(type_id, &transfer.payload).transpose()
+                    AnyMessage::decode_in(type_id, &transfer.payload, transfer.fd).transpose()
                 }
                 _ => None,
             };

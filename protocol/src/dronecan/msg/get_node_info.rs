@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     DataType, EncodeError, HardwareVersion, NodeStatus, Service, SoftwareVersion, check_capacity,
-    decode_tail_array, length_prefix_bits,
+    decode_prefixed_array, decode_tail_array, length_prefix_bits,
 };
 use crate::dronecan::bits::{BitReader, BitWriter, DecodeError};
 
@@ -49,16 +49,30 @@ impl GetNodeInfoResponse {
 
     /// The transfer payload (the name tail-optimised, as the last field of a top-level type).
     pub fn to_payload(&self) -> Result<Vec<u8>, EncodeError> {
+        self.to_payload_in(false)
+    }
+
+    /// The payload in classic frames, or in CAN FD frames (`fd`: the name with its length).
+    pub fn to_payload_in(&self, fd: bool) -> Result<Vec<u8>, EncodeError> {
         let mut w = BitWriter::new();
-        self.encode(&mut w, true)?;
+        self.encode(&mut w, !fd)?;
         Ok(w.into_bytes())
     }
 
     /// Decodes a whole transfer payload; bytes left over are an error.
     pub fn from_payload(payload: &[u8]) -> Result<Self, DecodeError> {
+        Self::from_payload_in(payload, false)
+    }
+
+    /// Decodes a payload of classic frames, or of CAN FD frames (`fd`: zero padding allowed).
+    pub fn from_payload_in(payload: &[u8], fd: bool) -> Result<Self, DecodeError> {
         let mut r = BitReader::new(payload);
-        let value = Self::decode(&mut r, true)?;
-        r.finish()?;
+        let value = Self::decode(&mut r, !fd)?;
+        if fd {
+            r.finish_padded()?;
+        } else {
+            r.finish()?;
+        }
         Ok(value)
     }
 
@@ -80,12 +94,15 @@ impl GetNodeInfoResponse {
     }
 
     fn decode(r: &mut BitReader<'_>, top_level: bool) -> Result<Self, DecodeError> {
-        debug_assert!(top_level, "a response is only ever a whole payload");
         let status = NodeStatus::decode(r, false)?;
         let software_version = SoftwareVersion::decode(r, false)?;
         let hardware_version = HardwareVersion::decode(r, false)?;
         let read = |r: &mut BitReader<'_>| r.read_bits(8, "name").map(|b| b as u8);
-        let name = decode_tail_array(r, "name", 8, Self::NAME_CAPACITY, read)?;
+        let name = if top_level {
+            decode_tail_array(r, "name", 8, Self::NAME_CAPACITY, read)?
+        } else {
+            decode_prefixed_array(r, "name", Self::NAME_CAPACITY, read)?
+        };
         Ok(Self {
             status,
             software_version,
@@ -128,6 +145,20 @@ mod tests {
         assert_eq!(payload.len(), 7 + 15 + 19 + m.name.len());
         assert!(payload.ends_with(b"org.tauflow.vehicle"));
         assert_eq!(GetNodeInfoResponse::from_payload(&payload).unwrap(), m);
+    }
+
+    #[test]
+    fn in_can_fd_the_name_has_its_length_and_padding_is_allowed() {
+        let m = response();
+        let mut payload = m.to_payload_in(true).unwrap();
+        assert_eq!(payload.len(), 7 + 15 + 19 + 1 + m.name.len());
+        payload.extend([0; 5]);
+        assert_eq!(
+            GetNodeInfoResponse::from_payload_in(&payload, true).unwrap(),
+            m
+        );
+        // Read as classic, the length and the padding would be taken for the name.
+        assert_ne!(GetNodeInfoResponse::from_payload(&payload).ok(), Some(m));
     }
 
     #[test]

@@ -85,6 +85,26 @@ pub trait Message: DataType {
         r.finish()?;
         Ok(value)
     }
+
+    /// The payload of this message in classic frames, or in CAN FD frames (`fd`: no tail
+    /// array optimisation, as DroneCAN FD has it).
+    fn to_payload_in(&self, fd: bool) -> Result<Vec<u8>, EncodeError> {
+        let mut w = BitWriter::new();
+        self.encode(&mut w, !fd)?;
+        Ok(w.into_bytes())
+    }
+
+    /// Decodes a payload of classic frames, or of CAN FD frames (`fd`: no tail array
+    /// optimisation, and zero bytes of padding allowed after the fields).
+    fn from_payload_in(payload: &[u8], fd: bool) -> Result<Self, DecodeError> {
+        if !fd {
+            return Self::from_payload(payload);
+        }
+        let mut r = BitReader::new(payload);
+        let value = Self::decode(&mut r, false)?;
+        r.finish_padded()?;
+        Ok(value)
+    }
 }
 
 /// A DSDL service type: a request and a response under one name, one ID and one signature.
@@ -214,10 +234,15 @@ impl AnyMessage {
 
     /// Decodes the payload of a message of type `type_id`; `Ok(None)` when the type is not ours.
     pub fn decode(type_id: u16, payload: &[u8]) -> Result<Option<Self>, DecodeError> {
+        Self::decode_in(type_id, payload, false)
+    }
+
+    /// [`AnyMessage::decode`] of a transfer in classic frames, or in CAN FD frames (`fd`).
+    pub fn decode_in(type_id: u16, payload: &[u8], fd: bool) -> Result<Option<Self>, DecodeError> {
         macro_rules! decode {
             ($($t:ident),*) => {
                 match type_id {
-                    $(<$t as Message>::DEFAULT_ID => $t::from_payload(payload).map(AnyMessage::$t).map(Some),)*
+                    $(<$t as Message>::DEFAULT_ID => $t::from_payload_in(payload, fd).map(AnyMessage::$t).map(Some),)*
                     _ => Ok(None),
                 }
             };
@@ -257,9 +282,14 @@ impl AnyMessage {
 
     /// The transfer payload.
     pub fn to_payload(&self) -> Result<Vec<u8>, EncodeError> {
+        self.to_payload_in(false)
+    }
+
+    /// The transfer payload in classic frames, or in CAN FD frames (`fd`).
+    pub fn to_payload_in(&self, fd: bool) -> Result<Vec<u8>, EncodeError> {
         macro_rules! payload {
             ($($t:ident),*) => {
-                match self { $(AnyMessage::$t(m) => m.to_payload(),)* }
+                match self { $(AnyMessage::$t(m) => m.to_payload_in(fd),)* }
             };
         }
         for_each_message!(payload)
