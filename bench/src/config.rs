@@ -119,7 +119,7 @@ impl BenchConfig {
             esc_status_hz: 1.0 / crate::node::ESC_STATUS_PERIOD.as_secs_f64(),
             lockstep_sync_hz: LOCKSTEP_SYNC_RATE_HZ,
         };
-        (!self.can_bus.ideal).then(|| Budget::of(rates, self.can_bus.bitrate_bps))
+        (!self.can_bus.ideal).then(|| Budget::of(rates, self.can_bus))
     }
 
     /// Reads and checks a bench TOML file.

@@ -426,7 +426,7 @@ async fn run_command(args: RunArgs) -> Result<()> {
         answer_timeout: Duration::from_secs_f64(args.answer_timeout),
         end_when_gcs_leaves: false,
         actuation_delay_samples: config.esc.actuation_delay_samples,
-        can_bitrate_bps: (!config.can_bus.ideal).then_some(config.can_bus.bitrate_bps),
+        can_bus: config.can_bus,
     };
     let mut truth = record_file(args.truth.as_deref())?;
     tracing::info!(bus = %args.can, mode = ?args.mode, seed = args.seed, duration_s = args.duration, "bench starting");

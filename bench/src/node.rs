@@ -34,6 +34,7 @@ use thiserror::Error;
 use tokio::time::Instant;
 
 use crate::camera::{CameraError, CameraRig};
+use crate::can_bus::CanBusConfig;
 use crate::can_bus::tap::BusTap;
 use crate::can_bus::timing::{BusSummary, BusTiming};
 use crate::dynamics::{ActuationDelay, GroundEvent};
@@ -88,8 +89,8 @@ pub struct RunOptions {
     /// The ESC chain's delay: the command answering IMU sample k drives the rotors from
     /// sample k + this on ([`ActuationDelay`]).
     pub actuation_delay_samples: u32,
-    /// The simulated CAN bus's bitrate; `None` for the ideal bus (`[can_bus] ideal`).
-    pub can_bitrate_bps: Option<u64>,
+    /// The CAN bus: its bitrates, CAN FD or classic, simulated or ideal (`[can_bus]`).
+    pub can_bus: CanBusConfig,
 }
 
 /// A run that could not go on.
@@ -419,15 +420,17 @@ pub async fn run(
         mut recorder,
     } = records;
     let identity = NodeIdentity::tauflow("bench", env!("CARGO_PKG_VERSION"), options.node_id);
-    let mut node = CanNode::new(bus, options.node_id, identity);
-    let timing = options.can_bitrate_bps.and_then(|bitrate| {
-        BusTiming::new(
-            bitrate,
-            sim.imu_period_us(),
-            options.node_id.value(),
-            options.vehicle_node_id.value(),
-        )
-    });
+    let mut node = CanNode::new(bus, options.node_id, identity).with_fd(options.can_bus.is_fd());
+    let timing = (!options.can_bus.ideal)
+        .then(|| {
+            BusTiming::new(
+                options.can_bus,
+                sim.imu_period_us(),
+                options.node_id.value(),
+                options.vehicle_node_id.value(),
+            )
+        })
+        .flatten();
     let mut tap = BusTap::new(timing, recorder.is_some());
     if tap.is_needed() {
         node = node.tap_frames();

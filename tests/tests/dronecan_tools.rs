@@ -17,6 +17,7 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use bench::can_bus::arbiter::Arbiter;
+use bench::can_bus::{Budget, CanBusConfig, Rates};
 use nix::sys::signal::Signal;
 use protocol::can::{CanFrame, candump};
 use protocol::dronecan::msg::{
@@ -38,12 +39,18 @@ struct Flown {
 
 fn flown() -> &'static Flown {
     static FLOWN: OnceLock<Flown> = OnceLock::new();
-    FLOWN.get_or_init(fly)
+    FLOWN.get_or_init(|| fly(&package_dir().join("../scenarios/hover.toml"), "hover", ""))
 }
 
-fn fly() -> Flown {
+/// Flies scenario `scenario` (named `name`, with `overrides` appended to its TOML) on a bus
+/// of its own, seed 1, recorded, with pydronecan listening.
+fn fly(scenario: &Path, name: &str, overrides: &str) -> Flown {
     let dir = tempfile::tempdir().unwrap();
-    let bus = test_bus("dronecan_tools");
+    let bus = test_bus(&format!("dronecan_tools_{name}"));
+    let scenario_file = dir.path().join(format!("{name}.toml"));
+    let text = std::fs::read_to_string(scenario).unwrap();
+    let text = text.replacen("name = \"hover\"", &format!("name = \"{name}\""), 1);
+    std::fs::write(&scenario_file, text + overrides).unwrap();
     let survey_log = dir.path().join("survey.log");
     let mut survey = ChildGuard::spawn(
         Command::new(python())
@@ -68,7 +75,7 @@ fn fly() -> Flown {
     let out = run_bounded(
         Command::new(binary("bench"))
             .arg("run")
-            .arg(package_dir().join("../scenarios/hover.toml"))
+            .arg(&scenario_file)
             .args(["--seeds", "1"])
             .args(["--can", &bus, "--zenoh-listen", &free_tcp_endpoint()])
             .arg("--out")
@@ -96,7 +103,7 @@ fn fly() -> Flown {
         status.success(),
         "pydronecan could not decode some: {heard}"
     );
-    let run = dir.path().join("hover").join("default-seed1");
+    let run = dir.path().join(name).join("default-seed1");
     Flown {
         survey: heard,
         _dir: dir,
@@ -433,5 +440,112 @@ fn the_hover_s_bus_load_is_its_frames_bits_counted_one_by_one() {
     assert!(
         bus["command_latency_us"]["max"].as_f64().unwrap() < 2000.0,
         "{bus}"
+    );
+}
+
+/// The same hover with the IMU at 1 kHz, which a classic 1 Mbit/s bus cannot carry, on a CAN
+/// FD bus at 1 / 5 Mbit/s: the bench sends DroneCAN FD, the vehicle answers in kind, the
+/// flight passes, its load is what the budget states, and pydronecan decodes every transfer.
+#[test]
+fn a_1_khz_hover_flies_on_can_fd_with_the_load_its_budget_states() {
+    let overrides = "\n[imu]\nrate_hz = 1000.0\n\n[can_bus]\ndata_bitrate_bps = 5000000\n";
+    let flown = fly(
+        &package_dir().join("../scenarios/hover.toml"),
+        "hover_fd",
+        overrides,
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(flown.run.join("summary.json")).unwrap())
+            .unwrap();
+    let score: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(flown.run.join("score.json")).unwrap())
+            .unwrap();
+    assert_eq!(score["failures"], serde_json::json!([]), "{score}");
+    let bus = &summary["can_bus"];
+    assert_eq!(bus["data_bitrate_bps"], 5_000_000, "{bus}");
+    let budget = Budget::of(
+        Rates {
+            imu_hz: 1000.0,
+            range_hz: 50.0,
+            esc_status_hz: 10.0,
+            lockstep_sync_hz: 50.0,
+        },
+        CanBusConfig {
+            data_bitrate_bps: Some(5_000_000),
+            ..Default::default()
+        },
+    );
+    let load = bus["load"].as_f64().unwrap();
+    assert!(
+        (budget.nominal_load..budget.worst_load).contains(&load),
+        "load {load} outside the budget's {} to {}: {}",
+        budget.nominal_load,
+        budget.worst_load,
+        budget.figures()
+    );
+    assert_eq!(bus["late_answers"], 0, "{bus}");
+    assert!(
+        bus["command_latency_us"]["max"].as_f64().unwrap() < 1000.0,
+        "{bus}"
+    );
+    // Every frame of the run's log a CAN FD frame, each RawIMU in one.
+    let log =
+        candump::parse_log(&std::fs::read_to_string(flown.run.join("can.log")).unwrap()).unwrap();
+    // (The vehicle's heartbeats before the first sample, and pydronecan's frames, are classic:
+    // an FD bus carries both.)
+    let from = |node: u8, l: &&candump::LogLine| {
+        CanId::from_raw(l.frame.id())
+            .ok()
+            .and_then(|id| id.source())
+            .is_some_and(|s| s.value() == node)
+    };
+    assert!(
+        log.iter().filter(|l| from(100, l)).all(|l| l.frame.is_fd()),
+        "the bench sent classic frames on the FD bus"
+    );
+    let is_command = |l: &&candump::LogLine| {
+        matches!(
+            CanId::from_raw(l.frame.id()),
+            Ok(CanId::Message {
+                type_id: EscRawCommand::DEFAULT_ID,
+                ..
+            })
+        )
+    };
+    assert!(
+        log.iter()
+            .filter(|l| from(10, l) && is_command(l))
+            .all(|l| l.frame.is_fd()),
+        "the vehicle answered in classic frames"
+    );
+    let samples = imu_samples(&log);
+    let imu_frames = log
+        .iter()
+        .filter(|l| {
+            matches!(
+                CanId::from_raw(l.frame.id()),
+                Ok(CanId::Message {
+                    type_id: RawImu::DEFAULT_ID,
+                    ..
+                })
+            )
+        })
+        .count();
+    assert_eq!(imu_frames, samples);
+    assert_eq!(
+        bus["by_type"]["uavcan.equipment.ahrs.RawIMU"]["frames"],
+        samples as u64
+    );
+    // pydronecan decodes the FD transfers too, and knows both nodes.
+    let heard = &flown.survey;
+    assert_eq!(heard["errors"], 0, "{heard}");
+    assert_eq!(
+        heard["transfers"]["uavcan.equipment.ahrs.RawIMU"],
+        heard["transfers"]["uavcan.equipment.esc.RawCommand"]
+    );
+    assert_eq!(
+        heard["nodes"].as_object().map(|n| n.len()),
+        Some(2),
+        "{heard}"
     );
 }

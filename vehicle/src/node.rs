@@ -5,7 +5,8 @@
 //! timestamp; range readings feed the altitude estimator; NodeStatus goes out at 1 Hz; an IMU
 //! silent for longer than the bound cuts the motors (a wall-clock watchdog: silence carries
 //! no message time). A NodeStatus from the node that sends the IMU restarts the watchdog: a
-//! lockstep bench sends one every 100 ms while it holds time waiting for the link.
+//! lockstep bench sends one every 100 ms while it holds time waiting for the link. It hears
+//! classic and CAN FD frames alike, and answers in the kind its IMU comes in.
 //!
 //! Link: uplink samples (commands, guidance, heartbeats) are queued as they arrive and applied
 //! at the next control step in a fixed order, so their effect does not depend on arrival
@@ -432,6 +433,11 @@ pub async fn run(
                     }
                     Some(Ok(AnyMessage::RawImu(m))) => {
                         imu_source = source;
+                        // Answer in the kind of frames the IMU comes in (CAN FD or classic).
+                        if received.transfer.fd != node.is_fd() {
+                            tracing::info!(fd = received.transfer.fd, "the IMU's frames: answering in kind");
+                            node.set_fd(received.transfer.fd);
+                        }
                         let t = SimTime::from_micros(m.timestamp.usec);
                         flight.begin_step(t);
                         if let Some(a) = autostart.filter(|a| t >= a.at) {

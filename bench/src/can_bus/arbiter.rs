@@ -34,6 +34,8 @@ pub struct Transmission {
     pub start_ps: u64,
     /// When the receivers took it (the end of its end of frame), ps.
     pub delivered_ps: u64,
+    /// When the bus fell idle after it (the end of its intermission), ps.
+    pub idle_ps: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -59,6 +61,7 @@ fn arbitration_field(frame: &CanFrame) -> u64 {
 #[derive(Debug, Clone)]
 pub struct Arbiter {
     bit_ps: u64,
+    data_bit_ps: u64,
     idle_at_ps: u64,
     last_start_ps: u64,
     queued: Vec<Queued>,
@@ -71,6 +74,7 @@ impl Arbiter {
     pub fn new(bitrate_bps: u64) -> Option<Self> {
         (bitrate_bps > 0 && PS_PER_S.is_multiple_of(bitrate_bps)).then(|| Self {
             bit_ps: PS_PER_S / bitrate_bps,
+            data_bit_ps: PS_PER_S / bitrate_bps,
             idle_at_ps: 0,
             last_start_ps: 0,
             queued: Vec::new(),
@@ -79,9 +83,23 @@ impl Arbiter {
         })
     }
 
+    /// The same bus carrying the data phase of CAN FD frames at `data_bitrate_bps` (which
+    /// must divide 10¹² too); without it they keep the nominal bitrate throughout.
+    pub fn with_data_bitrate(mut self, data_bitrate_bps: u64) -> Option<Self> {
+        (data_bitrate_bps > 0 && PS_PER_S.is_multiple_of(data_bitrate_bps)).then(|| {
+            self.data_bit_ps = PS_PER_S / data_bitrate_bps;
+            self
+        })
+    }
+
     /// One bit, ps.
     pub fn bit_ps(&self) -> u64 {
         self.bit_ps
+    }
+
+    /// The time `bits` take, `data_phase` of them at the data bitrate.
+    fn duration_ps(&self, bits: u32, data_phase: u32) -> u64 {
+        u64::from(bits - data_phase) * self.bit_ps + u64::from(data_phase) * self.data_bit_ps
     }
 
     /// Queues `frame` from `node` at `at_ps`. A frame queued before the start of the last
@@ -127,8 +145,8 @@ impl Arbiter {
             .min_by_key(|(_, q)| (arbitration_field(&q.frame), q.order))?;
         let q = self.queued.remove(index);
         let bits = frame_bits(&q.frame);
-        let delivered_ps = start_ps + u64::from(bits.to_end_of_frame) * self.bit_ps;
-        self.idle_at_ps = start_ps + u64::from(bits.with_intermission) * self.bit_ps;
+        let delivered_ps = start_ps + self.duration_ps(bits.to_end_of_frame, bits.data_phase);
+        self.idle_at_ps = start_ps + self.duration_ps(bits.with_intermission, bits.data_phase);
         self.last_start_ps = start_ps;
         Some(Transmission {
             node: q.node,
@@ -137,6 +155,7 @@ impl Arbiter {
             queued_ps: q.queued_ps,
             start_ps,
             delivered_ps,
+            idle_ps: self.idle_at_ps,
         })
     }
 }
@@ -173,6 +192,31 @@ mod tests {
         );
         assert!(Arbiter::new(0).is_none());
         assert!(Arbiter::new(3_000_000).is_none(), "a bit of 333.3 ps");
+    }
+
+    #[test]
+    fn a_can_fd_frame_s_data_goes_at_the_data_bitrate() {
+        let imu = CanFrame::fd_extended(8 << 24 | 1003 << 8 | 100, &[0x55; 64]).unwrap();
+        let bits = frame_bits(&imu);
+        let nominal = u64::from(bits.to_end_of_frame - bits.data_phase);
+        let mut bus = Arbiter::new(1_000_000)
+            .unwrap()
+            .with_data_bitrate(5_000_000)
+            .unwrap();
+        bus.enqueue(100, imu, 0);
+        let t = bus.carry_next().unwrap();
+        assert_eq!(
+            t.delivered_ps,
+            nominal * US + u64::from(bits.data_phase) * US / 5
+        );
+        // 64 bytes in about 160 µs, where eight classic frames would take a millisecond.
+        assert!((130 * US..190 * US).contains(&t.delivered_ps), "{t:?}");
+        assert!(
+            Arbiter::new(1_000_000)
+                .unwrap()
+                .with_data_bitrate(3_000_000)
+                .is_none()
+        );
     }
 
     #[test]

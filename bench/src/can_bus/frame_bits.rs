@@ -11,16 +11,36 @@
 //! Stuffing: after five equal bits in a row, from the SOF through the CRC, the transmitter
 //! inserts one of the other value, which counts toward the next run. An extended frame with
 //! 8 data bytes is 131 bits before stuffing (intermission included) and at most 160 with it.
+//!
+//! A CAN FD frame (ISO 11898-1:2015) switches to the data bitrate after its BRS bit and back
+//! at its CRC delimiter:
+//!
+//! ```text
+//! extended FD frame: SOF 1 · ID 11 · SRR 1 · IDE 1 · ID 18 · RRS 1 · FDF 1 · res 1 · BRS 1 |
+//!                    ESI 1 · DLC 4 · data 8n · stuff count 4 · CRC 17 (n ≤ 16) or 21 ·
+//!                    CRC delim 1 | ACK 2 · EOF 7 | IFS 3
+//! ```
+//!
+//! Its stuffing is dynamic from the SOF through the data, then fixed: a stuff bit before the
+//! stuff count and after every fourth bit of the stuff count and the CRC (6 with CRC-17, 7
+//! with CRC-21), whatever their values.
 
 use protocol::can::CanFrame;
 
 /// The bits of one frame on the bus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FrameBits {
-    /// From the SOF through the CRC, before stuffing.
+    /// The bits stuffed dynamically, before stuffing: from the SOF through the CRC (classic),
+    /// through the data (CAN FD).
     pub stuffed_region: u32,
-    /// Stuff bits inserted.
+    /// Stuff bits inserted (a CAN FD frame's fixed ones included).
     pub stuff: u32,
+    /// Of them, a CAN FD frame's fixed stuff bits (0 for a classic frame).
+    pub fixed_stuff: u32,
+    /// Of them, the dynamic ones after the bit rate switch (0 for a classic frame).
+    pub data_phase_stuff: u32,
+    /// Of [`FrameBits::to_end_of_frame`], the bits at the data bitrate (0 for a classic frame).
+    pub data_phase: u32,
     /// Bits until the receivers take the frame: everything up to the end of frame.
     pub to_end_of_frame: u32,
     /// Bits the bus is busy for: up to the end of frame, then the 3-bit intermission.
@@ -34,6 +54,9 @@ const INTERMISSION_BITS: u32 = 3;
 
 /// The bits of `frame` as a data frame.
 pub fn frame_bits(frame: &CanFrame) -> FrameBits {
+    if frame.is_fd() {
+        return fd_frame_bits(frame);
+    }
     let bits = stuffed_region(frame);
     let stuff = stuff_bits(&bits);
     let stuffed_region = bits.len() as u32;
@@ -41,6 +64,76 @@ pub fn frame_bits(frame: &CanFrame) -> FrameBits {
     FrameBits {
         stuffed_region,
         stuff,
+        fixed_stuff: 0,
+        data_phase_stuff: 0,
+        data_phase: 0,
+        to_end_of_frame,
+        with_intermission: to_end_of_frame + INTERMISSION_BITS,
+    }
+}
+
+/// A CAN FD frame's DLC code for its data length.
+fn fd_dlc(len: usize) -> u32 {
+    match len {
+        0..=8 => len as u32,
+        _ => {
+            8 + CanFrame::FD_LENGTHS
+                .iter()
+                .position(|&l| l == len)
+                .expect("an FD length") as u32
+                + 1
+        }
+    }
+}
+
+/// [`frame_bits`] of a CAN FD frame, its bit rate switched after BRS.
+fn fd_frame_bits(frame: &CanFrame) -> FrameBits {
+    let mut bits = Vec::with_capacity(600);
+    let put = |bits: &mut Vec<bool>, value: u32, width: u32| {
+        for i in (0..width).rev() {
+            bits.push(value >> i & 1 == 1);
+        }
+    };
+    let id = frame.id();
+    put(&mut bits, 0, 1); // SOF
+    if frame.is_extended() {
+        put(&mut bits, id >> 18, 11);
+        put(&mut bits, 0b11, 2); // SRR, IDE
+        put(&mut bits, id & 0x3_FFFF, 18);
+    } else {
+        put(&mut bits, id, 11);
+        put(&mut bits, 0, 1); // RRS
+        put(&mut bits, 0, 1); // IDE: standard
+    }
+    if frame.is_extended() {
+        put(&mut bits, 0, 1); // RRS
+    }
+    put(&mut bits, 0b101, 3); // FDF recessive, res dominant, BRS recessive
+    let arbitration = bits.len();
+    put(&mut bits, 0, 1); // ESI: error active
+    let data = frame.data();
+    put(&mut bits, fd_dlc(data.len()), 4);
+    for &byte in data {
+        put(&mut bits, u32::from(byte), 8);
+    }
+    // Where the dynamic stuff bits fall: before the switch, or after it.
+    let (nominal_stuff, all_stuff) = (stuff_bits(&bits[..arbitration]), stuff_bits(&bits));
+    let crc_bits: u32 = if data.len() <= 16 { 17 } else { 21 };
+    let fixed_stuff = 1 + (4 + crc_bits) / 4;
+    let stuffed_region = bits.len() as u32;
+    let data_phase = (stuffed_region - arbitration as u32)
+        + (all_stuff - nominal_stuff)
+        + 4
+        + crc_bits
+        + fixed_stuff
+        + 1;
+    let to_end_of_frame = stuffed_region + all_stuff + 4 + crc_bits + fixed_stuff + TAIL_BITS;
+    FrameBits {
+        stuffed_region,
+        stuff: all_stuff + fixed_stuff,
+        fixed_stuff,
+        data_phase_stuff: all_stuff - nominal_stuff,
+        data_phase,
         to_end_of_frame,
         with_intermission: to_end_of_frame + INTERMISSION_BITS,
     }
@@ -134,6 +227,31 @@ mod tests {
         let standard = frame_bits(&CanFrame::new(0x123, false, &[0x55; 8]).unwrap());
         assert_eq!(standard.stuffed_region, 34 + 64);
         assert_eq!(standard.with_intermission - standard.stuff, 47 + 64);
+    }
+
+    #[test]
+    fn a_can_fd_frame_has_its_fields_and_fixed_stuff_bits() {
+        for (len, crc) in [(0usize, 17u32), (16, 17), (20, 21), (64, 21)] {
+            let frame = CanFrame::fd_extended(0x1003_EB64, &vec![0x55; len]).unwrap();
+            let bits = frame_bits(&frame);
+            // SOF to BRS 36, ESI 1, DLC 4, data: the dynamic region.
+            assert_eq!(bits.stuffed_region, 41 + 8 * len as u32, "{len}");
+            let fixed = if crc == 17 { 6 } else { 7 };
+            assert!(bits.stuff >= fixed, "{len}: {bits:?}");
+            // ESI, DLC, data, stuff count, CRC, its fixed stuff, CRC delimiter, and the data's
+            // dynamic stuff bits: at the data bitrate.
+            let dynamic_after_brs =
+                bits.data_phase - (1 + 4 + 8 * len as u32 + 4 + crc + fixed + 1);
+            assert!(dynamic_after_brs <= bits.stuff - fixed, "{len}: {bits:?}");
+            assert_eq!(
+                bits.to_end_of_frame,
+                bits.stuffed_region + bits.stuff + 4 + crc + 10,
+                "{len}"
+            );
+        }
+        assert_eq!(fd_dlc(12), 9);
+        assert_eq!(fd_dlc(64), 15);
+        assert_eq!(fd_dlc(7), 7);
     }
 
     #[test]

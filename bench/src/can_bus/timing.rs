@@ -15,6 +15,7 @@ use protocol::dronecan::CanId;
 use protocol::dronecan::msg::{AnyMessage, EscRawCommand, Message, RawImu};
 use serde::Serialize;
 
+use super::CanBusConfig;
 use super::arbiter::{Arbiter, PS_PER_S, Transmission};
 
 /// Frames and bits of one node or one data type.
@@ -26,6 +27,9 @@ pub struct LoadShare {
     pub bits: u64,
     /// The share of the run's bus time, 0 to 1.
     pub load: f64,
+    /// The bus's time they took, ps (the bitrates weigh their bits).
+    #[serde(skip)]
+    pub busy_ps: u64,
 }
 
 /// Quantiles of a latency, µs.
@@ -57,8 +61,10 @@ impl LatencyUs {
 /// The bus's part of a run's summary.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct BusSummary {
-    /// The bitrate.
+    /// The bitrate (CAN FD's arbitration phase).
     pub bitrate_bps: u64,
+    /// CAN FD's data phase bitrate; none on a classic bus.
+    pub data_bitrate_bps: Option<u64>,
     /// The share of the run's time the bus carried frames (intermissions included), 0 to 1.
     pub load: f64,
     /// The largest load over one second of simulation time.
@@ -130,6 +136,7 @@ const MAX_UNANSWERED: usize = 64;
 pub struct BusTiming {
     arbiter: Arbiter,
     bitrate_bps: u64,
+    data_bitrate_bps: Option<u64>,
     period_ps: u64,
     bench: u8,
     vehicle: u8,
@@ -145,17 +152,23 @@ pub struct BusTiming {
     by_node: BTreeMap<u8, LoadShare>,
     by_type: BTreeMap<String, LoadShare>,
     stuff_bits: u64,
-    /// Bits by data type, each second.
+    /// The bus's time by data type, each second, ps.
     busy_per_s: Vec<BTreeMap<String, u64>>,
 }
 
 impl BusTiming {
-    /// A bus at `bitrate_bps` (dividing 10¹²) for a run whose IMU period is `period_us`, with
-    /// the bench as node `bench` and the vehicle as `vehicle`.
-    pub fn new(bitrate_bps: u64, period_us: u64, bench: u8, vehicle: u8) -> Option<Self> {
+    /// The bus `bus` (its bitrates dividing 10¹²) for a run whose IMU period is `period_us`,
+    /// with the bench as node `bench` and the vehicle as `vehicle`.
+    pub fn new(bus: CanBusConfig, period_us: u64, bench: u8, vehicle: u8) -> Option<Self> {
+        let arbiter = Arbiter::new(bus.bitrate_bps)?;
+        let arbiter = match bus.data_bitrate_bps {
+            Some(data) => arbiter.with_data_bitrate(data)?,
+            None => arbiter,
+        };
         Some(Self {
-            arbiter: Arbiter::new(bitrate_bps)?,
-            bitrate_bps,
+            arbiter,
+            bitrate_bps: bus.bitrate_bps,
+            data_bitrate_bps: bus.data_bitrate_bps,
             period_ps: period_us * 1_000_000,
             bench,
             vehicle,
@@ -268,19 +281,21 @@ impl BusTiming {
             self.command_latency_ps.push(sent.delivered_ps - t_ps);
         }
         let bits = u64::from(sent.bits.with_intermission);
+        let busy_ps = sent.idle_ps - sent.start_ps;
         self.stuff_bits += u64::from(sent.bits.stuff);
         let name = type_name(&sent.frame);
         let second = (sent.start_ps / PS_PER_S) as usize;
         if self.busy_per_s.len() <= second {
             self.busy_per_s.resize_with(second + 1, BTreeMap::new);
         }
-        *self.busy_per_s[second].entry(name.clone()).or_default() += bits;
+        *self.busy_per_s[second].entry(name.clone()).or_default() += busy_ps;
         for share in [
             self.by_node.entry(sent.node).or_default(),
             self.by_type.entry(name).or_default(),
         ] {
             share.frames += 1;
             share.bits += bits;
+            share.busy_ps += busy_ps;
         }
     }
 
@@ -289,10 +304,9 @@ impl BusTiming {
         while let Some(sent) = self.arbiter.carry_next() {
             self.account(sent);
         }
-        let bits_per_s = self.bitrate_bps as f64;
-        let duration_s = (duration_us as f64 * 1e-6).max(1e-9);
+        let duration_ps = (duration_us as f64 * 1e6).max(1.0);
         let share = |mut s: LoadShare| {
-            s.load = s.bits as f64 / bits_per_s / duration_s;
+            s.load = s.busy_ps as f64 / duration_ps;
             s
         };
         let by_node: BTreeMap<u8, LoadShare> = self
@@ -307,6 +321,7 @@ impl BusTiming {
             .collect();
         let frames = by_node.values().map(|s| s.frames).sum();
         let bits: u64 = by_node.values().map(|s| s.bits).sum();
+        let busy_ps: u64 = by_node.values().map(|s| s.busy_ps).sum();
         // Each second over its own length (the last one may be short).
         let seconds: Vec<LoadSecond> = self
             .busy_per_s
@@ -314,9 +329,9 @@ impl BusTiming {
             .enumerate()
             .map(|(i, by_type)| {
                 let start_us = i as u64 * 1_000_000;
-                let length_s =
-                    (duration_us.saturating_sub(start_us).min(1_000_000) as f64 * 1e-6).max(1e-6);
-                let share = |bits: u64| bits as f64 / bits_per_s / length_s;
+                let length_ps =
+                    (duration_us.saturating_sub(start_us).min(1_000_000) as f64 * 1e6).max(1e6);
+                let share = |busy_ps: u64| busy_ps as f64 / length_ps;
                 LoadSecond {
                     t_us: start_us,
                     load: share(by_type.values().sum()),
@@ -330,7 +345,8 @@ impl BusTiming {
         let load_per_s: Vec<f64> = seconds.iter().map(|s| s.load).collect();
         BusSummary {
             bitrate_bps: self.bitrate_bps,
-            load: bits as f64 / bits_per_s / duration_s,
+            data_bitrate_bps: self.data_bitrate_bps,
+            load: busy_ps as f64 / duration_ps,
             peak_load_1s: load_per_s.iter().copied().fold(0.0, f64::max),
             frames,
             bits,
@@ -359,7 +375,11 @@ mod tests {
     fn fly(bitrate: u64, period_us: u64, samples: u64) -> (Vec<u64>, BusSummary) {
         let mut bench = Transmitter::new(NodeId::new(100).unwrap());
         let mut vehicle = Transmitter::new(NodeId::new(10).unwrap());
-        let mut bus = BusTiming::new(bitrate, period_us, 100, 10).unwrap();
+        let config = CanBusConfig {
+            bitrate_bps: bitrate,
+            ..Default::default()
+        };
+        let mut bus = BusTiming::new(config, period_us, 100, 10).unwrap();
         let mut applied = Vec::new();
         for k in 0..samples {
             let mut frames = Vec::new();

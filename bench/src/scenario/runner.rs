@@ -326,7 +326,7 @@ async fn run_one(
         answer_timeout: options.answer_timeout,
         end_when_gcs_leaves: true,
         actuation_delay_samples: config.esc.actuation_delay_samples,
-        can_bitrate_bps: (!config.can_bus.ideal).then_some(config.can_bus.bitrate_bps),
+        can_bus: config.can_bus,
     };
     let mut truth_file = std::io::BufWriter::new(create(&file("truth.jsonl"))?);
     let mut frames_file = std::io::BufWriter::new(create(&file("frames.jsonl"))?);

@@ -33,6 +33,14 @@ pub enum BusError {
         #[source]
         source: std::io::Error,
     },
+    /// A CAN FD frame on a backend that does not carry them yet.
+    #[error(
+        "socketcan:{iface}: CAN FD frames are not sent on SocketCAN yet; use the UDP multicast bus (mcast:N) for a CAN FD bus, or a classic one ([can_bus] without data_bitrate_bps)"
+    )]
+    FdUnsupported {
+        /// The interface.
+        iface: String,
+    },
     /// The SocketCAN interface does not exist.
     #[error(
         "cannot open socketcan:{iface}: no such interface ({source}); for a virtual bus run `ip link add dev {iface} type vcan && ip link set up {iface}`, or use the UDP multicast bus mcast:0"

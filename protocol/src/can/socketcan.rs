@@ -81,6 +81,11 @@ impl SocketCanBus {
 
 impl CanBus for SocketCanBus {
     async fn send(&self, frame: &CanFrame) -> Result<(), BusError> {
+        if frame.is_fd() {
+            return Err(BusError::FdUnsupported {
+                iface: self.iface.clone(),
+            });
+        }
         let Some(out) = Self::to_socketcan(frame) else {
             Counters::bump(&self.counters.unsupported);
             return Ok(());

@@ -96,6 +96,17 @@ impl<B: CanBus> CanNode<B> {
         self
     }
 
+    /// Switches between sending CAN FD frames and classic ones (a node that answers in the
+    /// kind it hears).
+    pub fn set_fd(&mut self, fd: bool) {
+        self.tx.set_fd(fd);
+    }
+
+    /// Whether it sends CAN FD frames.
+    pub fn is_fd(&self) -> bool {
+        self.tx.is_fd()
+    }
+
     /// A node with ID `node_id` on `bus` that says it is `identity` when asked.
     pub fn new(bus: B, node_id: NodeId, identity: NodeIdentity) -> Self {
         Self {

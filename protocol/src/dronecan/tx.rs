@@ -136,8 +136,13 @@ impl Transmitter {
 
     /// The same, sending CAN FD frames (`fd`) or classic ones.
     pub fn with_fd(mut self, fd: bool) -> Self {
-        self.fd = fd;
+        self.set_fd(fd);
         self
+    }
+
+    /// Sends CAN FD frames (`fd`) or classic ones from now on.
+    pub fn set_fd(&mut self, fd: bool) {
+        self.fd = fd;
     }
 
     /// Whether it sends CAN FD frames.
