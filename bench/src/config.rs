@@ -218,6 +218,25 @@ mod tests {
     }
 
     #[test]
+    fn an_imu_rate_the_can_bus_cannot_carry_is_refused_with_its_figures() {
+        let fast = write("[imu]\nrate_hz = 1000.0\n");
+        let err = BenchConfig::load(fast.path()).unwrap_err().to_string();
+        assert!(
+            err.contains("can_bus: the CAN bus at 1000 kbit/s would be 109 % loaded"),
+            "{err}"
+        );
+        assert!(err.contains("a real bus cannot carry it"), "{err}");
+        // On CAN FD, or on the ideal bus, it flies.
+        for bus in ["data_bitrate_bps = 5000000", "ideal = true"] {
+            let ok = write(&format!("[imu]\nrate_hz = 1000.0\n[can_bus]\n{bus}\n"));
+            BenchConfig::load(ok.path()).unwrap();
+        }
+        let bad = write("[can_bus]\ndata_bitrate_bps = 3000000\n");
+        let err = BenchConfig::load(bad.path()).unwrap_err().to_string();
+        assert!(err.contains("can_bus.data_bitrate_bps"), "{err}");
+    }
+
+    #[test]
     fn the_airframe_comes_from_the_vehicle_file() {
         let file = write("[airframe]\nmass_kg = 1.5\n\n[attitude]\nanything = 1\n");
         assert_eq!(load_airframe(file.path()).unwrap().mass_kg, 1.5);

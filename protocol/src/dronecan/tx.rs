@@ -39,22 +39,36 @@ pub enum TxError {
 /// payload is padded with zero bytes so that the last frame has one of CAN FD's lengths; the
 /// transfer CRC covers the padding (as pydronecan and libcanard frame DroneCAN FD).
 pub fn split_into_frames(transfer: &Transfer, signature: u64) -> Result<Vec<CanFrame>, TxError> {
-    if transfer.fd {
-        return split_into_fd_frames(transfer, signature);
-    }
+    type Make = fn(u32, &[u8]) -> Result<CanFrame, FrameError>;
+    let (per_frame, make): (usize, Make) = if transfer.fd {
+        (FD_FRAME_PAYLOAD, CanFrame::fd_extended)
+    } else {
+        (FRAME_PAYLOAD, CanFrame::extended)
+    };
     let raw_id = transfer.can_id.to_raw();
-    let payload = &transfer.payload;
-    if payload.len() <= FRAME_PAYLOAD {
-        let mut data = payload.clone();
-        data.push(TailByte::single(transfer.transfer_id).to_byte());
-        return Ok(vec![CanFrame::extended(raw_id, &data)?]);
-    }
-    if matches!(transfer.can_id, CanId::Anonymous { .. }) {
+    let mut payload = transfer.payload.clone();
+    let single = payload.len() <= per_frame;
+    if !single && matches!(transfer.can_id, CanId::Anonymous { .. }) {
         return Err(TxError::AnonymousTooLong(payload.len()));
     }
-    let mut stream = transfer_crc(signature, payload).to_le_bytes().to_vec();
-    stream.extend_from_slice(payload);
-    let chunks: Vec<&[u8]> = stream.chunks(FRAME_PAYLOAD).collect();
+    if transfer.fd {
+        // The last frame's bytes before its tail, padded so that with the tail they make a
+        // CAN FD length.
+        let carried = payload.len() + if single { 0 } else { 2 };
+        let last = match carried % per_frame {
+            0 if carried > 0 => per_frame,
+            r => r,
+        };
+        let padded = CanFrame::fd_length_for(last + 1).expect("at most 64 bytes") - 1;
+        payload.resize(payload.len() + padded - last, 0);
+    }
+    if single {
+        payload.push(TailByte::single(transfer.transfer_id).to_byte());
+        return Ok(vec![make(raw_id, &payload)?]);
+    }
+    let mut stream = transfer_crc(signature, &payload).to_le_bytes().to_vec();
+    stream.extend_from_slice(&payload);
+    let chunks: Vec<&[u8]> = stream.chunks(per_frame).collect();
     let last = chunks.len() - 1;
     chunks
         .iter()
@@ -68,49 +82,7 @@ pub fn split_into_frames(transfer: &Transfer, signature: u64) -> Result<Vec<CanF
             };
             let mut data = chunk.to_vec();
             data.push(tail.to_byte());
-            Ok(CanFrame::extended(raw_id, &data)?)
-        })
-        .collect()
-}
-
-/// [`split_into_frames`] in CAN FD frames.
-fn split_into_fd_frames(transfer: &Transfer, signature: u64) -> Result<Vec<CanFrame>, TxError> {
-    let raw_id = transfer.can_id.to_raw();
-    let mut payload = transfer.payload.clone();
-    let single = payload.len() <= FD_FRAME_PAYLOAD;
-    if !single && matches!(transfer.can_id, CanId::Anonymous { .. }) {
-        return Err(TxError::AnonymousTooLong(payload.len()));
-    }
-    // The last frame's bytes before its tail, padded so that with the tail they make a CAN FD
-    // length.
-    let carried = payload.len() + if single { 0 } else { 2 };
-    let last = match carried % FD_FRAME_PAYLOAD {
-        0 if carried > 0 => FD_FRAME_PAYLOAD,
-        r => r,
-    };
-    let padded = CanFrame::fd_length_for(last + 1).expect("at most 64 bytes") - 1;
-    payload.resize(payload.len() + padded - last, 0);
-    if single {
-        payload.push(TailByte::single(transfer.transfer_id).to_byte());
-        return Ok(vec![CanFrame::fd_extended(raw_id, &payload)?]);
-    }
-    let mut stream = transfer_crc(signature, &payload).to_le_bytes().to_vec();
-    stream.extend_from_slice(&payload);
-    let chunks: Vec<&[u8]> = stream.chunks(FD_FRAME_PAYLOAD).collect();
-    let end = chunks.len() - 1;
-    chunks
-        .iter()
-        .enumerate()
-        .map(|(i, chunk)| {
-            let tail = TailByte {
-                start: i == 0,
-                end: i == end,
-                toggle: i % 2 == 1,
-                transfer_id: transfer.transfer_id,
-            };
-            let mut data = chunk.to_vec();
-            data.push(tail.to_byte());
-            Ok(CanFrame::fd_extended(raw_id, &data)?)
+            Ok(make(raw_id, &data)?)
         })
         .collect()
 }
