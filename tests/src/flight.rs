@@ -212,7 +212,14 @@ impl Flight {
             .filter(|p| p.extension().is_some_and(|e| e == "log"))
             .map(|p| {
                 let text = std::fs::read_to_string(p).unwrap_or_default();
-                let tail: Vec<&str> = text.lines().rev().take(40).collect();
+                // Without the frames of a backtrace (RUST_BACKTRACE), which would push the
+                // error above them out of the tail.
+                let tail: Vec<&str> = text
+                    .lines()
+                    .rev()
+                    .filter(|l| !is_backtrace_frame(l))
+                    .take(40)
+                    .collect();
                 let tail: Vec<&str> = tail.into_iter().rev().collect();
                 format!("--- {} ---\n{}", p.display(), tail.join("\n"))
             })
@@ -257,4 +264,13 @@ impl Drop for Flight {
 
 fn log_file(dir: &Path, name: &str) -> std::fs::File {
     std::fs::File::create(dir.join(name)).expect("create a log file")
+}
+
+/// A line of a Rust backtrace: `  12: name` or `             at path:line:col`.
+fn is_backtrace_frame(line: &str) -> bool {
+    let line = line.trim_start();
+    line.starts_with("at ")
+        || line
+            .split_once(": ")
+            .is_some_and(|(n, _)| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
 }
