@@ -24,6 +24,7 @@ use protocol::dronecan::msg::{
     EscRawCommand, EscStatus, GetNodeInfo, LockstepSync, Message, NodeStatus, RangeMeasurement,
     RawImu, Service, Timestamp,
 };
+use protocol::dronecan::tail::TailByte;
 use protocol::dronecan::tx::Transmitter;
 use protocol::dronecan::{CanId, NodeId, NodeIdentity, Priority, Transfer, TransferId};
 use tests::{
@@ -146,14 +147,18 @@ fn pydronecan_decodes_every_transfer_of_a_flight_and_lists_our_nodes_by_name() {
     assert!(transfers["uavcan.protocol.GetNodeInfo response"].as_u64() >= Some(2));
 }
 
+/// The tail byte of a logged frame.
+fn tail(line: &candump::LogLine) -> TailByte {
+    TailByte::from_byte(*line.frame.data().last().unwrap())
+}
+
 /// The RawIMU transfers the bench (node 100) sent in a log: their last frames.
 fn imu_samples(log: &[candump::LogLine]) -> usize {
     log.iter()
         .filter(|l| {
             let id = CanId::from_raw(l.frame.id()).unwrap();
-            let tail = *l.frame.data().last().unwrap();
             matches!(id, CanId::Message { type_id: RawImu::DEFAULT_ID, source, .. } if source.value() == 100)
-                && tail & 0x40 != 0
+                && tail(l).end
         })
         .count()
 }
@@ -186,16 +191,15 @@ fn a_recorded_flight_s_can_log_replays_into_a_vehicle_that_answers_every_imu_sam
     let first_ids: Vec<u8> = log
         .iter()
         .filter(|l| {
-            let data = l.frame.data();
             matches!(
                 CanId::from_raw(l.frame.id()).unwrap(),
                 CanId::Message {
                     type_id: RawImu::DEFAULT_ID,
                     ..
                 }
-            ) && data.last().unwrap() & 0x80 != 0
+            ) && tail(l).start
         })
-        .map(|l| TransferId::new(*l.frame.data().last().unwrap()).value())
+        .map(|l| tail(l).transfer_id.value())
         .collect();
     assert!(first_ids.windows(2).all(|w| w[1] == (w[0] + 1) % 32));
 

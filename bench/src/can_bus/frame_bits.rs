@@ -89,36 +89,15 @@ fn fd_dlc(len: usize) -> u32 {
 /// [`frame_bits`] of a CAN FD frame, its bit rate switched after BRS.
 fn fd_frame_bits(frame: &CanFrame) -> FrameBits {
     let mut bits = Vec::with_capacity(600);
-    let put = |bits: &mut Vec<bool>, value: u32, width: u32| {
-        for i in (0..width).rev() {
-            bits.push(value >> i & 1 == 1);
-        }
-    };
-    let id = frame.id();
-    put(&mut bits, 0, 1); // SOF
-    if frame.is_extended() {
-        put(&mut bits, id >> 18, 11);
-        put(&mut bits, 0b11, 2); // SRR, IDE
-        put(&mut bits, id & 0x3_FFFF, 18);
-    } else {
-        put(&mut bits, id, 11);
-        put(&mut bits, 0, 1); // RRS
-        put(&mut bits, 0, 1); // IDE: standard
-    }
-    if frame.is_extended() {
-        put(&mut bits, 0, 1); // RRS
-    }
-    put(&mut bits, 0b101, 3); // FDF recessive, res dominant, BRS recessive
+    push_identifier(&mut bits, frame);
+    push(&mut bits, 0b101, 3); // FDF recessive, res dominant, BRS recessive
     let arbitration = bits.len();
-    put(&mut bits, 0, 1); // ESI: error active
-    let data = frame.data();
-    put(&mut bits, fd_dlc(data.len()), 4);
-    for &byte in data {
-        put(&mut bits, u32::from(byte), 8);
-    }
+    push(&mut bits, 0, 1); // ESI: error active
+    push(&mut bits, fd_dlc(frame.data().len()), 4);
+    push_data(&mut bits, frame.data());
     // Where the dynamic stuff bits fall: before the switch, or after it.
     let (nominal_stuff, all_stuff) = (stuff_bits(&bits[..arbitration]), stuff_bits(&bits));
-    let crc_bits: u32 = if data.len() <= 16 { 17 } else { 21 };
+    let crc_bits: u32 = if frame.data().len() <= 16 { 17 } else { 21 };
     let fixed_stuff = 1 + (4 + crc_bits) / 4;
     let stuffed_region = bits.len() as u32;
     let data_phase = (stuffed_region - arbitration as u32)
@@ -142,34 +121,43 @@ fn fd_frame_bits(frame: &CanFrame) -> FrameBits {
 /// The bits from the SOF through the CRC, in the order they go on the bus (true: recessive 1).
 fn stuffed_region(frame: &CanFrame) -> Vec<bool> {
     let mut bits = Vec::with_capacity(128);
-    let put = |bits: &mut Vec<bool>, value: u32, width: u32| {
-        for i in (0..width).rev() {
-            bits.push(value >> i & 1 == 1);
-        }
-    };
-    let id = frame.id();
-    put(&mut bits, 0, 1); // SOF, dominant
-    if frame.is_extended() {
-        put(&mut bits, id >> 18, 11);
-        put(&mut bits, 1, 1); // SRR, recessive
-        put(&mut bits, 1, 1); // IDE, recessive: extended
-        put(&mut bits, id & 0x3_FFFF, 18);
-        put(&mut bits, 0, 1); // RTR, dominant: a data frame
-        put(&mut bits, 0, 2); // r1, r0
-    } else {
-        put(&mut bits, id, 11);
-        put(&mut bits, 0, 1); // RTR
-        put(&mut bits, 0, 1); // IDE, dominant: standard
-        put(&mut bits, 0, 1); // r0
-    }
-    let data = frame.data();
-    put(&mut bits, data.len() as u32, 4);
-    for &byte in data {
-        put(&mut bits, u32::from(byte), 8);
-    }
+    push_identifier(&mut bits, frame);
+    // The reserved bits, dominant: r1 and r0 (extended), r0 (standard).
+    push(&mut bits, 0, if frame.is_extended() { 2 } else { 1 });
+    push(&mut bits, frame.data().len() as u32, 4);
+    push_data(&mut bits, frame.data());
     let crc = crc15(&bits);
-    put(&mut bits, u32::from(crc), 15);
+    push(&mut bits, u32::from(crc), 15);
     bits
+}
+
+/// The `width` low bits of `value`, most significant first.
+fn push(bits: &mut Vec<bool>, value: u32, width: u32) {
+    bits.extend((0..width).rev().map(|i| value >> i & 1 == 1));
+}
+
+/// The SOF and the arbitration field, classic and CAN FD alike: the identifier, SRR and IDE
+/// (recessive) of an extended frame, and the RTR (classic) or RRS (CAN FD) bit, dominant.
+fn push_identifier(bits: &mut Vec<bool>, frame: &CanFrame) {
+    let id = frame.id();
+    push(bits, 0, 1); // SOF, dominant
+    if frame.is_extended() {
+        push(bits, id >> 18, 11);
+        push(bits, 0b11, 2); // SRR, IDE: recessive
+        push(bits, id & 0x3_FFFF, 18);
+        push(bits, 0, 1); // RTR or RRS
+    } else {
+        push(bits, id, 11);
+        push(bits, 0, 1); // RTR or RRS
+        push(bits, 0, 1); // IDE, dominant: standard
+    }
+}
+
+/// The data bytes, each most significant bit first.
+fn push_data(bits: &mut Vec<bool>, data: &[u8]) {
+    for &byte in data {
+        push(bits, u32::from(byte), 8);
+    }
 }
 
 /// The CAN CRC-15 (x¹⁵ + x¹⁴ + x¹⁰ + x⁸ + x⁷ + x⁴ + x³ + 1, register from 0) of `bits`.

@@ -13,6 +13,7 @@ use std::collections::{BTreeMap, VecDeque};
 use protocol::can::CanFrame;
 use protocol::dronecan::CanId;
 use protocol::dronecan::msg::{AnyMessage, EscRawCommand, Message, RawImu};
+use protocol::dronecan::tail::TailByte;
 use serde::Serialize;
 
 use super::CanBusConfig;
@@ -120,7 +121,10 @@ fn type_name(frame: &CanFrame) -> String {
 
 /// Whether `frame` is the last frame of a transfer of message type `type_id` from `node`.
 fn ends_transfer(frame: &CanFrame, type_id: u16, node: u8) -> bool {
-    let ends = frame.data().last().is_some_and(|tail| tail & 0x40 != 0);
+    let ends = frame
+        .data()
+        .last()
+        .is_some_and(|&tail| TailByte::from_byte(tail).end);
     ends && matches!(
         CanId::from_raw(frame.id()),
         Ok(CanId::Message { type_id: t, source, .. }) if t == type_id && source.value() == node
@@ -135,8 +139,7 @@ const MAX_UNANSWERED: usize = 64;
 #[derive(Debug)]
 pub struct BusTiming {
     arbiter: Arbiter,
-    bitrate_bps: u64,
-    data_bitrate_bps: Option<u64>,
+    bus: CanBusConfig,
     period_ps: u64,
     bench: u8,
     vehicle: u8,
@@ -167,8 +170,7 @@ impl BusTiming {
         };
         Some(Self {
             arbiter,
-            bitrate_bps: bus.bitrate_bps,
-            data_bitrate_bps: bus.data_bitrate_bps,
+            bus,
             period_ps: period_us * 1_000_000,
             bench,
             vehicle,
@@ -344,8 +346,8 @@ impl BusTiming {
             .collect();
         let load_per_s: Vec<f64> = seconds.iter().map(|s| s.load).collect();
         BusSummary {
-            bitrate_bps: self.bitrate_bps,
-            data_bitrate_bps: self.data_bitrate_bps,
+            bitrate_bps: self.bus.bitrate_bps,
+            data_bitrate_bps: self.bus.data_bitrate_bps,
             load: busy_ps as f64 / duration_ps,
             peak_load_1s: load_per_s.iter().copied().fold(0.0, f64::max),
             frames,

@@ -45,7 +45,7 @@ use foxglove::messages::{
     CameraCalibration, FrameTransform, ImageAnnotations, Log, RawImage, SceneUpdate,
 };
 use protocol::SimTime;
-use protocol::can::candump::LogLine;
+use protocol::can::candump::Line;
 use protocol::dronecan::TappedFrame;
 use protocol::foxglove::{self as fg, Severity};
 use protocol::link::bench::{FrameTruth, VehicleTruth};
@@ -118,6 +118,18 @@ pub struct RunRecorder {
 /// The interface name of the bench's candump logs.
 const CANDUMP_IFACE: &str = "can0";
 
+/// The error of `action` (`creating`, `writing`) on the file at `path`.
+fn file_error<'a>(
+    action: &'static str,
+    path: &'a Path,
+) -> impl FnOnce(std::io::Error) -> RecordingError + 'a {
+    move |source| RecordingError::File {
+        action,
+        path: path.display().to_string(),
+        source,
+    }
+}
+
 impl std::fmt::Debug for RunRecorder {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("RunRecorder")
@@ -147,11 +159,7 @@ impl RunRecorder {
 
     /// Also writes every CAN frame to the `candump -L` log at `path` (created or truncated).
     pub fn with_candump(mut self, path: &Path) -> Result<Self, RecordingError> {
-        let file = File::create(path).map_err(|source| RecordingError::File {
-            action: "creating",
-            path: path.display().to_string(),
-            source,
-        })?;
+        let file = File::create(path).map_err(file_error("creating", path))?;
         self.candump = Some((path.to_owned(), BufWriter::new(file)));
         Ok(self)
     }
@@ -295,16 +303,12 @@ impl RunRecorder {
     pub fn can(&mut self, t: SimTime, frames: &[TappedFrame]) -> Result<(), RecordingError> {
         if let Some((path, log)) = self.candump.as_mut() {
             for tapped in frames {
-                let line = LogLine {
+                let line = Line {
                     t_us: t.as_micros(),
-                    iface: CANDUMP_IFACE.to_owned(),
-                    frame: tapped.frame,
+                    iface: CANDUMP_IFACE,
+                    frame: &tapped.frame,
                 };
-                writeln!(log, "{}", line.to_line()).map_err(|source| RecordingError::File {
-                    action: "writing",
-                    path: path.display().to_string(),
-                    source,
-                })?;
+                writeln!(log, "{line}").map_err(file_error("writing", path))?;
             }
         }
         for tapped in frames {
@@ -464,11 +468,7 @@ impl RunRecorder {
         }
         writer.finish()?;
         if let Some((path, mut log)) = candump {
-            log.flush().map_err(|source| RecordingError::File {
-                action: "writing",
-                path: path.display().to_string(),
-                source,
-            })?;
+            log.flush().map_err(file_error("writing", &path))?;
         }
         Ok(RecordingSummary {
             path,

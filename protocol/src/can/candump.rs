@@ -33,7 +33,31 @@ pub struct LogLine {
 impl LogLine {
     /// The line, without its newline.
     pub fn to_line(&self) -> String {
-        format!(
+        Line {
+            t_us: self.t_us,
+            iface: &self.iface,
+            frame: &self.frame,
+        }
+        .to_string()
+    }
+}
+
+/// A line to write, borrowing its parts (a writer's line a frame, with no copy of the
+/// interface's name); it displays without its newline.
+#[derive(Debug, Clone, Copy)]
+pub struct Line<'a> {
+    /// The time stamp, µs.
+    pub t_us: u64,
+    /// The interface name.
+    pub iface: &'a str,
+    /// The frame.
+    pub frame: &'a CanFrame,
+}
+
+impl std::fmt::Display for Line<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
             "({:010}.{:06}) {} {}",
             self.t_us / 1_000_000,
             self.t_us % 1_000_000,

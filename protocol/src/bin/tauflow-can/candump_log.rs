@@ -7,7 +7,7 @@ use std::path::Path;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result, bail};
-use protocol::can::candump::{LogLine, parse_log};
+use protocol::can::candump::{Line, LogLine, parse_log};
 use protocol::can::{AnyBus, BusUri, CanBus};
 use protocol::dronecan::rx::{Reassembler, RxOutcome};
 use protocol::dronecan::{AnyMessage, CanId, NodeId};
@@ -38,13 +38,12 @@ pub async fn record(uri: BusUri, out: &Path, iface: &str, duration: Option<f64>)
         let t_us = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.as_micros() as u64);
-        let line = LogLine {
+        let line = Line {
             t_us,
-            iface: iface.to_owned(),
-            frame,
+            iface,
+            frame: &frame,
         };
-        writeln!(log, "{}", line.to_line())
-            .with_context(|| format!("writing {}", out.display()))?;
+        writeln!(log, "{line}").with_context(|| format!("writing {}", out.display()))?;
         frames += 1;
     }
     log.flush()

@@ -73,9 +73,7 @@ pub trait Message: DataType {
 
     /// The transfer payload of this message.
     fn to_payload(&self) -> Result<Vec<u8>, EncodeError> {
-        let mut w = BitWriter::new();
-        self.encode(&mut w, true)?;
-        Ok(w.into_bytes())
+        self.to_payload_in(false)
     }
 
     /// Decodes a whole transfer payload; bytes left over are an error.
