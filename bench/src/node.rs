@@ -419,6 +419,11 @@ pub async fn run(
         frame_truth,
         mut recorder,
     } = records;
+    if options.can_bus.is_fd()
+        && let Some(refusal) = bus.refuse_fd()
+    {
+        return Err(NodeError::Bus(refusal).into());
+    }
     let identity = NodeIdentity::tauflow("bench", env!("CARGO_PKG_VERSION"), options.node_id);
     let mut node = CanNode::new(bus, options.node_id, identity).with_fd(options.can_bus.is_fd());
     let timing = (!options.can_bus.ideal)

@@ -257,9 +257,26 @@ fn a_recorded_flight_s_can_log_replays_into_a_vehicle_that_answers_every_imu_sam
     );
 }
 
-/// What `tests/oracle/can_bits.py` counts of each of `frames`: (stuff bits, bits to the end
-/// of frame, bits with the intermission).
-fn counted_bit_by_bit(frames: impl Iterator<Item = String>) -> Vec<(u64, u64, u64)> {
+/// What `tests/oracle/can_bits.py` counts of one frame.
+#[derive(Debug, Clone, Copy)]
+struct Counted {
+    stuff: u64,
+    to_end_of_frame: u64,
+    with_intermission: u64,
+    /// Of them, the bits at the data bitrate (CAN FD).
+    data_phase: u64,
+}
+
+impl Counted {
+    /// The time the frame holds the bus, intermission included, s.
+    fn busy_s(&self, bitrate_bps: f64, data_bitrate_bps: f64) -> f64 {
+        (self.with_intermission - self.data_phase) as f64 / bitrate_bps
+            + self.data_phase as f64 / data_bitrate_bps
+    }
+}
+
+/// What `tests/oracle/can_bits.py` counts of each of `frames` (`candump -L` lines).
+fn counted_bit_by_bit(frames: impl Iterator<Item = String>) -> Vec<Counted> {
     let mut child = Command::new(python())
         .arg(oracle("can_bits.py"))
         .stdin(Stdio::piped())
@@ -287,7 +304,12 @@ fn counted_bit_by_bit(frames: impl Iterator<Item = String>) -> Vec<(u64, u64, u6
         .map(|l| {
             let v: serde_json::Value = serde_json::from_str(l).unwrap();
             let n = |k: &str| v[k].as_u64().unwrap();
-            (n("stuff"), n("to_end_of_frame"), n("with_intermission"))
+            Counted {
+                stuff: n("stuff"),
+                to_end_of_frame: n("to_end_of_frame"),
+                with_intermission: n("with_intermission"),
+                data_phase: n("data_phase"),
+            }
         })
         .collect()
 }
@@ -301,11 +323,11 @@ fn log_line(frame: CanFrame) -> String {
     .to_line()
 }
 
-#[test]
-fn each_frame_type_crosses_an_idle_bus_in_the_time_its_bits_take() {
+/// One frame of each type our nodes send, in classic frames or in CAN FD ones (`fd`).
+fn one_of_each_type(fd: bool) -> Vec<(&'static str, CanFrame)> {
     let node = |id| NodeId::new(id).unwrap();
-    let mut bench = Transmitter::new(node(100));
-    let mut vehicle = Transmitter::new(node(10));
+    let mut bench = Transmitter::new(node(100)).with_fd(fd);
+    let mut vehicle = Transmitter::new(node(10)).with_fd(fd);
     let imu = RawImu {
         timestamp: Timestamp { usec: 123_456_789 },
         integration_interval: 0.002,
@@ -334,11 +356,11 @@ fn each_frame_type_crosses_an_idle_bus_in_the_time_its_bits_take() {
         },
         transfer_id: TransferId::new(3),
         payload: Vec::new(),
-        fd: false,
+        fd,
     };
     let info = NodeIdentity::tauflow("bench", "0.1.0", node(100))
         .response(NodeStatus::default())
-        .to_payload()
+        .to_payload_in(fd)
         .unwrap();
     let kinds: Vec<(&str, Vec<CanFrame>)> = vec![
         ("RawIMU", bench.message(Priority::HIGH, &imu).unwrap()),
@@ -381,39 +403,69 @@ fn each_frame_type_crosses_an_idle_bus_in_the_time_its_bits_take() {
                 .unwrap(),
         ),
     ];
-    let frames: Vec<(&str, CanFrame)> = kinds
-        .iter()
-        .flat_map(|(name, frames)| frames.iter().map(move |f| (*name, *f)))
-        .collect();
-    let counted = counted_bit_by_bit(frames.iter().map(|(_, f)| log_line(*f)));
-    assert_eq!(counted.len(), frames.len());
-    let mut stuffed = 0;
-    for ((name, frame), (stuff, to_end, with_ifs)) in frames.iter().zip(counted) {
-        for (bitrate, bit_ps) in [(1_000_000, 1_000_000), (125_000, 8_000_000)] {
-            // Alone on an idle bus from 0, then a second frame queued at once.
-            let mut bus = Arbiter::new(bitrate).unwrap();
-            bus.enqueue(1, *frame, 0);
-            bus.enqueue(1, *frame, 0);
-            let first = bus.carry_next().unwrap();
-            let second = bus.carry_next().unwrap();
-            assert_eq!(
-                first.delivered_ps,
-                to_end * bit_ps,
-                "{name} {frame} at {bitrate}"
-            );
-            assert_eq!(
-                second.start_ps,
-                with_ifs * bit_ps,
-                "{name} {frame} at {bitrate}"
-            );
-            assert_eq!(u64::from(first.bits.stuff), stuff, "{name} {frame}");
+    kinds
+        .into_iter()
+        .flat_map(|(name, frames)| frames.into_iter().map(move |f| (name, f)))
+        .collect()
+}
+
+/// Each frame type, classic at 1 Mbit/s and 125 kbit/s, and CAN FD at 1 / 5 Mbit/s and
+/// 500 k / 2 Mbit/s, alone on an idle bus: the bus model delivers it when its last bit, as
+/// the oracle counts them, has crossed, and takes the next frame after its intermission.
+#[test]
+fn each_frame_type_crosses_an_idle_bus_in_the_time_its_bits_take() {
+    let ps = |bitrate_bps: u64| 1_000_000_000_000 / bitrate_bps;
+    for fd in [false, true] {
+        let frames = one_of_each_type(fd);
+        assert!(frames.iter().all(|(_, f)| f.is_fd() == fd));
+        let counted = counted_bit_by_bit(frames.iter().map(|(_, f)| log_line(*f)));
+        assert_eq!(counted.len(), frames.len());
+        let rates: &[(u64, u64)] = if fd {
+            &[(1_000_000, 5_000_000), (500_000, 2_000_000)]
+        } else {
+            &[(1_000_000, 1_000_000), (125_000, 125_000)]
+        };
+        let (mut stuffed, mut data_phase) = (0, 0);
+        for ((name, frame), c) in frames.iter().zip(counted) {
+            for &(bitrate, data_bitrate) in rates {
+                // Alone on an idle bus from 0, then a second frame queued at once.
+                let mut bus = Arbiter::new(bitrate)
+                    .unwrap()
+                    .with_data_bitrate(data_bitrate)
+                    .unwrap();
+                bus.enqueue(1, *frame, 0);
+                bus.enqueue(1, *frame, 0);
+                let first = bus.carry_next().unwrap();
+                let second = bus.carry_next().unwrap();
+                let time = |bits: u64| {
+                    (bits - c.data_phase) * ps(bitrate) + c.data_phase * ps(data_bitrate)
+                };
+                assert_eq!(
+                    first.delivered_ps,
+                    time(c.to_end_of_frame),
+                    "{name} {frame} at {bitrate}/{data_bitrate}"
+                );
+                assert_eq!(
+                    second.start_ps,
+                    time(c.with_intermission),
+                    "{name} {frame} at {bitrate}/{data_bitrate}"
+                );
+                assert_eq!(u64::from(first.bits.stuff), c.stuff, "{name} {frame}");
+                assert_eq!(
+                    u64::from(first.bits.data_phase),
+                    c.data_phase,
+                    "{name} {frame}"
+                );
+            }
+            stuffed += c.stuff;
+            data_phase += c.data_phase;
         }
-        stuffed += stuff;
+        assert!(
+            stuffed > 0,
+            "no frame was stuffed: the comparison tested nothing"
+        );
+        assert_eq!(data_phase > 0, fd, "bits at the data bitrate");
     }
-    assert!(
-        stuffed > 0,
-        "no frame was stuffed: the comparison tested nothing"
-    );
 }
 
 #[test]
@@ -424,10 +476,10 @@ fn the_hover_s_bus_load_is_its_frames_bits_counted_one_by_one() {
     let bus = &summary["can_bus"];
     let text = std::fs::read_to_string(run.join("can.log")).unwrap();
     let counted = counted_bit_by_bit(text.lines().map(str::to_owned));
-    let bits: u64 = counted.iter().map(|c| c.2).sum();
     let duration_s = summary["sim_time_s"].as_f64().unwrap();
     let bitrate = bus["bitrate_bps"].as_f64().unwrap();
-    let by_hand = bits as f64 / bitrate / duration_s;
+    let busy_s: f64 = counted.iter().map(|c| c.busy_s(bitrate, bitrate)).sum();
+    let by_hand = busy_s / duration_s;
     let load = bus["load"].as_f64().unwrap();
     assert!(
         (load - by_hand).abs() <= 0.02 * by_hand,
@@ -491,6 +543,15 @@ fn a_1_khz_hover_flies_on_can_fd_with_the_load_its_budget_states() {
     assert!(
         bus["command_latency_us"]["max"].as_f64().unwrap() < 1000.0,
         "{bus}"
+    );
+    // The load is the log's frames' bits, counted one by one, each phase at its bitrate.
+    let text = std::fs::read_to_string(flown.run.join("can.log")).unwrap();
+    let counted = counted_bit_by_bit(text.lines().map(str::to_owned));
+    let busy_s: f64 = counted.iter().map(|c| c.busy_s(1e6, 5e6)).sum();
+    let by_hand = busy_s / summary["sim_time_s"].as_f64().unwrap();
+    assert!(
+        (load - by_hand).abs() <= 0.02 * by_hand,
+        "the bench says {load:.4}, the frames' bits {by_hand:.4}"
     );
     // Every frame of the run's log a CAN FD frame, each RawIMU in one.
     let log =

@@ -1,6 +1,9 @@
 //! Real SocketCAN: the bench and the vehicle take off and hover over `socketcan:vcan0` in a
-//! VM, with `candump` recording the bus, and the capture, reassembled and decoded here,
-//! carries the same transfers as the mcast bus does for the same seed. The VM
+//! VM, twice: on a classic bus (vcan0's MTU 16) and on a CAN FD bus (MTU 72, the bench's
+//! `[can_bus] data_bitrate_bps` set, every RawIMU in one FD frame), with `candump` recording
+//! the bus. Each capture, read by our `candump -L` reader, reassembled and decoded here,
+//! carries the same transfers as the mcast bus does for the same seed and bus. Before them, a
+//! CAN FD bench on the classic vcan0 is refused with a message that says how to make it FD. The VM
 //! (`scripts/vm/boot.sh`) is qemu under TCG booting Debian's kernel with its CAN modules; it
 //! shares the host's root, so it runs the binaries of this build. Under `make test` (which
 //! checks the VM's packages first) a VM that cannot run fails the test; under a bare
@@ -23,7 +26,6 @@ use protocol::can::{CanFrame, candump};
 use protocol::dronecan::msg::NodeStatus;
 use protocol::dronecan::rx::{Reassembler, RxOutcome};
 use protocol::dronecan::{AnyMessage, CanId};
-use protocol::link::recording::RecordingReader;
 use tests::{ChildGuard, binary, package_dir, run_bounded, test_bus};
 
 const SEED: &str = "42";
@@ -41,23 +43,86 @@ const ESC_RAW_COMMAND: u16 = 1030;
 /// The guest script's markers on vcan0 around the run: standard frames (candump's `001#`).
 const START_MARKER: &str = "001";
 const END_MARKER: &str = "7FF";
-/// The whole VM run, boot included, is killed after this.
-const VM_LIMIT: Duration = Duration::from_secs(100);
+/// The whole VM run, boot and both hovers included, is killed after this.
+const VM_LIMIT: Duration = Duration::from_secs(200);
 /// The vehicle's IMU watchdog, 0.5 s of wall time by default, made longer in both runs: a
 /// loaded host can stall the guest that long, and after the bench's last sample the vehicle
 /// must stay silent until it is stopped (what it sent then would be on vcan0 only).
 const VEHICLE_CONFIG: &str = "[failsafe]\nimu_timeout_s = 30.0\n";
 
-/// The vehicle's and the bench's command lines on `bus`, the same in both runs; generous
-/// lockstep timeouts, for the guest.
-fn hover(bus: &str, vehicle_config: &Path) -> (Vec<String>, Vec<String>) {
-    let config = vehicle_config.display().to_string();
+/// The two buses the hover flies on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Bus {
+    /// Classic CAN at 1 Mbit/s, the bench's default.
+    Classic,
+    /// CAN FD at 1 / 5 Mbit/s.
+    Fd,
+}
+
+impl Bus {
+    /// The name of its files, in the guest script and the test's directory.
+    fn name(self) -> &'static str {
+        match self {
+            Bus::Classic => "classic",
+            Bus::Fd => "fd",
+        }
+    }
+
+    /// vcan0's MTU for this bus.
+    fn mtu(self) -> u32 {
+        match self {
+            Bus::Classic => 16,
+            Bus::Fd => 72,
+        }
+    }
+
+    /// The bench's configuration (`--config`) for this bus.
+    fn bench_config(self) -> &'static str {
+        match self {
+            Bus::Classic => "",
+            Bus::Fd => "[can_bus]\ndata_bitrate_bps = 5000000\n",
+        }
+    }
+}
+
+/// The configuration files both runs of a hover use.
+struct Configs {
+    vehicle: std::path::PathBuf,
+    classic: std::path::PathBuf,
+    fd: std::path::PathBuf,
+}
+
+impl Configs {
+    fn write(dir: &Path) -> Self {
+        let configs = Self {
+            vehicle: dir.join("vehicle.toml"),
+            classic: dir.join("bench-classic.toml"),
+            fd: dir.join("bench-fd.toml"),
+        };
+        std::fs::write(&configs.vehicle, VEHICLE_CONFIG).unwrap();
+        for bus in [Bus::Classic, Bus::Fd] {
+            std::fs::write(configs.bench(bus), bus.bench_config()).unwrap();
+        }
+        configs
+    }
+
+    fn bench(&self, bus: Bus) -> &Path {
+        match bus {
+            Bus::Classic => &self.classic,
+            Bus::Fd => &self.fd,
+        }
+    }
+}
+
+/// The vehicle's and the bench's command lines for a hover on `can` over `bus`, the same in
+/// both runs; generous lockstep timeouts, for the guest.
+fn hover(can: &str, bus: Bus, configs: &Configs) -> (Vec<String>, Vec<String>) {
     let vehicle = [
         binary("vehicle").display().to_string(),
         "--can".into(),
-        bus.into(),
+        can.into(),
         "--config".into(),
-        config,
+        configs.vehicle.display().to_string(),
         "--link".into(),
         "off".into(),
         "--autostart".into(),
@@ -72,7 +137,9 @@ fn hover(bus: &str, vehicle_config: &Path) -> (Vec<String>, Vec<String>) {
         "--link".into(),
         "off".into(),
         "--can".into(),
-        bus.into(),
+        can.into(),
+        "--config".into(),
+        configs.bench(bus).display().to_string(),
         "--mode".into(),
         "lockstep".into(),
         "--seed".into(),
@@ -94,11 +161,15 @@ fn command(line: &[String]) -> Command {
 }
 
 /// The hover on the mcast bus: the frames the bench sent and heard, in order, with their
-/// simulation time (µs), from its recording (`can/frames`).
-fn mcast_frames(dir: &Path, vehicle_config: &Path) -> Vec<(u64, CanFrame)> {
-    let (vehicle, mut bench) = hover(&test_bus("socketcan_vm"), vehicle_config);
-    let recording = dir.join("run.mcap");
-    let summary = dir.join("summary.json");
+/// simulation time (µs), from the `candump -L` log of its recording.
+fn mcast_frames(dir: &Path, bus: Bus, configs: &Configs) -> Vec<(u64, CanFrame)> {
+    let (vehicle, mut bench) = hover(
+        &test_bus(&format!("socketcan_vm_{}", bus.name())),
+        bus,
+        configs,
+    );
+    let recording = dir.join(format!("{}.mcap", bus.name()));
+    let summary = dir.join(format!("{}.summary.json", bus.name()));
     bench.extend([
         "--record".into(),
         recording.display().to_string(),
@@ -113,7 +184,7 @@ fn mcast_frames(dir: &Path, vehicle_config: &Path) -> Vec<(u64, CanFrame)> {
     let out = run_bounded(&mut command(&bench), Duration::from_secs(120));
     assert!(
         out.status.success(),
-        "bench on mcast failed:\n{}",
+        "bench on mcast ({bus:?}) failed:\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let summary: serde_json::Value =
@@ -133,21 +204,12 @@ fn mcast_frames(dir: &Path, vehicle_config: &Path) -> Vec<(u64, CanFrame)> {
         (altitude_m - 1.0).abs() < 0.1,
         "not hovering at 1 m at the end: {summary}"
     );
-
-    let mut frames = Vec::new();
-    for sample in RecordingReader::open(&recording).unwrap() {
-        let sample = sample.unwrap();
-        if sample.key == "can/frames" {
-            let raw: serde_json::Value = serde_json::from_slice(&sample.data).unwrap();
-            let id = raw["id"].as_u64().unwrap() as u32;
-            let data: Vec<u8> = serde_json::from_value(raw["data"].clone()).unwrap();
-            frames.push((
-                sample.log_time().as_micros(),
-                CanFrame::extended(id, &data).unwrap(),
-            ));
-        }
-    }
-    frames
+    let log = std::fs::read_to_string(recording.with_extension("can.log")).unwrap();
+    candump::parse_log(&log)
+        .unwrap_or_else(|e| panic!("the bench's can.log: {e}"))
+        .into_iter()
+        .map(|line| (line.t_us, line.frame))
+        .collect()
 }
 
 /// `args` as one shell command line.
@@ -164,18 +226,37 @@ fn show(path: &Path) -> String {
     format!("--- {}:\n{text}", path.display())
 }
 
-/// The hover on `vcan0` in a VM, with `candump -L vcan0` running from before the vehicle
-/// starts until after it is killed; returns candump's log, or `None` where no VM can run.
-fn vcan_capture(dir: &Path, vehicle_config: &Path) -> Option<String> {
-    let (vehicle, bench) = hover("socketcan:vcan0", vehicle_config);
-    let (vehicle, bench) = (shell_line(&vehicle), shell_line(&bench));
+/// The guest's logs, for a failure message.
+fn show_guest(dir: &Path) -> String {
+    let mut shown = vec![
+        show(&dir.join("console.log")),
+        show(&dir.join("refused.log")),
+    ];
+    for bus in [Bus::Classic, Bus::Fd] {
+        for what in ["bench", "vehicle"] {
+            shown.push(show(&dir.join(format!("{}.{what}.log", bus.name()))));
+        }
+    }
+    shown.join("\n")
+}
+
+/// In a VM: a CAN FD bench on the classic vcan0, which must refuse, then the hover on vcan0
+/// classic and FD, each with `candump -L vcan0` running from before the vehicle starts until
+/// after it is killed; returns candump's logs (classic, FD), or `None` where no VM can run.
+fn vcan_captures(dir: &Path, configs: &Configs) -> Option<(String, String)> {
+    let (classic_vehicle, classic_bench) = hover("socketcan:vcan0", Bus::Classic, configs);
+    let (fd_vehicle, fd_bench) = hover("socketcan:vcan0", Bus::Fd, configs);
     // candump writes to the guest's RAM (a file in `dir` would cost a round trip to qemu per
     // frame, and triple the run's time), into a large socket buffer, and logs its drops. The
     // markers are standard frames, which DroneCAN never sends: once candump has logged one, it
-    // has logged everything sent before it (one CPU, one queue).
+    // has logged everything sent before it (one CPU, one queue). vcan0's MTU can change only
+    // while it is down.
     let script = format!(
-        r#"command -v candump cansend >/dev/null || {{ echo "no candump: install can-utils"; exit 1; }}
-log="$TMPDIR/candump.log"
+        r#"command -v candump cansend ip >/dev/null || {{ echo "no candump or ip: install can-utils and iproute2"; exit 1; }}
+mtu() {{
+    ip link set vcan0 down && ip link set vcan0 mtu "$1" && ip link set vcan0 up ||
+        {{ echo "cannot set vcan0's MTU to $1"; exit 1; }}
+}}
 mark() {{
     for _ in $(seq 300); do
         grep -q " $1#\$" "$log" && return
@@ -185,20 +266,42 @@ mark() {{
     echo "candump did not log the marker $1"
     exit 1
 }}
-candump -L -d -r 4194304 vcan0 >"$log" &
-dump=$!
-mark {START_MARKER}
-{vehicle} >vehicle.log 2>&1 &
-vehicle=$!
-{bench} >bench.log 2>&1
-status=$?
-kill -KILL $vehicle
-mark {END_MARKER}
-kill -INT $dump
-wait
-cp "$log" candump.log
-exit $status
-"#
+# hover NAME MTU VEHICLE BENCH
+hover() {{
+    mtu "$2"
+    log="$TMPDIR/$1.candump.log"
+    candump -L -d -r 4194304 vcan0 >"$log" &
+    dump=$!
+    mark {START_MARKER}
+    sh -c "exec $3" >"$1.vehicle.log" 2>&1 &
+    vehicle=$!
+    sh -c "$4" >"$1.bench.log" 2>&1
+    status=$?
+    kill -KILL $vehicle
+    mark {END_MARKER}
+    kill -INT $dump
+    wait
+    cp "$log" "$1.candump.log"
+    [ $status = 0 ] || {{ echo "the $1 hover failed: $status"; exit $status; }}
+}}
+mtu {classic_mtu}
+if {fd_bench_on_classic} >refused.log 2>&1; then
+    echo "the bench flew CAN FD on a classic vcan0"
+    exit 1
+fi
+grep -q "mtu 72" refused.log || {{ echo "the bench's refusal does not say how to make vcan0 FD"; exit 1; }}
+hover {classic} {classic_mtu} {classic_vehicle} {classic_bench}
+hover {fd} {fd_mtu} {fd_vehicle} {fd_bench}
+"#,
+        fd_bench_on_classic = shell_line(&fd_bench),
+        classic = Bus::Classic.name(),
+        fd = Bus::Fd.name(),
+        classic_mtu = Bus::Classic.mtu(),
+        fd_mtu = Bus::Fd.mtu(),
+        classic_vehicle = shell_line(&[shell_line(&classic_vehicle)]),
+        classic_bench = shell_line(&[shell_line(&classic_bench)]),
+        fd_vehicle = shell_line(&[shell_line(&fd_vehicle)]),
+        fd_bench = shell_line(&[shell_line(&fd_bench)]),
     );
     std::fs::write(dir.join("guest.sh"), script).unwrap();
     let console = dir.join("console.log");
@@ -218,10 +321,8 @@ exit $status
         }
         assert!(
             start.elapsed() < VM_LIMIT,
-            "the VM did not finish within {VM_LIMIT:?}\n{}\n{}\n{}",
-            show(&console),
-            show(&dir.join("bench.log")),
-            show(&dir.join("vehicle.log")),
+            "the VM did not finish within {VM_LIMIT:?}\n{}",
+            show_guest(dir)
         );
         std::thread::sleep(Duration::from_millis(100));
     };
@@ -240,13 +341,16 @@ exit $status
     let log = std::fs::read_to_string(&console).unwrap();
     assert!(
         status.success() && log.contains("tauflow-vm: status 0"),
-        "the hover in the VM failed ({status}):\n{errors}\n{}\n{}\n{}",
-        show(&console),
-        show(&dir.join("bench.log")),
-        show(&dir.join("vehicle.log")),
+        "the run in the VM failed ({status}):\n{errors}\n{}",
+        show_guest(dir)
     );
     eprintln!("VM run: {:.1} s", start.elapsed().as_secs_f64());
-    Some(std::fs::read_to_string(dir.join("candump.log")).unwrap())
+    let refusal = std::fs::read_to_string(dir.join("refused.log")).unwrap();
+    eprintln!("the CAN FD bench on a classic vcan0: {}", refusal.trim());
+    let capture = |bus: Bus| {
+        std::fs::read_to_string(dir.join(format!("{}.candump.log", bus.name()))).unwrap()
+    };
+    Some((capture(Bus::Classic), capture(Bus::Fd)))
 }
 
 /// The frames of a `candump -L` log between the last start marker and the first end marker,
@@ -280,13 +384,16 @@ fn parse_candump(log: &str) -> Vec<(u64, CanFrame)> {
 struct Heard {
     type_id: u16,
     priority: u8,
+    /// In CAN FD frames.
+    fd: bool,
     payload: Vec<u8>,
 }
 
 impl std::fmt::Display for Heard {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let message = AnyMessage::decode(self.type_id, &self.payload);
-        write!(f, "priority {} {message:?}", self.priority)
+        let message = AnyMessage::decode_in(self.type_id, &self.payload, self.fd);
+        let framing = if self.fd { "FD" } else { "classic" };
+        write!(f, "priority {} {framing} {message:?}", self.priority)
     }
 }
 
@@ -304,7 +411,7 @@ fn transfers(frames: &[(u64, CanFrame)]) -> BTreeMap<u8, Vec<Heard>> {
             panic!("not a message transfer: {transfer:?}");
         };
         let source = transfer.can_id.source().map_or(0, |n| n.value());
-        let message = AnyMessage::decode(type_id, &transfer.payload)
+        let message = AnyMessage::decode_in(type_id, &transfer.payload, transfer.fd)
             .unwrap_or_else(|e| panic!("undecodable transfer {transfer:?}: {e}"))
             .unwrap_or_else(|| panic!("transfer of an unknown type: {transfer:?}"));
         if let AnyMessage::NodeStatus(status) = &message
@@ -316,6 +423,7 @@ fn transfers(frames: &[(u64, CanFrame)]) -> BTreeMap<u8, Vec<Heard>> {
         by_node.entry(source).or_default().push(Heard {
             type_id,
             priority: transfer.can_id.priority().value(),
+            fd: transfer.fd,
             payload: transfer.payload,
         });
     }
@@ -323,38 +431,56 @@ fn transfers(frames: &[(u64, CanFrame)]) -> BTreeMap<u8, Vec<Heard>> {
     by_node
 }
 
-fn count(heard: &[Heard], type_id: u16) -> usize {
-    heard.iter().filter(|h| h.type_id == type_id).count()
-}
-
-#[test]
-fn the_candump_capture_of_a_hover_on_vcan0_in_a_vm_matches_the_mcast_bus() {
-    let dir = tempfile::tempdir().unwrap();
-    let vehicle_config = dir.path().join("vehicle.toml");
-    std::fs::write(&vehicle_config, VEHICLE_CONFIG).unwrap();
-    let Some(capture) = vcan_capture(dir.path(), &vehicle_config) else {
-        return;
-    };
-    let frames = parse_candump(&capture);
-    let vcan = transfers(&frames);
-    let mcast_frames = mcast_frames(dir.path(), &vehicle_config);
-    let mcast = transfers(&mcast_frames);
+/// Checks one bus's capture against the mcast run's frames, transfer for transfer.
+fn compare(bus: Bus, frames: &[(u64, CanFrame)], mcast_frames: &[(u64, CanFrame)]) {
+    let vcan = transfers(frames);
+    let mcast = transfers(mcast_frames);
     eprintln!(
-        "frames: {} on vcan0, {} on mcast; transfers by node: {:?} on vcan0, {:?} on mcast",
+        "{bus:?}: frames: {} on vcan0, {} on mcast; transfers by node: {:?} on vcan0, {:?} on mcast",
         frames.len(),
         mcast_frames.len(),
         vcan.iter().map(|(n, h)| (n, h.len())).collect::<Vec<_>>(),
         mcast.iter().map(|(n, h)| (n, h.len())).collect::<Vec<_>>(),
     );
-
     assert_eq!(
         vcan.keys().collect::<Vec<_>>(),
         [&VEHICLE_NODE, &BENCH_NODE],
-        "the nodes on vcan0"
+        "{bus:?}: the nodes on vcan0"
     );
-    // The whole run is in the capture: every IMU sample, and one ESC command for each.
-    assert_eq!(count(&vcan[&BENCH_NODE], RAW_IMU), IMU_SAMPLES);
-    assert_eq!(count(&vcan[&VEHICLE_NODE], ESC_RAW_COMMAND), IMU_SAMPLES);
+    // The whole run is in the capture: every IMU sample, and one ESC command for each, in
+    // the bus's framing (the vehicle answers a CAN FD bench in kind).
+    let fd = bus == Bus::Fd;
+    for (node, type_id) in [(BENCH_NODE, RAW_IMU), (VEHICLE_NODE, ESC_RAW_COMMAND)] {
+        let heard: Vec<&Heard> = vcan[&node]
+            .iter()
+            .filter(|h| h.type_id == type_id)
+            .collect();
+        assert_eq!(
+            heard.len(),
+            IMU_SAMPLES,
+            "{bus:?}: node {node}, type {type_id}"
+        );
+        assert!(
+            heard.iter().all(|h| h.fd == fd),
+            "{bus:?}: node {node} sent type {type_id} in the other framing"
+        );
+    }
+    if fd {
+        // Each RawIMU (47 bytes with its transfer CRC) in one FD frame.
+        let imu_frames = frames
+            .iter()
+            .filter(|(_, f)| {
+                matches!(
+                    CanId::from_raw(f.id()),
+                    Ok(CanId::Message {
+                        type_id: RAW_IMU,
+                        ..
+                    })
+                )
+            })
+            .count();
+        assert_eq!(imu_frames, IMU_SAMPLES, "RawIMU frames on the FD vcan0");
+    }
     for (node, ours) in &vcan {
         let theirs = mcast.get(node).map(Vec::as_slice).unwrap_or_default();
         let first_difference =
@@ -362,12 +488,26 @@ fn the_candump_capture_of_a_hover_on_vcan0_in_a_vm_matches_the_mcast_bus() {
         if let Some(i) = first_difference {
             let show = |h: Option<&Heard>| h.map_or("nothing".to_string(), Heard::to_string);
             panic!(
-                "node {node}: transfer {i} differs ({} transfers on vcan0, {} on mcast)\n  vcan0: {}\n  mcast: {}",
+                "{bus:?}: node {node}: transfer {i} differs ({} transfers on vcan0, {} on mcast)\n  vcan0: {}\n  mcast: {}",
                 ours.len(),
                 theirs.len(),
                 show(ours.get(i)),
                 show(theirs.get(i)),
             );
         }
+    }
+}
+
+#[test]
+fn the_candump_captures_of_hovers_on_classic_and_fd_vcan0_in_a_vm_match_the_mcast_bus() {
+    let dir = tempfile::tempdir().unwrap();
+    let configs = Configs::write(dir.path());
+    let Some((classic, fd)) = vcan_captures(dir.path(), &configs) else {
+        return;
+    };
+    for (bus, capture) in [(Bus::Classic, classic), (Bus::Fd, fd)] {
+        let frames = parse_candump(&capture);
+        let mcast = mcast_frames(dir.path(), bus, &configs);
+        compare(bus, &frames, &mcast);
     }
 }

@@ -33,9 +33,9 @@ pub enum BusError {
         #[source]
         source: std::io::Error,
     },
-    /// A CAN FD frame on a backend that does not carry them yet.
+    /// A CAN FD frame on a SocketCAN interface that carries classic frames only.
     #[error(
-        "socketcan:{iface}: CAN FD frames are not sent on SocketCAN yet; use the UDP multicast bus (mcast:N) for a CAN FD bus, or a classic one ([can_bus] without data_bitrate_bps)"
+        "socketcan:{iface} carries classic CAN frames only (its MTU is not 72), and this bus is CAN FD ([can_bus] data_bitrate_bps); make it an FD interface (`ip link set {iface} down && ip link set {iface} mtu 72 up`; for a real controller also `type can bitrate 1000000 dbitrate 5000000 fd on`), or fly a classic bus ([can_bus] without data_bitrate_bps)"
     )]
     FdUnsupported {
         /// The interface.
@@ -143,6 +143,26 @@ impl AnyBus {
             BusUri::Mcast { bus, iface } => AnyBus::Mcast(McastBus::open(*bus, *iface)?),
             BusUri::SocketCan { iface } => AnyBus::SocketCan(SocketCanBus::open(iface)?),
         })
+    }
+
+    /// True when the bus carries CAN FD frames: the mcast bus always does, a SocketCAN
+    /// interface when its MTU is 72.
+    pub fn carries_fd(&self) -> bool {
+        match self {
+            AnyBus::Mcast(_) => true,
+            AnyBus::SocketCan(bus) => bus.carries_fd(),
+        }
+    }
+
+    /// The error for a CAN FD bus on this backend when it [`carries_fd`](Self::carries_fd)
+    /// not; `None` when it does.
+    pub fn refuse_fd(&self) -> Option<BusError> {
+        match self {
+            AnyBus::SocketCan(bus) if !bus.carries_fd() => Some(BusError::FdUnsupported {
+                iface: bus.iface().to_owned(),
+            }),
+            _ => None,
+        }
     }
 }
 
