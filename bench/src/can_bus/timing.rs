@@ -107,15 +107,35 @@ pub struct LoadSecond {
     pub by_type: BTreeMap<String, f64>,
 }
 
-/// The name a frame's data type is counted under.
-fn type_name(frame: &CanFrame) -> String {
-    match CanId::from_raw(frame.id()) {
-        Ok(CanId::Message { type_id, .. }) => {
-            AnyMessage::name_of(type_id).map_or_else(|| format!("type {type_id}"), str::to_owned)
+/// What a frame's time is counted under: its data type, named only in the summary (a frame
+/// is accounted without an allocation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum DataType {
+    Message(u16),
+    Service(u8),
+    Anonymous,
+    NotDroneCan,
+}
+
+impl DataType {
+    fn of(frame: &CanFrame) -> Self {
+        match CanId::from_raw(frame.id()) {
+            Ok(CanId::Message { type_id, .. }) => DataType::Message(type_id),
+            Ok(CanId::Service { type_id, .. }) => DataType::Service(type_id),
+            Ok(CanId::Anonymous { .. }) => DataType::Anonymous,
+            Err(_) => DataType::NotDroneCan,
         }
-        Ok(CanId::Service { type_id, .. }) => format!("service {type_id}"),
-        Ok(CanId::Anonymous { .. }) => "anonymous".to_owned(),
-        Err(_) => "not DroneCAN".to_owned(),
+    }
+
+    /// The name the summary gives it.
+    fn name(self) -> String {
+        match self {
+            DataType::Message(type_id) => AnyMessage::name_of(type_id)
+                .map_or_else(|| format!("type {type_id}"), str::to_owned),
+            DataType::Service(type_id) => format!("service {type_id}"),
+            DataType::Anonymous => "anonymous".to_owned(),
+            DataType::NotDroneCan => "not DroneCAN".to_owned(),
+        }
     }
 }
 
@@ -153,10 +173,10 @@ pub struct BusTiming {
     command_latency_ps: Vec<u64>,
     late_answers: u64,
     by_node: BTreeMap<u8, LoadShare>,
-    by_type: BTreeMap<String, LoadShare>,
+    by_type: BTreeMap<DataType, LoadShare>,
     stuff_bits: u64,
     /// The bus's time by data type, each second, ps.
-    busy_per_s: Vec<BTreeMap<String, u64>>,
+    busy_per_s: Vec<BTreeMap<DataType, u64>>,
 }
 
 impl BusTiming {
@@ -285,15 +305,15 @@ impl BusTiming {
         let bits = u64::from(sent.bits.with_intermission);
         let busy_ps = sent.idle_ps - sent.start_ps;
         self.stuff_bits += u64::from(sent.bits.stuff);
-        let name = type_name(&sent.frame);
+        let data_type = DataType::of(&sent.frame);
         let second = (sent.start_ps / PS_PER_S) as usize;
         if self.busy_per_s.len() <= second {
             self.busy_per_s.resize_with(second + 1, BTreeMap::new);
         }
-        *self.busy_per_s[second].entry(name.clone()).or_default() += busy_ps;
+        *self.busy_per_s[second].entry(data_type).or_default() += busy_ps;
         for share in [
             self.by_node.entry(sent.node).or_default(),
-            self.by_type.entry(name).or_default(),
+            self.by_type.entry(data_type).or_default(),
         ] {
             share.frames += 1;
             share.bits += bits;
@@ -319,7 +339,7 @@ impl BusTiming {
         let by_type = self
             .by_type
             .into_iter()
-            .map(|(k, s)| (k, share(s)))
+            .map(|(k, s)| (k.name(), share(s)))
             .collect();
         let frames = by_node.values().map(|s| s.frames).sum();
         let bits: u64 = by_node.values().map(|s| s.bits).sum();
@@ -337,10 +357,7 @@ impl BusTiming {
                 LoadSecond {
                     t_us: start_us,
                     load: share(by_type.values().sum()),
-                    by_type: by_type
-                        .iter()
-                        .map(|(k, &b)| (k.clone(), share(b)))
-                        .collect(),
+                    by_type: by_type.iter().map(|(k, &b)| (k.name(), share(b))).collect(),
                 }
             })
             .collect();
