@@ -362,7 +362,7 @@ async fn scenario_command(args: &RunArgs, path: &std::path::Path) -> Result<()> 
 }
 
 /// A JSON-lines record at `path`, or nowhere.
-fn record_file(path: Option<&std::path::Path>) -> Result<Box<dyn std::io::Write>> {
+fn record_file(path: Option<&std::path::Path>) -> Result<Box<dyn std::io::Write + Send>> {
     Ok(match path {
         Some(path) => Box::new(std::io::BufWriter::new(
             std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
@@ -619,11 +619,11 @@ fn report_command(args: ReportArgs) -> Result<()> {
     Ok(())
 }
 
-#[tokio::main]
+#[tokio::main(worker_threads = 1)]
 async fn main() -> Result<()> {
     protocol::process::init_logging();
     match Cli::parse().command {
-        Command::Run(args) => run_command(*args).await,
+        Command::Run(args) => protocol::process::on_worker(run_command(*args)).await,
         Command::Render(args) => render_command(args),
         Command::Report(args) => report_command(args),
         Command::Sweep(args) => sweep_command(args).await,

@@ -256,7 +256,7 @@ async fn capture(
     rig: &mut CameraRig,
     truth: &VehicleTruth,
     link: &mut LinkIo,
-    frame_truth: &mut dyn Write,
+    frame_truth: &mut (dyn Write + Send),
     recorder: Option<&mut RunRecorder>,
 ) -> Result<bool, RunError> {
     let Some(capture) = rig.capture(truth)? else {
@@ -348,6 +348,51 @@ async fn take_answer(
     Ok(true)
 }
 
+/// Real time: waits until `deadline`, the wall time of the next sample, taking in what the
+/// vehicle sends meanwhile: its latest ESC command answers the pending sample, and goes on
+/// the ESC chain. The next sample is computed before this wait and sent right after it, so
+/// that nothing but the wake-up lies between its deadline and its frames. False when
+/// `shutdown` came first.
+async fn paced_answers(
+    node: &mut CanNode<AnyBus>,
+    tap: &mut BusTap,
+    wall_timer: &WallTimer,
+    deadline: Instant,
+    answers: &mut Answers,
+    vehicle: NodeId,
+    mut shutdown: std::pin::Pin<&mut impl std::future::Future<Output = ()>>,
+) -> Result<bool, RunError> {
+    let collect = async {
+        let mut latest = None;
+        loop {
+            tokio::select! {
+                r = wall_timer.sleep_until(deadline) => {
+                    r.map_err(RunError::Timer)?;
+                    return Ok::<_, RunError>(latest);
+                }
+                received = node.receive() => {
+                    if let Some(c) = command_from(&received?, vehicle) {
+                        latest = Some(c);
+                    }
+                }
+            }
+        }
+    };
+    let latest = tokio::select! {
+        got = collect => got?,
+        _ = &mut shutdown => return Ok(false),
+    };
+    if let Some((k, t)) = answers.pending.take() {
+        if let Some(c) = latest {
+            answers.esc.push(k, c);
+            answers.applied += 1;
+        }
+        tap.collect(node.take_tapped(), None);
+        tap.heard_at(t);
+    }
+    Ok(true)
+}
+
 /// Runs `work` while the bench sends its NodeStatus every [`LOCKSTEP_KEEPALIVE`] of wall
 /// time, so that the vehicle's IMU watchdog (wall clock) does not take a wait for the link
 /// for a dead bench; `None` when `shutdown` comes first.
@@ -394,9 +439,9 @@ fn record_step(
 /// Where a run writes its records: JSON lines, and the recording.
 pub struct Records<'a> {
     /// The true state at every IMU sample ([`VehicleTruth`]).
-    pub truth: &'a mut dyn Write,
+    pub truth: &'a mut (dyn Write + Send),
     /// The truth of every camera capture ([`protocol::link::bench::FrameTruth`]).
-    pub frame_truth: &'a mut dyn Write,
+    pub frame_truth: &'a mut (dyn Write + Send),
     /// The run's MCAP recording, if one is made (the caller finishes it, whatever the
     /// run's outcome).
     pub recorder: Option<&'a mut RunRecorder>,
@@ -596,6 +641,27 @@ pub async fn run(
         let since = std::time::Instant::now();
         let sample = sim.sample();
         WallProfile::add(&mut profile.physics_s, since);
+        if !lockstep {
+            // Real time: everything for this sample is ready; wait for its time, taking the
+            // answers to the last one, and send it as soon as the deadline is met.
+            let since = std::time::Instant::now();
+            let deadline = wall_start + Duration::from_micros(t.as_micros());
+            if !paced_answers(
+                &mut node,
+                &mut tap,
+                &wall_timer,
+                deadline,
+                &mut answers,
+                vehicle,
+                shutdown.as_mut(),
+            )
+            .await?
+            {
+                interrupted = true;
+                break;
+            }
+            WallProfile::add(&mut profile.vehicle_can_s, since);
+        }
         let since = std::time::Instant::now();
         // What the node sent while waiting (keep-alives) stays out of the bus model.
         tap.collect(node.take_tapped(), None);
@@ -618,56 +684,22 @@ pub async fn run(
         tap.collect(node.take_tapped(), Some((k, t)));
         answers.pending = Some((k, t));
 
-        match options.pacing {
-            Pacing::Lockstep { .. } if !pipelined => {
-                if !take_answer(
-                    &mut node,
-                    &mut tap,
-                    link.as_mut(),
-                    options,
-                    &mut answers,
-                    &mut profile,
-                    shutdown.as_mut(),
-                )
-                .await?
-                {
-                    interrupted = true;
-                    break;
-                }
-            }
-            Pacing::Lockstep { .. } => {}
-            Pacing::RealTime => {
-                let next = t + Duration::from_micros(sim.imu_period_us());
-                let deadline = wall_start + Duration::from_micros(next.as_micros());
-                let collect = async {
-                    let mut latest = None;
-                    loop {
-                        tokio::select! {
-                            r = wall_timer.sleep_until(deadline) => {
-                                r.map_err(RunError::Timer)?;
-                                return Ok::<_, RunError>(latest);
-                            }
-                            received = node.receive() => {
-                                if let Some(c) = command_from(&received?, vehicle) {
-                                    latest = Some(c);
-                                }
-                            }
-                        }
-                    }
-                };
-                tokio::select! {
-                    got = collect => {
-                        if let Some(c) = got? {
-                            answers.esc.push(k, c);
-                            answers.applied += 1;
-                        }
-                        tap.collect(node.take_tapped(), None);
-                        tap.heard_at(t);
-                    }
-                    _ = &mut shutdown => { interrupted = true; break; }
-                }
-                WallProfile::add(&mut profile.vehicle_can_s, since);
-            }
+        if !lockstep {
+            WallProfile::add(&mut profile.vehicle_can_s, since);
+        } else if !pipelined
+            && !take_answer(
+                &mut node,
+                &mut tap,
+                link.as_mut(),
+                options,
+                &mut answers,
+                &mut profile,
+                shutdown.as_mut(),
+            )
+            .await?
+        {
+            interrupted = true;
+            break;
         }
         let commands = answers.esc.command_at(k);
         let since = std::time::Instant::now();
@@ -696,6 +728,20 @@ pub async fn run(
         }
         progress.set_position(sim.now().as_micros() / 1000);
         progress.set_message(format!("{:.1} s", sim.now().as_secs_f64()));
+    }
+    if !interrupted && !lockstep {
+        // Real time: the answers to the last sample, over its period.
+        let deadline = wall_start + Duration::from_micros(sim.now().as_micros());
+        interrupted = !paced_answers(
+            &mut node,
+            &mut tap,
+            &wall_timer,
+            deadline,
+            &mut answers,
+            vehicle,
+            shutdown.as_mut(),
+        )
+        .await?;
     }
     if !interrupted {
         // The answer to the last sample, when still pending, so that every sample has its

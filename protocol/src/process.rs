@@ -32,3 +32,24 @@ pub async fn shutdown_signal() {
         _ = terminated => {}
     }
 }
+
+/// Runs `work` as a task of the runtime instead of on the thread that blocks on it: on a
+/// runtime of one worker, the thread that runs the binary's loop is the one that waits on
+/// its sockets and timers, so a wake-up is one thread's, not the I/O thread's and then the
+/// main thread's (two switches a message, and the second one's latency, in every loop that
+/// answers a message). The binaries' `main` is `#[tokio::main(worker_threads = 1)]`: zenoh
+/// runs on runtimes of its own, and refuses tokio's current-thread scheduler. A panic in
+/// `work` goes on as a panic.
+pub async fn on_worker<F>(work: F) -> F::Output
+where
+    F: std::future::Future + Send + 'static,
+    F::Output: Send + 'static,
+{
+    match tokio::spawn(work).await {
+        Ok(output) => output,
+        Err(error) => match error.try_into_panic() {
+            Ok(panic) => std::panic::resume_unwind(panic),
+            Err(error) => panic!("the binary's task was cancelled: {error}"),
+        },
+    }
+}

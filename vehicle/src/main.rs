@@ -67,10 +67,14 @@ fn parse_node_id(text: &str) -> Result<NodeId, String> {
     NodeId::new(value).map_err(|e| e.to_string())
 }
 
-#[tokio::main]
+#[tokio::main(worker_threads = 1)]
 async fn main() -> Result<()> {
     protocol::process::init_logging();
-    let cli = Cli::parse();
+    protocol::process::on_worker(fly(Cli::parse())).await
+}
+
+/// The vehicle's whole life: its configuration, its bus and link, its loops until stopped.
+async fn fly(cli: Cli) -> Result<()> {
     let config = match &cli.config {
         Some(path) => VehicleConfig::load(path)?,
         None => VehicleConfig::default(),

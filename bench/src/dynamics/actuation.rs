@@ -14,6 +14,11 @@
 //! In lockstep the delay is also what lets the bench integrate and render while the vehicle
 //! computes: with d ≥ 1 the bench needs the answer to sample k only before it integrates past
 //! sample k + 1.
+//!
+//! In real time the bench computes each sample before its wall deadline and sends it at the
+//! deadline; the answer to sample k is the last command heard before the deadline of sample
+//! k + 1, so it drives the rotors from sample k + 1 at the earliest: there d = 0 is d = 1
+//! (a command cannot act before the wall clock has brought it).
 
 use std::collections::VecDeque;
 
