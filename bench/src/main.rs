@@ -210,7 +210,8 @@ struct RunArgs {
     #[arg(long, value_name = "P")]
     burst_loss: Option<f64>,
     /// Do not render the cameras (they are on by default with the emulated link; the
-    /// config's [cameras] and [world] describe them)
+    /// config's or the scenario's [cameras] and [world] describe them); with a scenario, its
+    /// runs fly without frames, and its vision expectations fail
     #[arg(long)]
     no_cameras: bool,
     /// Lockstep: how long to wait for a side's answer to a link batch, s
@@ -314,6 +315,7 @@ async fn scenario_command(args: &RunArgs, path: &std::path::Path) -> Result<()> 
         answer_timeout: Duration::from_secs_f64(args.answer_timeout),
         lookahead: !args.no_lookahead,
         record: !args.no_record,
+        cameras: !args.no_cameras,
     };
     tracing::info!(scenario = %scenario.name, description = %scenario.description, "scenario starting");
     let summary = run_scenario(&scenario, &options, protocol::process::shutdown_signal()).await?;

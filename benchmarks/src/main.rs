@@ -44,6 +44,8 @@ struct Args {
 enum Measurement {
     /// The course in lockstep (real-time factor, peak memory).
     Course,
+    /// The hover in lockstep without cameras (the messages' cost alone).
+    Hover,
     /// The lockstep factor against the camera rate.
     CameraRates,
     /// The lockstep factor against the link's latency, with and without lookahead.
@@ -77,6 +79,12 @@ fn measure(args: &Args, dir: &Path, mut m: Measurements) -> anyhow::Result<Measu
         let run = lockstep::run(&step(dir, "course")?, &case, bus_number(0))?;
         m.course = Some(run);
         bar.finish_with_message("lockstep course: done");
+    }
+    if wanted(Measurement::Hover) {
+        let bar = spinner("lockstep: the hover scenario without cameras");
+        let case = LockstepCase::hover_without_cameras(args.quick.then_some(10.0));
+        m.hover = Some(lockstep::run(&step(dir, "hover")?, &case, bus_number(5))?);
+        bar.finish_with_message("lockstep hover: done");
     }
     if wanted(Measurement::CameraRates) {
         m.camera_rates.clear();

@@ -44,6 +44,9 @@ pub struct Measurements {
     pub steal_percent: Option<f64>,
     /// The course in lockstep, cameras at 30 Hz.
     pub course: Option<LockstepRun>,
+    /// The hover in lockstep without cameras.
+    #[serde(default)]
+    pub hover: Option<LockstepRun>,
     /// The course cut short, against the camera rate.
     pub camera_rates: Vec<LockstepRun>,
     /// The course cut short, against the link's latency, with and without lookahead.
@@ -267,6 +270,28 @@ pub fn render(criterion_dir: &Path, m: &Measurements, machine: &str) -> String {
         ),
         "≥ 20×",
         course.map(|c| c.real_time_factor >= 20.0),
+    );
+    let hover = m.hover.as_ref();
+    row(
+        "lockstep real-time factor, `hover` without cameras, IMU 500 Hz (and the CPU it takes a simulated second)",
+        hover.map_or("–".into(), |h| {
+            format!(
+                "{:.1}× ({:.0} s in {:.1} s; {})",
+                h.real_time_factor,
+                h.sim_time_s,
+                h.wall_time_s,
+                h.cpu_ms_per_sim_s()
+                    .map_or("CPU –".into(), |ms| format!("{ms:.0} ms"))
+            )
+        }),
+        m.machine.as_ref().map_or("–".into(), |f| {
+            format!(
+                "a strictly serial loop of bare datagram round trips at 500 Hz: {:.0}×",
+                f.lockstep_bound(500.0)
+            )
+        }),
+        "≥ 30×",
+        hover.map(|h| h.real_time_factor >= 30.0),
     );
     let cpu = course.and_then(|c| Some((c, c.cpu_ms_per_sim_s()?)));
     row(
@@ -521,6 +546,8 @@ mod tests {
     #[test]
     fn the_course_s_cpu_time_is_per_simulated_second_and_against_its_bound() {
         let course = LockstepRun {
+            scenario: "course".into(),
+            cameras: true,
             camera_rate_hz: 30.0,
             latency_ms: 0.0,
             lookahead: true,
@@ -557,11 +584,28 @@ mod tests {
                 at(100.0, true, 5.5, 300),
                 at(100.0, false, 3.5, 0),
             ],
+            hover: Some(LockstepRun {
+                scenario: "hover".into(),
+                cameras: false,
+                sim_time_s: 50.0,
+                wall_time_s: 2.5,
+                real_time_factor: 20.0,
+                ..course.clone()
+            }),
             course: Some(course),
             ..Measurements::default()
         };
         let dir = tempfile::tempdir().unwrap();
         let text = render(dir.path(), &m, "a test machine");
+        let hover = text
+            .lines()
+            .find(|l| l.contains("`hover` without cameras"))
+            .unwrap();
+        // 25 s of CPU over 50 simulated seconds; 20× misses the target.
+        assert!(
+            hover.contains("| 20.0× (50 s in 2.5 s; 500 ms) |") && hover.contains("missed"),
+            "{hover}"
+        );
         let latencies = text
             .lines()
             .find(|l| l.contains("against the link's least delay"))

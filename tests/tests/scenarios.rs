@@ -210,3 +210,42 @@ fn course_passes_a_box_and_a_low_wall_in_a_row() {
 fn course_plain_passes_a_box_and_a_plain_low_wall_in_a_row() {
     check_course("course-plain");
 }
+
+/// `--no-cameras` holds for a scenario's runs as for a single run: the bench renders no
+/// frame, so the ground station has no flow to hold the hover on, and the hover's
+/// expectations fail (exit status 1, an expectation missed), the flight itself made.
+#[test]
+fn no_cameras_flies_a_scenario_without_a_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run_bounded(
+        Command::new(binary("bench"))
+            .arg("run")
+            .arg(scenario("hover"))
+            .args(["--can", &test_bus("scenario_no_cameras")])
+            .args(["--zenoh-listen", &free_tcp_endpoint()])
+            .args(["--seeds", "1", "--no-record", "--no-cameras"])
+            .arg("--out")
+            .arg(dir.path()),
+        Duration::from_secs(600),
+    );
+    let path = dir.path().join("hover/default-seed1/summary.json");
+    let run: serde_json::Value = std::fs::read(&path)
+        .map(|b| serde_json::from_slice(&b).unwrap())
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: {e}\n{}",
+                path.display(),
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    assert_eq!(run["captures"], 0, "{run}");
+    assert!(
+        run["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|e| e["kind"] == "lift_off"),
+        "{run}"
+    );
+    assert_eq!(out.status.code(), Some(1), "{run}");
+}

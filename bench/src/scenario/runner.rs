@@ -126,6 +126,9 @@ pub struct RunnerOptions {
     pub lookahead: bool,
     /// Record each run (`run.mcap`) and write its report.
     pub record: bool,
+    /// Render the cameras where the scenario's `[cameras]` enables them (false:
+    /// `--no-cameras`, the ground station gets no frames).
+    pub cameras: bool,
 }
 
 /// The summary of all runs of a scenario.
@@ -267,9 +270,7 @@ async fn run_one(
 
     let config = &scenario.bench;
     let sim = Simulation::new(&airframe, config, seed).map_err(run_error)?;
-    let rig = config
-        .cameras
-        .enabled
+    let rig = (config.cameras.enabled && options.cameras)
         .then(|| {
             CameraRig::new(
                 &config.cameras,

@@ -1,8 +1,9 @@
-//! The `course` scenario in lockstep, as `bench run scenarios/course.toml` runs it (both
-//! cameras, the IMU at 500 Hz, the vehicle and the ground station started by the bench),
-//! without recording: the real-time factor from the bench's summary, and the peak memory
-//! and CPU time of the three binaries. Optionally at another camera rate, through a link
-//! with a latency (with or without the bench's lookahead), and cut short.
+//! A scenario in lockstep, as `bench run scenarios/NAME.toml` runs it (the IMU at 500 Hz,
+//! the vehicle and the ground station started by the bench), without recording: the
+//! real-time factor from the bench's summary, and the peak memory and CPU time of the three
+//! binaries. `course` with both cameras, optionally at another camera rate, through a link
+//! with a latency (with or without the bench's lookahead), and cut short; `hover` without
+//! cameras, the loop of CAN and link messages alone.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -15,6 +16,10 @@ use super::usage::{CpuTime, PeakMemory, UsageSampler};
 /// What a lockstep run varies.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LockstepCase {
+    /// The scenario, `scenarios/NAME.toml`.
+    pub scenario: &'static str,
+    /// Whether the cameras render (`--no-cameras` when not).
+    pub cameras: bool,
     /// Both cameras' rate, Hz.
     pub camera_rate_hz: f64,
     /// The simulation time to run, s; the whole scenario when `None`.
@@ -29,10 +34,21 @@ impl LockstepCase {
     /// The course as it is: cameras at `camera_rate_hz`, the scenario's ideal link.
     pub fn course(camera_rate_hz: f64, duration_s: Option<f64>) -> Self {
         Self {
+            scenario: "course",
+            cameras: true,
             camera_rate_hz,
             duration_s,
             latency_ms: 0.0,
             lookahead: true,
+        }
+    }
+
+    /// The hover as it is, without cameras: what the CAN and link messages cost alone.
+    pub fn hover_without_cameras(duration_s: Option<f64>) -> Self {
+        Self {
+            scenario: "hover",
+            cameras: false,
+            ..Self::course(30.0, duration_s)
         }
     }
 }
@@ -41,9 +57,19 @@ fn yes() -> bool {
     true
 }
 
+fn course() -> String {
+    "course".to_owned()
+}
+
 /// One lockstep run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LockstepRun {
+    /// The scenario (absent from older measurements: `course`).
+    #[serde(default = "course")]
+    pub scenario: String,
+    /// Whether the cameras rendered (absent from older measurements: they did).
+    #[serde(default = "yes")]
+    pub cameras: bool,
     /// Both cameras' rate, Hz.
     pub camera_rate_hz: f64,
     /// The link's latency both ways, ms (absent from older measurements: 0).
@@ -90,9 +116,9 @@ impl LockstepRun {
     }
 }
 
-/// The course's text with `[cameras] rate_hz` set and, when given, a shorter duration.
-fn scenario_text(course: &str, camera_rate_hz: f64, duration_s: Option<f64>) -> String {
-    let mut text: String = course
+/// A scenario's text with `[cameras] rate_hz` set and, when given, a shorter duration.
+fn scenario_text(scenario: &str, camera_rate_hz: f64, duration_s: Option<f64>) -> String {
+    let mut text: String = scenario
         .lines()
         .map(|line| match duration_s {
             Some(d) if line.starts_with("duration_s") => format!("duration_s = {d:.1}"),
@@ -104,22 +130,21 @@ fn scenario_text(course: &str, camera_rate_hz: f64, duration_s: Option<f64>) -> 
     text
 }
 
-/// Runs the course in `dir` as `case` says on mcast bus `bus`.
+/// Runs the case's scenario in `dir` as `case` says on mcast bus `bus`.
 pub fn run(dir: &Path, case: &LockstepCase, bus: u8) -> anyhow::Result<LockstepRun> {
     let LockstepCase {
+        scenario: name,
+        cameras,
         camera_rate_hz,
         duration_s,
         latency_ms,
         lookahead,
     } = *case;
-    let course_path = crate::workspace_dir().join("scenarios/course.toml");
-    let course = std::fs::read_to_string(&course_path)
-        .with_context(|| format!("reading {}", course_path.display()))?;
-    let scenario = dir.join("course.toml");
-    std::fs::write(
-        &scenario,
-        scenario_text(&course, camera_rate_hz, duration_s),
-    )?;
+    let shipped = crate::workspace_dir().join(format!("scenarios/{name}.toml"));
+    let text = std::fs::read_to_string(&shipped)
+        .with_context(|| format!("reading {}", shipped.display()))?;
+    let scenario = dir.join(format!("{name}.toml"));
+    std::fs::write(&scenario, scenario_text(&text, camera_rate_hz, duration_s))?;
     let out = dir.join("runs");
     let mut child = super::command("bench", dir, "bench.log")?
         .arg("run")
@@ -139,6 +164,7 @@ pub fn run(dir: &Path, case: &LockstepCase, bus: u8) -> anyhow::Result<LockstepR
             Vec::new()
         })
         .args((!lookahead).then_some("--no-lookahead"))
+        .args((!cameras).then_some("--no-cameras"))
         .arg("--out")
         .arg(&out)
         .spawn()
@@ -147,7 +173,7 @@ pub fn run(dir: &Path, case: &LockstepCase, bus: u8) -> anyhow::Result<LockstepR
     let status = child.wait()?;
     let usage = sampler.finish();
     let summary_path =
-        bench::scenario::runner::run_dir(&out, "course", "default", 1).join("summary.json");
+        bench::scenario::runner::run_dir(&out, name, "default", 1).join("summary.json");
     let text = std::fs::read_to_string(&summary_path).with_context(|| {
         format!(
             "the bench ({status}) wrote no {}: see {}",
@@ -162,6 +188,8 @@ pub fn run(dir: &Path, case: &LockstepCase, bus: u8) -> anyhow::Result<LockstepR
             .with_context(|| format!("{} has no {key}", summary_path.display()))
     };
     Ok(LockstepRun {
+        scenario: name.to_owned(),
+        cameras,
         camera_rate_hz,
         latency_ms,
         lookahead,
@@ -197,6 +225,8 @@ mod tests {
     #[test]
     fn the_cpu_figures_come_from_the_binaries_cpu_time() {
         let run = LockstepRun {
+            scenario: "course".into(),
+            cameras: true,
             camera_rate_hz: 30.0,
             latency_ms: 0.0,
             lookahead: true,
