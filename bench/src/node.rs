@@ -531,6 +531,8 @@ pub async fn run(
         ProgressBar::hidden()
     };
     let wall_start = Instant::now();
+    // Real time: the wall time simulation time `t` is due at.
+    let wall_deadline = |t: SimTime| wall_start + Duration::from_micros(t.as_micros());
     let wall_timer = WallTimer::new().map_err(RunError::Timer)?;
     let mut answers = Answers {
         esc: ActuationDelay::new(options.actuation_delay_samples),
@@ -645,12 +647,11 @@ pub async fn run(
             // Real time: everything for this sample is ready; wait for its time, taking the
             // answers to the last one, and send it as soon as the deadline is met.
             let since = std::time::Instant::now();
-            let deadline = wall_start + Duration::from_micros(t.as_micros());
             if !paced_answers(
                 &mut node,
                 &mut tap,
                 &wall_timer,
-                deadline,
+                wall_deadline(t),
                 &mut answers,
                 vehicle,
                 shutdown.as_mut(),
@@ -731,12 +732,11 @@ pub async fn run(
     }
     if !interrupted && !lockstep {
         // Real time: the answers to the last sample, over its period.
-        let deadline = wall_start + Duration::from_micros(sim.now().as_micros());
         interrupted = !paced_answers(
             &mut node,
             &mut tap,
             &wall_timer,
-            deadline,
+            wall_deadline(sim.now()),
             &mut answers,
             vehicle,
             shutdown.as_mut(),

@@ -4,8 +4,8 @@
 //! seeds: seeds 1 and 2 through the ideal link, seed 3 through a link with 100 ms latency
 //! and 5 % loss on both directions. Each seed draws its own plant, sensor noise and link.
 
-use std::path::PathBuf;
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 use std::time::Duration;
 
 use tests::{binary, free_tcp_endpoint, package_dir, run_bounded, test_bus};
@@ -16,31 +16,47 @@ fn scenario(name: &str) -> PathBuf {
         .join(format!("{name}.toml"))
 }
 
-/// Runs `name` with `extra` flags; its summary and the first run's ground station log.
-fn run_with_log(name: &str, extra: &[&str]) -> (serde_json::Value, String) {
+/// `bench run` of scenario `name` with `extra` flags on CAN bus `bus` (a [`test_bus`] name),
+/// into a directory of its own; that directory and how the bench ended.
+fn launch(name: &str, bus: &str, extra: &[&str]) -> (tempfile::TempDir, Output) {
     let dir = tempfile::tempdir().unwrap();
-    let bus = test_bus(&format!("scenario_{name}_{}", extra.len()));
     let out = run_bounded(
         Command::new(binary("bench"))
             .arg("run")
             .arg(scenario(name))
-            .args(["--can", &bus, "--zenoh-listen", &free_tcp_endpoint()])
+            .args([
+                "--can",
+                &test_bus(bus),
+                "--zenoh-listen",
+                &free_tcp_endpoint(),
+            ])
             .arg("--out")
             .arg(dir.path())
             .args(extra),
         Duration::from_secs(600),
     );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let summary_path = dir.path().join(name).join("summary.json");
-    let summary: serde_json::Value = std::fs::read(&summary_path)
+    (dir, out)
+}
+
+/// The JSON file at `path`, written by the bench that ended as `out`.
+fn read_json(path: &Path, out: &Output) -> serde_json::Value {
+    std::fs::read(path)
         .map(|b| serde_json::from_slice(&b).unwrap())
         .unwrap_or_else(|e| {
             panic!(
-                "{}: {e}\n{stdout}\n{}",
-                summary_path.display(),
+                "{}: {e}\n{}\n{}",
+                path.display(),
+                String::from_utf8_lossy(&out.stdout),
                 String::from_utf8_lossy(&out.stderr)
             )
-        });
+        })
+}
+
+/// Runs `name` with `extra` flags; its summary and the first run's ground station log.
+fn run_with_log(name: &str, extra: &[&str]) -> (serde_json::Value, String) {
+    let (dir, out) = launch(name, &format!("scenario_{name}_{}", extra.len()), extra);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let summary = read_json(&dir.path().join(name).join("summary.json"), &out);
     assert!(
         out.status.success() && summary["passed"] == true,
         "{name} {extra:?}:\n{stdout}\n{}",
@@ -216,28 +232,12 @@ fn course_plain_passes_a_box_and_a_plain_low_wall_in_a_row() {
 /// expectations fail (exit status 1, an expectation missed), the flight itself made.
 #[test]
 fn no_cameras_flies_a_scenario_without_a_frame() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = run_bounded(
-        Command::new(binary("bench"))
-            .arg("run")
-            .arg(scenario("hover"))
-            .args(["--can", &test_bus("scenario_no_cameras")])
-            .args(["--zenoh-listen", &free_tcp_endpoint()])
-            .args(["--seeds", "1", "--no-record", "--no-cameras"])
-            .arg("--out")
-            .arg(dir.path()),
-        Duration::from_secs(600),
+    let (dir, out) = launch(
+        "hover",
+        "scenario_no_cameras",
+        &["--seeds", "1", "--no-record", "--no-cameras"],
     );
-    let path = dir.path().join("hover/default-seed1/summary.json");
-    let run: serde_json::Value = std::fs::read(&path)
-        .map(|b| serde_json::from_slice(&b).unwrap())
-        .unwrap_or_else(|e| {
-            panic!(
-                "{}: {e}\n{}",
-                path.display(),
-                String::from_utf8_lossy(&out.stderr)
-            )
-        });
+    let run = read_json(&dir.path().join("hover/default-seed1/summary.json"), &out);
     assert_eq!(run["captures"], 0, "{run}");
     assert!(
         run["events"]

@@ -145,23 +145,13 @@ impl AnyBus {
         })
     }
 
-    /// True when the bus carries CAN FD frames: the mcast bus always does, a SocketCAN
-    /// interface when its MTU is 72.
-    pub fn carries_fd(&self) -> bool {
-        match self {
-            AnyBus::Mcast(_) => true,
-            AnyBus::SocketCan(bus) => bus.carries_fd(),
-        }
-    }
-
-    /// The error for a CAN FD bus on this backend when it [`carries_fd`](Self::carries_fd)
-    /// not; `None` when it does.
+    /// The error for a CAN FD bus on this backend, when it carries classic frames only (a
+    /// SocketCAN interface whose MTU is not 72); `None` when it carries CAN FD (mcast always
+    /// does).
     pub fn refuse_fd(&self) -> Option<BusError> {
         match self {
-            AnyBus::SocketCan(bus) if !bus.carries_fd() => Some(BusError::FdUnsupported {
-                iface: bus.iface().to_owned(),
-            }),
-            _ => None,
+            AnyBus::Mcast(_) => None,
+            AnyBus::SocketCan(bus) => bus.refuse_fd(),
         }
     }
 }

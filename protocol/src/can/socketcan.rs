@@ -80,14 +80,12 @@ impl SocketCanBus {
         })
     }
 
-    /// The interface's name.
-    pub fn iface(&self) -> &str {
-        &self.iface
-    }
-
-    /// True when the interface carries CAN FD frames (its MTU is 72).
-    pub fn carries_fd(&self) -> bool {
-        self.carries_fd
+    /// The error for CAN FD frames on this interface when it carries classic frames only
+    /// (its MTU is not 72); `None` when it carries them.
+    pub fn refuse_fd(&self) -> Option<BusError> {
+        (!self.carries_fd).then(|| BusError::FdUnsupported {
+            iface: self.iface.clone(),
+        })
     }
 
     fn to_socketcan(frame: &CanFrame) -> Option<CanAnyFrame> {
@@ -123,10 +121,10 @@ impl SocketCanBus {
 
 impl CanBus for SocketCanBus {
     async fn send(&self, frame: &CanFrame) -> Result<(), BusError> {
-        if frame.is_fd() && !self.carries_fd {
-            return Err(BusError::FdUnsupported {
-                iface: self.iface.clone(),
-            });
+        if frame.is_fd()
+            && let Some(refusal) = self.refuse_fd()
+        {
+            return Err(refusal);
         }
         let Some(out) = Self::to_socketcan(frame) else {
             Counters::bump(&self.counters.unsupported);
